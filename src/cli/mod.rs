@@ -1,0 +1,91 @@
+//! Command-line definitions (clap) and dispatch.
+
+mod bench;
+mod theory;
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+use stretch_rig::physics::theory::{GradientCoefficient, check_gamma};
+
+/// A virtual tensile-test rig for soft elastic cylinders under surface tension
+/// (Xuan & Biggins, Phys. Rev. E 95, 053106, 2017). Lengths in the cylinder radius a,
+/// forces in pi mu a^2.
+#[derive(Debug, Parser)]
+#[command(name = "stretch-rig", version, about, long_about = None, propagate_version = true)]
+pub struct Args {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// The phase-separation theory at one elastocapillary number: spinodals, binodals, plateau
+    /// tension, amplitude; or its predicted hysteresis loop with --cycle.
+    Theory(theory::TheoryArgs),
+    /// Draw figures as PNG.
+    Plot {
+        #[command(subcommand)]
+        figure: PlotCommand,
+    },
+    /// Time the solvers and print the numbers (speed targets live here, not in tests).
+    Bench {
+        #[command(subcommand)]
+        target: bench::BenchCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum PlotCommand {
+    /// The theory's figures (like the paper's Figs. 2a-c, 3a-b and the Fig. 3c loop).
+    Theory {
+        /// Folder the PNGs go to (created if missing).
+        #[arg(long, value_name = "DIR", default_value = "out/figures")]
+        out: PathBuf,
+        /// Gradient coefficient used for the asymptotic wall length.
+        #[arg(long, value_enum, default_value_t)]
+        gradient: GradientCoefficient,
+    },
+}
+
+/// Why a command failed; usage errors exit with 2 (as clap's own), the rest with 1.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error("{0}")]
+    Usage(String),
+    #[error(transparent)]
+    Plot(#[from] stretch_rig::plot::PlotError),
+    #[error("cannot write output: {0}")]
+    Output(#[from] std::io::Error),
+}
+
+impl CliError {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Self::Usage(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+pub fn run(args: Args) -> Result<(), CliError> {
+    match args.command {
+        Command::Theory(theory_args) => theory::run(&theory_args),
+        Command::Plot { figure: PlotCommand::Theory { out, gradient } } => {
+            let written = stretch_rig::plot::theory::write_figures(&out, gradient)?;
+            for path in written {
+                println!("{}", path.display());
+            }
+            Ok(())
+        }
+        Command::Bench { target } => bench::run(&target),
+    }
+}
+
+/// clap value parser for an elastocapillary number: validated by the theory itself, so the
+/// message is the one the library gives.
+pub fn parse_gamma(text: &str) -> Result<f64, String> {
+    let value: f64 = text.trim().parse().map_err(|_| format!("'{text}' is not a number"))?;
+    check_gamma(value).map_err(|e| e.to_string())
+}

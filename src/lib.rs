@@ -1,0 +1,7 @@
+//! stretch-rig: a virtual tensile-test rig for soft elastic cylinders under surface tension.
+//!
+//! The physics ([`physics`]) knows nothing about ROS, recording or visualisation; those are thin
+//! adapters around it. [`plot`] draws the figures of the paper from the models.
+
+pub mod physics;
+pub mod plot;

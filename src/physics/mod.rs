@@ -1,0 +1,6 @@
+//! The models of an elastocapillary cylinder, from the closed-form phase-separation theory
+//! (the reference) up.
+
+pub mod hysteresis;
+pub mod roots;
+pub mod theory;

@@ -1,0 +1,172 @@
+//! PNG figures: a small declarative layer (panels of line series) over plotters, with an
+//! embedded DejaVu Sans so no system font library is needed.
+
+pub mod theory;
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::prelude::*;
+
+/// An error while writing a figure, naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("cannot create figure folder {path}: {source}")]
+    Folder { path: PathBuf, source: std::io::Error },
+    #[error("cannot draw {path}: {message}")]
+    Draw { path: PathBuf, message: String },
+}
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stroke {
+    Solid,
+    Dashed,
+    /// Circles at the points, no line.
+    Markers,
+}
+
+/// One curve of a panel.
+#[derive(Debug, Clone)]
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    pub color: RGBColor,
+    pub stroke: Stroke,
+}
+
+impl Series {
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor, stroke: Stroke) -> Self {
+        Self { label: label.into(), points, color, stroke }
+    }
+}
+
+/// One set of axes.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub x_range: (f64, f64),
+    pub y_range: (f64, f64),
+    pub log_y: bool,
+    pub series: Vec<Series>,
+}
+
+/// A qualitative palette that stays distinguishable in print.
+pub const PALETTE: [RGBColor; 6] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(86, 180, 233),
+    RGBColor(120, 94, 40),
+];
+
+fn register_embedded_font() {
+    static FONT: Once = Once::new();
+    FONT.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .unwrap_or_else(|_| unreachable!("the embedded DejaVu Sans is a valid TrueType font"));
+    });
+}
+
+/// Writes `panels` laid out in `columns` columns into a PNG of `width x height` pixels.
+pub fn render_png(path: &Path, panels: &[Panel], columns: usize, (width, height): (u32, u32)) -> Result<(), PlotError> {
+    register_embedded_font();
+    let draw_error = |message: String| PlotError::Draw { path: path.to_owned(), message };
+    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| draw_error(e.to_string()))?;
+    let rows = panels.len().div_ceil(columns);
+    for (area, panel) in root.split_evenly((rows, columns)).iter().zip(panels) {
+        draw_panel(area, panel).map_err(draw_error)?;
+    }
+    root.present().map_err(|e| draw_error(e.to_string()))
+}
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> Result<(), String> {
+    let (x0, x1) = panel.x_range;
+    let (y0, y1) = panel.y_range;
+    if panel.log_y {
+        draw_on(area, panel, x0..x1, (y0..y1).log_scale())
+    } else {
+        draw_on(area, panel, x0..x1, y0..y1)
+    }
+}
+
+fn draw_on<DB, Y>(area: &DrawingArea<DB, Shift>, panel: &Panel, x: std::ops::Range<f64>, y: Y) -> Result<(), String>
+where
+    DB: DrawingBackend,
+    Y: AsRangedCoord<Value = f64>,
+    Y::CoordDescType: ValueFormatter<f64>,
+{
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x, y)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(panel.x_label.as_str())
+        .y_desc(panel.y_label.as_str())
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let (xr, yr) = (panel.x_range, panel.y_range);
+    let inside = |&(px, py): &(f64, f64)| {
+        px.is_finite() && py.is_finite() && px >= xr.0 && px <= xr.1 && py >= yr.0 && py <= yr.1
+    };
+    for series in &panel.series {
+        let color = series.color;
+        let style = ShapeStyle::from(&color).stroke_width(2);
+        // Clip to the axes by splitting at points outside them, so lines never cross the frame.
+        let runs: Vec<Vec<(f64, f64)>> = series
+            .points
+            .split(|p| !inside(p))
+            .filter(|run| !run.is_empty())
+            .map(<[_]>::to_vec)
+            .collect();
+        for (i, run) in runs.into_iter().enumerate() {
+            let drawn = match series.stroke {
+                Stroke::Solid => chart.draw_series(LineSeries::new(run, style)),
+                Stroke::Dashed => chart.draw_series(DashedLineSeries::new(run, 8, 5, style)),
+                Stroke::Markers => chart.draw_series(run.into_iter().map(|p| Circle::new(p, 3, color.filled()))),
+            }
+            .map_err(|e| e.to_string())?;
+            if i == 0 && !series.label.is_empty() {
+                drawn.label(series.label.as_str()).legend(move |(lx, ly)| {
+                    PathElement::new(vec![(lx, ly), (lx + 20, ly)], color.stroke_width(2))
+                });
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(("sans-serif", 14))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
+/// `n` points evenly spaced on `[a, b]`.
+pub fn linspace(a: f64, b: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
+    (0..n).map(move |i| a + (b - a) * i as f64 / (n - 1) as f64)
+}
+
+/// `n` points evenly spaced in log on `[a, b]`.
+pub fn logspace(a: f64, b: f64, n: usize) -> impl Iterator<Item = f64> + Clone {
+    linspace(a.ln(), b.ln(), n).map(f64::exp)
+}
+
+pub(crate) fn ensure_folder(dir: &Path) -> Result<(), PlotError> {
+    std::fs::create_dir_all(dir).map_err(|source| PlotError::Folder { path: dir.to_owned(), source })
+}
