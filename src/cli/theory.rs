@@ -124,9 +124,8 @@ fn parse_cycle(text: &str) -> Result<(f64, f64, f64), String> {
     let [from, to, step] = parts.as_slice() else {
         return Err(format!("expected FROM:TO:STEP (three numbers), got '{text}'"));
     };
-    let number = |name: &str, s: &str| {
-        s.trim().parse::<f64>().map_err(|_| format!("{name} '{s}' is not a number"))
-    };
+    let number =
+        |name: &str, s: &str| s.trim().parse::<f64>().map_err(|_| format!("{name} '{s}' is not a number"));
     let cycle = (number("FROM", from)?, number("TO", to)?, number("STEP", step)?);
     cycle_protocol(cycle.0, cycle.1, cycle.2).map_err(|e| e.to_string())?;
     Ok(cycle)

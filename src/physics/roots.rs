@@ -86,14 +86,7 @@ mod tests {
     #[test]
     fn falls_back_to_bisection_where_newton_misbehaves() {
         // atan has Newton cycles from far away; the bracket keeps it honest.
-        let root = newton_bracketed(
-            |x| (x.atan(), 1.0 / (1.0 + x * x)),
-            -50.0,
-            80.0,
-            70.0,
-            1e-15,
-            1e-300,
-        );
+        let root = newton_bracketed(|x| (x.atan(), 1.0 / (1.0 + x * x)), -50.0, 80.0, 70.0, 1e-15, 1e-300);
         assert!(root.x.abs() < 1e-14, "root {}", root.x);
     }
 }

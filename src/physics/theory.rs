@@ -165,10 +165,12 @@ impl GradientCoefficient {
     }
 
     /// The number under the square root of the near-critical wall width: 17 or 33/2. At the
-    /// critical point the surface contributes `1/2` and the bulk `1/(2 c lambda_c^3)` to the
-    /// `a^2 lambda'^2` coefficient, i.e. `(16 + 2*8/c)/32`, and `kappa = 32 x that`.
+    /// critical point (`Gamma = 2^(5/2)`, `lambda_c^3 = 2`) the surface term
+    /// `Gamma a^2 lambda'^2 / (4 lambda^(9/2))` contributes `1/2` and the bulk term
+    /// `a^2 lambda'^2 / (2 c lambda^3)` contributes `1/(4c)` to the coefficient of
+    /// `a^2 lambda'^2`; `kappa = 32 x (1/2 + 1/(4c)) = 16 + 8/c`.
     pub fn kappa(self) -> f64 {
-        16.0 + 16.0 / self.denominator()
+        16.0 + 8.0 / self.denominator()
     }
 }
 
@@ -178,9 +180,9 @@ pub mod near_critical {
     use super::{GradientCoefficient, LAMBDA_CRITICAL, TENSION_CRITICAL};
 
     /// `2^(7/12) / sqrt(3)`: half the binodal gap over `sqrt(eps)`.
-    const BINODAL_GAP: f64 = 0.865_164_744_218_069_7;
+    const BINODAL_GAP: f64 = 0.865_047_994_163_473_4;
     /// `2^(1/12) / sqrt(3)`: the amplitude over `sqrt(eps)`.
-    const AMPLITUDE: f64 = 0.611_766_297_889_573_6;
+    const AMPLITUDE: f64 = 0.611_681_302_724_813;
 
     /// `(lambda1, lambda2) = 2^(1/3) -+ 2^(7/12) sqrt(eps) / sqrt(3)`; error `O(eps)`.
     pub fn binodals(eps: f64) -> (f64, f64) {
@@ -252,11 +254,8 @@ impl Theory {
 
     fn build(gamma: f64, eps: f64) -> Self {
         let (spinodals, coexistence) = if eps > 0.0 {
-            let binodals = if eps <= EPS_SWITCH {
-                NearCritical::new(eps).solve()
-            } else {
-                FarField::new(gamma).solve()
-            };
+            let binodals =
+                if eps <= EPS_SWITCH { NearCritical::new(eps).solve() } else { FarField::new(gamma).solve() };
             (Some(spinodals(gamma, eps)), Some(binodals))
         } else {
             (None, None)
@@ -410,14 +409,8 @@ impl NearCritical {
     }
 
     fn roots(&self, s: f64, guess: (f64, f64)) -> (f64, f64) {
-        let bead = newton_bracketed(
-            |w| self.residual(w, s),
-            -1.0 / self.delta,
-            self.w_minus,
-            guess.0,
-            1e-15,
-            1e-16,
-        );
+        let bead =
+            newton_bracketed(|w| self.residual(w, s), -1.0 / self.delta, self.w_minus, guess.0, 1e-15, 1e-16);
         // Upper end of the string bracket: step out until the tension exceeds T*.
         let mut hi = self.w_plus + (self.w_plus - self.w_minus).max(1.0);
         while self.residual(hi, s).0 <= 0.0 {
@@ -573,6 +566,11 @@ pub fn common_tangent_newton(gamma: f64, guess: (f64, f64)) -> Option<(f64, f64)
         }
         let dp = -(r1 * j22 - r2 * j12) / det;
         let dq = -(j11 * r2 - j21 * r1) / det;
+        if dp.abs().max(dq.abs()) < 1e-11 {
+            // Newton is quadratic here: the error after this step is ~1e-22, far below the
+            // rounding noise of the residual (further steps would only wander in that noise).
+            return Some(((p + dp).exp(), (q + dq).exp()));
+        }
         let norm = |r: (f64, f64)| r.0.hypot(r.1);
         let mut step = 1.0;
         let before = norm((r1, r2));
@@ -581,9 +579,6 @@ pub fn common_tangent_newton(gamma: f64, guess: (f64, f64)) -> Option<(f64, f64)
         }
         p += step * dp;
         q += step * dq;
-        if dp.abs().max(dq.abs()) < 1e-15 {
-            return Some((p.exp(), q.exp()));
-        }
     }
     None
 }
@@ -599,6 +594,12 @@ mod tests {
         assert!((X_CRITICAL - 2f64.powf(1.0 / 6.0)).abs() <= f64::EPSILON);
         assert!((TENSION_CRITICAL - 9.0 / 2f64.powf(2.0 / 3.0)).abs() <= 4.0 * f64::EPSILON);
         assert!((TWO_TO_TWO_THIRDS - 2f64.powf(2.0 / 3.0)).abs() <= 2.0 * f64::EPSILON);
+        let gap = near_critical::binodals(1.0).1 - LAMBDA_CRITICAL;
+        assert!((gap - 2f64.powf(7.0 / 12.0) / 3f64.sqrt()).abs() <= 2.0 * f64::EPSILON);
+        let amplitude = near_critical::amplitude(1.0);
+        assert!((amplitude - 2f64.powf(1.0 / 12.0) / 3f64.sqrt()).abs() <= 2.0 * f64::EPSILON);
+        assert_eq!(GradientCoefficient::NeoHookean.kappa(), 17.0);
+        assert_eq!(GradientCoefficient::PaperPrinted.kappa(), 16.5);
         // At the critical point the tension has an inflection with zero slope at lambda_c.
         assert!((tension(GAMMA_CRITICAL, LAMBDA_CRITICAL) - TENSION_CRITICAL).abs() < 1e-14);
         assert!(stiffness(GAMMA_CRITICAL, LAMBDA_CRITICAL).abs() < 1e-14);

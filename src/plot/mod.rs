@@ -51,8 +51,19 @@ pub struct Panel {
     pub y_label: String,
     pub x_range: (f64, f64),
     pub y_range: (f64, f64),
+    pub log_x: bool,
     pub log_y: bool,
     pub series: Vec<Series>,
+    pub legend: Legend,
+}
+
+/// Where a panel's legend goes (pick the corner its curves leave empty).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Legend {
+    #[default]
+    UpperLeft,
+    UpperMiddle,
+    LowerRight,
 }
 
 /// A qualitative palette that stays distinguishable in print.
@@ -75,7 +86,12 @@ fn register_embedded_font() {
 }
 
 /// Writes `panels` laid out in `columns` columns into a PNG of `width x height` pixels.
-pub fn render_png(path: &Path, panels: &[Panel], columns: usize, (width, height): (u32, u32)) -> Result<(), PlotError> {
+pub fn render_png(
+    path: &Path,
+    panels: &[Panel],
+    columns: usize,
+    (width, height): (u32, u32),
+) -> Result<(), PlotError> {
     register_embedded_font();
     let draw_error = |message: String| PlotError::Draw { path: path.to_owned(), message };
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
@@ -90,16 +106,19 @@ pub fn render_png(path: &Path, panels: &[Panel], columns: usize, (width, height)
 fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) -> Result<(), String> {
     let (x0, x1) = panel.x_range;
     let (y0, y1) = panel.y_range;
-    if panel.log_y {
-        draw_on(area, panel, x0..x1, (y0..y1).log_scale())
-    } else {
-        draw_on(area, panel, x0..x1, y0..y1)
+    match (panel.log_x, panel.log_y) {
+        (false, false) => draw_on(area, panel, x0..x1, y0..y1),
+        (false, true) => draw_on(area, panel, x0..x1, (y0..y1).log_scale()),
+        (true, false) => draw_on(area, panel, (x0..x1).log_scale(), y0..y1),
+        (true, true) => draw_on(area, panel, (x0..x1).log_scale(), (y0..y1).log_scale()),
     }
 }
 
-fn draw_on<DB, Y>(area: &DrawingArea<DB, Shift>, panel: &Panel, x: std::ops::Range<f64>, y: Y) -> Result<(), String>
+fn draw_on<DB, X, Y>(area: &DrawingArea<DB, Shift>, panel: &Panel, x: X, y: Y) -> Result<(), String>
 where
     DB: DrawingBackend,
+    X: AsRangedCoord<Value = f64>,
+    X::CoordDescType: ValueFormatter<f64>,
     Y: AsRangedCoord<Value = f64>,
     Y::CoordDescType: ValueFormatter<f64>,
 {
@@ -127,17 +146,15 @@ where
         let color = series.color;
         let style = ShapeStyle::from(&color).stroke_width(2);
         // Clip to the axes by splitting at points outside them, so lines never cross the frame.
-        let runs: Vec<Vec<(f64, f64)>> = series
-            .points
-            .split(|p| !inside(p))
-            .filter(|run| !run.is_empty())
-            .map(<[_]>::to_vec)
-            .collect();
+        let runs: Vec<Vec<(f64, f64)>> =
+            series.points.split(|p| !inside(p)).filter(|run| !run.is_empty()).map(<[_]>::to_vec).collect();
         for (i, run) in runs.into_iter().enumerate() {
             let drawn = match series.stroke {
                 Stroke::Solid => chart.draw_series(LineSeries::new(run, style)),
                 Stroke::Dashed => chart.draw_series(DashedLineSeries::new(run, 8, 5, style)),
-                Stroke::Markers => chart.draw_series(run.into_iter().map(|p| Circle::new(p, 3, color.filled()))),
+                Stroke::Markers => {
+                    chart.draw_series(run.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+                }
             }
             .map_err(|e| e.to_string())?;
             if i == 0 && !series.label.is_empty() {
@@ -152,7 +169,11 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(180, 180, 180))
         .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperLeft)
+        .position(match panel.legend {
+            Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Legend::UpperMiddle => SeriesLabelPosition::UpperMiddle,
+            Legend::LowerRight => SeriesLabelPosition::LowerRight,
+        })
         .draw()
         .map_err(|e| e.to_string())
 }
