@@ -4,7 +4,7 @@
   <name>stretch_rig</name>
   <version>0.1.0</version>
   <description>Messages of the stretch-rig virtual tensile-test rig: stretch commands, rig states and cylinder profiles.</description>
-  <maintainer email="stretch-rig@localhost">stretch-rig developers</maintainer>
+  <maintainer email="stretch-rig@example.org">stretch-rig developers</maintainer>
   <license>MIT OR Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
