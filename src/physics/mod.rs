@@ -2,5 +2,8 @@
 //! (the reference) up.
 
 pub mod hysteresis;
+pub mod model;
+pub mod quadrature;
 pub mod roots;
 pub mod theory;
+pub mod wall1d;

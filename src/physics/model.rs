@@ -1,0 +1,121 @@
+//! The one interface every fidelity (theory, 1-D wall model, FEM) offers the rig: a stateful
+//! quasi-static step to an imposed stretch. Node, recording and visualisation code talks to
+//! `dyn RigModel` only, so adding a model changes none of them.
+
+use serde::Serialize;
+
+use super::hysteresis::{HysteresisPredictor, Phase};
+use super::theory::{Theory, TheoryError};
+
+/// The answer to one stretch command.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StepAnswer {
+    /// Imposed mean stretch.
+    pub stretch: f64,
+    /// Axial force in `pi mu a^2`.
+    pub tension: f64,
+    /// Bead radius minus string radius, in `a` (0 when homogeneous).
+    pub amplitude: f64,
+    /// Reference-length fraction of the bead phase.
+    pub bead_fraction: f64,
+    pub phase: Phase,
+    /// Newton iterations the step took (0 for closed forms).
+    pub newton_iterations: u32,
+    /// Final residual norm, in the model's units (0 for closed forms).
+    pub residual: f64,
+    /// The deformed shape along the axis, for models that resolve it.
+    pub profile: Option<AxialProfile>,
+}
+
+/// The cylinder along its axis after a step (arrays of equal length, ordered along the axis).
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+pub struct AxialProfile {
+    /// Current axial position, in `a`.
+    pub z: Vec<f64>,
+    /// Current surface radius, in `a`.
+    pub radius: Vec<f64>,
+    /// On-axis stretch `dz/dZ`.
+    pub stretch: Vec<f64>,
+    /// Pressure on the axis, in `mu`; empty when the model has none.
+    pub pressure: Vec<f64>,
+}
+
+/// Why a model refused or failed a step. The model's state is unchanged after any error, so the
+/// next command continues from the last good state.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    #[error(transparent)]
+    Invalid(#[from] TheoryError),
+    #[error("stretch jump {from} -> {to} is beyond what the {model} model can take in one step (at most x{max_ratio})")]
+    JumpTooLarge { model: &'static str, from: f64, to: f64, max_ratio: f64 },
+    #[error("{model} solver failed at stretch {stretch}: {reason}")]
+    SolverFailed { model: &'static str, stretch: f64, reason: String },
+}
+
+/// A fidelity level the solver node can run.
+pub trait RigModel: Send {
+    /// `theory`, `wall1d` or `fem`.
+    fn name(&self) -> &'static str;
+    fn gamma(&self) -> f64;
+    /// The current imposed stretch (the state the next step starts from).
+    fn stretch(&self) -> f64;
+    /// One quasi-static step to `stretch`, carrying the state (this is what makes hysteresis).
+    fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError>;
+}
+
+/// The closed-form theory with its hysteresis predictor, as a rig model.
+#[derive(Debug, Clone)]
+pub struct TheoryModel {
+    predictor: HysteresisPredictor,
+}
+
+impl TheoryModel {
+    pub fn new(gamma: f64) -> Result<Self, ModelError> {
+        Ok(Self { predictor: HysteresisPredictor::new(Theory::new(gamma)?) })
+    }
+}
+
+impl RigModel for TheoryModel {
+    fn name(&self) -> &'static str {
+        "theory"
+    }
+
+    fn gamma(&self) -> f64 {
+        self.predictor.theory().gamma()
+    }
+
+    fn stretch(&self) -> f64 {
+        self.predictor.stretch()
+    }
+
+    fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
+        let p = self.predictor.step(stretch)?;
+        Ok(StepAnswer {
+            stretch: p.stretch,
+            tension: p.tension,
+            amplitude: p.amplitude,
+            bead_fraction: p.bead_fraction,
+            phase: p.phase,
+            newton_iterations: 0,
+            residual: 0.0,
+            profile: None,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn theory_model_keeps_its_state_across_a_bad_command() {
+        let mut model: Box<dyn RigModel> = Box::new(TheoryModel::new(10.0).unwrap());
+        let first = model.step(1.0).unwrap();
+        assert_eq!(first.phase, Phase::Separated);
+        assert!(model.step(f64::NAN).is_err());
+        assert!(model.step(-2.0).is_err());
+        assert_eq!(model.stretch(), 1.0);
+        assert_eq!(model.step(1.0).unwrap(), first);
+        assert_eq!(model.name(), "theory");
+    }
+}
