@@ -1,6 +1,7 @@
 //! Command-line definitions (clap) and dispatch.
 
 mod bench;
+mod ros;
 mod theory;
 
 use std::path::PathBuf;
@@ -34,6 +35,15 @@ pub enum Command {
         #[command(subcommand)]
         target: bench::BenchCommand,
     },
+    /// The ROS 2 solver node: answers each /rig/stretch_command with one quasi-static step.
+    Solver(ros::SolverCommandArgs),
+    /// The ROS 2 rig node: runs a stretch protocol against a solver, prints the answers as CSV.
+    Rig(ros::RigCommandArgs),
+    /// Both nodes in this process (one DDS participant each): Gamma = 10, theory, a cycle from
+    /// lambda_min to 5 and back by default; prints the answers as CSV.
+    Run(ros::SceneArgs),
+    /// The solver and the rig as two child processes, stopped cleanly on Ctrl-C / SIGTERM.
+    Launch(ros::SceneArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -58,6 +68,8 @@ pub enum CliError {
     Plot(#[from] stretch_rig::plot::PlotError),
     #[error("cannot write output: {0}")]
     Output(#[from] std::io::Error),
+    #[error("{0}")]
+    Ros(String),
 }
 
 impl CliError {
@@ -80,6 +92,10 @@ pub fn run(args: Args) -> Result<(), CliError> {
             Ok(())
         }
         Command::Bench { target } => bench::run(&target),
+        Command::Solver(args) => ros::run_solver_command(&args),
+        Command::Rig(args) => ros::run_rig_command(&args),
+        Command::Run(args) => ros::run_scene_command(&args),
+        Command::Launch(args) => ros::run_launch_command(&args),
     }
 }
 

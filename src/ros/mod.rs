@@ -1,0 +1,213 @@
+//! The ROS 2 graph of the rig (on ros2-client / RustDDS): a rig node that runs a stretch
+//! protocol and a solver node that answers each command with one quasi-static step of a
+//! [`RigModel`](crate::physics::model::RigModel). The physics knows nothing of this module.
+//!
+//! Topics (relative to the nodes' namespace, `/rig` by default):
+//!
+//! | topic             | type                        | direction      | QoS                       |
+//! |-------------------|-----------------------------|----------------|---------------------------|
+//! | `stretch_command` | `stretch_rig/StretchCommand` | rig -> solver  | reliable, KeepLast(1000)  |
+//! | `state`           | `stretch_rig/RigState`       | solver -> rig  | reliable, KeepLast(1000)  |
+//! | `profile`         | `stretch_rig/CylinderProfile`| solver ->      | reliable, KeepLast(10)    |
+//! | `tension`         | `std_msgs/Float64`           | solver ->      | reliable, KeepLast(100)   |
+//! | `amplitude`       | `std_msgs/Float64`           | solver ->      | reliable, KeepLast(100)   |
+
+pub mod context;
+pub mod msgs;
+pub mod protocol;
+pub mod rig;
+pub mod solver;
+
+use std::fmt::Debug;
+use std::time::Duration;
+
+use ros2_client::Context;
+use ros2_client::{
+    MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
+    qos::{Durability, History, WhenFull},
+};
+
+pub use context::{ParticipantOptions, make_context};
+use msgs::RosMessage;
+
+/// Default namespace of both nodes (so the topics are `/rig/...`).
+pub const DEFAULT_NAMESPACE: &str = "/rig";
+pub const DEFAULT_RIG_NODE: &str = "rig";
+pub const DEFAULT_SOLVER_NODE: &str = "solver";
+
+pub const TOPIC_STRETCH_COMMAND: &str = "stretch_command";
+pub const TOPIC_STATE: &str = "state";
+pub const TOPIC_PROFILE: &str = "profile";
+pub const TOPIC_TENSION: &str = "tension";
+pub const TOPIC_AMPLITUDE: &str = "amplitude";
+
+/// History depth of commands and states: the quasi-static rig has one command in flight, but
+/// the benchmark and scripted peers send bursts; a reliable writer drops unacknowledged samples
+/// once its history is full, so the depth bounds the burst that cannot be lost.
+pub const COMMAND_STATE_DEPTH: usize = 1000;
+/// Depth of the plotting topics (`tension`, `amplitude`): a slow plotter may lose old values.
+pub const SCALAR_DEPTH: usize = 100;
+/// Depth of `profile` (large arrays; only the latest shapes matter).
+pub const PROFILE_DEPTH: usize = 10;
+
+/// Why a node could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum RosError {
+    /// Bad configuration (names, environment, arguments): the user's to fix.
+    #[error("{0}")]
+    Config(String),
+    #[error("{what}: {detail}")]
+    Dds { what: String, detail: String },
+    #[error(
+        "no solver on {topic} within {seconds} s (domain {domain_id}); start `stretch-rig solver` \
+         with the same ROS_DOMAIN_ID, namespace and discovery range"
+    )]
+    NoSolver { topic: String, seconds: f64, domain_id: u16 },
+    #[error("the solver did not answer command seq {seq} (stretch {stretch}) within {seconds} s")]
+    AnswerTimeout { seq: u64, stretch: f64, seconds: f64 },
+    #[error("interrupted after {answered} of {total} commands")]
+    Interrupted { answered: usize, total: usize },
+    #[error("the async runtime failed: {0}")]
+    Runtime(String),
+}
+
+impl RosError {
+    pub fn dds(what: &str, error: impl Debug) -> Self {
+        Self::Dds { what: what.to_owned(), detail: format!("{error:?}") }
+    }
+}
+
+/// A node's name and namespace (ROS rules: namespace `/a/b`, name `[A-Za-z_][A-Za-z0-9_]*`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeIdentity {
+    pub namespace: String,
+    pub name: String,
+}
+
+impl NodeIdentity {
+    pub fn new(namespace: &str, name: &str) -> Self {
+        Self { namespace: namespace.to_owned(), name: name.to_owned() }
+    }
+
+    pub fn node_name(&self) -> Result<NodeName, RosError> {
+        NodeName::new(&self.namespace, &self.name).map_err(|e| {
+            RosError::Config(format!(
+                "invalid node name '{}' in namespace '{}': {e:?} (the namespace starts with '/', \
+                 the name is letters, digits and single underscores)",
+                self.name, self.namespace
+            ))
+        })
+    }
+
+    /// The absolute name of a topic relative to this node's namespace.
+    pub fn topic_path(&self, topic: &str) -> String {
+        if self.namespace == "/" { format!("/{topic}") } else { format!("{}/{topic}", self.namespace) }
+    }
+}
+
+/// Reliable, volatile, KeepLast(depth): what the rig and solver use on every topic. Volatile,
+/// so any ROS subscriber (volatile or transient-local reader defaults) is compatible; writers
+/// block up to 1 s when the reader lags instead of dropping a command.
+pub fn reliable_qos(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_secs(1)))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// A node with lean options: no rosout, no parameter services (neither is used, and each
+/// parameter service is six more DDS endpoints to discover).
+pub fn create_node(context: &Context, identity: &NodeIdentity) -> Result<Node, RosError> {
+    context
+        .new_node(
+            identity.node_name()?,
+            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
+        )
+        .map_err(|e| RosError::dds("creating the node", e))
+}
+
+fn topic<M: RosMessage>(
+    node: &mut Node,
+    name: &str,
+    qos: &QosProfile,
+) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+    let name = Name::new("", name).map_err(|e| RosError::Config(format!("bad topic name {name}: {e:?}")))?;
+    node.create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
+        .map_err(|e| RosError::dds("creating a topic", e))
+}
+
+/// A reliable publisher of `M` on the topic `name` (relative to the node's namespace).
+pub fn publisher<M: RosMessage>(node: &mut Node, name: &str, depth: usize) -> Result<Publisher<M>, RosError> {
+    let qos = reliable_qos(depth);
+    let topic = topic::<M>(node, name, &qos)?;
+    node.create_publisher(&topic, Some(qos)).map_err(|e| RosError::dds("creating a publisher", e))
+}
+
+/// A reliable subscription to `M` on the topic `name` (relative to the node's namespace).
+pub fn subscription<M: RosMessage>(
+    node: &mut Node,
+    name: &str,
+    depth: usize,
+) -> Result<Subscription<M>, RosError> {
+    let qos = reliable_qos(depth);
+    let topic = topic::<M>(node, name, &qos)?;
+    node.create_subscription(&topic, Some(qos)).map_err(|e| RosError::dds("creating a subscription", e))
+}
+
+/// A node with its spinner running on the current tokio runtime. The spinner keeps the
+/// match counts that `wait_for_subscription` and friends read, so it starts with the node.
+pub struct SpinningNode {
+    pub node: Node,
+    spinner: tokio::task::JoinHandle<()>,
+}
+
+impl SpinningNode {
+    pub fn start(context: &Context, identity: &NodeIdentity) -> Result<Self, RosError> {
+        let mut node = create_node(context, identity)?;
+        let spinner = node.spinner().map_err(|e| RosError::dds("starting the spinner", e))?;
+        let spinner = tokio::spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                eprintln!("ros: the spinner failed: {e:?}");
+            }
+        });
+        Ok(Self { node, spinner })
+    }
+
+    /// The clean shutdown: stop the spinner and wait for it, then drop the node's publishers and
+    /// subscriptions (`drop_entities`), then the node. The caller drops the context after this;
+    /// in that order peers are told the node left and RustDDS reports no errors.
+    pub async fn stop(self, drop_entities: impl FnOnce()) {
+        self.node.stop_spinner();
+        if tokio::time::timeout(Duration::from_secs(5), self.spinner).await.is_err() {
+            eprintln!("ros: the spinner did not stop within 5 s");
+        }
+        drop_entities();
+        drop(self.node);
+    }
+}
+
+/// Resolves on SIGINT (Ctrl-C) or SIGTERM, so a node can shut down cleanly: a killed
+/// participant is not seen as gone by its peers until their lease runs out.
+pub async fn termination_signal() {
+    use tokio::signal::unix::{SignalKind, signal};
+    match (signal(SignalKind::interrupt()), signal(SignalKind::terminate())) {
+        (Ok(mut interrupt), Ok(mut terminate)) => {
+            tokio::select! {
+                _ = interrupt.recv() => {}
+                _ = terminate.recv() => {}
+            }
+        }
+        _ => {
+            let _ = tokio::signal::ctrl_c().await;
+        }
+    }
+}
+
+/// The runtime the nodes run on. Current-thread: RustDDS does its I/O on its own threads, and
+/// one executor thread keeps the command -> state path free of cross-thread task hand-offs.
+pub fn runtime() -> Result<tokio::runtime::Runtime, RosError> {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| RosError::Runtime(e.to_string()))
+}

@@ -1,0 +1,338 @@
+//! Rust mirrors of the interface package `msg/` (package `stretch_rig`) and of the two standard
+//! messages the graph uses. CDR is positional (no field names on the wire), so every struct
+//! lists the fields of its .msg in the same order with the same types; the .msg text itself is
+//! embedded so recorders can write it as the MCAP `ros2msg` schema.
+
+use byteorder::LittleEndian;
+use ros2_client::dds::rustdds::cdr_encoding;
+use serde::{Deserialize, Serialize, de::DeserializeOwned};
+
+use crate::physics::hysteresis::Phase;
+use crate::physics::model::{AxialProfile, StepAnswer};
+
+/// builtin_interfaces/msg/Time (wire form `int32 sec, uint32 nanosec`).
+pub use ros2_client::builtin_interfaces::Time;
+
+/// A ROS 2 message type: its package/name and its full `ros2msg` definition.
+pub trait RosMessage: Serialize + DeserializeOwned + Clone + Send + 'static {
+    const PACKAGE: &'static str;
+    const NAME: &'static str;
+    /// The .msg text of this type alone.
+    const DEFINITION: &'static str;
+
+    /// `pkg/msg/Name`, as in `ros2 topic info` and MCAP schema names.
+    fn type_name() -> String {
+        format!("{}/msg/{}", Self::PACKAGE, Self::NAME)
+    }
+
+    /// The MCAP `ros2msg` schema: this definition, then each dependency after a line of 80 `=`
+    /// and `MSG: pkg/msg/Type` (the ROS 2 message definition encoding).
+    fn schema() -> String {
+        let mut text = Self::DEFINITION.to_owned();
+        if Self::DEFINITION.contains("std_msgs/Header") {
+            for (name, definition) in
+                [("std_msgs/msg/Header", HEADER_MSG), ("builtin_interfaces/msg/Time", TIME_MSG)]
+            {
+                text.push_str(&"=".repeat(80));
+                text.push_str("\nMSG: ");
+                text.push_str(name);
+                text.push('\n');
+                text.push_str(definition);
+            }
+        }
+        text
+    }
+}
+
+/// std_msgs/msg/Header (its definition, without the upstream comments).
+pub const HEADER_MSG: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
+/// builtin_interfaces/msg/Time.
+pub const TIME_MSG: &str = "int32 sec\nuint32 nanosec\n";
+/// std_msgs/msg/Float64.
+pub const FLOAT64_MSG: &str = "float64 data\n";
+
+/// std_msgs/msg/Header
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+impl Header {
+    /// Stamped with the current wall-clock time, no frame.
+    pub fn now() -> Self {
+        Self { stamp: Time::now(), frame_id: String::new() }
+    }
+}
+
+/// std_msgs/msg/Float64: `/rig/tension` and `/rig/amplitude`, so any ROS tool can plot them.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct Float64 {
+    pub data: f64,
+}
+
+impl RosMessage for Float64 {
+    const PACKAGE: &'static str = "std_msgs";
+    const NAME: &'static str = "Float64";
+    const DEFINITION: &'static str = FLOAT64_MSG;
+}
+
+/// stretch_rig/msg/StretchCommand: one quasi-static step for the solver.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct StretchCommand {
+    pub header: Header,
+    pub seq: u64,
+    pub stretch: f64,
+    pub has_rate: bool,
+    pub rate: f64,
+}
+
+impl RosMessage for StretchCommand {
+    const PACKAGE: &'static str = "stretch_rig";
+    const NAME: &'static str = "StretchCommand";
+    const DEFINITION: &'static str = include_str!("../../msg/msg/StretchCommand.msg");
+}
+
+impl StretchCommand {
+    /// A quasi-static command (no rate), stamped now.
+    pub fn quasi_static(seq: u64, stretch: f64) -> Self {
+        Self { header: Header::now(), seq, stretch, has_rate: false, rate: 0.0 }
+    }
+}
+
+/// stretch_rig/msg/RigState: the solver's answer to one command, or its error report.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct RigState {
+    pub header: Header,
+    pub seq: u64,
+    pub stretch: f64,
+    pub gamma: f64,
+    pub tension: f64,
+    pub amplitude: f64,
+    pub bead_fraction: f64,
+    pub phase: u8,
+    pub model: String,
+    pub solve_time: f64,
+    pub newton_iterations: u32,
+    pub residual: f64,
+    pub error_vs_theory: f64,
+    pub error: String,
+}
+
+impl RosMessage for RigState {
+    const PACKAGE: &'static str = "stretch_rig";
+    const NAME: &'static str = "RigState";
+    const DEFINITION: &'static str = include_str!("../../msg/msg/RigState.msg");
+}
+
+impl RigState {
+    // The .msg constants are not on the wire; these mirror them.
+    pub const PHASE_HOMOGENEOUS: u8 = 0;
+    pub const PHASE_SEPARATED: u8 = 1;
+    pub const PHASE_ERROR: u8 = 255;
+
+    /// The state reporting a model's answer to command `seq`.
+    pub fn from_answer(
+        seq: u64,
+        answer: &StepAnswer,
+        gamma: f64,
+        model: &str,
+        solve_time: f64,
+        error_vs_theory: f64,
+    ) -> Self {
+        Self {
+            header: Header::now(),
+            seq,
+            stretch: answer.stretch,
+            gamma,
+            tension: answer.tension,
+            amplitude: answer.amplitude,
+            bead_fraction: answer.bead_fraction,
+            phase: phase_code(answer.phase),
+            model: model.to_owned(),
+            solve_time,
+            newton_iterations: answer.newton_iterations,
+            residual: answer.residual,
+            error_vs_theory,
+            error: String::new(),
+        }
+    }
+
+    /// The report for a rejected command: measured quantities are NaN (nothing was measured),
+    /// `stretch` is the stretch that was asked for.
+    pub fn rejection(seq: u64, stretch: f64, gamma: f64, model: &str, error: String) -> Self {
+        Self {
+            header: Header::now(),
+            seq,
+            stretch,
+            gamma,
+            tension: f64::NAN,
+            amplitude: f64::NAN,
+            bead_fraction: f64::NAN,
+            phase: Self::PHASE_ERROR,
+            model: model.to_owned(),
+            solve_time: 0.0,
+            newton_iterations: 0,
+            residual: f64::NAN,
+            error_vs_theory: f64::NAN,
+            error,
+        }
+    }
+
+    pub fn is_error(&self) -> bool {
+        self.phase == Self::PHASE_ERROR
+    }
+
+    /// `homogeneous`, `separated`, `error` (or the number for a code this build does not know).
+    pub fn phase_name(&self) -> String {
+        match self.phase {
+            Self::PHASE_HOMOGENEOUS => Phase::Homogeneous.as_str().to_owned(),
+            Self::PHASE_SEPARATED => Phase::Separated.as_str().to_owned(),
+            Self::PHASE_ERROR => "error".to_owned(),
+            other => other.to_string(),
+        }
+    }
+}
+
+/// The RigState code of a phase.
+pub fn phase_code(phase: Phase) -> u8 {
+    match phase {
+        Phase::Homogeneous => RigState::PHASE_HOMOGENEOUS,
+        Phase::Separated => RigState::PHASE_SEPARATED,
+    }
+}
+
+/// stretch_rig/msg/CylinderProfile: the deformed shape after one step.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct CylinderProfile {
+    pub header: Header,
+    pub seq: u64,
+    pub z: Vec<f64>,
+    pub radius: Vec<f64>,
+    pub stretch: Vec<f64>,
+    pub pressure: Vec<f64>,
+}
+
+impl RosMessage for CylinderProfile {
+    const PACKAGE: &'static str = "stretch_rig";
+    const NAME: &'static str = "CylinderProfile";
+    const DEFINITION: &'static str = include_str!("../../msg/msg/CylinderProfile.msg");
+}
+
+impl CylinderProfile {
+    pub fn from_profile(seq: u64, profile: &AxialProfile) -> Self {
+        Self {
+            header: Header::now(),
+            seq,
+            z: profile.z.clone(),
+            radius: profile.radius.clone(),
+            stretch: profile.stretch.clone(),
+            pressure: profile.pressure.clone(),
+        }
+    }
+}
+
+/// The RTPS encapsulation header of little-endian plain CDR (what ROS 2 sends and MCAP stores).
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// Why bytes could not be turned into a message.
+#[derive(Debug, thiserror::Error)]
+pub enum CdrError {
+    #[error("CDR payload shorter than its 4-byte encapsulation header")]
+    Short,
+    #[error("unsupported CDR encapsulation {0:02x?} (only little-endian plain CDR)")]
+    Encapsulation([u8; 4]),
+    #[error("CDR encoding failed: {0}")]
+    Codec(String),
+}
+
+/// A message as a serialized payload: encapsulation header + little-endian CDR body.
+pub fn to_cdr<M: Serialize>(message: &M) -> Result<Vec<u8>, CdrError> {
+    let body =
+        cdr_encoding::to_vec::<_, LittleEndian>(message).map_err(|e| CdrError::Codec(e.to_string()))?;
+    let mut bytes = Vec::with_capacity(CDR_LE_HEADER.len() + body.len());
+    bytes.extend_from_slice(&CDR_LE_HEADER);
+    bytes.extend_from_slice(&body);
+    Ok(bytes)
+}
+
+/// The inverse of [`to_cdr`] (the option bytes of the header are ignored, as DDS does).
+pub fn from_cdr<M: DeserializeOwned>(bytes: &[u8]) -> Result<M, CdrError> {
+    let header: [u8; 4] = bytes.get(..4).ok_or(CdrError::Short)?.try_into().map_err(|_| CdrError::Short)?;
+    if header[..2] != CDR_LE_HEADER[..2] {
+        return Err(CdrError::Encapsulation(header));
+    }
+    let (message, _) = cdr_encoding::from_bytes::<M, LittleEndian>(&bytes[4..])
+        .map_err(|e| CdrError::Codec(e.to_string()))?;
+    Ok(message)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_command() -> StretchCommand {
+        StretchCommand {
+            header: Header { stamp: Time::new(12, 34), frame_id: "rig".into() },
+            seq: 7,
+            stretch: 1.25,
+            has_rate: true,
+            rate: 0.5,
+        }
+    }
+
+    #[test]
+    fn stretch_command_cdr_layout_is_the_positional_ros2_one() {
+        let bytes = to_cdr(&sample_command()).unwrap();
+        let mut expected = vec![0, 1, 0, 0];
+        expected.extend(12i32.to_le_bytes()); // stamp.sec
+        expected.extend(34u32.to_le_bytes()); // stamp.nanosec
+        expected.extend(4u32.to_le_bytes()); // frame_id length, including the NUL
+        expected.extend(b"rig\0");
+        expected.extend(7u64.to_le_bytes()); // seq, at offset 16 (8-aligned)
+        expected.extend(1.25f64.to_le_bytes());
+        expected.push(1); // has_rate
+        expected.extend([0; 7]); // padding to the 8-aligned rate
+        expected.extend(0.5f64.to_le_bytes());
+        assert_eq!(bytes, expected);
+        assert_eq!(from_cdr::<StretchCommand>(&bytes).unwrap(), sample_command());
+    }
+
+    #[test]
+    fn float64_is_a_bare_double() {
+        assert_eq!(to_cdr(&Float64 { data: 100.0 }).unwrap(), [0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0x59, 0x40]);
+    }
+
+    #[test]
+    fn every_message_round_trips() {
+        let state = RigState::rejection(3, -1.0, 10.0, "theory", "bad".into());
+        let back: RigState = from_cdr(&to_cdr(&state).unwrap()).unwrap();
+        assert_eq!(back.error, "bad");
+        assert!(back.tension.is_nan() && back.is_error());
+        let profile = CylinderProfile {
+            header: Header::now(),
+            seq: 1,
+            z: vec![0.0, 1.0],
+            radius: vec![1.0, 0.9],
+            stretch: vec![1.0, 1.2],
+            pressure: vec![],
+        };
+        assert_eq!(from_cdr::<CylinderProfile>(&to_cdr(&profile).unwrap()).unwrap(), profile);
+        assert!(matches!(from_cdr::<Float64>(&[0, 1]), Err(CdrError::Short)));
+        assert!(matches!(
+            from_cdr::<Float64>(&[0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]),
+            Err(CdrError::Encapsulation(_))
+        ));
+    }
+
+    #[test]
+    fn schemas_embed_the_msg_files_and_their_dependencies() {
+        assert!(StretchCommand::DEFINITION.contains("float64 stretch"));
+        assert!(RigState::DEFINITION.contains("uint8 PHASE_ERROR = 255"));
+        let schema = CylinderProfile::schema();
+        assert!(schema.contains(&format!("{}\nMSG: std_msgs/msg/Header\n", "=".repeat(80))));
+        assert!(schema.ends_with("MSG: builtin_interfaces/msg/Time\nint32 sec\nuint32 nanosec\n"));
+        assert_eq!(Float64::schema(), "float64 data\n");
+        assert_eq!(RigState::type_name(), "stretch_rig/msg/RigState");
+    }
+}

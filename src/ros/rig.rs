@@ -1,0 +1,141 @@
+//! The rig node: sends a protocol's stretch commands and collects the solver's answers.
+//! Quasi-static by default: each command waits for the `RigState` answering it.
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use futures::StreamExt;
+use ros2_client::{Context, Publisher};
+use tokio::sync::watch;
+
+use super::msgs::{RigState, StretchCommand};
+use super::{
+    COMMAND_STATE_DEPTH, NodeIdentity, RosError, SpinningNode, TOPIC_STATE, TOPIC_STRETCH_COMMAND, publisher,
+    subscription,
+};
+
+/// How the rig waits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigOptions {
+    /// How long to wait for the solver to be discovered.
+    pub discovery_timeout: Duration,
+    /// Extra wait after both directions matched: RustDDS can report a match before the remote
+    /// reader accepts samples, and a volatile sample sent then is lost (a late-joiner effect).
+    pub settle: Duration,
+    /// How long to wait for each answer.
+    pub answer_timeout: Duration,
+    /// Commands in flight: 1 is the quasi-static protocol; more pipelines (benchmarks). At most
+    /// [`COMMAND_STATE_DEPTH`], so no reliable sample is overwritten before it is acknowledged.
+    pub window: usize,
+}
+
+impl Default for RigOptions {
+    fn default() -> Self {
+        Self {
+            discovery_timeout: Duration::from_secs(15),
+            settle: Duration::from_secs(1),
+            answer_timeout: Duration::from_secs(10),
+            window: 1,
+        }
+    }
+}
+
+/// One answered command.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Answer {
+    /// The stretch the rig asked for.
+    pub commanded: f64,
+    pub state: RigState,
+    /// Command sent -> state received, on the rig's clock.
+    pub round_trip: Duration,
+}
+
+/// Runs `stretches` through the solver; `on_answer` sees each answer as it arrives. Stops with
+/// [`RosError::Interrupted`] when `shutdown` becomes true.
+pub async fn run_rig(
+    context: &Context,
+    identity: &NodeIdentity,
+    stretches: &[f64],
+    options: &RigOptions,
+    mut shutdown: watch::Receiver<bool>,
+    mut on_answer: impl FnMut(&Answer),
+) -> Result<Vec<Answer>, RosError> {
+    let window = options.window.clamp(1, COMMAND_STATE_DEPTH);
+    let mut node = SpinningNode::start(context, identity)?;
+    let commands: Publisher<StretchCommand> =
+        publisher(&mut node.node, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH)?;
+    let states = subscription::<RigState>(&mut node.node, TOPIC_STATE, COMMAND_STATE_DEPTH)?;
+    let outcome = async {
+        let matched = async {
+            commands.wait_for_subscription(&node.node).await;
+            states.wait_for_publisher(&node.node).await;
+        };
+        tokio::select! {
+            _ = shutdown.wait_for(|stop| *stop) => {
+                return Err(RosError::Interrupted { answered: 0, total: stretches.len() });
+            }
+            found = tokio::time::timeout(options.discovery_timeout, matched) => if found.is_err() {
+                return Err(RosError::NoSolver {
+                    topic: identity.topic_path(TOPIC_STRETCH_COMMAND),
+                    seconds: options.discovery_timeout.as_secs_f64(),
+                    domain_id: context.domain_id(),
+                });
+            },
+        }
+        tokio::time::sleep(options.settle).await;
+
+        let mut stream = Box::pin(states.async_stream());
+        let mut answers = Vec::with_capacity(stretches.len());
+        let mut in_flight: HashMap<u64, (f64, Instant)> = HashMap::with_capacity(window);
+        let mut next = 0usize;
+        while answers.len() < stretches.len() {
+            while in_flight.len() < window && next < stretches.len() {
+                let seq = next as u64 + 1;
+                let stretch = stretches[next];
+                let sent = Instant::now();
+                commands
+                    .async_publish(StretchCommand::quasi_static(seq, stretch))
+                    .await
+                    .map_err(|e| RosError::dds("publishing a stretch command", e))?;
+                in_flight.insert(seq, (stretch, sent));
+                next += 1;
+            }
+            let oldest = in_flight
+                .iter()
+                .min_by_key(|(seq, _)| **seq)
+                .map(|(&seq, &(stretch, sent))| (seq, stretch, sent));
+            let Some((oldest_seq, oldest_stretch, oldest_sent)) = oldest else { break };
+            let deadline = tokio::time::Instant::from_std(oldest_sent + options.answer_timeout);
+            let item = tokio::select! {
+                _ = shutdown.wait_for(|stop| *stop) => {
+                    return Err(RosError::Interrupted { answered: answers.len(), total: stretches.len() });
+                }
+                _ = tokio::time::sleep_until(deadline) => {
+                    return Err(RosError::AnswerTimeout {
+                        seq: oldest_seq,
+                        stretch: oldest_stretch,
+                        seconds: options.answer_timeout.as_secs_f64(),
+                    });
+                }
+                item = stream.next() => item,
+            };
+            let received = Instant::now();
+            match item {
+                Some(Ok((state, _info))) => {
+                    // States for other rigs' (or earlier runs') commands are not ours.
+                    if let Some((commanded, sent)) = in_flight.remove(&state.seq) {
+                        let answer = Answer { commanded, state, round_trip: received - sent };
+                        on_answer(&answer);
+                        answers.push(answer);
+                    }
+                }
+                Some(Err(e)) => eprintln!("rig: dropped an unreadable state: {e:?}"),
+                None => return Err(RosError::dds("reading states", "the subscription stream ended")),
+            }
+        }
+        Ok(answers)
+    }
+    .await;
+    node.stop(move || drop((commands, states))).await;
+    outcome
+}

@@ -1,0 +1,202 @@
+//! The solver node: answers each `StretchCommand` with one quasi-static step of its model and
+//! publishes the `RigState` (plus `tension`, `amplitude` and, for models that resolve the
+//! shape, `profile`). It talks to `dyn RigModel` only, so a new fidelity needs no change here.
+
+use std::time::Instant;
+
+use futures::StreamExt;
+use ros2_client::{Context, Publisher};
+use tokio::sync::watch;
+
+use crate::physics::model::{ModelError, RigModel, TheoryModel};
+use crate::physics::theory::check_stretch;
+
+use super::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
+use super::{
+    COMMAND_STATE_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
+    TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, publisher, subscription,
+};
+
+/// Default limit on one command's stretch change, as a factor either way. A quasi-static step
+/// of more than x10 is almost surely a units or typing error (a model with a tighter limit
+/// reports its own `JumpTooLarge`).
+pub const DEFAULT_MAX_JUMP_RATIO: f64 = 10.0;
+
+/// Floor of the tension scale in `error_vs_theory`, in `pi mu a^2`: the theory's tension is 0
+/// at the zero-tension stretch, where a relative difference means nothing.
+const TENSION_SCALE_FLOOR: f64 = 1e-12;
+
+/// The command handling of the solver, without DDS: validation, the model step, the answer.
+pub struct SolverCore {
+    model: Box<dyn RigModel>,
+    /// The infinite-cylinder theory fed the same accepted commands, for `error_vs_theory`.
+    reference: TheoryModel,
+    max_jump_ratio: f64,
+}
+
+impl SolverCore {
+    pub fn new(model: Box<dyn RigModel>, max_jump_ratio: f64) -> Result<Self, RosError> {
+        if !(max_jump_ratio.is_finite() && max_jump_ratio > 1.0) {
+            return Err(RosError::Config(format!(
+                "the maximum jump ratio must be finite and > 1, got {max_jump_ratio}"
+            )));
+        }
+        let reference = TheoryModel::new(model.gamma()).map_err(|e| RosError::Config(e.to_string()))?;
+        Ok(Self { model, reference, max_jump_ratio })
+    }
+
+    pub fn model(&self) -> &dyn RigModel {
+        self.model.as_ref()
+    }
+
+    /// The answer to one command: a state with the model's step, or a `PHASE_ERROR` state naming
+    /// what was wrong. A rejected command leaves the model's state as it was.
+    pub fn answer(&mut self, command: &StretchCommand) -> (RigState, Option<CylinderProfile>) {
+        let gamma = self.model.gamma();
+        let name = self.model.name();
+        let reject =
+            |error: String| (RigState::rejection(command.seq, command.stretch, gamma, name, error), None);
+        if let Err(e) = check_stretch(command.stretch) {
+            return reject(e.to_string());
+        }
+        if command.has_rate && !command.rate.is_finite() {
+            return reject(format!("stretch rate must be finite, got {}", command.rate));
+        }
+        let (from, to) = (self.model.stretch(), command.stretch);
+        let ratio = (to / from).max(from / to);
+        if ratio > self.max_jump_ratio {
+            return reject(format!(
+                "stretch jump {from} -> {to} is a factor {ratio:.3}, more than this solver takes in one \
+                 step (x{})",
+                self.max_jump_ratio
+            ));
+        }
+        // Models are quasi-static: a requested rate is accepted and not used.
+        let start = Instant::now();
+        let answer = match self.model.step(to) {
+            Ok(answer) => answer,
+            Err(
+                e @ (ModelError::Invalid(_)
+                | ModelError::JumpTooLarge { .. }
+                | ModelError::SolverFailed { .. }),
+            ) => {
+                return reject(e.to_string());
+            }
+        };
+        let solve_time = start.elapsed().as_secs_f64();
+        let error_vs_theory = match self.reference.step(to) {
+            Ok(theory) => (answer.tension - theory.tension) / theory.tension.abs().max(TENSION_SCALE_FLOOR),
+            Err(_) => f64::NAN,
+        };
+        let state = RigState::from_answer(command.seq, &answer, gamma, name, solve_time, error_vs_theory);
+        let profile = answer.profile.as_ref().map(|p| CylinderProfile::from_profile(command.seq, p));
+        (state, profile)
+    }
+}
+
+/// What a solver node did before it stopped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SolverReport {
+    pub answered: u64,
+    pub rejected: u64,
+}
+
+/// Runs the solver node on `context` until `shutdown` becomes true (or its sender is dropped).
+pub async fn run_solver(
+    context: &Context,
+    identity: &NodeIdentity,
+    mut core: SolverCore,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<SolverReport, RosError> {
+    let mut node = SpinningNode::start(context, identity)?;
+    let commands =
+        subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH)?;
+    let states: Publisher<RigState> = publisher(&mut node.node, TOPIC_STATE, COMMAND_STATE_DEPTH)?;
+    let tensions: Publisher<Float64> = publisher(&mut node.node, TOPIC_TENSION, SCALAR_DEPTH)?;
+    let amplitudes: Publisher<Float64> = publisher(&mut node.node, TOPIC_AMPLITUDE, SCALAR_DEPTH)?;
+    let profiles: Publisher<CylinderProfile> = publisher(&mut node.node, TOPIC_PROFILE, PROFILE_DEPTH)?;
+    let mut report = SolverReport::default();
+    {
+        let mut stream = Box::pin(commands.async_stream());
+        loop {
+            let command = tokio::select! {
+                _ = shutdown.wait_for(|stop| *stop) => break,
+                item = stream.next() => match item {
+                    Some(Ok((command, _info))) => command,
+                    Some(Err(e)) => {
+                        eprintln!("solver: dropped an unreadable command: {e:?}");
+                        continue;
+                    }
+                    None => break,
+                },
+            };
+            let (state, profile) = core.answer(&command);
+            if state.is_error() {
+                report.rejected += 1;
+                eprintln!("solver: rejected command seq {}: {}", state.seq, state.error);
+            } else {
+                report.answered += 1;
+            }
+            let (tension, amplitude, ok) = (state.tension, state.amplitude, !state.is_error());
+            // The state goes first: it is what the rig waits for.
+            if let Err(e) = states.async_publish(state).await {
+                eprintln!("solver: could not publish the state of seq {}: {e:?}", command.seq);
+            }
+            if ok {
+                let _ = tensions.async_publish(Float64 { data: tension }).await;
+                let _ = amplitudes.async_publish(Float64 { data: amplitude }).await;
+            }
+            if let Some(profile) = profile {
+                let _ = profiles.async_publish(profile).await;
+            }
+        }
+    }
+    node.stop(move || drop((commands, states, tensions, amplitudes, profiles))).await;
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn command(seq: u64, stretch: f64) -> StretchCommand {
+        StretchCommand::quasi_static(seq, stretch)
+    }
+
+    #[test]
+    fn bad_commands_get_error_states_and_the_solver_keeps_serving() {
+        let mut core =
+            SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        let (good, _) = core.answer(&command(1, 1.0));
+        assert_eq!(good.phase, RigState::PHASE_SEPARATED);
+        assert_eq!(good.error_vs_theory, 0.0);
+        assert_eq!(good.model, "theory");
+        for (seq, stretch, needle) in [
+            (2, f64::NAN, "finite"),
+            (3, 0.0, "> 0"),
+            (4, -1.0, "> 0"),
+            (5, f64::INFINITY, "finite"),
+            (6, 50.0, "jump"),
+        ] {
+            let (state, profile) = core.answer(&command(seq, stretch));
+            assert!(state.is_error(), "{stretch}");
+            assert_eq!(state.seq, seq);
+            assert!(state.error.contains(needle), "{}", state.error);
+            assert!(profile.is_none());
+        }
+        let mut with_bad_rate = command(7, 1.1);
+        with_bad_rate.has_rate = true;
+        with_bad_rate.rate = f64::NAN;
+        assert!(core.answer(&with_bad_rate).0.error.contains("rate"));
+        assert_eq!(core.model().stretch(), 1.0);
+        let (again, _) = core.answer(&command(8, 1.0));
+        assert_eq!((again.tension, again.phase, again.seq), (good.tension, good.phase, 8));
+    }
+
+    #[test]
+    fn the_jump_limit_is_checked() {
+        let model = || Box::new(TheoryModel::new(10.0).unwrap());
+        assert!(SolverCore::new(model(), 1.0).is_err());
+        assert!(SolverCore::new(model(), f64::NAN).is_err());
+    }
+}

@@ -1,0 +1,227 @@
+//! The rig and solver nodes over DDS (loopback only): in one process through the library, and
+//! as processes through the command line. Each test uses its own ROS domain.
+
+mod common;
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use stretch_rig::physics::model::{RigModel, TheoryModel};
+use stretch_rig::ros::msgs::RigState;
+use stretch_rig::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
+use stretch_rig::ros::rig::{Answer, RigOptions, run_rig};
+use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, SolverCore, run_solver};
+use stretch_rig::ros::{NodeIdentity, ParticipantOptions, RosError, make_context, runtime};
+use tokio::sync::watch;
+
+const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
+
+fn loopback(domain_id: u16) -> ParticipantOptions {
+    ParticipantOptions { domain_id, localhost_only: true }
+}
+
+fn fast_options() -> RigOptions {
+    RigOptions {
+        discovery_timeout: Duration::from_secs(20),
+        settle: Duration::from_millis(500),
+        ..RigOptions::default()
+    }
+}
+
+/// Runs the solver and the rig in one process, each with its own participant.
+fn run_scene(domain_id: u16, stretches: &[f64], options: &RigOptions) -> Result<Vec<Answer>, RosError> {
+    common::require_loopback_only_network();
+    let rt = runtime().unwrap();
+    rt.block_on(async {
+        let solver_context = make_context(loopback(domain_id))?;
+        let rig_context = make_context(loopback(domain_id))?;
+        let core = SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO)?;
+        let (stop, stopped) = watch::channel(false);
+        let (_never, no_interrupt) = watch::channel(false);
+        let solver_identity = NodeIdentity::new("/rig", "solver");
+        let solver = run_solver(&solver_context, &solver_identity, core, stopped);
+        let rig = async {
+            let answers = run_rig(
+                &rig_context,
+                &NodeIdentity::new("/rig", "rig"),
+                stretches,
+                options,
+                no_interrupt,
+                |_| {},
+            )
+            .await;
+            stop.send(true).unwrap();
+            answers
+        };
+        let (answers, report) = tokio::join!(rig, solver);
+        report?;
+        answers
+    })
+}
+
+#[test]
+fn rig_and_solver_reproduce_the_theory_hysteresis_cycle_over_dds() {
+    let stretches = parse_protocol(DEFAULT_PROTOCOL, 10.0).unwrap();
+    let answers = run_scene(21, &stretches, &fast_options()).unwrap();
+    assert_eq!(answers.len(), stretches.len());
+    let mut theory = TheoryModel::new(10.0).unwrap();
+    let mut separated = 0;
+    for (i, (answer, &stretch)) in answers.iter().zip(&stretches).enumerate() {
+        let expected = theory.step(stretch).unwrap();
+        let state = &answer.state;
+        assert_eq!(state.seq, i as u64 + 1);
+        assert_eq!((state.stretch, answer.commanded), (stretch, stretch));
+        assert_eq!(state.tension, expected.tension, "seq {}", state.seq);
+        assert_eq!(state.amplitude, expected.amplitude);
+        assert_eq!(state.bead_fraction, expected.bead_fraction);
+        assert_eq!(state.model, "theory");
+        assert_eq!(state.gamma, 10.0);
+        assert!(state.error.is_empty());
+        separated += usize::from(state.phase == RigState::PHASE_SEPARATED);
+    }
+    // The loop: separated on part of the way up and part of the way down.
+    assert!(separated > 10 && separated < stretches.len() - 10, "{separated}");
+}
+
+#[test]
+fn the_solver_rejects_bad_commands_with_error_states_and_keeps_serving() {
+    let stretches = [1.0, f64::NAN, -1.0, 0.0, 1000.0, 1.5];
+    let answers = run_scene(22, &stretches, &fast_options()).unwrap();
+    assert_eq!(answers.len(), 6);
+    for (answer, needle) in answers[1..5].iter().zip(["finite", "> 0", "> 0", "jump"]) {
+        assert_eq!(answer.state.phase, RigState::PHASE_ERROR);
+        assert!(answer.state.error.contains(needle), "{}", answer.state.error);
+    }
+    let last = &answers[5].state;
+    assert!(!last.is_error());
+    let mut theory = TheoryModel::new(10.0).unwrap();
+    theory.step(1.0).unwrap();
+    assert_eq!(last.tension, theory.step(1.5).unwrap().tension);
+}
+
+#[test]
+fn the_rig_reports_a_missing_solver() {
+    common::require_loopback_only_network();
+    let options = RigOptions { discovery_timeout: Duration::from_millis(1500), ..RigOptions::default() };
+    let rt = runtime().unwrap();
+    let result = rt.block_on(async {
+        let context = make_context(loopback(23))?;
+        let (_never, no_interrupt) = watch::channel(false);
+        run_rig(&context, &NodeIdentity::new("/rig", "rig"), &[1.0], &options, no_interrupt, |_| {}).await
+    });
+    let message = result.unwrap_err().to_string();
+    assert!(message.contains("no solver on /rig/stretch_command within 1.5 s (domain 23)"), "{message}");
+    assert!(message.contains("stretch-rig solver"), "{message}");
+}
+
+fn cli(domain_id: u16) -> Command {
+    common::require_loopback_only_network();
+    let mut command = Command::new(BIN);
+    command.env("ROS_DOMAIN_ID", domain_id.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+    command
+}
+
+#[test]
+fn cli_run_prints_the_default_cycle_as_csv() {
+    let output = cli(24).args(["run", "--settle", "0.3"]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert!(lines[0].starts_with("seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model"));
+    assert_eq!(lines.len(), 1 + parse_protocol(DEFAULT_PROTOCOL, 10.0).unwrap().len());
+    assert!(stdout.contains(",separated,theory,"));
+    assert!(stderr.contains("0 rejected"), "{stderr}");
+}
+
+#[test]
+fn cli_solver_and_rig_as_separate_processes() {
+    let solver = cli(25).args(["solver", "--gamma", "8"]).stderr(Stdio::piped()).spawn().unwrap();
+    let output = cli(25).args(["rig", "--protocol", "steps:1,1.2", "--protocol", "hold:1"]).output().unwrap();
+    // SIGTERM: the solver shuts down cleanly and says what it did.
+    unsafe_sigterm(solver.id());
+    let solver_out = solver.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert_eq!(stdout.lines().count(), 4, "{stdout}");
+    assert!(solver_out.status.success());
+    let solver_err = String::from_utf8_lossy(&solver_out.stderr);
+    assert!(solver_err.contains("stopped after 3 answers, 0 rejected"), "{solver_err}");
+}
+
+fn unsafe_sigterm(pid: u32) {
+    let status = Command::new("kill").args(["-TERM", &pid.to_string()]).status().unwrap();
+    assert!(status.success());
+}
+
+#[test]
+fn cli_rig_without_solver_fails_clearly() {
+    let output = cli(26).args(["rig", "--discovery-timeout", "1"]).output().unwrap();
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("no solver on /rig/stretch_command within 1 s"), "{stderr}");
+}
+
+#[test]
+fn cli_bad_ros_input_exits_2_without_panicking() {
+    for (env, args, needle) in [
+        (Some("abc"), vec!["solver"], "ROS_DOMAIN_ID must be an integer"),
+        (None, vec!["rig", "--protocol", "steps:1,-2"], "finite and > 0"),
+        (None, vec!["run", "--namespace", "rig"], "invalid node name"),
+        (None, vec!["solver", "--max-jump-ratio", "0.5"], "jump ratio"),
+        (None, vec!["launch", "--gamma", "nan"], "Gamma"),
+    ] {
+        let mut command = cli(27);
+        if let Some(value) = env {
+            command.env("ROS_DOMAIN_ID", value);
+        }
+        let output = command.args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
+
+#[test]
+fn cli_launch_runs_both_nodes_as_processes() {
+    let output = cli(28).args(["launch", "--protocol", "ramp:1:2:0.25", "--settle", "0.3"]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 6);
+    for pid in child_pids(&stderr) {
+        assert!(!std::path::Path::new(&format!("/proc/{pid}")).exists(), "pid {pid} is still running");
+    }
+}
+
+#[test]
+fn cli_launch_stops_both_children_on_sigterm() {
+    // A long hold, so the run is still going when it is stopped.
+    let mut launch = cli(29)
+        .args(["launch", "--protocol", "steps:1;hold:1000000", "--settle", "0.2"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = launch.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap());
+    std::thread::sleep(Duration::from_secs(3));
+    let started = Instant::now();
+    unsafe_sigterm(launch.id());
+    let status = launch.wait().unwrap();
+    let stderr = reader.join().unwrap();
+    assert!(started.elapsed() < Duration::from_secs(8), "stopping took {:?}", started.elapsed());
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    let pids = child_pids(&stderr);
+    assert_eq!(pids.len(), 2, "{stderr}");
+    for pid in pids {
+        assert!(!std::path::Path::new(&format!("/proc/{pid}")).exists(), "pid {pid} is still running");
+    }
+}
+
+/// The pids from `launch: solver pid A, rig pid B`.
+fn child_pids(stderr: &str) -> Vec<u32> {
+    let line = stderr.lines().find(|l| l.starts_with("launch: solver pid")).unwrap_or("");
+    line.split(|c: char| !c.is_ascii_digit()).filter_map(|t| t.parse().ok()).collect()
+}
