@@ -20,11 +20,23 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 7)]
         repeats: usize,
     },
+    /// The ROS 2 graph in this process (loopback only): command -> RigState round trip with the
+    /// theory model, one command in flight (targets p50 < 200 us, p99 < 1 ms), then the RigState
+    /// throughput with a window of commands in flight.
+    Ros {
+        /// Commands in the round-trip measurement.
+        #[arg(long, default_value_t = 10_000)]
+        count: usize,
+        /// Commands in flight for the throughput measurement.
+        #[arg(long, default_value_t = 100)]
+        window: usize,
+    },
 }
 
 pub fn run(command: &BenchCommand) -> Result<(), CliError> {
     match *command {
         BenchCommand::Theory { count, repeats } => bench_theory(count.max(2), repeats.max(1)),
+        BenchCommand::Ros { count, window } => return super::ros::bench_ros(count.max(1), window.max(1)),
     }
     Ok(())
 }

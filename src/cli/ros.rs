@@ -450,6 +450,79 @@ fn stop_children(children: &mut [&mut Child]) -> Vec<Option<ExitStatus>> {
         .collect()
 }
 
+/// `stretch-rig bench ros`: both nodes in this process on loopback, theory model at Gamma = 10.
+pub fn bench_ros(count: usize, window: usize) -> Result<(), CliError> {
+    let participant = ParticipantOptions { localhost_only: true, ..ParticipantOptions::from_env(true)? };
+    // Small steps inside (lambda_min, 3]: every command is accepted and cheap.
+    let stretches: Vec<f64> = (0..count).map(|i| 1.0 + (i % 200) as f64 * 0.01).collect();
+    let rt = runtime()?;
+    let measure = |window: usize| -> Result<(Vec<Answer>, Duration), CliError> {
+        let options = RigOptions { window, ..RigOptions::default() };
+        Ok(rt.block_on(async {
+            let solver_context = make_context(participant)?;
+            let rig_context = make_context(participant)?;
+            let core = SolverCore::new(
+                Box::new(TheoryModel::new(10.0).map_err(|e| RosError::Config(e.to_string()))?),
+                10.0,
+            )?;
+            let (stop, stopped) = watch::channel(false);
+            let (_interrupt, interrupted) = watch::channel(false);
+            let solver_identity = NodeIdentity::new(DEFAULT_NAMESPACE, DEFAULT_SOLVER_NODE);
+            let rig_identity = NodeIdentity::new(DEFAULT_NAMESPACE, DEFAULT_RIG_NODE);
+            let solver = run_solver(&solver_context, &solver_identity, core, stopped);
+            let rig = async {
+                let mut first: Option<std::time::Instant> = None;
+                let mut last = std::time::Instant::now();
+                let answers = run_rig(&rig_context, &rig_identity, &stretches, &options, interrupted, |_| {
+                    last = std::time::Instant::now();
+                    first.get_or_insert(last);
+                })
+                .await;
+                let _ = stop.send(true);
+                answers.map(|a| (a, last - first.unwrap_or(last)))
+            };
+            let (answers, report) = tokio::join!(rig, solver);
+            report?;
+            answers
+        })?)
+    };
+    println!("ROS 2 round trip (theory model, Gamma = 10, loopback, one participant per node)");
+    let (answers, _) = measure(1)?;
+    let us = |f: &dyn Fn(&Answer) -> f64| {
+        let mut values: Vec<f64> = answers.iter().map(f).collect();
+        values.sort_by(f64::total_cmp);
+        values
+    };
+    let trips = us(&|a| a.round_trip.as_secs_f64() * 1e6);
+    let transport = us(&|a| (a.round_trip.as_secs_f64() - a.state.solve_time) * 1e6);
+    let solves = us(&|a| a.state.solve_time * 1e6);
+    println!(
+        "{:<34} {:>10} {:>10} {:>10}",
+        format!("{count} commands, 1 in flight"),
+        "p50 [us]",
+        "p99 [us]",
+        "max [us]"
+    );
+    for (name, values) in [("round trip", &trips), ("round trip minus solve", &transport), ("solve", &solves)]
+    {
+        println!(
+            "{:<34} {:>10.1} {:>10.1} {:>10.1}",
+            name,
+            percentile(values, 50.0),
+            percentile(values, 99.0),
+            values.last().copied().unwrap_or(f64::NAN)
+        );
+    }
+    println!("target: round trip p50 < 200 us, p99 < 1000 us");
+    let (answers, elapsed) = measure(window)?;
+    let rate = (answers.len().saturating_sub(1)) as f64 / elapsed.as_secs_f64();
+    println!(
+        "RigState throughput, {window} commands in flight: {rate:.0} states/s ({} states)",
+        answers.len()
+    );
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
