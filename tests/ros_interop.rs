@@ -1,0 +1,270 @@
+//! Interop with real ROS 2 (rclpy on rmw_fastrtps_cpp, Kilted wheels from PyPI): an rclpy node
+//! drives the Rust solver through `/rig/stretch_command` (the custom message) and receives
+//! `/rig/tension` (std_msgs); and the Rust CDR bytes of every message match rclpy's encoder.
+//! Needs the venv of `tools/ros-python-env.sh` (`.ci/run` builds it); without it these tests
+//! fail and say how to build it.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+
+use stretch_rig::physics::model::{RigModel, TheoryModel};
+use stretch_rig::ros::msgs::{CylinderProfile, Float64, Header, RigState, StretchCommand, Time, to_cdr};
+
+const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `$ROS_VENV/setup.sh`, or `target/ros-venv/setup.sh`; a clear failure when it is missing.
+fn venv_setup() -> PathBuf {
+    let venv =
+        std::env::var_os("ROS_VENV").map(PathBuf::from).unwrap_or_else(|| repo().join("target/ros-venv"));
+    let setup = venv.join("setup.sh");
+    assert!(
+        setup.is_file(),
+        "the ROS 2 interop tests need the rclpy venv, and {} does not exist: build it with \
+         `tools/ros-python-env.sh {}` (about 35 s; .ci/run does this), or point ROS_VENV at one",
+        setup.display(),
+        venv.display()
+    );
+    setup
+}
+
+/// Runs `tools/ros_interop/peer.py ARGS` in the venv.
+fn peer(domain_id: u16, args: &[String]) -> Output {
+    let setup = venv_setup();
+    let script = repo().join("tools/ros_interop/peer.py");
+    Command::new("bash")
+        .arg("-c")
+        .arg(r#". "$1" && shift && exec timeout 90 python "$@""#)
+        .arg("peer")
+        .arg(setup)
+        .arg(script)
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain_id.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .output()
+        .expect("cannot run bash")
+}
+
+fn field<'a>(line: &'a str, key: &str) -> &'a str {
+    let start =
+        line.find(&format!("\"{key}\": ")).unwrap_or_else(|| panic!("no {key} in {line}")) + key.len() + 4;
+    let rest = &line[start..];
+    let end = if let Some(stripped) = rest.strip_prefix('"') {
+        stripped.find('"').unwrap() + 2
+    } else {
+        rest.find([',', '}']).unwrap()
+    };
+    rest[..end].trim_matches('"')
+}
+
+#[test]
+fn an_rclpy_node_drives_the_rust_solver_and_receives_its_tension() {
+    common::require_loopback_only_network();
+    venv_setup();
+    let domain_id = 41;
+    let mut solver = Command::new(BIN)
+        .args(["solver", "--gamma", "10"])
+        .env("ROS_DOMAIN_ID", domain_id.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stretches = ["1.0", "1.5", "nan", "3.0", "0.9"];
+    let mut args = vec!["drive".to_owned(), "/rig".to_owned()];
+    args.extend(stretches.iter().map(|s| s.to_string()));
+    let output = peer(domain_id, &args);
+    let _ = Command::new("kill").args(["-TERM", &solver.id().to_string()]).status();
+    let solver_status = solver.wait().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "rclpy peer failed:\n{stdout}\n{stderr}");
+    assert!(solver_status.success(), "the solver did not stop cleanly: {solver_status}");
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), stretches.len(), "{stdout}");
+    let mut theory = TheoryModel::new(10.0).unwrap();
+    for (i, (line, stretch)) in lines.iter().zip(stretches).enumerate() {
+        assert_eq!(field(line, "seq"), (i + 1).to_string());
+        if stretch == "nan" {
+            assert_eq!(field(line, "phase"), "255", "{line}");
+            assert!(field(line, "error").contains("finite"), "{line}");
+            assert_eq!(field(line, "tension_topic"), "null", "no /rig/tension for a rejected command");
+            continue;
+        }
+        let expected = theory.step(stretch.parse().unwrap()).unwrap().tension;
+        let via_state: f64 = field(line, "tension").parse().unwrap();
+        let via_topic: f64 = field(line, "tension_topic").parse().unwrap();
+        // JSON carries Python's shortest round-trip repr: exact.
+        assert_eq!(via_state, expected, "{line}");
+        assert_eq!(via_topic, expected, "{line}");
+        assert_eq!(field(line, "model"), "theory");
+    }
+}
+
+/// An encoder of our own for the test: CDR with positions of the alignment padding recorded,
+/// because rclpy leaves padding bytes uninitialised.
+#[derive(Default)]
+struct Layout {
+    bytes: Vec<u8>,
+    padding: Vec<bool>,
+}
+
+impl Layout {
+    fn align(&mut self, n: usize) {
+        while !self.bytes.len().is_multiple_of(n) {
+            self.bytes.push(0);
+            self.padding.push(true);
+        }
+    }
+    fn put(&mut self, align: usize, data: &[u8]) {
+        self.align(align);
+        self.bytes.extend_from_slice(data);
+        self.padding.extend(std::iter::repeat_n(false, data.len()));
+    }
+    fn string(&mut self, s: &str) {
+        self.put(4, &(s.len() as u32 + 1).to_le_bytes());
+        self.put(1, s.as_bytes());
+        self.put(1, &[0]);
+    }
+    fn header(&mut self, h: &Header) {
+        let nanos = h.stamp.to_nanos();
+        self.put(4, &(nanos.div_euclid(1_000_000_000) as i32).to_le_bytes());
+        self.put(4, &(nanos.rem_euclid(1_000_000_000) as u32).to_le_bytes());
+        self.string(&h.frame_id);
+    }
+    fn f64s(&mut self, values: &[f64]) {
+        self.put(4, &(values.len() as u32).to_le_bytes());
+        for v in values {
+            self.put(8, &v.to_le_bytes());
+        }
+    }
+}
+
+fn header(sec: i32, nanosec: u32, frame_id: &str) -> Header {
+    Header { stamp: Time::new(sec, nanosec), frame_id: frame_id.into() }
+}
+
+/// The same values as `samples()` in peer.py, with their layout.
+fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
+    let mut out = Vec::new();
+    let float = Float64 { data: -2.5 };
+    let mut l = Layout::default();
+    l.put(8, &float.data.to_le_bytes());
+    out.push(("Float64", to_cdr(&float).unwrap(), l));
+
+    let command = StretchCommand {
+        header: header(1_700_000_000, 123_456_789, "rig_frame"),
+        seq: 42,
+        stretch: 1.75,
+        has_rate: true,
+        rate: -0.125,
+    };
+    let mut l = Layout::default();
+    l.header(&command.header);
+    l.put(8, &command.seq.to_le_bytes());
+    l.put(8, &command.stretch.to_le_bytes());
+    l.put(1, &[1]);
+    l.put(8, &command.rate.to_le_bytes());
+    out.push(("StretchCommand", to_cdr(&command).unwrap(), l));
+
+    let state = RigState {
+        header: header(-5, 7, ""),
+        seq: (1 << 40) + 3,
+        stretch: 2.5,
+        gamma: 10.0,
+        tension: 9.162212921078851,
+        amplitude: 1.2111097100082966,
+        bead_fraction: 0.25,
+        phase: RigState::PHASE_SEPARATED,
+        model: "theory".into(),
+        solve_time: 1.5e-7,
+        newton_iterations: 17,
+        residual: 3e-14,
+        error_vs_theory: -0.0,
+        error: "odd len".into(),
+    };
+    let mut l = Layout::default();
+    l.header(&state.header);
+    l.put(8, &state.seq.to_le_bytes());
+    for v in [state.stretch, state.gamma, state.tension, state.amplitude, state.bead_fraction] {
+        l.put(8, &v.to_le_bytes());
+    }
+    l.put(1, &[state.phase]);
+    l.string(&state.model);
+    l.put(8, &state.solve_time.to_le_bytes());
+    l.put(4, &state.newton_iterations.to_le_bytes());
+    l.put(8, &state.residual.to_le_bytes());
+    l.put(8, &state.error_vs_theory.to_le_bytes());
+    l.string(&state.error);
+    out.push(("RigState", to_cdr(&state).unwrap(), l));
+
+    let profile = CylinderProfile {
+        header: header(1_700_000_000, 123_456_789, "rig_frame"),
+        seq: 9,
+        z: vec![0.0, 0.5, 1.0],
+        radius: vec![1.0, 0.9, 0.8],
+        stretch: vec![1.0, 1.5, 2.0],
+        pressure: vec![],
+    };
+    let mut l = Layout::default();
+    l.header(&profile.header);
+    l.put(8, &profile.seq.to_le_bytes());
+    for values in [&profile.z, &profile.radius, &profile.stretch, &profile.pressure] {
+        l.f64s(values);
+    }
+    out.push(("CylinderProfile", to_cdr(&profile).unwrap(), l));
+    out
+}
+
+fn hex(text: &str) -> Vec<u8> {
+    (0..text.len()).step_by(2).map(|i| u8::from_str_radix(&text[i..i + 2], 16).unwrap()).collect()
+}
+
+#[test]
+fn rust_cdr_bytes_match_rclpy_serialize_message() {
+    common::require_loopback_only_network();
+    let output = peer(0, &["serialize".to_owned()]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    for (name, ours, layout) in samples() {
+        let theirs = hex(field(&stdout, name));
+        // 1. The serde encoder (cdr_encoding, what goes on the wire) equals the layout.
+        assert_eq!(ours[..4], [0, 1, 0, 0], "{name}: little-endian plain CDR");
+        assert_eq!(ours[4..], layout.bytes[..], "{name}: Rust encoder vs the test's layout");
+        // 2. rclpy's bytes equal ours except in alignment padding (uninitialised there) and a
+        //    tail padding the body to a multiple of 8.
+        assert_eq!(theirs[..4], ours[..4], "{name}: encapsulation header");
+        let body = &theirs[4..];
+        assert!(body.len() >= layout.bytes.len() && body.len() - layout.bytes.len() < 8, "{name}: length");
+        assert!(body.len() % 8 == 0 || body.len() == layout.bytes.len(), "{name}: tail");
+        for (i, (&a, &b)) in layout.bytes.iter().zip(body).enumerate() {
+            assert!(layout.padding[i] || a == b, "{name}: byte {i} differs: Rust {a:02x}, rclpy {b:02x}");
+        }
+        // 3. Our decoder reads rclpy's bytes back to the same message.
+        assert_eq!(to_cdr(&decode(name, &theirs)).unwrap(), ours, "{name}");
+    }
+}
+
+/// rclpy's bytes decoded by the Rust decoder and re-encoded (as one type-erased value).
+fn decode(name: &str, bytes: &[u8]) -> Erased {
+    use stretch_rig::ros::msgs::from_cdr;
+    match name {
+        "Float64" => Erased::F(from_cdr(bytes).unwrap()),
+        "StretchCommand" => Erased::C(from_cdr(bytes).unwrap()),
+        "RigState" => Erased::S(from_cdr(bytes).unwrap()),
+        _ => Erased::P(from_cdr(bytes).unwrap()),
+    }
+}
+
+#[derive(serde::Serialize)]
+#[serde(untagged)]
+enum Erased {
+    F(Float64),
+    C(StretchCommand),
+    S(RigState),
+    P(CylinderProfile),
+}
