@@ -176,7 +176,7 @@ fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
         seq: (1 << 40) + 3,
         stretch: 2.5,
         gamma: 10.0,
-        tension: 9.162212921078851,
+        tension: 9.25,
         amplitude: 1.2111097100082966,
         bead_fraction: 0.25,
         phase: RigState::PHASE_SEPARATED,
@@ -240,7 +240,7 @@ fn rust_cdr_bytes_match_rclpy_serialize_message() {
         assert_eq!(theirs[..4], ours[..4], "{name}: encapsulation header");
         let body = &theirs[4..];
         assert!(body.len() >= layout.bytes.len() && body.len() - layout.bytes.len() < 8, "{name}: length");
-        assert!(body.len() % 8 == 0 || body.len() == layout.bytes.len(), "{name}: tail");
+        assert!(body.len().is_multiple_of(8) || body.len() == layout.bytes.len(), "{name}: tail");
         for (i, (&a, &b)) in layout.bytes.iter().zip(body).enumerate() {
             assert!(layout.padding[i] || a == b, "{name}: byte {i} differs: Rust {a:02x}, rclpy {b:02x}");
         }

@@ -28,7 +28,7 @@ def samples():
     header = Header(stamp=Time(sec=1700000000, nanosec=123456789), frame_id='rig_frame')
     command = StretchCommand(header=header, seq=42, stretch=1.75, has_rate=True, rate=-0.125)
     state = RigState(header=Header(stamp=Time(sec=-5, nanosec=7), frame_id=''), seq=2**40 + 3,
-                     stretch=2.5, gamma=10.0, tension=9.162212921078851, amplitude=1.2111097100082966,
+                     stretch=2.5, gamma=10.0, tension=9.25, amplitude=1.2111097100082966,
                      bead_fraction=0.25, phase=RigState.PHASE_SEPARATED, model='theory',
                      solve_time=1.5e-7, newton_iterations=17, residual=3e-14,
                      error_vs_theory=-0.0, error='odd len')
