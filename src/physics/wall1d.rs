@@ -121,7 +121,7 @@ pub struct Profile {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct NewtonReport {
     pub iterations: usize,
-    /// Final `max |g - T b| / max |b|`, in `pi mu a^2`.
+    /// Final `max |g - T b|` relative to the largest gradient entry's term magnitudes.
     pub residual: f64,
     /// Diagonal shifts that were needed to get descent directions.
     pub shifted_steps: usize,
@@ -241,8 +241,8 @@ struct Discretisation {
     half_length: f64,
     elements: usize,
     basis: LagrangeBasis,
-    /// Element size `h` and Jacobian `h/2`.
-    h: f64,
+    /// Element boundaries `0 = z_0 < ... < z_E = L/2`.
+    bounds: Vec<f64>,
     /// `b_i = int phi_i dz`.
     b: Vec<f64>,
     /// Nodal reference positions.
@@ -255,21 +255,24 @@ struct Discretisation {
 struct Assembled {
     energy: f64,
     gradient: Vec<f64>,
+    /// Sum of the magnitudes of the terms of each gradient entry: the scale of its rounding.
+    gradient_scale: Vec<f64>,
     /// Element Hessian blocks, `(p+1)^2` per element, row-major.
     hessian: Vec<f64>,
 }
 
 impl Discretisation {
-    fn new(gamma: f64, gradient: GradientCoefficient, half_length: f64, elements: usize, degree: usize) -> Self {
+    fn new(gamma: f64, gradient: GradientCoefficient, bounds: Vec<f64>, degree: usize) -> Self {
         let basis = LagrangeBasis::gauss_lobatto(degree, degree + 3);
         let p = degree;
+        let elements = bounds.len() - 1;
+        let half_length = bounds[elements];
         let n = elements * p + 1;
-        let h = half_length / elements as f64;
-        let jac = 0.5 * h;
         let mut b = vec![0.0; n];
         let mut z = vec![0.0; n];
         for e in 0..elements {
-            let z0 = e as f64 * h;
+            let z0 = bounds[e];
+            let jac = 0.5 * (bounds[e + 1] - z0);
             for (i, xi) in basis.nodes.iter().enumerate() {
                 z[e * p + i] = z0 + jac * (xi + 1.0);
             }
@@ -280,8 +283,8 @@ impl Discretisation {
             }
         }
         z[n - 1] = half_length;
-        // KKT pattern: element blocks, then the constraint column and row, then (n, n).
-        let mut pairs = Vec::with_capacity(elements * (p + 1) * (p + 1) + 2 * n + 1);
+        // Pattern of K: the element blocks (the constraint is bordered on in `solve_kkt`).
+        let mut pairs = Vec::with_capacity(elements * (p + 1) * (p + 1));
         for e in 0..elements {
             for i in 0..=p {
                 for j in 0..=p {
@@ -289,13 +292,8 @@ impl Discretisation {
                 }
             }
         }
-        for k in 0..n {
-            pairs.push(Pair::new(k, n));
-            pairs.push(Pair::new(n, k));
-        }
-        pairs.push(Pair::new(n, n));
-        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n + 1, n + 1, &pairs)
-            .unwrap_or_else(|e| unreachable!("the KKT pattern is well formed: {e:?}"));
+        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
+            .unwrap_or_else(|e| unreachable!("the stiffness pattern is well formed: {e:?}"));
         let lu_symbolic = SymbolicLu::try_new(symbolic.as_ref())
             .unwrap_or_else(|e| unreachable!("symbolic LU of a valid pattern: {e:?}"));
         Self {
@@ -304,7 +302,7 @@ impl Discretisation {
             half_length,
             elements,
             basis,
-            h,
+            bounds,
             b,
             z,
             symbolic,
@@ -317,6 +315,24 @@ impl Discretisation {
         self.basis.degree()
     }
 
+    fn h(&self, e: usize) -> f64 {
+        self.bounds[e + 1] - self.bounds[e]
+    }
+
+    /// The element holding `z` and the reference coordinate of `z` in it.
+    fn locate(&self, z: f64) -> (usize, f64) {
+        let e = self.bounds.partition_point(|&b| b <= z).saturating_sub(1).min(self.elements - 1);
+        (e, 2.0 * (z - self.bounds[e]) / self.h(e) - 1.0)
+    }
+
+    /// The smallest element size within `distance` of `z`.
+    fn h_near(&self, z: f64, distance: f64) -> f64 {
+        (0..self.elements)
+            .filter(|&e| self.bounds[e + 1] >= z - distance && self.bounds[e] <= z + distance)
+            .map(|e| self.h(e))
+            .fold(f64::INFINITY, f64::min)
+    }
+
     fn dofs(&self) -> usize {
         self.b.len()
     }
@@ -324,12 +340,12 @@ impl Discretisation {
     /// Energy only (for the line search); `None` if a stretch is not positive.
     fn energy(&self, lambda: &[f64]) -> Option<f64> {
         let p = self.degree();
-        let jac = 0.5 * self.h;
         let mut energy = 0.0;
         for e in 0..self.elements {
+            let jac = 0.5 * self.h(e);
             let local = &lambda[e * p..=e * p + p];
             for q in 0..self.basis.points.len() {
-                let (l, s) = self.field(local, q);
+                let (l, s) = self.field(e, local, q);
                 if !(l > 0.0) {
                     return None;
                 }
@@ -339,7 +355,7 @@ impl Discretisation {
         energy.is_finite().then_some(energy)
     }
 
-    fn field(&self, local: &[f64], q: usize) -> (f64, f64) {
+    fn field(&self, e: usize, local: &[f64], q: usize) -> (f64, f64) {
         let values = &self.basis.values[q];
         let derivatives = &self.basis.derivatives[q];
         let mut l = 0.0;
@@ -348,22 +364,23 @@ impl Discretisation {
             l += values[i] * local[i];
             s += derivatives[i] * local[i];
         }
-        (l, s * 2.0 / self.h)
+        (l, s * 2.0 / self.h(e))
     }
 
     fn assemble(&self, lambda: &[f64]) -> Assembled {
         let p = self.degree();
         let m = p + 1;
-        let jac = 0.5 * self.h;
-        let dxi = 2.0 / self.h;
         let mut energy = 0.0;
         let mut gradient = vec![0.0; lambda.len()];
+        let mut gradient_scale = vec![0.0; lambda.len()];
         let mut hessian = vec![0.0; self.elements * m * m];
         for e in 0..self.elements {
+            let jac = 0.5 * self.h(e);
+            let dxi = 2.0 / self.h(e);
             let local = &lambda[e * p..=e * p + p];
             let block = &mut hessian[e * m * m..(e + 1) * m * m];
             for q in 0..self.basis.points.len() {
-                let (l, s) = self.field(local, q);
+                let (l, s) = self.field(e, local, q);
                 let d = density(self.gamma, self.c, l, s);
                 let w = self.basis.weights[q] * jac;
                 energy += w * d.f;
@@ -372,6 +389,7 @@ impl Discretisation {
                 for i in 0..m {
                     let (pi, di) = (phi[i], dphi[i] * dxi);
                     gradient[e * p + i] += w * (d.f_l * pi + d.f_s * di);
+                    gradient_scale[e * p + i] += w * ((d.f_l * pi).abs() + (d.f_s * di).abs());
                     for j in 0..m {
                         let (pj, dj) = (phi[j], dphi[j] * dxi);
                         block[i * m + j] +=
@@ -380,10 +398,16 @@ impl Discretisation {
                 }
             }
         }
-        Assembled { energy, gradient, hessian }
+        Assembled { energy, gradient, gradient_scale, hessian }
     }
 
-    /// Solves `[K + shift diag(b); b^T 0] [x; y] = [rhs; rhs_c]`.
+    /// Solves `[K + shift diag(b), b; b^T, 0] [x; y] = [rhs; rhs_c]`: sparse LU of the banded
+    /// `K` (pivoting, so an indefinite `K` is fine), the border by its Schur complement, then two
+    /// rounds of iterative refinement on the whole bordered system. The refinement is what keeps
+    /// the answer accurate when `K` is nearly singular along the wall-translation mode (the
+    /// bordered matrix is not: the constraint pins the wall), and a banded factorisation keeps the
+    /// cost linear in the mesh, which a sparse LU of the bordered matrix (a dense row and column)
+    /// does not.
     fn solve_kkt(
         &self,
         hessian: &[f64],
@@ -394,7 +418,7 @@ impl Discretisation {
         let n = self.dofs();
         let p = self.degree();
         let m = p + 1;
-        let mut values = Vec::with_capacity(hessian.len() + 2 * n + 1);
+        let mut values = Vec::with_capacity(hessian.len());
         for e in 0..self.elements {
             for i in 0..m {
                 for j in 0..m {
@@ -409,26 +433,47 @@ impl Discretisation {
                 }
             }
         }
-        for k in 0..n {
-            values.push(self.b[k]);
-            values.push(self.b[k]);
-        }
-        values.push(0.0);
         let matrix = SparseColMat::new_from_argsort(self.symbolic.clone(), &self.argsort, &values)
             .map_err(|e| format!("{e:?}"))?;
         let lu = Lu::try_new_with_symbolic(self.lu_symbolic.clone(), matrix.as_ref())
             .map_err(|e| format!("{e:?}"))?;
-        let mut x = Mat::<f64>::zeros(n + 1, 1);
-        for k in 0..n {
-            x[(k, 0)] = rhs[k];
+        let solve = |r: &[f64]| -> Vec<f64> {
+            let mut x = Mat::<f64>::from_fn(n, 1, |i, _| r[i]);
+            lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
+            (0..n).map(|i| x[(i, 0)]).collect()
+        };
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
+        let v = solve(&self.b);
+        let schur = dot(&self.b, &v);
+        if !(schur.is_finite() && schur != 0.0) {
+            return Err(format!("zero or non-finite Schur complement b^T K^-1 b = {schur}"));
         }
-        x[(n, 0)] = rhs_constraint;
-        lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
-        let solution: Vec<f64> = (0..n).map(|k| x[(k, 0)]).collect();
-        if solution.iter().any(|v| !v.is_finite()) || !x[(n, 0)].is_finite() {
+        // One bordered solve: x = K^-1 (r - b y), b^T x = r_c.
+        let bordered = |r: &[f64], r_c: f64| -> (Vec<f64>, f64) {
+            let u = solve(r);
+            let y = (dot(&self.b, &u) - r_c) / schur;
+            (u.iter().zip(&v).map(|(u, v)| u - v * y).collect(), y)
+        };
+        let (mut x, mut y) = bordered(rhs, rhs_constraint);
+        let diag_shift: Vec<f64> = {
+            let mut d = vec![0.0; n];
+            for (k, b) in self.b.iter().enumerate() {
+                d[k] = shift * b;
+            }
+            d
+        };
+        for _ in 0..2 {
+            let kx = self.hessian_times(hessian, &x);
+            let r: Vec<f64> = (0..n).map(|i| rhs[i] - kx[i] - diag_shift[i] * x[i] - self.b[i] * y).collect();
+            let r_c = rhs_constraint - dot(&self.b, &x);
+            let (dx, dy) = bordered(&r, r_c);
+            x.iter_mut().zip(&dx).for_each(|(x, d)| *x += d);
+            y += dy;
+        }
+        if x.iter().any(|v| !v.is_finite()) || !y.is_finite() {
             return Err("non-finite solution (singular matrix)".into());
         }
-        Ok((solution, x[(n, 0)]))
+        Ok((x, y))
     }
 
     fn constraint(&self, lambda: &[f64], target: f64) -> f64 {
@@ -436,11 +481,16 @@ impl Discretisation {
     }
 
     /// Minimises `E` on `b^T lambda = target` from a feasible start.
-    fn minimise(&self, mut lambda: Vec<f64>, target: f64) -> Result<(Vec<f64>, f64, NewtonReport), WallError> {
+    fn minimise(
+        &self,
+        mut lambda: Vec<f64>,
+        target: f64,
+    ) -> Result<(Vec<f64>, f64, NewtonReport), WallError> {
         let b_max = self.b.iter().copied().fold(0.0, f64::max);
-        // Rounding in g scales with the largest terms of the density, ~ Gamma / sqrt(lambda).
-        let tolerance = 1e-11 * (1.0 + self.gamma);
+        // Relative to the magnitude of the terms that make up the gradient (its rounding scale).
+        let tolerance = 1e-12;
         let mut shifted_steps = 0;
+        let mut previous_residual = f64::INFINITY;
         let mut residual = f64::INFINITY;
         for iteration in 0..200 {
             let a = self.assemble(&lambda);
@@ -449,16 +499,24 @@ impl Discretisation {
             let singular = |reason: String| WallError::Singular { iteration, reason };
             let (mut step, nu) = self.solve_kkt(&a.hessian, 0.0, &neg_g, -c).map_err(singular)?;
             let tension = -nu;
-            residual = a
-                .gradient
+            let scale = a
+                .gradient_scale
                 .iter()
                 .zip(&self.b)
-                .map(|(g, b)| (g - tension * b).abs())
-                .fold(0.0, f64::max)
-                / b_max;
+                .map(|(s, b)| s + (tension * b).abs())
+                .fold(0.0, f64::max);
+            residual =
+                a.gradient.iter().zip(&self.b).map(|(g, b)| (g - tension * b).abs()).fold(0.0, f64::max)
+                    / scale;
             let step_size = step.iter().map(|s| s.abs()).fold(0.0, f64::max);
             let scale = lambda.iter().map(|l| l.abs()).fold(0.0, f64::max);
-            if residual <= tolerance && step_size <= 1e-9 * scale {
+            // Converged: residual at tolerance with a negligible step, or (stiff cases, where the
+            // rounding of g exceeds the tolerance) a small residual that stopped falling: the
+            // noise floor, where Newton's steps are themselves below 1e-9 of the stretch.
+            let at_noise_floor =
+                residual <= 1e-8 && residual >= 0.5 * previous_residual && step_size <= 1e-9 * scale;
+            previous_residual = residual;
+            if (residual <= tolerance || at_noise_floor) && step_size <= 1e-9 * scale {
                 let minimum = self.is_constrained_minimum(&a.hessian);
                 // Take the last (tiny) step: Newton is quadratic here.
                 for (l, s) in lambda.iter_mut().zip(&step) {
@@ -487,7 +545,15 @@ impl Discretisation {
                 slope = descent(&step);
                 shifted_steps += 1;
             }
-            if std::env::var_os("DBG").is_some() { eprintln!("it {iteration} res {residual:e} slope {slope:e} shift {shift:e} T {tension} c {c:e}"); }
+            // Where the plain Newton step was not a descent step, K has negative curvature on the
+            // tangent space and the iterate may sit near a saddle, where shifted steps crawl.
+            // Descend along the most negative curvature direction instead, when it lowers E.
+            if shift > 0.0
+                && let Some(lowered) = self.descend_negative_curvature(&a, &lambda, shift, target)
+            {
+                lambda = lowered;
+                continue;
+            }
             // Backtracking line search on E (the iterates stay feasible). Close to the solution
             // the predicted decrease is below the rounding of E, so full steps are taken there.
             let mut alpha = 1.0;
@@ -509,6 +575,70 @@ impl Discretisation {
             }
         }
         Err(WallError::Stagnated { iterations: 200, residual, tolerance })
+    }
+
+    /// `K v` from the element blocks.
+    fn hessian_times(&self, hessian: &[f64], v: &[f64]) -> Vec<f64> {
+        let p = self.degree();
+        let m = p + 1;
+        let mut out = vec![0.0; v.len()];
+        for e in 0..self.elements {
+            for i in 0..m {
+                for j in 0..m {
+                    out[e * p + i] += hessian[e * m * m + i * m + j] * v[e * p + j];
+                }
+            }
+        }
+        out
+    }
+
+    /// The direction of most negative curvature of `K` on the tangent space `b^T v = 0`, by
+    /// inverse iteration with `K + shift diag(b)` (positive there: the shift made the Newton step a
+    /// descent step), then a backtracking search along it. Returns the lowered iterate, or `None`
+    /// if the curvature along the direction is not negative or no step lowers `E`.
+    fn descend_negative_curvature(
+        &self,
+        a: &Assembled,
+        lambda: &[f64],
+        shift: f64,
+        target: f64,
+    ) -> Option<Vec<f64>> {
+        let n = self.dofs();
+        let mut v: Vec<f64> = (0..n).map(|i| ((i as f64 + 0.5) * 2.399_963).sin()).collect();
+        for _ in 0..12 {
+            let rhs: Vec<f64> = v.iter().zip(&self.b).map(|(v, b)| v * b).collect();
+            let (next, _) = self.solve_kkt(&a.hessian, shift, &rhs, 0.0).ok()?;
+            let norm = next.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            if !(norm > 0.0) {
+                return None;
+            }
+            v = next.iter().map(|x| x / norm).collect();
+        }
+        let kv = self.hessian_times(&a.hessian, &v);
+        let curvature: f64 = v.iter().zip(&kv).map(|(v, k)| v * k).sum();
+        if curvature >= 0.0 {
+            return None;
+        }
+        let slope: f64 = a.gradient.iter().zip(&v).map(|(g, v)| g * v).sum();
+        let sign = if slope > 0.0 { -1.0 } else { 1.0 };
+        // Start with a move of a tenth of the stretch range, halve until E drops.
+        let range = lambda.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - lambda.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut alpha = 0.1 * range.max(0.1 * target / self.half_length);
+        for _ in 0..40 {
+            let mut trial: Vec<f64> = lambda.iter().zip(&v).map(|(l, v)| l + sign * alpha * v).collect();
+            // Re-impose the constraint exactly (the direction satisfies it to rounding).
+            let total_b: f64 = self.b.iter().sum();
+            let c = self.constraint(&trial, target) / total_b;
+            trial.iter_mut().for_each(|l| *l -= c);
+            if let Some(e) = self.energy(&trial)
+                && e < a.energy - 1e-12 * a.energy.abs()
+            {
+                return Some(trial);
+            }
+            alpha *= 0.5;
+        }
+        None
     }
 
     /// KKT inertia test: `K` positive definite on `b^T x = 0`.
@@ -601,25 +731,40 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
     let half_length = match config.length {
         Some(l) if l.is_finite() && l > 0.0 => 0.5 * l,
         Some(l) => return Err(WallError::InvalidLength { value: l }),
-        None => (30.0 * l_asym).max(20.0),
+        None => default_half_length(&theory, &co, config.gradient, l_asym),
     };
-    let mut elements = match config.elements {
-        Some(0) | Some(10_000_001..) => return Err(WallError::InvalidElements { value: config.elements.unwrap_or(0) }),
-        Some(n) => n,
-        // Sixteen elements across the (asymptotic) wall, at least 32 in all.
-        None => ((16.0 * half_length / l_asym.min(half_length)).ceil() as usize).max(32),
-    };
+    if let Some(n @ (0 | 10_000_001..)) = config.elements {
+        return Err(WallError::InvalidElements { value: n });
+    }
+    let gap = co.lambda2 - co.lambda1;
+    // Graded mesh: 24 elements across the wall where it is expected (lever rule, asymptotic
+    // width), growing by 4% per element away from it. The size then stays ~ 0.04 x the distance
+    // d to the wall, which resolves the approach to each plateau, `~ exp(-d / xi)`, to ~1e-9 of
+    // the jump with degree-4 elements wherever it is not already below that (d > 20 xi).
+    let mut wall_guess = (((co.lambda2 - mean) / gap).clamp(0.02, 0.98) * half_length, l_asym.min(half_length));
     let mut notes = Vec::new();
+    let mut previous: Option<(Discretisation, Vec<f64>)> = None;
+    let mut pass = 0;
     loop {
-        let disc = Discretisation::new(config.gamma, config.gradient, half_length, elements, config.degree);
-        let separated = solve_separated(&disc, &theory, &co, mean, l_asym)?;
-        // Adapt: if the measured wall is narrower than the mesh was made for, refine and redo.
+        pass += 1;
+        let bounds = match config.elements {
+            Some(n) => (0..=n).map(|i| half_length * i as f64 / n as f64).collect(),
+            None => graded_bounds(half_length, wall_guess.0, wall_guess.1 / 24.0, half_length / 8.0, 1.04),
+        };
+        let disc = Discretisation::new(config.gamma, config.gradient, bounds, config.degree);
+        let initial = previous
+            .as_ref()
+            .map(|(old, lambda)| disc.z.iter().map(|&z| interpolate(old, lambda, z)).collect());
+        let separated = solve_separated(&disc, &theory, &co, mean, l_asym, initial)?;
+        // Adapt: if the measured wall is narrower than the mesh made room for, or sits where the
+        // mesh is coarse, regrade around it and redo from this solution (a few passes at most).
         if config.elements.is_none()
+            && pass <= 4
             && let Some(w) = separated.wall
-            && w.l_wall < 8.0 * disc.h
-            && elements < 1_000_000
+            && w.l_wall < 8.0 * disc.h_near(w.position, w.l_wall)
         {
-            elements = ((elements as f64) * (8.0 * disc.h / w.l_wall).max(2.0)).ceil() as usize;
+            wall_guess = (w.position, w.l_wall);
+            previous = Some((disc, separated.profile.stretch));
             continue;
         }
         let homogeneous = homogeneous_state(&disc, &theory, mean);
@@ -633,7 +778,8 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
         };
         if let Some(w) = separated.wall {
             let gap = co.lambda2 - co.lambda1;
-            let off = ((w.lambda_bead - co.lambda1) / gap).abs().max(((w.lambda_string - co.lambda2) / gap).abs());
+            let off =
+                ((w.lambda_bead - co.lambda1) / gap).abs().max(((w.lambda_string - co.lambda2) / gap).abs());
             if off > 1e-3 && mean > co.lambda1 && mean < co.lambda2 {
                 notes.push(format!(
                     "domain too short for this wall: the plateaus miss lambda1, lambda2 by {:.1}% of \
@@ -642,11 +788,12 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
                     w.l_wall
                 ));
             }
-            if w.l_wall < 8.0 * disc.h {
+            let h_wall = disc.h_near(w.position, w.l_wall);
+            if w.l_wall < 8.0 * h_wall {
                 notes.push(format!(
                     "mesh too coarse for the wall: l_wall {:.4} a spans {:.1} elements (want >= 8)",
                     w.l_wall,
-                    w.l_wall / disc.h
+                    w.l_wall / h_wall
                 ));
             }
             if w.l_wall_current < 2.0 {
@@ -665,7 +812,7 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
             eps: theory.eps(),
             mean_stretch: mean,
             length: 2.0 * half_length,
-            elements,
+            elements: disc.elements,
             degree: config.degree,
             dofs: disc.dofs(),
             gradient: config.gradient,
@@ -691,12 +838,61 @@ fn homogeneous_state(disc: &Discretisation, theory: &Theory, mean: f64) -> Homog
     }
 }
 
+/// Element boundaries on `[0, half_length]`: size `fine` at `centre`, growing geometrically by
+/// `ratio` away from it up to `coarse`, the runs on each side stretched to end exactly at the
+/// domain ends.
+fn graded_bounds(half_length: f64, centre: f64, fine: f64, coarse: f64, ratio: f64) -> Vec<f64> {
+    let coarse = coarse.max(fine);
+    let side = |length: f64| -> Vec<f64> {
+        // Sizes outward from the centre until they cover `length`, then scaled to fit.
+        let mut sizes = Vec::new();
+        let (mut covered, mut h) = (0.0, fine);
+        while covered < length {
+            sizes.push(h);
+            covered += h;
+            h = (h * ratio).min(coarse);
+        }
+        let scale = length / covered;
+        sizes.iter().map(|h| h * scale).collect()
+    };
+    let centre = centre.clamp(0.0, half_length);
+    let left = side(centre);
+    let right = side(half_length - centre);
+    let mut bounds = vec![0.0];
+    let mut z = 0.0;
+    for h in left.iter().rev().chain(&right) {
+        z += h;
+        bounds.push(z);
+    }
+    let last = bounds.len() - 1;
+    bounds[last] = half_length;
+    bounds.dedup_by(|a, b| (*a - *b).abs() < 1e-12 * half_length);
+    bounds
+}
+
+/// The decay length of a small disturbance of a uniform phase at stretch `l`:
+/// `sqrt(f_ss / e'')`, the distance over which the profile relaxes to its plateau.
+fn decay_length(theory: &Theory, gradient: GradientCoefficient, l: f64) -> f64 {
+    let d = density(theory.gamma(), gradient.denominator(), l, 0.0);
+    (d.f_ss / d.f_ll).sqrt()
+}
+
+/// Half-length that lets both plateaus converge to ~1e-11 at a mid-plateau mean stretch: the
+/// wall sits mid-domain and each phase gets 26 decay lengths (`e^-26 ~ 5e-12`) besides the wall.
+/// Near the critical point the decay lengths are `l_wall / 4`; far from it the bead's is the
+/// longest length of the problem (at Gamma = 10, ~5 a against l_wall ~ 1.6 a).
+fn default_half_length(theory: &Theory, co: &Coexistence, gradient: GradientCoefficient, l_asym: f64) -> f64 {
+    let xi = decay_length(theory, gradient, co.lambda1).max(decay_length(theory, gradient, co.lambda2));
+    (2.0 * (26.0 * xi + l_asym)).max(20.0)
+}
+
 fn solve_separated(
     disc: &Discretisation,
     theory: &Theory,
     co: &Coexistence,
     mean: f64,
     l_asym: f64,
+    start: Option<Vec<f64>>,
 ) -> Result<SeparatedState, WallError> {
     let lh = disc.half_length;
     let gap = co.lambda2 - co.lambda1;
@@ -705,7 +901,8 @@ fn solve_separated(
     let z_wall = bead_fraction * lh;
     let w = (0.5 * l_asym).clamp(lh * 1e-4, lh / 8.0);
     let mid = 0.5 * (co.lambda1 + co.lambda2);
-    let mut lambda: Vec<f64> = disc.z.iter().map(|&z| mid + 0.5 * gap * ((z - z_wall) / w).tanh()).collect();
+    let mut lambda: Vec<f64> = start
+        .unwrap_or_else(|| disc.z.iter().map(|&z| mid + 0.5 * gap * ((z - z_wall) / w).tanh()).collect());
     let target = mean * lh;
     let total_b: f64 = disc.b.iter().sum();
     let shift = -disc.constraint(&lambda, target) / total_b;
@@ -725,10 +922,10 @@ fn solve_separated(
 
 fn profile(disc: &Discretisation, lambda: &[f64]) -> Profile {
     let p = disc.degree();
-    let jac = 0.5 * disc.h;
     let mut current_z = vec![0.0; lambda.len()];
     // Integrate lambda exactly (to quadrature accuracy) from each element's left node.
     for e in 0..disc.elements {
+        let jac = 0.5 * disc.h(e);
         let local = &lambda[e * p..=e * p + p];
         let x0 = current_z[e * p];
         for i in 1..=p {
@@ -761,8 +958,7 @@ fn integrate_local(basis: &LagrangeBasis, local: &[f64], xi0: f64, xi1: f64) -> 
 /// The finite-element interpolant of `lambda` at reference `z`.
 fn interpolate(disc: &Discretisation, lambda: &[f64], z: f64) -> f64 {
     let p = disc.degree();
-    let e = ((z / disc.h).floor() as usize).min(disc.elements - 1);
-    let xi = 2.0 * (z - e as f64 * disc.h) / disc.h - 1.0;
+    let (e, xi) = disc.locate(z);
     let (values, _) = lagrange_values(&disc.basis.nodes, xi);
     values.iter().zip(&lambda[e * p..=e * p + p]).map(|(v, l)| v * l).sum()
 }
@@ -788,9 +984,8 @@ fn crossing(disc: &Discretisation, lambda: &[f64], level: f64) -> Option<f64> {
 /// Current position `int_0^z lambda` at any reference `z`.
 fn current_position(disc: &Discretisation, lambda: &[f64], profile: &Profile, z: f64) -> f64 {
     let p = disc.degree();
-    let e = ((z / disc.h).floor() as usize).min(disc.elements - 1);
-    let xi = 2.0 * (z - e as f64 * disc.h) / disc.h - 1.0;
-    profile.current_z[e * p] + integrate_local(&disc.basis, &lambda[e * p..=e * p + p], -1.0, xi) * 0.5 * disc.h
+    let (e, xi) = disc.locate(z);
+    profile.current_z[e * p] + integrate_local(&disc.basis, &lambda[e * p..=e * p + p], -1.0, xi) * 0.5 * disc.h(e)
 }
 
 fn measure_wall(
@@ -815,7 +1010,8 @@ fn measure_wall(
     let z_hi = crossing(disc, lambda, mid + half_span)?;
     let x = |z| current_position(disc, lambda, profile, z);
     let tangent = theory.energy(co.lambda1) + co.tension * (mean - co.lambda1);
-    let gradient = if disc.c == 8.0 { GradientCoefficient::NeoHookean } else { GradientCoefficient::PaperPrinted };
+    let gradient =
+        if disc.c == 8.0 { GradientCoefficient::NeoHookean } else { GradientCoefficient::PaperPrinted };
     let gap = co.lambda2 - co.lambda1;
     let tanh_deviation = disc
         .z
@@ -882,7 +1078,8 @@ mod tests {
     #[test]
     fn tangent_matches_finite_differences_of_the_gradient() {
         let disc = Discretisation::new(8.0, GradientCoefficient::NeoHookean, 10.0, 6, 3);
-        let lambda: Vec<f64> = disc.z.iter().map(|z| 1.0 + 0.8 * (z / 3.0).tanh() + 0.05 * (z * 2.0).sin()).collect();
+        let lambda: Vec<f64> =
+            disc.z.iter().map(|z| 1.0 + 0.8 * (z / 3.0).tanh() + 0.05 * (z * 2.0).sin()).collect();
         let a = disc.assemble(&lambda);
         let n = lambda.len();
         let p = disc.degree();
@@ -905,7 +1102,11 @@ mod tests {
             let (gp, gm) = (disc.assemble(&plus).gradient, disc.assemble(&minus).gradient);
             for i in 0..n {
                 let fd = (gp[i] - gm[i]) / (2.0 * h);
-                assert!((fd - k[i][j]).abs() <= 1e-6 * (1.0 + k[i][j].abs()), "K[{i}][{j}] {} vs {fd}", k[i][j]);
+                assert!(
+                    (fd - k[i][j]).abs() <= 1e-6 * (1.0 + k[i][j].abs()),
+                    "K[{i}][{j}] {} vs {fd}",
+                    k[i][j]
+                );
             }
             let (ep, em) = (disc.energy(&plus).unwrap(), disc.energy(&minus).unwrap());
             let fd = (ep - em) / (2.0 * h);
