@@ -1077,7 +1077,8 @@ mod tests {
 
     #[test]
     fn tangent_matches_finite_differences_of_the_gradient() {
-        let disc = Discretisation::new(8.0, GradientCoefficient::NeoHookean, 10.0, 6, 3);
+        let bounds = graded_bounds(10.0, 4.0, 0.5, 3.0, 1.5);
+        let disc = Discretisation::new(8.0, GradientCoefficient::NeoHookean, bounds, 3);
         let lambda: Vec<f64> =
             disc.z.iter().map(|z| 1.0 + 0.8 * (z / 3.0).tanh() + 0.05 * (z * 2.0).sin()).collect();
         let a = disc.assemble(&lambda);
