@@ -339,7 +339,7 @@ pub fn run_launch_command(args: &SceneArgs) -> Result<(), CliError> {
         "--gamma".into(),
         s.gamma.to_string(),
         "--model".into(),
-        "theory".into(),
+        clap::ValueEnum::to_possible_value(&s.model).map(|v| v.get_name().to_owned()).unwrap_or_default(),
         "--max-jump-ratio".into(),
         s.max_jump_ratio.to_string(),
         "--solver-name".into(),
