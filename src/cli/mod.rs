@@ -3,6 +3,7 @@
 mod bench;
 mod ros;
 mod theory;
+mod wall;
 
 use std::path::PathBuf;
 
@@ -25,6 +26,8 @@ pub enum Command {
     /// The phase-separation theory at one elastocapillary number: spinodals, binodals, plateau
     /// tension, amplitude; or its predicted hysteresis loop with --cycle.
     Theory(theory::TheoryArgs),
+    /// The 1-D wall model: the bead-string domain wall at one Gamma and mean stretch.
+    Wall(wall::WallArgs),
     /// Draw figures as PNG.
     Plot {
         #[command(subcommand)]
@@ -70,6 +73,8 @@ pub enum CliError {
     Output(#[from] std::io::Error),
     #[error("{0}")]
     Ros(String),
+    #[error("{0}")]
+    Solver(String),
 }
 
 impl CliError {
@@ -84,6 +89,7 @@ impl CliError {
 pub fn run(args: Args) -> Result<(), CliError> {
     match args.command {
         Command::Theory(theory_args) => theory::run(&theory_args),
+        Command::Wall(wall_args) => wall::run(&wall_args),
         Command::Plot { figure: PlotCommand::Theory { out, gradient } } => {
             let written = stretch_rig::plot::theory::write_figures(&out, gradient)?;
             for path in written {

@@ -212,6 +212,13 @@ pub mod near_critical {
         2.0 * wall_half_width(eps, gradient)
     }
 
+    /// Energy of one wall above the common tangent, `(8/3) sqrt(alpha beta)` of the `phi^4` form
+    /// `alpha h'^2 + beta (1 - h^2)^2`: `4 sqrt(kappa) eps^(3/2) / (9 2^(25/12))`, in
+    /// `pi mu a^3`.
+    pub fn wall_energy(eps: f64, gradient: GradientCoefficient) -> f64 {
+        4.0 * gradient.kappa().sqrt() * eps.powf(1.5) / (9.0 * 2f64.powf(25.0 / 12.0))
+    }
+
     /// The wall profile `h(z) = tanh(z / w)` between `h = -1` (bead) and `h = +1` (string), with
     /// `lambda(z) = 2^(1/3) + 2^(7/12) sqrt(eps) h(z) / sqrt(3)`; `z` in `a`.
     pub fn wall_profile(z: f64, eps: f64, gradient: GradientCoefficient) -> f64 {

@@ -741,7 +741,8 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
     // width), growing by 4% per element away from it. The size then stays ~ 0.04 x the distance
     // d to the wall, which resolves the approach to each plateau, `~ exp(-d / xi)`, to ~1e-9 of
     // the jump with degree-4 elements wherever it is not already below that (d > 20 xi).
-    let mut wall_guess = (((co.lambda2 - mean) / gap).clamp(0.02, 0.98) * half_length, l_asym.min(half_length));
+    let mut wall_guess =
+        (((co.lambda2 - mean) / gap).clamp(0.02, 0.98) * half_length, l_asym.min(half_length));
     let mut notes = Vec::new();
     let mut previous: Option<(Discretisation, Vec<f64>)> = None;
     let mut pass = 0;
@@ -803,6 +804,13 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
                     w.l_wall_current
                 ));
             }
+        }
+        if separated.wall.is_none() && mean > co.lambda1 && mean < co.lambda2 {
+            notes.push(format!(
+                "no wall fits: the phase-separated start relaxed to a homogeneous state; the cylinder \
+                 (half-length {half_length:.4} a) is too short for a wall of ~{l_asym:.4} a{}",
+                if homogeneous.stable { ", and the homogeneous state is stable at this length" } else { "" }
+            ));
         }
         if !separated.newton.minimum {
             notes.push("the phase-separated equilibrium found is not a constrained minimum (saddle)".into());
@@ -985,7 +993,8 @@ fn crossing(disc: &Discretisation, lambda: &[f64], level: f64) -> Option<f64> {
 fn current_position(disc: &Discretisation, lambda: &[f64], profile: &Profile, z: f64) -> f64 {
     let p = disc.degree();
     let (e, xi) = disc.locate(z);
-    profile.current_z[e * p] + integrate_local(&disc.basis, &lambda[e * p..=e * p + p], -1.0, xi) * 0.5 * disc.h(e)
+    profile.current_z[e * p]
+        + integrate_local(&disc.basis, &lambda[e * p..=e * p + p], -1.0, xi) * 0.5 * disc.h(e)
 }
 
 fn measure_wall(

@@ -1,0 +1,237 @@
+//! Verification of the 1-D wall model: against the theory's plateaus, under refinement, against
+//! the near-critical tanh law, and on the finite-cylinder and stiff cases. Errors are printed with
+//! their units (`cargo test --release --test wall1d -- --nocapture`).
+
+use stretch_rig::physics::hysteresis::Phase;
+use stretch_rig::physics::theory::{GAMMA_CRITICAL, GradientCoefficient, Theory, near_critical};
+use stretch_rig::physics::wall1d::{WallConfig, WallError, WallReport, solve};
+
+fn rel(value: f64, reference: f64) -> f64 {
+    ((value - reference) / reference).abs()
+}
+
+fn sci(values: &[f64]) -> String {
+    values.iter().map(|v| format!("{v:.2e}")).collect::<Vec<_>>().join(" ")
+}
+
+fn solved(config: WallConfig) -> WallReport {
+    solve(&config).unwrap_or_else(|e| panic!("{config:?}: {e}"))
+}
+
+#[test]
+fn plateaus_and_tension_match_the_theory_to_1e_9_on_a_long_cylinder() {
+    println!("Gamma   L [a]     dofs  |d lambda1|/l1  |d lambda2|/l2  |d T|/T*   iterations  ms");
+    for gamma in [5.7, 6.0, 7.0, 8.0, 10.0] {
+        let r = solved(WallConfig::new(gamma));
+        let w = r.separated.wall.expect("a wall at mid-plateau");
+        let errors = [
+            rel(w.lambda_bead, r.theory.lambda1),
+            rel(w.lambda_string, r.theory.lambda2),
+            rel(r.tension, r.theory.tension),
+        ];
+        println!(
+            "{gamma:<7} {:<9.1} {:<5} {:<15.1e} {:<15.1e} {:<10.1e} {:<11} {:.2}",
+            r.length,
+            r.dofs,
+            errors[0],
+            errors[1],
+            errors[2],
+            r.separated.newton.iterations,
+            1e3 * r.seconds
+        );
+        assert_eq!(r.phase, Phase::Separated);
+        assert!(r.separated.newton.minimum, "Gamma {gamma}: not a constrained minimum");
+        assert!(r.notes.is_empty(), "Gamma {gamma}: {:?}", r.notes);
+        for e in errors {
+            assert!(e < 1e-9, "Gamma {gamma}: {errors:?}");
+        }
+    }
+}
+
+#[test]
+fn wall_length_and_energy_converge_under_uniform_refinement() {
+    // Fixed cylinder, uniform meshes doubling; the finest is the reference.
+    let base = WallConfig { length: Some(120.0), ..WallConfig::new(6.0) };
+    for (degree, meshes) in [(2, [30, 60, 120, 240, 480]), (4, [6, 12, 24, 48, 96])] {
+        let runs: Vec<WallReport> =
+            meshes.iter().map(|&n| solved(WallConfig { elements: Some(n), degree, ..base })).collect();
+        let finest = runs.last().unwrap().separated.wall.unwrap();
+        let mut lwall_err = Vec::new();
+        let mut energy_err = Vec::new();
+        for r in &runs[..runs.len() - 1] {
+            let w = r.separated.wall.unwrap();
+            lwall_err.push((w.l_wall - finest.l_wall).abs());
+            energy_err.push((w.energy - finest.energy).abs());
+        }
+        let order = |e: &[f64]| e.windows(2).map(|w| (w[0] / w[1]).log2()).collect::<Vec<_>>();
+        println!(
+            "degree {degree}: |d l_wall| [a] {} order {:.2?}; |d E_wall| [pi mu a^3] {} order {:.2?}",
+            sci(&lwall_err),
+            order(&lwall_err),
+            sci(&energy_err),
+            order(&energy_err)
+        );
+        // The energy converges at 2p (a minimum is a variational quantity; the coarsest degree-4
+        // meshes are pre-asymptotic), l_wall at >= p (read off the interpolant).
+        let e_order = order(&energy_err);
+        let l_order = order(&lwall_err);
+        let last = e_order[e_order.len() - 1];
+        assert!(last > 2.0 * degree as f64 - 1.0, "energy order {e_order:?}");
+        assert!(l_order.iter().copied().fold(0.0, f64::max) > degree as f64, "l_wall order {l_order:?}");
+        assert!(lwall_err.windows(2).all(|w| w[1] < w[0]), "l_wall error must fall: {lwall_err:?}");
+    }
+}
+
+#[test]
+fn near_critical_walls_approach_the_tanh_law_with_the_right_coefficient() {
+    println!("gradient        eps      l_wall/l_asym  E_wall/E_asym  tanh deviation");
+    for gradient in [GradientCoefficient::NeoHookean, GradientCoefficient::PaperPrinted] {
+        let mut ratios = Vec::new();
+        for eps in [1e-1, 1e-2, 1e-3] {
+            let gamma = GAMMA_CRITICAL + eps;
+            let r = solved(WallConfig { gradient, ..WallConfig::new(gamma) });
+            let w = r.separated.wall.unwrap();
+            let ratio = w.l_wall / near_critical::wall_length(r.eps, gradient);
+            let energy_ratio = w.energy / near_critical::wall_energy(r.eps, gradient);
+            println!(
+                "{gradient:<15?} {eps:<8.0e} {ratio:<14.6} {energy_ratio:<14.6} {:.2e}",
+                w.tanh_deviation
+            );
+            ratios.push((ratio, energy_ratio, w.tanh_deviation));
+        }
+        // Each ratio -> 1 roughly linearly in eps (tenfold closer per decade).
+        for pair in ratios.windows(2) {
+            assert!((pair[1].0 - 1.0).abs() < 0.2 * (pair[0].0 - 1.0).abs(), "{ratios:?}");
+            assert!((pair[1].1 - 1.0).abs() < 0.2 * (pair[0].1 - 1.0).abs(), "{ratios:?}");
+        }
+        let last = ratios.last().unwrap();
+        // The tanh profile itself is approached more slowly (its asymmetry is O(sqrt(eps))).
+        assert!((last.0 - 1.0).abs() < 1e-3 && (last.1 - 1.0).abs() < 2e-3 && last.2 < 4e-3, "{last:?}");
+        assert!(ratios[2].2 < 0.5 * ratios[1].2 && ratios[1].2 < 0.5 * ratios[0].2, "{ratios:?}");
+    }
+    // The two coefficients differ by sqrt(33/34) near the critical point.
+    let eps = 1e-3;
+    let wall = |gradient| {
+        solved(WallConfig { gradient, ..WallConfig::new(GAMMA_CRITICAL + eps) }).separated.wall.unwrap()
+    };
+    let ratio = wall(GradientCoefficient::PaperPrinted).l_wall / wall(GradientCoefficient::NeoHookean).l_wall;
+    println!(
+        "l_wall printed / neo-Hookean at eps 1e-3: {ratio:.6} (sqrt(33/34) = {:.6})",
+        (33.0f64 / 34.0).sqrt()
+    );
+    assert!(rel(ratio, (33.0f64 / 34.0).sqrt()) < 1e-3);
+}
+
+#[test]
+fn finite_cylinder_walls_follow_the_lever_rule_and_lose_to_homogeneous_near_lambda2() {
+    let gamma = 10.0;
+    let theory = Theory::new(gamma).unwrap();
+    let co = theory.coexistence().unwrap();
+    let sp = theory.spinodals().unwrap();
+    let length = 40.0;
+    let at = |mean: f64| {
+        solved(WallConfig { mean_stretch: Some(mean), length: Some(length), ..WallConfig::new(gamma) })
+    };
+    // Walls move with the mean stretch as the lever rule says, up to the wall's own width.
+    println!("mean     wall z [a]  lever z [a]  E_sep - E_hom [pi mu a^3]  phase");
+    let mut crossing = None;
+    let mut previous: Option<(f64, f64)> = None;
+    for i in 0..=40 {
+        let mean = sp.lambda_plus + (co.lambda2 - sp.lambda_plus) * i as f64 / 40.0;
+        let r = at(mean);
+        let lever = (co.lambda2 - mean) / (co.lambda2 - co.lambda1) * 0.5 * length;
+        let difference = r.separated.energy - r.homogeneous.energy;
+        let z = r.separated.wall.map_or(f64::NAN, |w| w.position);
+        if i % 5 == 0 {
+            println!("{mean:<8.4} {z:<11.4} {lever:<12.4} {difference:<26.4e} {:?}", r.phase);
+        }
+        if r.separated.wall.is_some() && i <= 20 {
+            assert!((z - lever).abs() < 3.0, "wall at {z} vs lever rule {lever}");
+        }
+        if let Some((m0, d0)) = previous
+            && crossing.is_none()
+            && d0 < 0.0
+            && (difference >= 0.0 || r.phase == Phase::Homogeneous)
+        {
+            crossing = Some(0.5 * (m0 + mean));
+        }
+        previous = Some((mean, difference));
+    }
+    let crossing = crossing.expect("the homogeneous state wins before lambda2");
+    let bead_length = (co.lambda2 - crossing) / (co.lambda2 - co.lambda1) * length;
+    println!(
+        "L = {length} a: phase separation loses to homogeneous at <lambda> = {crossing:.4} \
+         (lambda2 = {:.4}); the bead is then {bead_length:.2} a long",
+        co.lambda2
+    );
+    assert!(crossing > sp.lambda_plus && crossing < co.lambda2);
+    // The early drop is a finite-size effect: a bead a few radii long, not a vanishing one.
+    assert!(bead_length > 0.5 && bead_length < 20.0, "bead {bead_length}");
+    // On the low side the wall survives down to the spinodal region easily (extensive fractions).
+    assert_eq!(at(0.5 * (co.lambda1 + sp.lambda_minus) + 0.2).phase, Phase::Separated);
+}
+
+#[test]
+fn stiff_and_extreme_cases_converge_or_say_why() {
+    // Just above critical: walls ~160 a wide; the default domain adapts to them.
+    let r = solved(WallConfig::new(GAMMA_CRITICAL + 1e-3));
+    let w = r.separated.wall.unwrap();
+    println!("eps 1e-3: L = {:.0} a, l_wall = {:.2} a, notes {:?}", r.length, w.l_wall, r.notes);
+    assert!(w.l_wall > 150.0 && r.length > 20.0 * w.l_wall && r.notes.is_empty());
+    // The same with a cylinder far too short: converged, and the report says it is too short.
+    let short = solved(WallConfig { length: Some(100.0), ..WallConfig::new(GAMMA_CRITICAL + 1e-3) });
+    assert!(short.notes.iter().any(|n| n.contains("too short")), "{:?}", short.notes);
+    assert_eq!(short.phase, Phase::Homogeneous);
+    // Far from critical: walls shorter than a diameter, outside the slowly-varying regime.
+    let r = solved(WallConfig::new(30.0));
+    let w = r.separated.wall.unwrap();
+    println!(
+        "Gamma 30: l_wall current {:.3} a, tension error {:.1e}, notes {:?}",
+        w.l_wall_current,
+        rel(r.tension, r.theory.tension),
+        r.notes
+    );
+    assert!(r.notes.iter().any(|n| n.contains("validity")));
+    assert!(rel(r.tension, r.theory.tension) < 1e-8);
+    // A very fine uniform mesh agrees with the adapted one.
+    let fine = solved(WallConfig { elements: Some(4000), ..WallConfig::new(6.0) });
+    let adapted = solved(WallConfig::new(6.0));
+    let (wf, wa) = (fine.separated.wall.unwrap(), adapted.separated.wall.unwrap());
+    println!("Gamma 6: 4000 uniform elements l_wall {} vs adapted {}", wf.l_wall, wa.l_wall);
+    assert!(rel(wf.l_wall, wa.l_wall) < 1e-7 && rel(fine.tension, adapted.tension) < 1e-12);
+    // Mean stretches off the plateau are homogeneous states, not errors.
+    for mean in [0.3, 6.0] {
+        let r = solved(WallConfig { mean_stretch: Some(mean), ..WallConfig::new(10.0) });
+        assert_eq!(r.phase, Phase::Homogeneous, "mean {mean}");
+        assert_eq!(r.tension, Theory::new(10.0).unwrap().tension(mean));
+    }
+}
+
+#[test]
+fn bad_inputs_are_named_errors() {
+    let err = |config: WallConfig| solve(&config).unwrap_err();
+    assert!(matches!(err(WallConfig::new(5.0)), WallError::NoPhaseSeparation { .. }));
+    assert!(matches!(err(WallConfig::new(f64::NAN)), WallError::Theory(_)));
+    assert!(matches!(
+        err(WallConfig { mean_stretch: Some(-1.0), ..WallConfig::new(6.0) }),
+        WallError::Theory(_)
+    ));
+    assert!(matches!(
+        err(WallConfig { mean_stretch: Some(f64::NAN), ..WallConfig::new(6.0) }),
+        WallError::Theory(_)
+    ));
+    assert!(matches!(
+        err(WallConfig { length: Some(0.0), ..WallConfig::new(6.0) }),
+        WallError::InvalidLength { .. }
+    ));
+    assert!(matches!(
+        err(WallConfig { length: Some(f64::INFINITY), ..WallConfig::new(6.0) }),
+        WallError::InvalidLength { .. }
+    ));
+    assert!(matches!(
+        err(WallConfig { elements: Some(0), ..WallConfig::new(6.0) }),
+        WallError::InvalidElements { .. }
+    ));
+    assert!(matches!(err(WallConfig { degree: 0, ..WallConfig::new(6.0) }), WallError::InvalidDegree { .. }));
+    assert!(err(WallConfig::new(5.0)).to_string().contains("sqrt(32)"));
+}
