@@ -235,3 +235,35 @@ fn bad_inputs_are_named_errors() {
     assert!(matches!(err(WallConfig { degree: 0, ..WallConfig::new(6.0) }), WallError::InvalidDegree { .. }));
     assert!(err(WallConfig::new(5.0)).to_string().contains("sqrt(32)"));
 }
+
+#[test]
+fn finite_elements_converge_to_the_exact_continuum_wall() {
+    // The first integral turns the infinite-cylinder wall into quadratures (no mesh): the
+    // finite-element wall on a long cylinder must reproduce it.
+    println!(
+        "Gamma  l_wall FE [a]       l_wall exact [a]     rel     E_wall FE   E_wall exact [pi mu a^3]  rel"
+    );
+    for gamma in [5.7, 6.0, 8.0, 10.0, 20.0, 50.0] {
+        let r = solved(WallConfig::new(gamma));
+        let w = r.separated.wall.unwrap();
+        let exact =
+            stretch_rig::physics::wall1d::ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).unwrap();
+        let (dl, de) = (rel(w.l_wall, exact.l_wall), rel(w.energy, exact.energy));
+        println!(
+            "{gamma:<6} {:<20.14} {:<20.14} {dl:<7.1e} {:<11.8} {:<25.8} {de:.1e}",
+            w.l_wall, exact.l_wall, w.energy, exact.energy
+        );
+        assert!(dl < 1e-6 && de < 1e-8, "Gamma {gamma}: l_wall {dl:e}, energy {de:e}");
+        // The exact profile and the FE one agree pointwise too (centred on the measured wall).
+        let gap = r.theory.lambda2 - r.theory.lambda1;
+        let worst = r
+            .separated
+            .profile
+            .z
+            .iter()
+            .zip(&r.separated.profile.stretch)
+            .map(|(&z, &l)| (l - exact.stretch_at(z - w.position)).abs() / gap)
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-4, "Gamma {gamma}: profile differs by {worst:e} of the gap");
+    }
+}

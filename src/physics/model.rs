@@ -46,7 +46,9 @@ pub struct AxialProfile {
 pub enum ModelError {
     #[error(transparent)]
     Invalid(#[from] TheoryError),
-    #[error("stretch jump {from} -> {to} is beyond what the {model} model can take in one step (at most x{max_ratio})")]
+    #[error(
+        "stretch jump {from} -> {to} is beyond what the {model} model can take in one step (at most x{max_ratio})"
+    )]
     JumpTooLarge { model: &'static str, from: f64, to: f64, max_ratio: f64 },
     #[error("{model} solver failed at stretch {stretch}: {reason}")]
     SolverFailed { model: &'static str, stretch: f64, reason: String },
