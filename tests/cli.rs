@@ -176,3 +176,50 @@ fn plot_into_an_unwritable_place_fails_cleanly() {
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("cannot create figure folder"), "{}", stderr(&out));
 }
+
+#[test]
+fn wall_json_reports_the_wall_and_the_profile_csv_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("profile.csv");
+    let out = stretch_rig(&["wall", "--gamma", "6", "--json", "--profile", csv.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let value: serde_json::Value = serde_json::from_str(&stdout(&out)).expect("one JSON object");
+    for key in ["l_wall", "l_wall_current", "lambda_bead", "lambda_string", "tension", "wall_position", "seconds"] {
+        assert!(value[key].is_f64(), "{key} missing");
+    }
+    assert_eq!(value["phase"], "separated");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("z,current_z,stretch,radius"));
+    assert_eq!(lines.count(), value["dofs"].as_u64().unwrap() as usize);
+    assert!(!dir.path().join("profile.csv.partial").exists());
+}
+
+#[test]
+fn wall_bad_arguments_exit_2_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("profile.csv");
+    let csv = csv.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["wall", "--gamma", "5", "--profile", csv], "sqrt(32)"),
+        (vec!["wall", "--gamma", "nan", "--profile", csv], "NaN"),
+        (vec!["wall", "--mean-stretch", "-1", "--profile", csv], "stretch"),
+        (vec!["wall", "--length", "0", "--profile", csv], "length"),
+        (vec!["wall", "--elements", "0", "--profile", csv], "element"),
+        (vec!["wall", "--degree", "12", "--profile", csv], "degree"),
+    ] {
+        let out = stretch_rig(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(needle), "{args:?}: {}", stderr(&out));
+        assert!(!std::path::Path::new(csv).exists(), "{args:?} wrote a profile");
+    }
+}
+
+#[test]
+fn plot_walls_writes_the_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = stretch_rig(&["plot", "walls", "--out", dir.path().to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let (w, h) = png_size(&dir.path().join("fig4_walls.png"));
+    assert!(w >= 1000 && h >= 500);
+}

@@ -20,6 +20,16 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 7)]
         repeats: usize,
     },
+    /// The 1-D wall model at its default (adapted) mesh: time to a converged wall and its l_wall
+    /// error against the exact continuum wall; target at Gamma = 6: < 20 ms to 1e-8 in l_wall.
+    Wall {
+        /// Gamma values to time.
+        #[arg(long, value_delimiter = ',', default_values_t = [6.0, 5.7, 8.0, 10.0, 20.0, 50.0])]
+        gamma: Vec<f64>,
+        /// Timed repetitions per Gamma; the best and the median are reported.
+        #[arg(long, default_value_t = 7)]
+        repeats: usize,
+    },
     /// The ROS 2 graph in this process (loopback only): command -> RigState round trip with the
     /// theory model, one command in flight (targets p50 < 200 us, p99 < 1 ms), then the RigState
     /// throughput with a window of commands in flight.
@@ -36,8 +46,49 @@ pub enum BenchCommand {
 pub fn run(command: &BenchCommand) -> Result<(), CliError> {
     match *command {
         BenchCommand::Theory { count, repeats } => bench_theory(count.max(2), repeats.max(1)),
+        BenchCommand::Wall { ref gamma, repeats } => return bench_wall(gamma, repeats.max(1)),
         BenchCommand::Ros { count, window } => return super::ros::bench_ros(count.max(1), window.max(1)),
     }
+    Ok(())
+}
+
+fn bench_wall(gammas: &[f64], repeats: usize) -> Result<(), CliError> {
+    use stretch_rig::physics::theory::GradientCoefficient;
+    use stretch_rig::physics::wall1d::{ContinuumWall, WallConfig, solve};
+    println!(
+        "wall1d at the default mesh, best and median of {repeats} solves (continuum reference included)"
+    );
+    println!(
+        "{:>7} {:>6} {:>11} {:>11} {:>10} {:>16} {:>12}",
+        "Gamma", "dofs", "best [ms]", "median [ms]", "Newton it", "l_wall rel err", "|dT|/T*"
+    );
+    for &gamma in gammas {
+        let config = WallConfig::new(gamma);
+        let mut times = Vec::with_capacity(repeats);
+        let mut last = None;
+        for _ in 0..repeats {
+            let start = Instant::now();
+            let report = solve(&config).map_err(|e| CliError::Solver(format!("Gamma {gamma}: {e}")))?;
+            times.push(start.elapsed().as_secs_f64() * 1e3);
+            last = Some(report);
+        }
+        times.sort_by(f64::total_cmp);
+        let r = last.unwrap_or_else(|| unreachable!("repeats >= 1"));
+        let exact = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean)
+            .map_err(|e| CliError::Solver(e.to_string()))?;
+        let l_err = r.separated.wall.map_or(f64::NAN, |w| ((w.l_wall - exact.l_wall) / exact.l_wall).abs());
+        println!(
+            "{:>7} {:>6} {:>11.3} {:>11.3} {:>10} {:>16.2e} {:>12.2e}",
+            gamma,
+            r.dofs,
+            times[0],
+            times[repeats / 2],
+            r.separated.newton.iterations,
+            l_err,
+            ((r.tension - r.theory.tension) / r.theory.tension).abs()
+        );
+    }
+    println!("target: Gamma = 6 converged to 1e-8 in l_wall in < 20 ms");
     Ok(())
 }
 

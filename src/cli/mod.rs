@@ -60,6 +60,13 @@ pub enum PlotCommand {
         #[arg(long, value_enum, default_value_t)]
         gradient: GradientCoefficient,
     },
+    /// The 1-D wall model's figure (like the paper's Fig. 4b-c): wall profiles against the tanh
+    /// law, and l_wall against Gamma (finite elements, exact, asymptotic).
+    Walls {
+        /// Folder the PNG goes to (created if missing).
+        #[arg(long, value_name = "DIR", default_value = "out/figures")]
+        out: PathBuf,
+    },
 }
 
 /// Why a command failed; usage errors exit with 2 (as clap's own), the rest with 1.
@@ -90,8 +97,13 @@ pub fn run(args: Args) -> Result<(), CliError> {
     match args.command {
         Command::Theory(theory_args) => theory::run(&theory_args),
         Command::Wall(wall_args) => wall::run(&wall_args),
-        Command::Plot { figure: PlotCommand::Theory { out, gradient } } => {
-            let written = stretch_rig::plot::theory::write_figures(&out, gradient)?;
+        Command::Plot { figure } => {
+            let written = match figure {
+                PlotCommand::Theory { out, gradient } => {
+                    stretch_rig::plot::theory::write_figures(&out, gradient)?
+                }
+                PlotCommand::Walls { out } => stretch_rig::plot::walls::write_figures(&out)?,
+            };
             for path in written {
                 println!("{}", path.display());
             }

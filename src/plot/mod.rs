@@ -2,6 +2,7 @@
 //! embedded DejaVu Sans so no system font library is needed.
 
 pub mod theory;
+pub mod walls;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
