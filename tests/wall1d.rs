@@ -267,3 +267,47 @@ fn finite_elements_converge_to_the_exact_continuum_wall() {
         assert!(worst < 1e-4, "Gamma {gamma}: profile differs by {worst:e} of the gap");
     }
 }
+
+#[test]
+fn wall_model_as_a_rig_fidelity_traces_the_hysteresis_loop_independently_of_its_imperfection() {
+    use stretch_rig::physics::model::RigModel;
+    use stretch_rig::physics::wall1d::Wall1dModel;
+    let gamma = 10.0;
+    let theory = Theory::new(gamma).unwrap();
+    let (co, sp) = (theory.coexistence().unwrap(), theory.spinodals().unwrap());
+    let mut protocol: Vec<f64> = (0..=96).map(|i| 0.22 + (5.0 - 0.22) * i as f64 / 96.0).collect();
+    let back: Vec<f64> = protocol.iter().rev().skip(1).copied().collect();
+    protocol.extend(back);
+    let run = |imperfection: f64| {
+        let mut model =
+            Wall1dModel::with_imperfection(gamma, 40.0, GradientCoefficient::NeoHookean, imperfection)
+                .unwrap();
+        protocol.iter().map(|&s| model.step(s).unwrap()).collect::<Vec<_>>()
+    };
+    let (small, large) = (run(1e-7), run(1e-3));
+    for (a, b) in small.iter().zip(&large) {
+        assert_eq!(a.phase, b.phase, "at stretch {}", a.stretch);
+        assert!((a.tension - b.tension).abs() < 1e-8 * a.tension, "{} vs {}", a.tension, b.tension);
+    }
+    let turn = protocol.len() / 2;
+    let first =
+        |range: std::ops::Range<usize>| range.clone().find(|&i| small[i].phase == Phase::Separated).unwrap();
+    let load_jump = small[first(0..turn)].stretch;
+    let unload_jump = small[first(turn..protocol.len())].stretch;
+    let load_end = small[(0..turn).rev().find(|&i| small[i].phase == Phase::Separated).unwrap()].stretch;
+    println!(
+        "L = 40 a: separates at {load_jump:.3} on loading (lambda_- = {:.3}), back to homogeneous at {load_end:.3} \
+         (lambda2 = {:.3}); separates at {unload_jump:.3} on unloading (lambda_+ = {:.3})",
+        sp.lambda_minus, co.lambda2, sp.lambda_plus
+    );
+    // Jumps at the spinodals (within one step of 0.05 and the finite-length stabilisation).
+    assert!(load_jump > sp.lambda_minus && load_jump < sp.lambda_minus + 0.1);
+    assert!(unload_jump < sp.lambda_plus && unload_jump > sp.lambda_plus - 0.1);
+    // The early drop before lambda2 that the finite wall causes.
+    assert!(load_end < co.lambda2 - 0.3);
+    // On the plateau: tension within 0.1% of theory, amplitude within a few % (L = 40 a).
+    let mid = small.iter().find(|a| (a.stretch - 2.0).abs() < 0.03 && a.phase == Phase::Separated).unwrap();
+    assert!(rel(mid.tension, co.tension) < 1e-3, "{}", mid.tension);
+    assert!(rel(mid.amplitude, co.amplitude) < 0.08, "{} vs {}", mid.amplitude, co.amplitude);
+    assert!(mid.profile.as_ref().is_some_and(|p| p.z.len() == p.radius.len() && !p.z.is_empty()));
+}

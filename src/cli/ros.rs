@@ -23,7 +23,13 @@ use super::{CliError, parse_gamma};
 pub enum ModelKind {
     /// The closed-form phase-separation theory with its hysteresis predictor.
     Theory,
+    /// The 1-D wall model on a cylinder of reference length 40 a (the paper's shortest FEM
+    /// cylinder): finite walls, the early drop before lambda2, a profile per step.
+    Wall1d,
 }
+
+/// Reference length of the `wall1d` fidelity's cylinder, in `a`.
+const WALL1D_LENGTH: f64 = 40.0;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct GraphArgs {
@@ -121,6 +127,14 @@ pub fn build_model(kind: ModelKind, gamma: f64) -> Result<Box<dyn RigModel>, Cli
         ModelKind::Theory => {
             Ok(Box::new(TheoryModel::new(gamma).map_err(|e| CliError::Usage(e.to_string()))?))
         }
+        ModelKind::Wall1d => Ok(Box::new(
+            stretch_rig::physics::wall1d::Wall1dModel::new(
+                gamma,
+                WALL1D_LENGTH,
+                stretch_rig::physics::theory::GradientCoefficient::NeoHookean,
+            )
+            .map_err(|e| CliError::Usage(e.to_string()))?,
+        )),
     }
 }
 

@@ -48,6 +48,7 @@ use faer::{Mat, linalg::solvers::SolveCore};
 use serde::Serialize;
 
 use super::hysteresis::Phase;
+use super::model::{AxialProfile, ModelError, RigModel, StepAnswer};
 use super::quadrature::{LagrangeBasis, lagrange_values};
 use super::theory::{Coexistence, GradientCoefficient, Theory, TheoryError, check_stretch, near_critical};
 
@@ -392,7 +393,10 @@ impl Discretisation {
                 for i in 0..m {
                     let (pi, di) = (phi[i], dphi[i] * dxi);
                     gradient[e * p + i] += w * (d.f_l * pi + d.f_s * di);
-                    gradient_scale[e * p + i] += w * ((d.f_l * pi).abs() + (d.f_s * di).abs());
+                    // f_l is a sum of terms of size ~ f / lambda that cancel (exactly, at zero
+                    // tension), so its rounding scale is f / lambda, not |f_l|.
+                    gradient_scale[e * p + i] +=
+                        w * ((d.f / l + d.f_l.abs()) * pi.abs() + (d.f_s * di).abs());
                     for j in 0..m {
                         let (pj, dj) = (phi[j], dphi[j] * dxi);
                         block[i * m + j] +=
@@ -494,6 +498,7 @@ impl Discretisation {
         let tolerance = 1e-12;
         let mut shifted_steps = 0;
         let mut previous_residual = f64::INFINITY;
+        let mut escapes = 0;
         let mut residual = f64::INFINITY;
         for iteration in 0..200 {
             let a = self.assemble(&lambda);
@@ -520,7 +525,24 @@ impl Discretisation {
                 residual <= 1e-8 && residual >= 0.5 * previous_residual && step_size <= 1e-9 * scale;
             previous_residual = residual;
             if (residual <= tolerance || at_noise_floor) && step_size <= 1e-9 * scale {
-                let minimum = self.is_constrained_minimum(&a.hessian);
+                let minimum = self.is_constrained_minimum(&a.hessian, 0.0);
+                // A saddle (e.g. a homogeneous state inside the spinodal region, which is an exact
+                // equilibrium): find the shift that makes K positive on the tangent space, and
+                // descend along the negative-curvature direction it exposes.
+                if !minimum && escapes < 4 {
+                    let curvature = a.hessian.iter().map(|v| v.abs()).fold(0.0, f64::max) / b_max;
+                    let mut shift = 1e-8 * curvature.max(1.0);
+                    while !self.is_constrained_minimum(&a.hessian, shift) && shift < 1e8 * curvature.max(1.0)
+                    {
+                        shift *= 4.0;
+                    }
+                    if let Some(lowered) = self.descend_negative_curvature(&a, &lambda, shift, target) {
+                        escapes += 1;
+                        lambda = lowered;
+                        previous_residual = f64::INFINITY;
+                        continue;
+                    }
+                }
                 // Take the last (tiny) step: Newton is quadratic here.
                 for (l, s) in lambda.iter_mut().zip(&step) {
                     *l += s;
@@ -645,7 +667,7 @@ impl Discretisation {
     }
 
     /// KKT inertia test: `K` positive definite on `b^T x = 0`.
-    fn is_constrained_minimum(&self, hessian: &[f64]) -> bool {
+    fn is_constrained_minimum(&self, hessian: &[f64], shift: f64) -> bool {
         let n = self.dofs();
         let p = self.degree();
         let m = p + 1;
@@ -657,6 +679,9 @@ impl Discretisation {
                     band[e * p + i][i - j] += hessian[e * m * m + i * m + j];
                 }
             }
+        }
+        for (row, b) in band.iter_mut().zip(&self.b) {
+            row[0] += shift * b;
         }
         let Some((negatives, ldl)) = banded_ldlt(band, p) else {
             return false;
@@ -851,6 +876,124 @@ fn wall_slope(gamma: f64, c: f64, l: f64, level: f64) -> f64 {
         0.0,
     )
     .x
+}
+
+/// The 1-D wall model as a rig fidelity ([`RigModel`]): one fixed cylinder whose stretch
+/// profile is carried from command to command, so that metastable states persist (hysteresis).
+///
+/// Each step scales the previous profile to the new mean stretch (which keeps it positive and
+/// feasible) and minimises from there. A homogeneous profile is an exact equilibrium even where it
+/// is unstable, so every start carries a documented imperfection: `1e-7 (lambda2 - lambda1)` times
+/// `cos(pi z / (L/2))`, the longest admissible mode. Where the homogeneous state is stable it
+/// decays; where it is not, the solver's negative-curvature descent grows it into a bead. The
+/// answer does not depend on its size (a test varies it by 1e4).
+pub struct Wall1dModel {
+    disc: Discretisation,
+    theory: Theory,
+    coexistence: Coexistence,
+    lambda: Vec<f64>,
+    stretch: f64,
+    imperfection: f64,
+}
+
+impl Wall1dModel {
+    /// A cylinder of reference length `length` (in `a`) at rest (zero tension, homogeneous),
+    /// meshed uniformly with degree-4 elements, 16 across the exact wall (at least 40 in all).
+    pub fn new(gamma: f64, length: f64, gradient: GradientCoefficient) -> Result<Self, WallError> {
+        Self::with_imperfection(gamma, length, gradient, 1e-7)
+    }
+
+    pub fn with_imperfection(
+        gamma: f64,
+        length: f64,
+        gradient: GradientCoefficient,
+        imperfection: f64,
+    ) -> Result<Self, WallError> {
+        let theory = Theory::new(gamma)?;
+        let coexistence = theory.coexistence().ok_or(WallError::NoPhaseSeparation { gamma })?;
+        if !(length.is_finite() && length > 0.0) {
+            return Err(WallError::InvalidLength { value: length });
+        }
+        let half_length = 0.5 * length;
+        let l_wall = ContinuumWall::new(gamma, gradient)?.l_wall;
+        let elements = ((16.0 * half_length / l_wall).ceil() as usize).clamp(40, 200_000);
+        let bounds = (0..=elements).map(|i| half_length * i as f64 / elements as f64).collect();
+        let disc = Discretisation::new(gamma, gradient, bounds, 4);
+        let stretch = theory.lambda_min();
+        let lambda = vec![stretch; disc.dofs()];
+        Ok(Self { disc, theory, coexistence, lambda, stretch, imperfection })
+    }
+}
+
+impl RigModel for Wall1dModel {
+    fn name(&self) -> &'static str {
+        "wall1d"
+    }
+
+    fn gamma(&self) -> f64 {
+        self.theory.gamma()
+    }
+
+    fn stretch(&self) -> f64 {
+        self.stretch
+    }
+
+    fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
+        let stretch = check_stretch(stretch)?;
+        let co = self.coexistence;
+        let gap = co.lambda2 - co.lambda1;
+        let half_length = self.disc.half_length;
+        let scale = stretch / self.stretch;
+        let mut start: Vec<f64> = self
+            .disc
+            .z
+            .iter()
+            .zip(&self.lambda)
+            .map(|(&z, &l)| {
+                l * scale + self.imperfection * gap * (std::f64::consts::PI * z / half_length).cos()
+            })
+            .collect();
+        let target = stretch * half_length;
+        let total_b: f64 = self.disc.b.iter().sum();
+        let c = self.disc.constraint(&start, target) / total_b;
+        start.iter_mut().for_each(|l| *l -= c);
+        let failed = |reason: String| ModelError::SolverFailed { model: "wall1d", stretch, reason };
+        if start.iter().any(|l| *l <= 0.0) {
+            return Err(failed("the scaled profile is not positive".into()));
+        }
+        let (lambda, tension, newton) =
+            self.disc.minimise(start, target).map_err(|e| failed(e.to_string()))?;
+        let (lo, hi) =
+            lambda.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &l| (lo.min(l), hi.max(l)));
+        let separated = hi - lo > 1e-3 * gap;
+        let profile = profile(&self.disc, &lambda);
+        // Bead fraction: reference length where the stretch is below the mid stretch.
+        let mid = 0.5 * (lo + hi);
+        let bead_fraction = if separated {
+            crossing(&self.disc, &lambda, mid).map_or(0.0, |z| z / half_length)
+        } else if stretch < co.lambda2 {
+            1.0
+        } else {
+            0.0
+        };
+        self.lambda = lambda;
+        self.stretch = stretch;
+        Ok(StepAnswer {
+            stretch,
+            tension,
+            amplitude: if separated { 1.0 / lo.sqrt() - 1.0 / hi.sqrt() } else { 0.0 },
+            bead_fraction,
+            phase: if separated { Phase::Separated } else { Phase::Homogeneous },
+            newton_iterations: newton.iterations as u32,
+            residual: newton.residual,
+            profile: Some(AxialProfile {
+                z: profile.current_z,
+                radius: profile.radius,
+                stretch: profile.stretch,
+                pressure: Vec::new(),
+            }),
+        })
+    }
 }
 
 /// Solves the wall model as configured.
