@@ -184,7 +184,9 @@ fn wall_json_reports_the_wall_and_the_profile_csv_is_written() {
     let out = stretch_rig(&["wall", "--gamma", "6", "--json", "--profile", csv.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
     let value: serde_json::Value = serde_json::from_str(&stdout(&out)).expect("one JSON object");
-    for key in ["l_wall", "l_wall_current", "lambda_bead", "lambda_string", "tension", "wall_position", "seconds"] {
+    for key in
+        ["l_wall", "l_wall_current", "lambda_bead", "lambda_string", "tension", "wall_position", "seconds"]
+    {
         assert!(value[key].is_f64(), "{key} missing");
     }
     assert_eq!(value["phase"], "separated");
