@@ -1,8 +1,9 @@
 //! Interop with real ROS 2 (rclpy on rmw_fastrtps_cpp, Kilted wheels from PyPI): an rclpy node
 //! drives the Rust solver through `/rig/stretch_command` (the custom message) and receives
 //! `/rig/tension` (std_msgs); and the Rust CDR bytes of every message match rclpy's encoder.
-//! Needs the venv of `tools/ros-python-env.sh` (`.ci/run` builds it); without it these tests
-//! fail and say how to build it.
+//! They build the venv of `tools/ros-python-env.sh` themselves when it is missing or stale
+//! (`target/ros-venv`, or `$ROS_VENV`; about 35 s from scratch, needs PyPI), and run in a
+//! loopback-only network namespace of their own (`common::isolated`).
 
 mod common;
 
@@ -18,24 +19,17 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// `$ROS_VENV/setup.sh`, or `target/ros-venv/setup.sh`; a clear failure when it is missing.
-fn venv_setup() -> PathBuf {
-    let venv =
-        std::env::var_os("ROS_VENV").map(PathBuf::from).unwrap_or_else(|| repo().join("target/ros-venv"));
-    let setup = venv.join("setup.sh");
-    assert!(
-        setup.is_file(),
-        "the ROS 2 interop tests need the rclpy venv, and {} does not exist: build it with \
-         `tools/ros-python-env.sh {}` (about 35 s; .ci/run does this), or point ROS_VENV at one",
-        setup.display(),
-        venv.display()
-    );
-    setup
+/// Builds the rclpy venv if it is missing or stale (this needs the network, so it comes before
+/// the namespace), then runs the test in a loopback-only network namespace (`common::isolated`).
+fn isolated_with_venv(test_name: &str) -> bool {
+    common::ros_venv_setup();
+    common::isolated(test_name)
 }
 
 /// Runs `tools/ros_interop/peer.py ARGS` in the venv.
 fn peer(domain_id: u16, args: &[String]) -> Output {
-    let setup = venv_setup();
+    common::require_loopback_only_network();
+    let setup = common::ros_venv_setup();
     let script = repo().join("tools/ros_interop/peer.py");
     Command::new("bash")
         .arg("-c")
@@ -64,8 +58,9 @@ fn field<'a>(line: &'a str, key: &str) -> &'a str {
 
 #[test]
 fn an_rclpy_node_drives_the_rust_solver_and_receives_its_tension() {
-    common::require_loopback_only_network();
-    venv_setup();
+    if !isolated_with_venv("an_rclpy_node_drives_the_rust_solver_and_receives_its_tension") {
+        return;
+    }
     let domain_id = 41;
     let mut solver = Command::new(BIN)
         .args(["solver", "--gamma", "10"])
@@ -226,7 +221,9 @@ fn hex(text: &str) -> Vec<u8> {
 
 #[test]
 fn rust_cdr_bytes_match_rclpy_serialize_message() {
-    common::require_loopback_only_network();
+    if !isolated_with_venv("rust_cdr_bytes_match_rclpy_serialize_message") {
+        return;
+    }
     let output = peer(0, &["serialize".to_owned()]);
     let stdout = String::from_utf8_lossy(&output.stdout);
     assert!(output.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));

@@ -1,5 +1,7 @@
 //! The rig and solver nodes over DDS (loopback only): in one process through the library, and
-//! as processes through the command line. Each test uses its own ROS domain.
+//! as processes through the command line. Each test uses its own ROS domain, and runs in a
+//! loopback-only network namespace of its own (`common::isolated`), which the processes it starts
+//! inherit.
 
 mod common;
 
@@ -61,6 +63,9 @@ fn run_scene(domain_id: u16, stretches: &[f64], options: &RigOptions) -> Result<
 
 #[test]
 fn rig_and_solver_reproduce_the_theory_hysteresis_cycle_over_dds() {
+    if !common::isolated("rig_and_solver_reproduce_the_theory_hysteresis_cycle_over_dds") {
+        return;
+    }
     let stretches = parse_protocol(DEFAULT_PROTOCOL, 10.0).unwrap();
     let answers = run_scene(21, &stretches, &fast_options()).unwrap();
     assert_eq!(answers.len(), stretches.len());
@@ -85,6 +90,9 @@ fn rig_and_solver_reproduce_the_theory_hysteresis_cycle_over_dds() {
 
 #[test]
 fn the_solver_rejects_bad_commands_with_error_states_and_keeps_serving() {
+    if !common::isolated("the_solver_rejects_bad_commands_with_error_states_and_keeps_serving") {
+        return;
+    }
     let stretches = [1.0, f64::NAN, -1.0, 0.0, 1000.0, 1.5];
     let answers = run_scene(22, &stretches, &fast_options()).unwrap();
     assert_eq!(answers.len(), 6);
@@ -101,7 +109,9 @@ fn the_solver_rejects_bad_commands_with_error_states_and_keeps_serving() {
 
 #[test]
 fn the_rig_reports_a_missing_solver() {
-    common::require_loopback_only_network();
+    if !common::isolated("the_rig_reports_a_missing_solver") {
+        return;
+    }
     let options = RigOptions { discovery_timeout: Duration::from_millis(1500), ..RigOptions::default() };
     let rt = runtime().unwrap();
     let result = rt.block_on(async {
@@ -123,6 +133,9 @@ fn cli(domain_id: u16) -> Command {
 
 #[test]
 fn cli_run_prints_the_default_cycle_as_csv() {
+    if !common::isolated("cli_run_prints_the_default_cycle_as_csv") {
+        return;
+    }
     let output = cli(24).args(["run", "--settle", "0.3"]).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
@@ -136,6 +149,9 @@ fn cli_run_prints_the_default_cycle_as_csv() {
 
 #[test]
 fn cli_solver_and_rig_as_separate_processes() {
+    if !common::isolated("cli_solver_and_rig_as_separate_processes") {
+        return;
+    }
     let solver = cli(25).args(["solver", "--gamma", "8"]).stderr(Stdio::piped()).spawn().unwrap();
     let output = cli(25).args(["rig", "--protocol", "steps:1,1.2", "--protocol", "hold:1"]).output().unwrap();
     // SIGTERM: the solver shuts down cleanly and says what it did.
@@ -156,6 +172,9 @@ fn unsafe_sigterm(pid: u32) {
 
 #[test]
 fn cli_rig_without_solver_fails_clearly() {
+    if !common::isolated("cli_rig_without_solver_fails_clearly") {
+        return;
+    }
     let output = cli(26).args(["rig", "--discovery-timeout", "1"]).output().unwrap();
     assert_eq!(output.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&output.stderr);
@@ -164,6 +183,9 @@ fn cli_rig_without_solver_fails_clearly() {
 
 #[test]
 fn cli_bad_ros_input_exits_2_without_panicking() {
+    if !common::isolated("cli_bad_ros_input_exits_2_without_panicking") {
+        return;
+    }
     for (env, args, needle) in [
         (Some("abc"), vec!["solver"], "ROS_DOMAIN_ID must be an integer"),
         (None, vec!["rig", "--protocol", "steps:1,-2"], "finite and > 0"),
@@ -185,6 +207,9 @@ fn cli_bad_ros_input_exits_2_without_panicking() {
 
 #[test]
 fn cli_launch_runs_both_nodes_as_processes() {
+    if !common::isolated("cli_launch_runs_both_nodes_as_processes") {
+        return;
+    }
     let output = cli(28).args(["launch", "--protocol", "ramp:1:2:0.25", "--settle", "0.3"]).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
@@ -196,6 +221,9 @@ fn cli_launch_runs_both_nodes_as_processes() {
 
 #[test]
 fn cli_launch_stops_both_children_on_sigterm() {
+    if !common::isolated("cli_launch_stops_both_children_on_sigterm") {
+        return;
+    }
     // A long hold, so the run is still going when it is stopped.
     let mut launch = cli(29)
         .args(["launch", "--protocol", "steps:1;hold:1000000", "--settle", "0.2"])
