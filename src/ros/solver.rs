@@ -194,6 +194,29 @@ mod tests {
     }
 
     #[test]
+    fn a_model_with_a_shape_answers_with_a_profile_of_the_same_seq() {
+        let model = crate::physics::wall1d::Wall1dModel::new(
+            10.0,
+            40.0,
+            crate::physics::theory::GradientCoefficient::NeoHookean,
+        )
+        .unwrap();
+        let mut core = SolverCore::new(Box::new(model), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        let (state, profile) = core.answer(&command(3, 1.2));
+        assert_eq!((state.model.as_str(), state.phase), ("wall1d", RigState::PHASE_SEPARATED));
+        assert!(state.newton_iterations > 0 && state.error.is_empty());
+        // Finite cylinder: near, not at, the infinite-cylinder plateau.
+        assert!(state.error_vs_theory != 0.0 && state.error_vs_theory.abs() < 1e-3, "{}", state.error_vs_theory);
+        let profile = profile.expect("wall1d publishes its shape");
+        assert_eq!(profile.seq, 3);
+        let n = profile.z.len();
+        assert!(n > 100 && profile.radius.len() == n && profile.stretch.len() == n && profile.pressure.is_empty());
+        assert!(profile.z.windows(2).all(|w| w[1] > w[0]), "current z ascending");
+        let (bad, none) = core.answer(&command(4, f64::NAN));
+        assert!(bad.is_error() && none.is_none());
+    }
+
+    #[test]
     fn the_jump_limit_is_checked() {
         let model = || Box::new(TheoryModel::new(10.0).unwrap());
         assert!(SolverCore::new(model(), 1.0).is_err());
