@@ -1,0 +1,337 @@
+//! The Q2 / P1-discontinuous element of the axisymmetric incompressible neo-Hookean cylinder:
+//! pointwise kinematics, the Lagrangian density and its first and second derivatives, and the
+//! element residual and tangent (bulk and the lateral-surface edge).
+//!
+//! # Variables at a quadrature point
+//!
+//! With current position `(r, z)` of the material point `(R, Z)`, the axisymmetric deformation
+//! gradient is `F = [[a, b, 0], [c, d, 0], [0, 0, h]]` with
+//!
+//! ```text
+//! a = dr/dR,  b = dr/dZ,  c = dz/dR,  d = dz/dZ,  h = r/R       (the hoop stretch)
+//! ```
+//!
+//! so `I1 = tr(F F^T) = a^2 + b^2 + c^2 + d^2 + h^2` and `J = det F = (a d - b c) h`. The five
+//! numbers `v = (a, b, c, d, h)` are *linear* in the nodal positions (`v = G U` with a constant
+//! `5 x 18` matrix `G` per quadrature point), so all the nonlinearity sits in the density
+//!
+//! ```text
+//! f(v, p) = I1 - 3 - 2 p (J - 1)           [pi mu a^2 per unit reference area R dR dZ]
+//! ```
+//!
+//! (the neo-Hookean `mu/2 (I1 - 3) - p (J - 1)` times `2 pi R`, divided by `pi mu`; `p` is in
+//! `mu`). Its derivatives are closed-form: `f_v = 2 v - 2 p J_v`, `f_vv = 2 I - 2 p J_vv`,
+//! `f_p = -2 (J - 1)`, `f_vp = -2 J_v`, and the element residual and tangent are
+//! `G^T f_v`, `G^T f_vv G`, `G^T f_vp q^T` and `f_p q` weighted by `w R` at each Gauss point.
+//!
+//! # The surface edge
+//!
+//! On `R = 1` the meridian is `(r(Z), z(Z))` with `r, z` quadratic per element; the surface energy
+//! per unit `Z`, in the same units, is `g = 2 Gamma r S` with `S = sqrt(r'^2 + z'^2)` (the current
+//! arc length per unit `Z`). Its variables `s = (r, r', z')` are again linear in the nodal values.
+
+use super::super::quadrature::{gauss_legendre, lagrange_values};
+
+/// Displacement nodes per element (biquadratic, 3 x 3).
+pub const NODES: usize = 9;
+/// Local unknowns: `(r, z)` at the 9 nodes, then the 3 pressure coefficients.
+pub const LOCAL: usize = 2 * NODES + 3;
+
+/// The reference element `[-1, 1]^2`, tabulated at the 3 x 3 Gauss points, and the edge rule.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    /// Gauss points `(xi, eta)` and weights of the bulk rule.
+    pub points: Vec<(f64, f64)>,
+    pub weights: Vec<f64>,
+    /// `shape[q][n]`, `d_xi[q][n]`, `d_eta[q][n]` for the 9 nodes, node `n = 3 b + a`
+    /// (`a` along `R`, `b` along `Z`).
+    pub shape: Vec<[f64; NODES]>,
+    pub d_xi: Vec<[f64; NODES]>,
+    pub d_eta: Vec<[f64; NODES]>,
+    /// Edge rule on `[-1, 1]` (4 Gauss points: the surface density is not polynomial) with the
+    /// 1-D quadratic Lagrange values and derivatives of the 3 edge nodes.
+    pub edge_points: Vec<f64>,
+    pub edge_weights: Vec<f64>,
+    pub edge_shape: Vec<[f64; 3]>,
+    pub edge_derivative: Vec<[f64; 3]>,
+}
+
+impl Reference {
+    pub fn new() -> Self {
+        let nodes = [-1.0, 0.0, 1.0];
+        let (x, w) = gauss_legendre(3);
+        let mut points = Vec::new();
+        let mut weights = Vec::new();
+        let mut shape = Vec::new();
+        let mut d_xi = Vec::new();
+        let mut d_eta = Vec::new();
+        for (j, &eta) in x.iter().enumerate() {
+            for (i, &xi) in x.iter().enumerate() {
+                let (lx, dlx) = lagrange_values(&nodes, xi);
+                let (ly, dly) = lagrange_values(&nodes, eta);
+                let mut s = [0.0; NODES];
+                let mut sx = [0.0; NODES];
+                let mut sy = [0.0; NODES];
+                for b in 0..3 {
+                    for a in 0..3 {
+                        s[3 * b + a] = lx[a] * ly[b];
+                        sx[3 * b + a] = dlx[a] * ly[b];
+                        sy[3 * b + a] = lx[a] * dly[b];
+                    }
+                }
+                points.push((xi, eta));
+                weights.push(w[i] * w[j]);
+                shape.push(s);
+                d_xi.push(sx);
+                d_eta.push(sy);
+            }
+        }
+        let (edge_points, edge_weights) = gauss_legendre(4);
+        let mut edge_shape = Vec::new();
+        let mut edge_derivative = Vec::new();
+        for &t in &edge_points {
+            let (l, dl) = lagrange_values(&nodes, t);
+            edge_shape.push([l[0], l[1], l[2]]);
+            edge_derivative.push([dl[0], dl[1], dl[2]]);
+        }
+        Self { points, weights, shape, d_xi, d_eta, edge_points, edge_weights, edge_shape, edge_derivative }
+    }
+}
+
+impl Default for Reference {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A rectangle `[r0, r0 + hr] x [z0, z0 + hz]` of the reference configuration.
+#[derive(Debug, Clone, Copy)]
+pub struct Geometry {
+    pub r0: f64,
+    pub hr: f64,
+    pub z0: f64,
+    pub hz: f64,
+    /// Whether the element's `R = r0 + hr` side is the lateral surface `R = 1`.
+    pub on_surface: bool,
+}
+
+/// Why an element cannot be evaluated: a quadrature point with `J <= 0`, `dr/dR <= 0` or a
+/// non-positive hoop stretch (or a non-finite value). Carries the reference point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inverted {
+    pub r: f64,
+    pub z: f64,
+    pub jacobian: f64,
+    pub dr_dr: f64,
+    pub hoop: f64,
+}
+
+/// The result of one element evaluation.
+pub struct ElementOutput {
+    /// The element's share of the Lagrangian (bulk and surface), in `pi mu a^3`.
+    pub lagrangian: f64,
+    /// `dL/dx` for the 21 local unknowns.
+    pub residual: [f64; LOCAL],
+    /// The magnitude of the terms that make up each residual entry (its rounding scale).
+    pub scale: [f64; LOCAL],
+    /// `d2L/dx2`, row-major `LOCAL x LOCAL` (only when asked for).
+    pub tangent: Option<Vec<f64>>,
+    /// `max |J - 1|` over the element's quadrature points.
+    pub max_j_error: f64,
+    /// `int (J - 1) R dR dZ` and `int R dR dZ` (per-element volume change, over `2 pi`).
+    pub volume_change: f64,
+    pub volume: f64,
+}
+
+/// `J` and `dJ/dv`, `d2J/dv2` for `v = (a, b, c, d, h)`.
+fn jacobian(v: &[f64; 5]) -> (f64, [f64; 5], [[f64; 5]; 5]) {
+    let [a, b, c, d, h] = *v;
+    let det = a * d - b * c;
+    let dj = [d * h, -c * h, -b * h, a * h, det];
+    let mut d2 = [[0.0; 5]; 5];
+    d2[0][3] = h;
+    d2[3][0] = h;
+    d2[1][2] = -h;
+    d2[2][1] = -h;
+    d2[0][4] = d;
+    d2[4][0] = d;
+    d2[3][4] = a;
+    d2[4][3] = a;
+    d2[1][4] = -c;
+    d2[4][1] = -c;
+    d2[2][4] = -b;
+    d2[4][2] = -b;
+    (det * h, dj, d2)
+}
+
+/// Evaluates one element at local unknowns `x` (`[r_0, z_0, ..., r_8, z_8, p_0, p_1, p_2]`).
+pub fn evaluate(
+    reference: &Reference,
+    geometry: &Geometry,
+    gamma: f64,
+    x: &[f64; LOCAL],
+    with_tangent: bool,
+) -> Result<ElementOutput, Inverted> {
+    let mut out = ElementOutput {
+        lagrangian: 0.0,
+        residual: [0.0; LOCAL],
+        scale: [0.0; LOCAL],
+        tangent: with_tangent.then(|| vec![0.0; LOCAL * LOCAL]),
+        max_j_error: 0.0,
+        volume_change: 0.0,
+        volume: 0.0,
+    };
+    let (dxi, deta) = (2.0 / geometry.hr, 2.0 / geometry.hz);
+    let area = 0.25 * geometry.hr * geometry.hz;
+    for q in 0..reference.points.len() {
+        let (xi, eta) = reference.points[q];
+        let radius = geometry.r0 + 0.5 * geometry.hr * (xi + 1.0);
+        let height = geometry.z0 + 0.5 * geometry.hz * (eta + 1.0);
+        let w = reference.weights[q] * area * radius;
+        // G: rows a, b, c, d, h; columns the 18 displacement unknowns (r_n at 2n, z_n at 2n+1).
+        let mut g = [[0.0; 2 * NODES]; 5];
+        for n in 0..NODES {
+            let (dn_r, dn_z) = (reference.d_xi[q][n] * dxi, reference.d_eta[q][n] * deta);
+            g[0][2 * n] = dn_r;
+            g[1][2 * n] = dn_z;
+            g[2][2 * n + 1] = dn_r;
+            g[3][2 * n + 1] = dn_z;
+            g[4][2 * n] = reference.shape[q][n] / radius;
+        }
+        let mut v = [0.0; 5];
+        for (k, row) in g.iter().enumerate() {
+            v[k] = row.iter().zip(&x[..2 * NODES]).map(|(g, x)| g * x).sum();
+        }
+        let pq = [1.0, xi, eta];
+        let p: f64 = pq.iter().zip(&x[2 * NODES..]).map(|(q, p)| q * p).sum();
+        let (j, dj, d2j) = jacobian(&v);
+        if !(j > 0.0 && v[0] > 0.0 && v[4] > 0.0 && j.is_finite() && p.is_finite()) {
+            return Err(Inverted { r: radius, z: height, jacobian: j, dr_dr: v[0], hoop: v[4] });
+        }
+        let i1: f64 = v.iter().map(|v| v * v).sum();
+        out.lagrangian += w * (i1 - 3.0 - 2.0 * p * (j - 1.0));
+        out.max_j_error = out.max_j_error.max((j - 1.0).abs());
+        out.volume_change += w * (j - 1.0);
+        out.volume += w;
+        let mut fv = [0.0; 5];
+        let mut fv_scale = [0.0; 5];
+        for k in 0..5 {
+            fv[k] = 2.0 * v[k] - 2.0 * p * dj[k];
+            fv_scale[k] = 2.0 * v[k].abs() + 2.0 * (p * dj[k]).abs();
+        }
+        for i in 0..2 * NODES {
+            for k in 0..5 {
+                out.residual[i] += w * g[k][i] * fv[k];
+                out.scale[i] += w * (g[k][i] * fv_scale[k]).abs();
+            }
+        }
+        for (m, qm) in pq.iter().enumerate() {
+            out.residual[2 * NODES + m] += -2.0 * w * (j - 1.0) * qm;
+            out.scale[2 * NODES + m] += 2.0 * w * (j + 1.0) * qm.abs();
+        }
+        if let Some(t) = out.tangent.as_mut() {
+            // f_vv G (5 x 18), then G^T (f_vv G).
+            let mut fvv = [[0.0; 5]; 5];
+            for k in 0..5 {
+                for l in 0..5 {
+                    fvv[k][l] = -2.0 * p * d2j[k][l] + if k == l { 2.0 } else { 0.0 };
+                }
+            }
+            let mut hg = [[0.0; 2 * NODES]; 5];
+            for k in 0..5 {
+                for l in 0..5 {
+                    if fvv[k][l] != 0.0 {
+                        for i in 0..2 * NODES {
+                            hg[k][i] += fvv[k][l] * g[l][i];
+                        }
+                    }
+                }
+            }
+            for i in 0..2 * NODES {
+                for k in 0..5 {
+                    let gki = w * g[k][i];
+                    if gki != 0.0 {
+                        for jj in 0..2 * NODES {
+                            t[i * LOCAL + jj] += gki * hg[k][jj];
+                        }
+                    }
+                }
+                // Pressure coupling f_vp = -2 J_v.
+                let gj: f64 = (0..5).map(|k| g[k][i] * dj[k]).sum();
+                for (m, qm) in pq.iter().enumerate() {
+                    let value = -2.0 * w * gj * qm;
+                    t[i * LOCAL + 2 * NODES + m] += value;
+                    t[(2 * NODES + m) * LOCAL + i] += value;
+                }
+            }
+        }
+    }
+    if geometry.on_surface {
+        surface(reference, geometry, gamma, x, &mut out);
+    }
+    Ok(out)
+}
+
+/// Adds the surface energy `2 Gamma int r S dZ` of the element's `R = 1` edge.
+fn surface(
+    reference: &Reference,
+    geometry: &Geometry,
+    gamma: f64,
+    x: &[f64; LOCAL],
+    out: &mut ElementOutput,
+) {
+    let deta = 2.0 / geometry.hz;
+    // Edge nodes: a = 2, b = 0, 1, 2 -> local node 3 b + 2.
+    let node = |b: usize| 3 * b + 2;
+    for q in 0..reference.edge_points.len() {
+        let w = reference.edge_weights[q] * 0.5 * geometry.hz * 2.0 * gamma;
+        let (l, dl) = (&reference.edge_shape[q], &reference.edge_derivative[q]);
+        let mut r = 0.0;
+        let mut rp = 0.0;
+        let mut zp = 0.0;
+        for b in 0..3 {
+            r += l[b] * x[2 * node(b)];
+            rp += dl[b] * deta * x[2 * node(b)];
+            zp += dl[b] * deta * x[2 * node(b) + 1];
+        }
+        let s = rp.hypot(zp);
+        out.lagrangian += w * r * s;
+        // Variables s = (r, r', z') and their dependence on the 6 edge unknowns.
+        let ds = [rp / s, zp / s];
+        for b in 0..3 {
+            let (ir, iz) = (2 * node(b), 2 * node(b) + 1);
+            let (lb, dlb) = (l[b], dl[b] * deta);
+            out.residual[ir] += w * (s * lb + r * ds[0] * dlb);
+            out.residual[iz] += w * r * ds[1] * dlb;
+            out.scale[ir] += w * (s * lb.abs() + (r * ds[0] * dlb).abs());
+            out.scale[iz] += w * (r * ds[1] * dlb).abs();
+        }
+        if let Some(t) = out.tangent.as_mut() {
+            // Second derivatives of r S in (r, r', z').
+            let s3 = s * s * s;
+            let h = [
+                [0.0, rp / s, zp / s],
+                [rp / s, r * zp * zp / s3, -r * rp * zp / s3],
+                [zp / s, -r * rp * zp / s3, r * rp * rp / s3],
+            ];
+            // dvariables/dunknown for each edge unknown: r_b -> (l_b, dl_b, 0), z_b -> (0, 0, dl_b).
+            let mut cols = Vec::with_capacity(6);
+            for b in 0..3 {
+                let (lb, dlb) = (l[b], dl[b] * deta);
+                cols.push((2 * node(b), [lb, dlb, 0.0]));
+                cols.push((2 * node(b) + 1, [0.0, 0.0, dlb]));
+            }
+            for (i, gi) in &cols {
+                for (j, gj) in &cols {
+                    let mut value = 0.0;
+                    for k in 0..3 {
+                        for m in 0..3 {
+                            value += gi[k] * h[k][m] * gj[m];
+                        }
+                    }
+                    t[i * LOCAL + j] += w * value;
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,777 @@
+//! Axisymmetric finite elements for the incompressible neo-Hookean cylinder with surface
+//! energy: the first-principles model the theory and the 1-D wall model are approximations of.
+//!
+//! # The problem
+//!
+//! A cylinder of reference radius `a` and length `L`, shear modulus `mu`, surface tension
+//! `gamma`, stores
+//!
+//! ```text
+//! E = gamma * (current lateral area) + int (mu/2) (tr(F F^T) - 3) dV,     det F = 1.
+//! ```
+//!
+//! Lengths are in `a`, `Gamma = gamma / (mu a)`, energies in `pi mu a^3` (so energy per unit
+//! length and forces are in `pi mu a^2`, the theory's units). The reference domain is the
+//! meridian half-plane `(R, Z) in [0, 1] x [0, L/2]`: `Z = 0` is the mirror plane through the
+//! bead centre, `Z = L/2` the grip. Incompressibility is imposed exactly by a Lagrange multiplier,
+//! the pressure `p` (in `mu`): we seek stationary points of
+//!
+//! ```text
+//! Pi(x, p) = int [ I1 - 3 - 2 p (J - 1) ] R dR dZ  +  2 Gamma int_{R=1} r ds
+//! ```
+//!
+//! with `I1 = a^2 + b^2 + c^2 + d^2 + (r/R)^2` and `J = (a d - b c) r/R`, `(a, b, c, d)` the
+//! meridian gradient of the current position `(r, z)` (see [`element`]). The unknowns are the
+//! current nodal positions (the displacement plus the reference position: the same thing, and the
+//! element algebra is simpler) and the pressure coefficients.
+//!
+//! # Boundary conditions
+//!
+//! * axis `R = 0`: `r = 0` (`u_r = 0`); `z` free;
+//! * mirror plane `Z = 0`: `z = 0` (`u_z = 0`); `r` free;
+//! * grip `Z = L/2`: `z = lambda L/2` (the imposed mean stretch `lambda`), `r` free (the end
+//!   slides radially, so it too is a mirror plane);
+//! * lateral surface `R = 1`: traction-free apart from the surface tension, which is in `Pi`.
+//!
+//! The tension is the axial reaction at the grip, `T = dPi/d(z_grip)`: the sum of the residual
+//! entries of the grip's `z` unknowns, in `pi mu a^2` (for the homogeneous state, `e'(lambda)`).
+//!
+//! # Discretisation: why Q2 / P1-discontinuous
+//!
+//! Displacement-only elements lock at `J = 1` (too many volume constraints per displacement
+//! unknown); the mixed formulation removes the constraint from the displacement space and puts it
+//! on a pressure space, which must be small enough to satisfy the inf-sup (LBB) condition and rich
+//! enough to conserve volume well. The biquadratic (9-node) displacement with a *discontinuous*
+//! linear pressure `p = p_0 + p_1 xi + p_2 eta` per element (Q2/P1-disc, as in deal.II step-44's
+//! Q2-DGP1 choice) is inf-sup stable and locking-free, and its constant pressure mode makes every
+//! element conserve its own volume: `int_e (J - 1) R dR dZ = 0` is one of the discrete equations.
+//! On the structured mesh of rectangles used here, `J R = (a d - b c) r` is a polynomial of degree
+//! 5 in each reference coordinate, which the 3 x 3 Gauss rule integrates exactly, so the discrete
+//! per-element volume constraint *is* exact conservation of each element's volume of revolution
+//! (checked independently by `pi int r^2 dz` along the surface, [`Cylinder::volume`]).
+//! A homogeneous stretch `r = R / sqrt(lambda)`, `z = lambda Z`, `p = 1/lambda + Gamma
+//! sqrt(lambda)` is in the discrete space and, with constant stresses, satisfies the discrete
+//! equations exactly (the quadrature integrates them exactly), so homogeneous states are
+//! reproduced to rounding: the patch test of this problem.
+//!
+//! The pressure is not condensed: with `Pi` linear in `p`, the element pressure-pressure block is
+//! zero (condensation as in step-44 needs its three-field `(u, p, J~)` form). The whole
+//! symmetric-indefinite saddle-point system goes to faer's sparse LU (with pivoting), whose
+//! symbolic factorisation (fill-reducing ordering and elimination structure) is computed once per
+//! mesh and reused by every Newton iteration of every step.
+//!
+//! # Solver
+//!
+//! Newton on the full residual with the exact tangent ([`element`]), a backtracking line search
+//! on the Euclidean residual norm (the Lagrangian of a saddle point is no merit function), and
+//! every trial point checked for inverted elements (`J <= 0`, `dr/dR <= 0` or `r/R <= 0` at a
+//! quadrature point), which are rejected by the line search. Converged: the largest residual entry
+//! below `1e-12` of the largest term magnitude making up the residual (its rounding scale). A
+//! stretch step starts from the previous state scaled affinely (`z *= lambda'/lambda`,
+//! `r *= sqrt(lambda/lambda')`, pressure shifted by the homogeneous increment), exact for
+//! homogeneous states, and halves the stretch increment (in `ln lambda`) when Newton fails. On
+//! any failure the previous state is kept.
+//!
+//! Stability of the converged state (inertia of the condensed stiffness), the descent out of
+//! saddles, and the phase-separated states are the next layer (issue 4); this module is its
+//! verified foundation.
+
+#![allow(clippy::needless_range_loop)]
+
+pub mod element;
+
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
+use faer::{Mat, linalg::solvers::SolveCore};
+use serde::Serialize;
+
+use super::theory::{TheoryError, check_gamma, check_stretch};
+use element::{Geometry, Inverted, LOCAL, NODES, Reference};
+
+/// The mesh and material of a cylinder.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FemConfig {
+    /// `Gamma = gamma / (mu a)`.
+    pub gamma: f64,
+    /// Whole-cylinder reference length `L`, in `a` (the mesh covers `L/2`).
+    pub length: f64,
+    /// Elements across the radius.
+    pub radial_elements: usize,
+    /// Elements along `L/2`.
+    pub axial_elements: usize,
+    /// Ratio of consecutive axial element lengths, from the mirror plane outwards (1: uniform;
+    /// `> 1`: finer at the bead centre).
+    pub axial_grading: f64,
+}
+
+impl FemConfig {
+    pub fn new(gamma: f64, length: f64, radial_elements: usize, axial_elements: usize) -> Self {
+        Self { gamma, length, radial_elements, axial_elements, axial_grading: 1.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FemError {
+    #[error(transparent)]
+    Invalid(#[from] TheoryError),
+    #[error("cylinder length L must be finite and > 0 (in a), got {value}")]
+    InvalidLength { value: f64 },
+    #[error("element counts must be between 1 and 100000 (radial {radial}, axial {axial})")]
+    InvalidElements { radial: usize, axial: usize },
+    #[error(
+        "axial grading (ratio of consecutive element lengths) must be finite and in [0.5, 2], got {value}"
+    )]
+    InvalidGrading { value: f64 },
+    #[error(
+        "inverted element at (R, Z) = ({r:.6}, {z:.6}) a: J = {jacobian:e}, dr/dR = {dr_dr:e}, \
+         r/R = {hoop:e} at a quadrature point"
+    )]
+    InvertedElement { r: f64, z: f64, jacobian: f64, dr_dr: f64, hoop: f64 },
+    #[error("the saddle-point matrix could not be factorised: {reason}")]
+    Singular { reason: String },
+    #[error(
+        "Newton stagnated at stretch {stretch} after {iterations} iterations with relative residual \
+         {residual:e} (tolerance {tolerance:e}) in pi mu a^2"
+    )]
+    Stagnated { stretch: f64, iterations: usize, residual: f64, tolerance: f64 },
+    #[error(
+        "stretch step {from} -> {to} failed even after {halvings} halvings of the increment; last \
+         error: {last}"
+    )]
+    StepFailed { from: f64, to: f64, halvings: usize, last: Box<FemError> },
+}
+
+impl From<Inverted> for FemError {
+    fn from(e: Inverted) -> Self {
+        Self::InvertedElement { r: e.r, z: e.z, jacobian: e.jacobian, dr_dr: e.dr_dr, hoop: e.hoop }
+    }
+}
+
+/// Newton's record for one solve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct NewtonReport {
+    pub iterations: usize,
+    /// Final `max |residual|` over the rounding scale of its terms (dimensionless).
+    pub residual: f64,
+    /// Line-search step lengths below 1 that were taken.
+    pub damped_steps: usize,
+}
+
+/// Incompressibility diagnostics of a state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct VolumeReport {
+    /// `V / V0 - 1` of the whole half-cylinder, with `V = pi int r^2 dz` along the surface
+    /// (independent of the quadrature of `J`).
+    pub total_change: f64,
+    /// `max_e |V_e / V_e0 - 1|` over the elements (quadrature of `J R`).
+    pub max_element_change: f64,
+    /// `max |J - 1|` over all quadrature points (dimensionless).
+    pub max_j_error: f64,
+}
+
+/// The answer to a stretch step.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FemStep {
+    pub stretch: f64,
+    /// Axial reaction at the grip, in `pi mu a^2`.
+    pub tension: f64,
+    /// `Pi / (L/2)`: the Lagrangian per unit reference length, in `pi mu a^2` (equal to the
+    /// energy at a solution; the theory's `e(lambda) - 3/2` for a homogeneous state).
+    pub energy_per_length: f64,
+    /// Largest and smallest surface radius, in `a`.
+    pub radius_max: f64,
+    pub radius_min: f64,
+    pub newton: NewtonReport,
+    /// Sub-steps the stretch increment was cut into.
+    pub substeps: usize,
+    pub volume: VolumeReport,
+}
+
+/// Where each global unknown goes: positions `(r, z)` of node `k` at `2k`, `2k + 1`, then 3
+/// pressure coefficients per element.
+#[derive(Debug, Clone)]
+struct Mesh {
+    nr: usize,
+    nz: usize,
+    /// Element boundaries in `R` and `Z`.
+    r_bounds: Vec<f64>,
+    z_bounds: Vec<f64>,
+    /// Reference nodal coordinates.
+    node_r: Vec<f64>,
+    node_z: Vec<f64>,
+}
+
+impl Mesh {
+    fn new(config: &FemConfig) -> Self {
+        let (nr, nz) = (config.radial_elements, config.axial_elements);
+        let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
+        let half = 0.5 * config.length;
+        let g = config.axial_grading;
+        let mut widths: Vec<f64> = (0..nz).map(|j| g.powi(j as i32)).collect();
+        let total: f64 = widths.iter().sum();
+        widths.iter_mut().for_each(|w| *w *= half / total);
+        let mut z_bounds = vec![0.0];
+        for w in &widths {
+            z_bounds.push(z_bounds.last().unwrap() + w);
+        }
+        z_bounds[nz] = half;
+        let (cols, rows) = (2 * nr + 1, 2 * nz + 1);
+        let mut node_r = vec![0.0; cols * rows];
+        let mut node_z = vec![0.0; cols * rows];
+        for j in 0..rows {
+            let z = if j % 2 == 0 { z_bounds[j / 2] } else { 0.5 * (z_bounds[j / 2] + z_bounds[j / 2 + 1]) };
+            for i in 0..cols {
+                let r =
+                    if i % 2 == 0 { r_bounds[i / 2] } else { 0.5 * (r_bounds[i / 2] + r_bounds[i / 2 + 1]) };
+                node_r[j * cols + i] = r;
+                node_z[j * cols + i] = z;
+            }
+        }
+        Self { nr, nz, r_bounds, z_bounds, node_r, node_z }
+    }
+
+    fn cols(&self) -> usize {
+        2 * self.nr + 1
+    }
+
+    fn nodes(&self) -> usize {
+        self.node_r.len()
+    }
+
+    fn elements(&self) -> usize {
+        self.nr * self.nz
+    }
+
+    fn unknowns(&self) -> usize {
+        2 * self.nodes() + 3 * self.elements()
+    }
+
+    fn half_length(&self) -> f64 {
+        self.z_bounds[self.nz]
+    }
+
+    /// Global node of local node `n = 3 b + a` of element `(er, ez)`.
+    fn node(&self, er: usize, ez: usize, n: usize) -> usize {
+        let (a, b) = (n % 3, n / 3);
+        (2 * ez + b) * self.cols() + 2 * er + a
+    }
+
+    /// The 21 global unknowns of element `e = ez nr + er`, in the element's local order.
+    fn element_dofs(&self, e: usize) -> [usize; LOCAL] {
+        let (er, ez) = (e % self.nr, e / self.nr);
+        let mut dofs = [0; LOCAL];
+        for n in 0..NODES {
+            let k = self.node(er, ez, n);
+            dofs[2 * n] = 2 * k;
+            dofs[2 * n + 1] = 2 * k + 1;
+        }
+        for m in 0..3 {
+            dofs[2 * NODES + m] = 2 * self.nodes() + 3 * e + m;
+        }
+        dofs
+    }
+
+    fn geometry(&self, e: usize) -> Geometry {
+        let (er, ez) = (e % self.nr, e / self.nr);
+        Geometry {
+            r0: self.r_bounds[er],
+            hr: self.r_bounds[er + 1] - self.r_bounds[er],
+            z0: self.z_bounds[ez],
+            hz: self.z_bounds[ez + 1] - self.z_bounds[ez],
+            on_surface: er + 1 == self.nr,
+        }
+    }
+
+    /// Nodes on the surface `R = 1`, ordered by `Z`.
+    fn surface_nodes(&self) -> Vec<usize> {
+        (0..2 * self.nz + 1).map(|j| j * self.cols() + 2 * self.nr).collect()
+    }
+
+    /// Nodes on the grip `Z = L/2`.
+    fn grip_nodes(&self) -> Vec<usize> {
+        (0..self.cols()).map(|i| 2 * self.nz * self.cols() + i).collect()
+    }
+}
+
+/// One assembly of the residual (and tangent) at a state.
+struct Assembled {
+    lagrangian: f64,
+    /// Residual of every global unknown (constrained ones included: the reactions).
+    residual: Vec<f64>,
+    /// Rounding scale of each residual entry.
+    scale: Vec<f64>,
+    /// Free-free tangent entries, in the order of the sparsity pattern's pairs.
+    values: Option<Vec<f64>>,
+    volume: VolumeReport,
+}
+
+/// The sparsity structure of the free-free saddle-point matrix and its symbolic LU, built once.
+struct System {
+    symbolic: SymbolicSparseColMat<usize>,
+    argsort: faer::sparse::Argsort<usize>,
+    lu_symbolic: SymbolicLu<usize>,
+}
+
+/// A finite-element cylinder and its current state.
+pub struct Cylinder {
+    config: FemConfig,
+    mesh: Mesh,
+    reference: Reference,
+    /// `free[global] = Some(index)` for unknowns that are solved for.
+    free: Vec<Option<usize>>,
+    free_count: usize,
+    system: System,
+    /// Current global unknowns.
+    state: Vec<f64>,
+    stretch: f64,
+}
+
+/// Relative residual below which Newton has converged.
+pub const TOLERANCE: f64 = 1e-12;
+const MAX_ITERATIONS: usize = 40;
+const MAX_HALVINGS: usize = 12;
+
+/// Homogeneous pressure at stretch `lambda`, in `mu`: the radial balance
+/// `mu/lambda - p = -gamma sqrt(lambda)/a` at the surface.
+pub fn homogeneous_pressure(gamma: f64, stretch: f64) -> f64 {
+    1.0 / stretch + gamma * stretch.sqrt()
+}
+
+impl Cylinder {
+    /// A cylinder at stretch 1 in its homogeneous equilibrium (`r = R`, `z = Z`, `p = 1 + Gamma`).
+    pub fn new(config: FemConfig) -> Result<Self, FemError> {
+        check_gamma(config.gamma)?;
+        if !(config.length.is_finite() && config.length > 0.0) {
+            return Err(FemError::InvalidLength { value: config.length });
+        }
+        let ok = |n: usize| (1..=100_000).contains(&n);
+        if !(ok(config.radial_elements) && ok(config.axial_elements)) {
+            return Err(FemError::InvalidElements {
+                radial: config.radial_elements,
+                axial: config.axial_elements,
+            });
+        }
+        if !(config.axial_grading.is_finite() && (0.5..=2.0).contains(&config.axial_grading)) {
+            return Err(FemError::InvalidGrading { value: config.axial_grading });
+        }
+        let mesh = Mesh::new(&config);
+        let mut free = vec![None; mesh.unknowns()];
+        let cols = mesh.cols();
+        let mut count = 0;
+        for (k, slot) in free.iter_mut().enumerate() {
+            let fixed = if k < 2 * mesh.nodes() {
+                let node = k / 2;
+                let (i, j) = (node % cols, node / cols);
+                if k % 2 == 0 { i == 0 } else { j == 0 || j == 2 * mesh.nz }
+            } else {
+                false
+            };
+            if !fixed {
+                *slot = Some(count);
+                count += 1;
+            }
+        }
+        let mut pairs = Vec::new();
+        for e in 0..mesh.elements() {
+            let dofs = mesh.element_dofs(e);
+            for &i in &dofs {
+                for &j in &dofs {
+                    if let (Some(fi), Some(fj)) = (free[i], free[j]) {
+                        pairs.push(Pair::new(fi, fj));
+                    }
+                }
+            }
+        }
+        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(count, count, &pairs)
+            .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
+        let lu_symbolic = SymbolicLu::try_new(symbolic.as_ref())
+            .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
+        let mut state = vec![0.0; mesh.unknowns()];
+        for k in 0..mesh.nodes() {
+            state[2 * k] = mesh.node_r[k];
+            state[2 * k + 1] = mesh.node_z[k];
+        }
+        for e in 0..mesh.elements() {
+            state[2 * mesh.nodes() + 3 * e] = homogeneous_pressure(config.gamma, 1.0);
+        }
+        Ok(Self {
+            config,
+            mesh,
+            reference: Reference::new(),
+            free,
+            free_count: count,
+            system: System { symbolic, argsort, lu_symbolic },
+            state,
+            stretch: 1.0,
+        })
+    }
+
+    pub fn config(&self) -> &FemConfig {
+        &self.config
+    }
+
+    pub fn stretch(&self) -> f64 {
+        self.stretch
+    }
+
+    /// Unknowns solved for (positions off the constrained boundaries, and pressures).
+    pub fn free_unknowns(&self) -> usize {
+        self.free_count
+    }
+
+    /// The free unknowns of the current state, in solver order.
+    pub fn free_values(&self) -> Vec<f64> {
+        let mut x = vec![0.0; self.free_count];
+        for (k, f) in self.free.iter().enumerate() {
+            if let Some(f) = f {
+                x[*f] = self.state[k];
+            }
+        }
+        x
+    }
+
+    /// Overwrites the free unknowns (the constrained ones keep the current stretch's values).
+    pub fn set_free_values(&mut self, x: &[f64]) {
+        assert_eq!(x.len(), self.free_count, "one value per free unknown");
+        for (k, f) in self.free.iter().enumerate() {
+            if let Some(f) = f {
+                self.state[k] = x[*f];
+            }
+        }
+    }
+
+    /// Adds `(dr, dz)(R, Z)` to every free nodal position: an imperfection or a distortion.
+    pub fn perturb(&mut self, displacement: impl Fn(f64, f64) -> (f64, f64)) {
+        for k in 0..self.mesh.nodes() {
+            let (dr, dz) = displacement(self.mesh.node_r[k], self.mesh.node_z[k]);
+            if self.free[2 * k].is_some() {
+                self.state[2 * k] += dr;
+            }
+            if self.free[2 * k + 1].is_some() {
+                self.state[2 * k + 1] += dz;
+            }
+        }
+    }
+
+    /// The residual of the free unknowns at the current state.
+    pub fn residual(&self) -> Result<Vec<f64>, FemError> {
+        let a = self.assemble(&self.state, false)?;
+        Ok(self.restrict(&a.residual))
+    }
+
+    /// The tangent of the free unknowns as a dense matrix (for tests on small meshes).
+    pub fn tangent_dense(&self) -> Result<Vec<Vec<f64>>, FemError> {
+        let a = self.assemble(&self.state, true)?;
+        let values = a.values.expect("asked for");
+        let matrix =
+            SparseColMat::new_from_argsort(self.system.symbolic.clone(), &self.system.argsort, &values)
+                .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
+        let mut dense = vec![vec![0.0; self.free_count]; self.free_count];
+        let m = matrix.as_ref();
+        for j in 0..self.free_count {
+            for (i, v) in m.row_idx_of_col(j).zip(m.val_of_col(j)) {
+                dense[i][j] += v;
+            }
+        }
+        Ok(dense)
+    }
+
+    /// The axial reaction at the grip, in `pi mu a^2`.
+    pub fn tension(&self) -> Result<f64, FemError> {
+        let a = self.assemble(&self.state, false)?;
+        Ok(self.reaction(&a.residual))
+    }
+
+    /// Current surface nodes `(z, r)`, ordered along the axis, in `a`.
+    pub fn surface(&self) -> Vec<(f64, f64)> {
+        self.mesh.surface_nodes().iter().map(|&k| (self.state[2 * k + 1], self.state[2 * k])).collect()
+    }
+
+    /// Current volume of the half-cylinder over `pi a^3`: `int r^2 dz` along the surface (the axis,
+    /// the mirror plane and the grip contribute nothing: `r = 0` or `dz = 0` there). Exact for the
+    /// piecewise-quadratic surface (degree 5 per element, 4 Gauss points).
+    pub fn volume(&self) -> f64 {
+        self.volume_from(&self.state)
+    }
+
+    /// Incompressibility diagnostics of the current state.
+    pub fn volume_report(&self) -> Result<VolumeReport, FemError> {
+        Ok(self.assemble(&self.state, false)?.volume)
+    }
+
+    fn restrict(&self, full: &[f64]) -> Vec<f64> {
+        let mut x = vec![0.0; self.free_count];
+        for (k, f) in self.free.iter().enumerate() {
+            if let Some(f) = f {
+                x[*f] = full[k];
+            }
+        }
+        x
+    }
+
+    fn reaction(&self, residual: &[f64]) -> f64 {
+        self.mesh.grip_nodes().iter().map(|&k| residual[2 * k + 1]).sum()
+    }
+
+    fn assemble(&self, state: &[f64], with_tangent: bool) -> Result<Assembled, FemError> {
+        let n = state.len();
+        let mut residual = vec![0.0; n];
+        let mut scale = vec![0.0; n];
+        let mut values = with_tangent.then(Vec::new);
+        let mut lagrangian = 0.0;
+        let mut max_j_error: f64 = 0.0;
+        let mut max_element_change: f64 = 0.0;
+        for e in 0..self.mesh.elements() {
+            let dofs = self.mesh.element_dofs(e);
+            let mut x = [0.0; LOCAL];
+            for (x, &d) in x.iter_mut().zip(&dofs) {
+                *x = state[d];
+            }
+            let out = element::evaluate(
+                &self.reference,
+                &self.mesh.geometry(e),
+                self.config.gamma,
+                &x,
+                with_tangent,
+            )?;
+            lagrangian += out.lagrangian;
+            max_j_error = max_j_error.max(out.max_j_error);
+            max_element_change = max_element_change.max((out.volume_change / out.volume).abs());
+            for (i, &d) in dofs.iter().enumerate() {
+                residual[d] += out.residual[i];
+                scale[d] += out.scale[i];
+            }
+            if let (Some(values), Some(t)) = (values.as_mut(), out.tangent.as_ref()) {
+                for (i, &di) in dofs.iter().enumerate() {
+                    for (j, &dj) in dofs.iter().enumerate() {
+                        if self.free[di].is_some() && self.free[dj].is_some() {
+                            values.push(t[i * LOCAL + j]);
+                        }
+                    }
+                }
+            }
+        }
+        if !lagrangian.is_finite() || residual.iter().any(|r| !r.is_finite()) {
+            return Err(FemError::Singular { reason: "non-finite residual".into() });
+        }
+        let v0 = self.mesh.half_length();
+        let volume = VolumeReport {
+            total_change: (self.volume_from(state) - v0) / v0,
+            max_element_change,
+            max_j_error,
+        };
+        Ok(Assembled { lagrangian, residual, scale, values, volume })
+    }
+
+    fn volume_from(&self, state: &[f64]) -> f64 {
+        let nodes = self.mesh.surface_nodes();
+        let reference = &self.reference;
+        let mut volume = 0.0;
+        for ez in 0..self.mesh.nz {
+            let hz = self.mesh.z_bounds[ez + 1] - self.mesh.z_bounds[ez];
+            for q in 0..reference.edge_points.len() {
+                let (l, dl) = (&reference.edge_shape[q], &reference.edge_derivative[q]);
+                let (mut r, mut zp) = (0.0, 0.0);
+                for b in 0..3 {
+                    let k = nodes[2 * ez + b];
+                    r += l[b] * state[2 * k];
+                    zp += dl[b] * 2.0 / hz * state[2 * k + 1];
+                }
+                volume += reference.edge_weights[q] * 0.5 * hz * r * r * zp;
+            }
+        }
+        volume
+    }
+
+    /// Relative residual: largest free residual entry over the largest rounding scale.
+    fn relative_residual(&self, a: &Assembled) -> f64 {
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for (k, f) in self.free.iter().enumerate() {
+            if f.is_some() {
+                worst = worst.max(a.residual[k].abs());
+                scale = scale.max(a.scale[k]);
+            }
+        }
+        worst / scale.max(f64::MIN_POSITIVE)
+    }
+
+    fn free_norm(&self, residual: &[f64]) -> f64 {
+        self.free.iter().zip(residual).filter(|(f, _)| f.is_some()).map(|(_, r)| r * r).sum::<f64>().sqrt()
+    }
+
+    fn solve_linear(&self, values: &[f64], rhs: &[f64]) -> Result<Vec<f64>, FemError> {
+        let singular = |e: String| FemError::Singular { reason: e };
+        let matrix =
+            SparseColMat::new_from_argsort(self.system.symbolic.clone(), &self.system.argsort, values)
+                .map_err(|e| singular(format!("{e:?}")))?;
+        let lu = Lu::try_new_with_symbolic(self.system.lu_symbolic.clone(), matrix.as_ref())
+            .map_err(|e| singular(format!("{e:?}")))?;
+        let mut x = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
+        lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
+        let x: Vec<f64> = (0..rhs.len()).map(|i| x[(i, 0)]).collect();
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(singular("non-finite Newton step (singular tangent)".into()));
+        }
+        Ok(x)
+    }
+
+    /// Newton with backtracking on the residual norm from `state` (constrained unknowns already
+    /// at their prescribed values). Returns the converged state.
+    fn newton(&self, mut state: Vec<f64>, stretch: f64) -> Result<(Vec<f64>, NewtonReport), FemError> {
+        let mut current = self.assemble(&state, true)?;
+        let mut damped_steps = 0;
+        for iteration in 0..=MAX_ITERATIONS {
+            let relative = self.relative_residual(&current);
+            if relative <= TOLERANCE {
+                return Ok((state, NewtonReport { iterations: iteration, residual: relative, damped_steps }));
+            }
+            if iteration == MAX_ITERATIONS {
+                return Err(FemError::Stagnated {
+                    stretch,
+                    iterations: iteration,
+                    residual: relative,
+                    tolerance: TOLERANCE,
+                });
+            }
+            let rhs: Vec<f64> = self.restrict(&current.residual).iter().map(|r| -r).collect();
+            let step = self.solve_linear(current.values.as_ref().expect("tangent assembled"), &rhs)?;
+            let norm = self.free_norm(&current.residual);
+            let mut alpha = 1.0;
+            let mut last_error = None;
+            let accepted = loop {
+                let mut trial = state.clone();
+                for (k, f) in self.free.iter().enumerate() {
+                    if let Some(f) = f {
+                        trial[k] += alpha * step[*f];
+                    }
+                }
+                match self.assemble(&trial, true) {
+                    Ok(a) if self.free_norm(&a.residual) <= (1.0 - 1e-4 * alpha) * norm => {
+                        break Some((trial, a));
+                    }
+                    // Within a few orders of the rounding floor the norm no longer decreases
+                    // reliably: take the full step and let the convergence test decide.
+                    Ok(a) if alpha == 1.0 && relative < 1e3 * TOLERANCE => break Some((trial, a)),
+                    Ok(_) => {}
+                    Err(e) => last_error = Some(e),
+                }
+                alpha *= 0.5;
+                if alpha < 1e-6 {
+                    break None;
+                }
+            };
+            match accepted {
+                Some((trial, a)) => {
+                    if alpha < 1.0 {
+                        damped_steps += 1;
+                    }
+                    state = trial;
+                    current = a;
+                }
+                None => {
+                    return Err(match last_error {
+                        Some(e @ FemError::InvertedElement { .. }) => e,
+                        _ => FemError::Stagnated {
+                            stretch,
+                            iterations: iteration,
+                            residual: relative,
+                            tolerance: TOLERANCE,
+                        },
+                    });
+                }
+            }
+        }
+        unreachable!("the loop returns at MAX_ITERATIONS")
+    }
+
+    /// The affine predictor from the current state to `stretch`: exact for homogeneous states.
+    fn predict(&self, from_state: &[f64], from: f64, to: f64) -> Vec<f64> {
+        let mut state = from_state.to_vec();
+        let (axial, radial) = (to / from, (from / to).sqrt());
+        for k in 0..self.mesh.nodes() {
+            state[2 * k] *= radial;
+            state[2 * k + 1] *= axial;
+        }
+        let dp = homogeneous_pressure(self.config.gamma, to) - homogeneous_pressure(self.config.gamma, from);
+        for e in 0..self.mesh.elements() {
+            state[2 * self.mesh.nodes() + 3 * e] += dp;
+        }
+        // The grip exactly at lambda L/2.
+        for k in self.mesh.grip_nodes() {
+            state[2 * k + 1] = to * self.mesh.half_length();
+        }
+        state
+    }
+
+    /// Solves at the current stretch from the current state (e.g. after [`Cylinder::perturb`]).
+    pub fn relax(&mut self) -> Result<FemStep, FemError> {
+        let (state, newton) = self.newton(self.state.clone(), self.stretch)?;
+        self.state = state;
+        self.report(newton, 1)
+    }
+
+    /// A quasi-static step to `stretch`, carrying the state; the increment is halved (in
+    /// `ln lambda`) up to 12 times when Newton fails. On error the state is unchanged.
+    pub fn step_to(&mut self, stretch: f64) -> Result<FemStep, FemError> {
+        let target = check_stretch(stretch)?;
+        let from = self.stretch;
+        let mut state = self.state.clone();
+        let mut at = from;
+        let mut increment = (target / from).ln();
+        let mut halvings = 0;
+        let mut substeps = 0;
+        let mut total = NewtonReport { iterations: 0, residual: 0.0, damped_steps: 0 };
+        while at != target {
+            let remaining = (target / at).ln();
+            let next = if remaining.abs() <= increment.abs() * (1.0 + 1e-12) {
+                target
+            } else {
+                at * increment.exp()
+            };
+            match self.newton(self.predict(&state, at, next), next) {
+                Ok((solved, newton)) => {
+                    state = solved;
+                    at = next;
+                    substeps += 1;
+                    total.iterations += newton.iterations;
+                    total.residual = newton.residual;
+                    total.damped_steps += newton.damped_steps;
+                }
+                Err(e) => {
+                    halvings += 1;
+                    if halvings > MAX_HALVINGS {
+                        return Err(FemError::StepFailed {
+                            from,
+                            to: target,
+                            halvings: MAX_HALVINGS,
+                            last: Box::new(e),
+                        });
+                    }
+                    increment *= 0.5;
+                }
+            }
+        }
+        self.state = state;
+        self.stretch = target;
+        self.report(total, substeps)
+    }
+
+    fn report(&self, newton: NewtonReport, substeps: usize) -> Result<FemStep, FemError> {
+        let a = self.assemble(&self.state, false)?;
+        let surface = self.surface();
+        let (radius_min, radius_max) = surface
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &(_, r)| (lo.min(r), hi.max(r)));
+        Ok(FemStep {
+            stretch: self.stretch,
+            tension: self.reaction(&a.residual),
+            energy_per_length: a.lagrangian / self.mesh.half_length(),
+            radius_max,
+            radius_min,
+            newton,
+            substeps,
+            volume: a.volume,
+        })
+    }
+}

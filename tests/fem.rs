@@ -1,0 +1,163 @@
+//! Verification of the axisymmetric finite-element cylinder (`src/physics/fem`): the analytic
+//! tangent, homogeneous states against the theory, volume conservation, and bad input. Errors are
+//! printed with their units (`cargo test --release --test fem -- --nocapture`).
+
+use stretch_rig::physics::fem::{Cylinder, FemConfig, FemError, FemStep};
+use stretch_rig::physics::theory;
+
+fn rel(value: f64, reference: f64) -> f64 {
+    ((value - reference) / reference).abs()
+}
+
+/// A smooth distortion that respects no symmetry of the homogeneous state (the constrained
+/// boundary values are left alone by `perturb`).
+fn distortion(size: f64, half_length: f64) -> impl Fn(f64, f64) -> (f64, f64) {
+    move |r: f64, z: f64| {
+        let t = std::f64::consts::PI * z / half_length;
+        (size * r * (1.0 + 0.5 * t.cos() + 0.3 * (3.0 * t).sin()), size * (1.0 + r * r) * (2.0 * t).sin())
+    }
+}
+
+#[test]
+fn tangent_matches_central_differences_of_the_residual_on_a_distorted_state() {
+    let config = FemConfig { axial_grading: 1.2, ..FemConfig::new(10.0, 5.0, 2, 3) };
+    let mut cylinder = Cylinder::new(config).unwrap();
+    cylinder.step_to(1.7).unwrap();
+    cylinder.perturb(distortion(0.05, 2.5));
+    // Distort the pressures too: every free unknown gets a deterministic offset.
+    let mut x = cylinder.free_values();
+    for (i, v) in x.iter_mut().enumerate() {
+        *v += 0.01 * ((i as f64) * 0.7).sin();
+    }
+    cylinder.set_free_values(&x);
+    let tangent = cylinder.tangent_dense().unwrap();
+    let n = x.len();
+    let h = 1e-6;
+    let mut worst: f64 = 0.0;
+    let mut asymmetry: f64 = 0.0;
+    let scale = tangent.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for j in 0..n {
+        let mut plus = x.clone();
+        plus[j] += h;
+        cylinder.set_free_values(&plus);
+        let rp = cylinder.residual().unwrap();
+        let mut minus = x.clone();
+        minus[j] -= h;
+        cylinder.set_free_values(&minus);
+        let rm = cylinder.residual().unwrap();
+        for i in 0..n {
+            let fd = (rp[i] - rm[i]) / (2.0 * h);
+            worst = worst.max((tangent[i][j] - fd).abs());
+            asymmetry = asymmetry.max((tangent[i][j] - tangent[j][i]).abs());
+        }
+    }
+    cylinder.set_free_values(&x);
+    println!(
+        "{n} free unknowns: max |K - K_fd| = {worst:.2e}, max |K - K^T| = {asymmetry:.2e} \
+         (entries up to {scale:.2e}; in pi mu a)"
+    );
+    assert!(worst < 1e-7 * scale, "tangent vs central differences: {worst:e} (scale {scale:e})");
+    assert!(asymmetry < 1e-12 * scale, "tangent not symmetric: {asymmetry:e}");
+}
+
+/// Steps to `stretch`, distorts the state and relaxes it: Newton must come back to the
+/// homogeneous state from a genuinely wrong start.
+fn homogeneous(cylinder: &mut Cylinder, stretch: f64) -> FemStep {
+    cylinder.step_to(stretch).unwrap_or_else(|e| panic!("step to {stretch}: {e}"));
+    let half = 0.5 * cylinder.config().length;
+    cylinder.perturb(distortion(0.02 / stretch.sqrt(), half));
+    cylinder.relax().unwrap_or_else(|e| panic!("relax at {stretch}: {e}"))
+}
+
+#[test]
+fn homogeneous_states_match_the_theory_in_the_convex_region() {
+    println!(
+        "Gamma  lambda  e''      |dT|/T     max|dr| [a]  dV/V       max|J-1|   Newton  energy err [pi mu a^2]"
+    );
+    // Gamma = 10 has its concave region (lambda_-, lambda_+) = (0.577, 2.75): 1.5 is inside it,
+    // so the convex checks use 0.25, 0.5 (bead side) and 3.5, 6 (string side).
+    for (gamma, stretches) in [(3.0, vec![0.25, 1.5, 6.0]), (10.0, vec![0.25, 0.5, 3.5, 6.0])] {
+        let config = FemConfig { axial_grading: 1.1, ..FemConfig::new(gamma, 8.0, 3, 6) };
+        let mut cylinder = Cylinder::new(config).unwrap();
+        for &stretch in &stretches {
+            let stiffness = theory::stiffness(gamma, stretch);
+            assert!(stiffness > 0.0, "Gamma {gamma}, lambda {stretch} is not in the convex region");
+            let step = homogeneous(&mut cylinder, stretch);
+            let tension_error = rel(step.tension, theory::tension(gamma, stretch));
+            let radius = 1.0 / stretch.sqrt();
+            let radius_error =
+                cylinder.surface().iter().map(|&(_, r)| (r - radius).abs()).fold(0.0, f64::max);
+            let energy_error = (step.energy_per_length - (theory::energy(gamma, stretch) - 1.5)).abs();
+            println!(
+                "{gamma:<6} {stretch:<7} {stiffness:<8.3} {tension_error:<10.2e} {radius_error:<12.2e} \
+                 {:<10.2e} {:<10.2e} {:<7} {energy_error:.2e}",
+                step.volume.total_change, step.volume.max_j_error, step.newton.iterations
+            );
+            assert!(step.newton.iterations >= 2, "the distorted start must need real Newton work");
+            assert!(tension_error < 1e-8, "tension {} vs {}", step.tension, theory::tension(gamma, stretch));
+            assert!(radius_error < 1e-10, "surface radius off by {radius_error:e} a");
+            assert!(energy_error < 1e-9 * theory::energy(gamma, stretch));
+            assert!(step.volume.total_change.abs() < 1e-10 && step.volume.max_element_change < 1e-10);
+        }
+    }
+}
+
+#[test]
+fn volume_is_conserved_through_a_large_distorted_solve() {
+    // A strongly distorted start: Newton's iterates are far from homogeneous, and the converged
+    // state conserves the volume of every element.
+    let config = FemConfig::new(3.0, 6.0, 2, 8);
+    let mut cylinder = Cylinder::new(config).unwrap();
+    let v0 = cylinder.volume();
+    cylinder.step_to(2.0).unwrap();
+    cylinder.perturb(distortion(0.1, 3.0));
+    let step = cylinder.relax().unwrap();
+    let change = (cylinder.volume() - v0) / v0;
+    println!(
+        "dV/V0 = {change:.2e} (surface integral pi int r^2 dz, in pi a^3), per element {:.2e}, \
+         max |J - 1| = {:.2e} (dimensionless), {} Newton iterations ({} damped)",
+        step.volume.max_element_change,
+        step.volume.max_j_error,
+        step.newton.iterations,
+        step.newton.damped_steps
+    );
+    assert!((v0 - 3.0).abs() < 1e-14, "reference volume pi a^2 L/2 = 3 pi a^3, got {v0}");
+    assert!(change.abs() < 1e-10);
+    assert!(step.volume.max_element_change < 1e-10);
+    assert!(step.volume.max_j_error < 1e-10);
+}
+
+#[test]
+fn bad_input_is_a_clear_error_and_keeps_the_state() {
+    let mut cylinder = Cylinder::new(FemConfig::new(10.0, 6.0, 2, 4)).unwrap();
+    let good = cylinder.step_to(3.5).unwrap();
+    let state = cylinder.free_values();
+    for bad in [f64::NAN, -2.0, 0.0, f64::INFINITY] {
+        let error = cylinder.step_to(bad).expect_err("bad stretch must fail");
+        println!("step_to({bad}): {error}");
+        assert!(matches!(error, FemError::Invalid(_)), "{error:?}");
+        assert!(error.to_string().contains("stretch"));
+        assert_eq!(cylinder.stretch(), 3.5);
+        assert_eq!(cylinder.free_values(), state);
+    }
+    // An inverted element is named with its position, and the state survives it.
+    let mut inverted = state.clone();
+    inverted.iter_mut().take(6).for_each(|v| *v = -5.0);
+    cylinder.set_free_values(&inverted);
+    let error = cylinder.relax().expect_err("inverted start");
+    println!("inverted: {error}");
+    assert!(matches!(error, FemError::InvertedElement { .. }), "{error:?}");
+    assert!(error.to_string().contains("inverted element at (R, Z)"));
+    cylinder.set_free_values(&state);
+    let again = cylinder.step_to(3.5).unwrap();
+    assert!(rel(again.tension, good.tension) < 1e-12);
+    for config in [
+        FemConfig::new(f64::NAN, 6.0, 2, 4),
+        FemConfig::new(10.0, -1.0, 2, 4),
+        FemConfig::new(10.0, 6.0, 0, 4),
+        FemConfig { axial_grading: f64::NAN, ..FemConfig::new(10.0, 6.0, 2, 4) },
+    ] {
+        let error = Cylinder::new(config).err().expect("bad config must fail");
+        println!("{config:?}: {error}");
+    }
+}
