@@ -6,4 +6,5 @@
 
 pub mod physics;
 pub mod plot;
+pub mod record;
 pub mod ros;

@@ -1,0 +1,83 @@
+//! Recording: rosbag2-compatible MCAP bags (`bags/<scene>-<UTC timestamp>/<name>_0.mcap` plus
+//! `metadata.yaml`), the recorder node that fills them, and the reader behind `bag info`,
+//! `bag export` and `play`.
+//!
+//! The MCAP follows the `ros2` profile: schema encoding `ros2msg` with the full concatenated
+//! definitions, message encoding `cdr` (payloads with their 4-byte encapsulation header),
+//! `offered_qos_profiles` in each channel's metadata, zstd chunks, summary and indexes. Chunks
+//! close at [`CHUNK_SIZE`] and at least every [`FLUSH_INTERVAL`], so a killed recorder leaves a
+//! file whose complete chunks are all readable ([`read`] recovers them).
+
+pub mod read;
+pub mod recorder;
+pub mod write;
+
+pub use read::{BagContents, BagInfo, RawMessage, TopicSummary, read_bag, read_info};
+pub use write::{BagOptions, BagTopic, BagWriter, QosRecord};
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Uncompressed chunk size target (a chunk is closed once it holds this much).
+pub const CHUNK_SIZE: u64 = 256 * 1024;
+/// The longest a written message stays in an open chunk (and `metadata.yaml` goes stale).
+pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
+/// The free space a new bag needs on its file system (checked once, at start).
+pub const MIN_FREE_BYTES: u64 = 16 * 1024 * 1024;
+/// Name of the MCAP metadata record (and stem of the attachment) holding the run configuration.
+pub const RUN_CONFIG_NAME: &str = "stretch_rig/run_config";
+
+/// Why a bag could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum BagError {
+    /// The bag folder cannot be used (checked before anything is written).
+    #[error("cannot record into {path}: {detail}")]
+    Unwritable { path: PathBuf, detail: String },
+    #[error("writing the bag {path}: {detail}")]
+    Write { path: PathBuf, detail: String },
+    #[error("cannot read {path}: {detail}")]
+    Open { path: PathBuf, detail: String },
+    /// Not an MCAP file, or damaged where nothing can be recovered.
+    #[error("{path} is not a readable MCAP bag: {detail}")]
+    Corrupt { path: PathBuf, detail: String },
+    /// The file ends early or is damaged after some complete chunks.
+    #[error(
+        "{path} is truncated or damaged ({detail}); {recovered} messages before the damage are \
+         readable (everything up to the last complete chunk)"
+    )]
+    Truncated { path: PathBuf, detail: String, recovered: usize },
+}
+
+/// `YYYYMMDDTHHMMSSZ` of a time since the Unix epoch, in UTC (bag folder names).
+pub fn utc_stamp(since_epoch: Duration) -> String {
+    let secs = since_epoch.as_secs() as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let (year, month, day) = civil_from_days(days);
+    format!("{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// The proleptic Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
+fn civil_from_days(days: i64) -> (i64, u32, u32) {
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    (year, month, day)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps_are_calendar_dates() {
+        assert_eq!(utc_stamp(Duration::ZERO), "19700101T000000Z");
+        assert_eq!(utc_stamp(Duration::from_secs(951_782_400)), "20000229T000000Z");
+        assert_eq!(utc_stamp(Duration::from_secs(1_797_266_555)), "20261214T164235Z");
+    }
+}
