@@ -310,4 +310,9 @@ fn wall_model_as_a_rig_fidelity_traces_the_hysteresis_loop_independently_of_its_
     assert!(rel(mid.tension, co.tension) < 1e-3, "{}", mid.tension);
     assert!(rel(mid.amplitude, co.amplitude) < 0.08, "{} vs {}", mid.amplitude, co.amplitude);
     assert!(mid.profile.as_ref().is_some_and(|p| p.z.len() == p.radius.len() && !p.z.is_empty()));
+    // The bead fraction follows the lever rule on both branches, wherever the bead sits.
+    for a in small.iter().filter(|a| a.phase == Phase::Separated) {
+        let lever = (co.lambda2 - a.stretch) / (co.lambda2 - co.lambda1);
+        assert!((a.bead_fraction - lever).abs() < 0.06, "stretch {}: {} vs {lever}", a.stretch, a.bead_fraction);
+    }
 }

@@ -969,8 +969,14 @@ impl RigModel for Wall1dModel {
         let profile = profile(&self.disc, &lambda);
         // Bead fraction: reference length where the stretch is below the mid stretch.
         let mid = 0.5 * (lo + hi);
+        // (The bead may sit at either mirror plane: at the end grip when it grew from the
+        // imperfection's other sign.)
+        let bead_at_centre = lambda[0] <= lambda[lambda.len() - 1];
         let bead_fraction = if separated {
-            crossing(&self.disc, &lambda, mid).map_or(0.0, |z| z / half_length)
+            crossing(&self.disc, &lambda, mid).map_or(0.0, |z| {
+                let below = z / half_length;
+                if bead_at_centre { below } else { 1.0 - below }
+            })
         } else if stretch < co.lambda2 {
             1.0
         } else {
