@@ -161,3 +161,66 @@ fn bad_input_is_a_clear_error_and_keeps_the_state() {
         println!("{config:?}: {error}");
     }
 }
+
+#[test]
+fn a_phase_separated_state_at_gamma_10_first_look() {
+    use stretch_rig::physics::theory::Theory;
+    let gamma = 10.0;
+    let theory = Theory::new(gamma).unwrap();
+    let co = theory.coexistence().unwrap();
+    println!(
+        "theory: lambda1 {:.6} lambda2 {:.6} T* {:.6} pi mu a^2, A {:.6} a",
+        co.lambda1, co.lambda2, co.tension, co.amplitude
+    );
+    let mean = 0.5 * (co.lambda1 + co.lambda2);
+    let length = 40.0;
+    let half = 0.5 * length;
+    // The 1-D wall model on the same cylinder: the slowly-varying approximation of this state.
+    let mut wall = stretch_rig::physics::wall1d::WallConfig::new(gamma);
+    wall.length = Some(length);
+    wall.mean_stretch = Some(mean);
+    let wall = stretch_rig::physics::wall1d::solve(&wall).unwrap();
+    let wall_state = wall.separated.wall.expect("the 1-D model separates at mid-plateau");
+    let wall_amplitude = 1.0 / wall_state.lambda_bead.sqrt() - 1.0 / wall_state.lambda_string.sqrt();
+    println!(
+        "1-D wall model, L = {length} a: T {:.6} pi mu a^2, A {wall_amplitude:.6} a, lambda(0) {:.5}, lambda(L/2) {:.5}",
+        wall.tension, wall_state.lambda_bead, wall_state.lambda_string
+    );
+    let homogeneous_energy = theory::energy(gamma, mean) - 1.5;
+    for (nr, nz) in [(2, 40), (3, 80), (4, 160)] {
+        let mut cylinder = Cylinder::new(FemConfig::new(gamma, length, nr, nz)).unwrap();
+        let bead = (co.lambda2 - mean) / (co.lambda2 - co.lambda1) * half;
+        let width = 1.0;
+        let profile =
+            |z: f64| co.lambda1 + (co.lambda2 - co.lambda1) * 0.5 * (1.0 + ((z - bead) / width).tanh());
+        let t0 = std::time::Instant::now();
+        let step = cylinder.solve_from_ansatz(mean, profile).unwrap_or_else(|e| panic!("{nr}x{nz}: {e}"));
+        let amplitude = step.radius_max - step.radius_min;
+        let axis = cylinder.axis_stretch();
+        println!(
+            "{nr}x{nz} ({} unknowns): T {:.6} (rel {:+.2e}), A {:.6} a (rel {:+.2e}), lambda(0) {:.5}, \
+             lambda(L/2) {:.5}, max|J-1| {:.1e}, dV/V {:.1e}, {} Newton ({} damped), {:.0} ms",
+            cylinder.free_unknowns(),
+            step.tension,
+            (step.tension - co.tension) / co.tension,
+            amplitude,
+            (amplitude - co.amplitude) / co.amplitude,
+            axis[0].1,
+            axis[axis.len() - 1].1,
+            step.volume.max_j_error,
+            step.volume.total_change,
+            step.newton.iterations,
+            step.newton.damped_steps,
+            1e3 * t0.elapsed().as_secs_f64()
+        );
+        println!(
+            "   energy {:.6} pi mu a^2 per length vs homogeneous {homogeneous_energy:.6}; A vs 1-D model {:+.2e}",
+            step.energy_per_length,
+            (amplitude - wall_amplitude) / wall_amplitude
+        );
+        assert!(amplitude > 0.5 * co.amplitude, "the state relaxed away from phase separation");
+        assert!(step.energy_per_length < homogeneous_energy, "separated must be below the homogeneous state");
+        assert!(rel(step.tension, co.tension) < 2e-3 && rel(amplitude, co.amplitude) < 0.15);
+        assert!(step.volume.total_change.abs() < 1e-10);
+    }
+}

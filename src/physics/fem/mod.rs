@@ -711,6 +711,81 @@ impl Cylinder {
         self.report(newton, 1)
     }
 
+    /// Solves at mean stretch `stretch` from the paper's slowly-varying ansatz with the axial
+    /// stretch field `lambda(Z)`: `z = s int_0^Z lambda`, `r = R / sqrt(s lambda(Z))` (exactly
+    /// incompressible but for the neglected shear), the pressure homogeneous at the local stretch;
+    /// `s` scales the field to the imposed mean. This is how a phase-separated state is reached
+    /// while stability detection is missing: Newton converges to the stationary point near the
+    /// start, whichever it is. On error the state is unchanged.
+    pub fn solve_from_ansatz(
+        &mut self,
+        stretch: f64,
+        lambda: impl Fn(f64) -> f64,
+    ) -> Result<FemStep, FemError> {
+        let stretch = check_stretch(stretch)?;
+        let rows = 2 * self.mesh.nz + 1;
+        let cols = self.mesh.cols();
+        let row_z: Vec<f64> = (0..rows).map(|j| self.mesh.node_z[j * cols]).collect();
+        // Cumulative int_0^Z lambda by composite Simpson on 16 panels per node interval.
+        let mut cumulative = vec![0.0; rows];
+        for j in 1..rows {
+            let (z0, z1) = (row_z[j - 1], row_z[j]);
+            let panels = 16;
+            let h = (z1 - z0) / panels as f64;
+            let mut sum = lambda(z0) + lambda(z1);
+            for k in 1..panels {
+                sum += lambda(z0 + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+            }
+            cumulative[j] = cumulative[j - 1] + sum * h / 3.0;
+        }
+        let scale = stretch * self.mesh.half_length() / cumulative[rows - 1];
+        if !(scale.is_finite() && scale > 0.0)
+            || row_z.iter().map(|&z| lambda(z)).any(|l| !l.is_finite() || l <= 0.0)
+        {
+            return Err(FemError::Invalid(TheoryError::InvalidStretch { value: scale }));
+        }
+        let mut state = self.state.clone();
+        for j in 0..rows {
+            let local = scale * lambda(row_z[j]);
+            for i in 0..cols {
+                let k = j * cols + i;
+                state[2 * k] = self.mesh.node_r[k] / local.sqrt();
+                state[2 * k + 1] = scale * cumulative[j];
+            }
+        }
+        for k in self.mesh.grip_nodes() {
+            state[2 * k + 1] = stretch * self.mesh.half_length();
+        }
+        for e in 0..self.mesh.elements() {
+            let ez = e / self.mesh.nr;
+            let zc = 0.5 * (self.mesh.z_bounds[ez] + self.mesh.z_bounds[ez + 1]);
+            let base = 2 * self.mesh.nodes() + 3 * e;
+            state[base] = homogeneous_pressure(self.config.gamma, scale * lambda(zc));
+            state[base + 1] = 0.0;
+            state[base + 2] = 0.0;
+        }
+        let (state, newton) = self.newton(state, stretch)?;
+        self.state = state;
+        self.stretch = stretch;
+        self.report(newton, 1)
+    }
+
+    /// On-axis stretch `dz/dZ` at the axis nodes, with their reference `Z` (in `a`): the
+    /// difference quotient of the nodal `z` between neighbouring axis nodes, at the midpoints.
+    pub fn axis_stretch(&self) -> Vec<(f64, f64)> {
+        let cols = self.mesh.cols();
+        (1..2 * self.mesh.nz + 1)
+            .map(|j| {
+                let (a, b) = ((j - 1) * cols, j * cols);
+                let dz = self.mesh.node_z[b] - self.mesh.node_z[a];
+                (
+                    0.5 * (self.mesh.node_z[a] + self.mesh.node_z[b]),
+                    (self.state[2 * b + 1] - self.state[2 * a + 1]) / dz,
+                )
+            })
+            .collect()
+    }
+
     /// A quasi-static step to `stretch`, carrying the state; the increment is halved (in
     /// `ln lambda`) up to 12 times when Newton fails. On error the state is unchanged.
     pub fn step_to(&mut self, stretch: f64) -> Result<FemStep, FemError> {
