@@ -1,5 +1,6 @@
 //! Command-line definitions (clap) and dispatch.
 
+mod bag;
 mod bench;
 mod ros;
 mod theory;
@@ -44,9 +45,17 @@ pub enum Command {
     Rig(ros::RigCommandArgs),
     /// Both nodes in this process (one DDS participant each): Gamma = 10, theory, a cycle from
     /// lambda_min to 5 and back by default; prints the answers as CSV.
-    Run(ros::SceneArgs),
+    /// Records every rig topic into `bags/<scene>-<UTC time>/` unless --no-record.
+    Run(ros::RunArgs),
     /// The solver and the rig as two child processes, stopped cleanly on Ctrl-C / SIGTERM.
     Launch(ros::SceneArgs),
+    /// The recorder node alone (like `ros2 bag record`): the rig topics into a bag, until Ctrl-C.
+    Record(ros::RecordCommandArgs),
+    /// Read recorded bags.
+    Bag {
+        #[command(subcommand)]
+        action: bag::BagCommand,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -82,6 +91,8 @@ pub enum CliError {
     Ros(String),
     #[error("{0}")]
     Solver(String),
+    #[error("{0}")]
+    Bag(String),
 }
 
 impl CliError {
@@ -114,6 +125,8 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Command::Rig(args) => ros::run_rig_command(&args),
         Command::Run(args) => ros::run_scene_command(&args),
         Command::Launch(args) => ros::run_launch_command(&args),
+        Command::Record(args) => ros::run_record_command(&args),
+        Command::Bag { action } => bag::run(&action),
     }
 }
 

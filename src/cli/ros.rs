@@ -8,8 +8,12 @@ use std::time::Duration;
 use tokio::sync::watch;
 
 use stretch_rig::physics::model::{RigModel, TheoryModel};
+use stretch_rig::record::recorder::{
+    DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder,
+};
+use stretch_rig::record::{BagOptions, BagWriter};
 use stretch_rig::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
-use stretch_rig::ros::rig::{Answer, RigOptions, run_rig};
+use stretch_rig::ros::rig::{Answer, RigOptions, run_rig, run_rig_gated};
 use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, SolverCore, SolverReport, run_solver};
 use stretch_rig::ros::{
     DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, ParticipantOptions, RosError,
@@ -105,6 +109,96 @@ pub struct SceneArgs {
     pub solver: SolverArgs,
     #[command(flatten)]
     pub rig: RigArgs,
+}
+
+/// Recording options of `stretch-rig run`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RecordArgs {
+    /// Do not record the run (by default every run leaves a bag).
+    #[arg(long)]
+    pub no_record: bool,
+    /// Folder the bag folder `<scene>-<UTC time>/` goes into (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "bags")]
+    pub bag_dir: std::path::PathBuf,
+    /// Scene name: the bag is `<DIR>/<scene>-<UTC time>/<scene>_0.mcap`.
+    #[arg(long, value_name = "NAME", default_value = "run")]
+    pub scene: String,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    #[command(flatten)]
+    pub record: RecordArgs,
+}
+
+/// `stretch-rig record`: the recorder node alone, until Ctrl-C / SIGTERM.
+#[derive(Debug, clap::Args)]
+pub struct RecordCommandArgs {
+    #[command(flatten)]
+    pub graph: GraphArgs,
+    /// Folder the bag folder `<scene>-<UTC time>/` goes into (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "bags")]
+    pub bag_dir: std::path::PathBuf,
+    /// Scene name: the bag is `<DIR>/<scene>-<UTC time>/<scene>_0.mcap`.
+    #[arg(long, value_name = "NAME", default_value = "record")]
+    pub scene: String,
+}
+
+/// The run configuration stored in the bag (a bag alone says how to reproduce its run).
+fn run_config(args: &SceneArgs, stretches: &[f64]) -> String {
+    let model = clap::ValueEnum::to_possible_value(&args.solver.model).map(|v| v.get_name().to_owned());
+    serde_json::json!({
+        "stretch_rig_version": env!("CARGO_PKG_VERSION"),
+        "command": "run",
+        "namespace": args.graph.namespace,
+        "solver": {
+            "gamma": args.solver.gamma,
+            "model": model,
+            "max_jump_ratio": args.solver.max_jump_ratio,
+            "name": args.solver.solver_name,
+        },
+        "rig": {
+            "protocol": if args.rig.protocol.is_empty() { DEFAULT_PROTOCOL.to_owned() } else { args.rig.protocol.join(";") },
+            "commands": stretches.len(),
+            "name": args.rig.rig_name,
+            "settle_s": args.rig.settle,
+            "answer_timeout_s": args.rig.answer_timeout,
+        },
+    })
+    .to_string()
+}
+
+fn bag_error(error: stretch_rig::record::BagError) -> CliError {
+    CliError::Bag(error.to_string())
+}
+
+pub fn run_record_command(args: &RecordCommandArgs) -> Result<(), CliError> {
+    let participant = ParticipantOptions::from_env(args.graph.localhost_only)?;
+    let identity = NodeIdentity::new(&args.graph.namespace, DEFAULT_RECORDER_NODE);
+    identity.node_name()?;
+    let topics = rig_topics(&identity);
+    let options = BagOptions { parent: args.bag_dir.clone(), scene: args.scene.clone(), run_config: None };
+    let bag = BagWriter::create(&options, &topics).map_err(bag_error)?;
+    eprintln!("recorder: recording {} topics into {}; Ctrl-C stops it", topics.len(), bag.dir().display());
+    let rt = runtime()?;
+    let report = rt.block_on(async {
+        let context = make_context(participant)?;
+        let (ready, _ready) = watch::channel(false);
+        let report =
+            run_recorder(&context, &identity, bag, &RecorderOptions::default(), ready, shutdown_on_signal())
+                .await;
+        drop(context);
+        report
+    })?;
+    print_record_report(&report);
+    Ok(())
+}
+
+fn print_record_report(report: &RecordReport) {
+    let counts: Vec<String> = report.counts.iter().map(|(topic, n)| format!("{topic} {n}")).collect();
+    eprintln!("recorder: {} messages in {} ({})", report.total(), report.bag.display(), counts.join(", "));
 }
 
 impl From<RosError> for CliError {
@@ -205,23 +299,43 @@ pub fn run_rig_command(args: &RigCommandArgs) -> Result<(), CliError> {
     summarize(&answers, None)
 }
 
-pub fn run_scene_command(args: &SceneArgs) -> Result<(), CliError> {
+pub fn run_scene_command(run: &RunArgs) -> Result<(), CliError> {
+    let args = &run.scene;
     let participant = ParticipantOptions::from_env(args.graph.localhost_only)?;
     let rig_identity = NodeIdentity::new(&args.graph.namespace, &args.rig.rig_name);
     let solver_identity = NodeIdentity::new(&args.graph.namespace, &args.solver.solver_name);
+    let recorder_identity = NodeIdentity::new(&args.graph.namespace, DEFAULT_RECORDER_NODE);
     rig_identity.node_name()?;
     solver_identity.node_name()?;
     let core = solver_core(&args.solver)?;
     let (stretches, options) = rig_plan(&args.rig, args.solver.gamma)?;
+    // The bag folder is checked (and the bag created) before any node starts.
+    let bag = if run.record.no_record {
+        None
+    } else {
+        let bag_options = BagOptions {
+            parent: run.record.bag_dir.clone(),
+            scene: run.record.scene.clone(),
+            run_config: Some(run_config(args, &stretches)),
+        };
+        Some(BagWriter::create(&bag_options, &rig_topics(&recorder_identity)).map_err(bag_error)?)
+    };
     let rt = runtime()?;
     let mut out = CsvOut::new();
-    let (answers, report) = rt.block_on(async {
+    let (answers, report, recorded) = rt.block_on(async {
         // One participant per node, as when they run as separate processes.
         let solver_context = make_context(participant)?;
         let rig_context = make_context(participant)?;
-        // The rig stops on a signal; the solver on a signal or when the rig is done.
+        let recorder_context = match bag {
+            Some(_) => Some(make_context(participant)?),
+            None => None,
+        };
+        // The rig stops on a signal; the solver on a signal or when the rig is done; the
+        // recorder after both (it drains what is still in flight).
         let (interrupt, interrupted) = watch::channel(false);
         let (stop, stopped) = watch::channel(false);
+        let (stop_recorder, recorder_stopped) = watch::channel(false);
+        let (ready, gate) = watch::channel(false);
         let stop = Arc::new(stop);
         let stop_on_signal = Arc::clone(&stop);
         let signals = tokio::spawn(async move {
@@ -229,19 +343,53 @@ pub fn run_scene_command(args: &SceneArgs) -> Result<(), CliError> {
             let _ = interrupt.send(true);
             let _ = stop_on_signal.send(true);
         });
-        let solver = run_solver(&solver_context, &solver_identity, core, stopped);
+        let recorder = async {
+            match (bag, &recorder_context) {
+                (Some(bag), Some(context)) => Some(
+                    run_recorder(
+                        context,
+                        &recorder_identity,
+                        bag,
+                        &RecorderOptions::default(),
+                        ready,
+                        recorder_stopped,
+                    )
+                    .await,
+                ),
+                _ => None,
+            }
+        };
+        let gate = recorder_context.as_ref().map(|_| gate);
+        let solver = async {
+            let report = run_solver(&solver_context, &solver_identity, core, stopped).await;
+            let _ = stop_recorder.send(true);
+            report
+        };
         let rig = async {
             let answers =
-                run_rig(&rig_context, &rig_identity, &stretches, &options, interrupted, |a| out.row(a)).await;
+                run_rig_gated(&rig_context, &rig_identity, &stretches, &options, interrupted, gate, |a| {
+                    out.row(a)
+                })
+                .await;
             let _ = stop.send(true);
             answers
         };
-        let (answers, report) = tokio::join!(rig, solver);
+        let (answers, report, recorded) = tokio::join!(rig, solver, recorder);
         signals.abort();
         drop(rig_context);
         drop(solver_context);
-        Ok::<_, RosError>((answers, report))
+        drop(recorder_context);
+        Ok::<_, RosError>((answers, report, recorded))
     })?;
+    if let Some(recorded) = recorded {
+        match recorded {
+            Ok(report) => print_record_report(&report),
+            Err(e) => {
+                answers?;
+                return Err(e.into());
+            }
+        }
+    }
     let report = report?;
     summarize(&answers?, Some(report))
 }

@@ -1,1 +1,175 @@
-//! The recorder node (see below).
+//! The recorder node (like `ros2 bag record`): subscribes to every rig topic and writes each
+//! message, re-serialized to the CDR it arrived as, into a [`BagWriter`].
+//!
+//! No message is lost at the rig's rates: the subscriptions are reliable with a history of
+//! [`RECORD_DEPTH`] (ten times the deepest publisher's), the write path is a buffered append, and
+//! [`run_recorder`] reports `ready` only once every topic has matched a publisher, so a rig
+//! gated on it ([`crate::ros::rig::run_rig_gated`]) sends nothing before the recorder listens.
+
+use std::path::PathBuf;
+use std::pin::Pin;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use futures::{Stream, StreamExt};
+use ros2_client::{Context, MessageInfo, Subscription};
+use tokio::sync::watch;
+
+use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, to_cdr};
+use crate::ros::{
+    COMMAND_STATE_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
+    TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, subscription,
+};
+
+use super::{BagTopic, BagWriter, FLUSH_INTERVAL, QosRecord};
+
+/// History depth of the recorder's subscriptions.
+pub const RECORD_DEPTH: usize = 10 * COMMAND_STATE_DEPTH;
+/// Default node name of the recorder.
+pub const DEFAULT_RECORDER_NODE: &str = "recorder";
+
+/// The rig's topics below `identity`'s namespace, with the QoS their publishers offer, in the
+/// order [`run_recorder`] writes them.
+pub fn rig_topics(identity: &NodeIdentity) -> Vec<BagTopic> {
+    fn topic<M: RosMessage>(identity: &NodeIdentity, name: &str, depth: usize) -> BagTopic {
+        BagTopic {
+            topic: identity.topic_path(name),
+            type_name: M::type_name(),
+            schema: M::schema(),
+            qos: QosRecord::reliable(depth),
+        }
+    }
+    vec![
+        topic::<StretchCommand>(identity, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH),
+        topic::<RigState>(identity, TOPIC_STATE, COMMAND_STATE_DEPTH),
+        topic::<CylinderProfile>(identity, TOPIC_PROFILE, PROFILE_DEPTH),
+        topic::<Float64>(identity, TOPIC_TENSION, SCALAR_DEPTH),
+        topic::<Float64>(identity, TOPIC_AMPLITUDE, SCALAR_DEPTH),
+    ]
+}
+
+/// How the recorder stops.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecorderOptions {
+    /// After the stop request, keep recording until no message came for this long...
+    pub drain_idle: Duration,
+    /// ...or this long has passed.
+    pub drain_max: Duration,
+}
+
+impl Default for RecorderOptions {
+    fn default() -> Self {
+        Self { drain_idle: Duration::from_millis(300), drain_max: Duration::from_secs(3) }
+    }
+}
+
+/// What the recorder wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordReport {
+    pub bag: PathBuf,
+    /// Messages per topic.
+    pub counts: Vec<(String, u64)>,
+}
+
+impl RecordReport {
+    pub fn total(&self) -> u64 {
+        self.counts.iter().map(|(_, n)| n).sum()
+    }
+}
+
+type Item = (usize, Result<(Vec<u8>, MessageInfo), String>);
+
+fn raw<'a, M: RosMessage>(index: usize, sub: &'a Subscription<M>) -> Pin<Box<dyn Stream<Item = Item> + 'a>> {
+    Box::pin(sub.async_stream().map(move |r| {
+        let bytes = r
+            .map_err(|e| format!("{e:?}"))
+            .and_then(|(m, info)| to_cdr(&m).map(|b| (b, info)).map_err(|e| e.to_string()));
+        (index, bytes)
+    }))
+}
+
+fn unix_ns() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+}
+
+/// Records the rig's topics (`bag` must have been created with [`rig_topics`] of the same
+/// namespace) until `shutdown` turns true, then drains and finishes the bag. `ready` turns
+/// true once every topic has a matched publisher.
+pub async fn run_recorder(
+    context: &Context,
+    identity: &NodeIdentity,
+    mut bag: BagWriter,
+    options: &RecorderOptions,
+    ready: watch::Sender<bool>,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<RecordReport, RosError> {
+    let record_error = |e: super::BagError| RosError::Record(e.to_string());
+    let mut node = SpinningNode::start(context, identity)?;
+    let commands = subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, RECORD_DEPTH)?;
+    let states = subscription::<RigState>(&mut node.node, TOPIC_STATE, RECORD_DEPTH)?;
+    let profiles = subscription::<CylinderProfile>(&mut node.node, TOPIC_PROFILE, RECORD_DEPTH)?;
+    let tensions = subscription::<Float64>(&mut node.node, TOPIC_TENSION, RECORD_DEPTH)?;
+    let amplitudes = subscription::<Float64>(&mut node.node, TOPIC_AMPLITUDE, RECORD_DEPTH)?;
+    let outcome = async {
+        let mut merged = futures::stream::select_all([
+            raw(0, &commands),
+            raw(1, &states),
+            raw(2, &profiles),
+            raw(3, &tensions),
+            raw(4, &amplitudes),
+        ]);
+        let matched = async {
+            tokio::join!(
+                commands.wait_for_publisher(&node.node),
+                states.wait_for_publisher(&node.node),
+                profiles.wait_for_publisher(&node.node),
+                tensions.wait_for_publisher(&node.node),
+                amplitudes.wait_for_publisher(&node.node),
+            );
+        };
+        let mut matched = std::pin::pin!(matched);
+        let mut is_ready = false;
+        let mut ticker = tokio::time::interval(FLUSH_INTERVAL / 10);
+        let mut stopping: Option<Instant> = None;
+        let mut last_message = Instant::now();
+        loop {
+            tokio::select! {
+                _ = &mut matched, if !is_ready => {
+                    is_ready = true;
+                    let _ = ready.send(true);
+                }
+                _ = shutdown.wait_for(|stop| *stop), if stopping.is_none() => {
+                    stopping = Some(Instant::now());
+                }
+                _ = ticker.tick() => {
+                    bag.flush_if_due().map_err(record_error)?;
+                    if let Some(since) = stopping
+                        && (last_message.elapsed() >= options.drain_idle || since.elapsed() >= options.drain_max)
+                    {
+                        break;
+                    }
+                }
+                item = merged.next() => match item {
+                    Some((index, Ok((bytes, info)))) => {
+                        let log = unix_ns();
+                        let publish = info
+                            .source_timestamp()
+                            .map(|t| t.to_nanos())
+                            .and_then(|t| u64::try_from(t).ok())
+                            .unwrap_or(log);
+                        bag.write(index, log, publish, &bytes).map_err(record_error)?;
+                        last_message = Instant::now();
+                    }
+                    Some((index, Err(e))) => eprintln!("recorder: dropped an unreadable message on topic #{index}: {e}"),
+                    None => break,
+                },
+            }
+        }
+        let counts = bag.counts();
+        Ok::<_, RosError>(counts)
+    }
+    .await;
+    node.stop(move || drop((commands, states, profiles, tensions, amplitudes))).await;
+    let counts = outcome?;
+    let dir = bag.finish().map_err(record_error)?;
+    Ok(RecordReport { bag: dir, counts })
+}

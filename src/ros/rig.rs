@@ -57,7 +57,21 @@ pub async fn run_rig(
     identity: &NodeIdentity,
     stretches: &[f64],
     options: &RigOptions,
+    shutdown: watch::Receiver<bool>,
+    on_answer: impl FnMut(&Answer),
+) -> Result<Vec<Answer>, RosError> {
+    run_rig_gated(context, identity, stretches, options, shutdown, None, on_answer).await
+}
+
+/// [`run_rig`] that, once the solver is matched, also waits (up to the discovery timeout) for
+/// `gate` to turn true before the first command: e.g. a recorder's "every topic matched".
+pub async fn run_rig_gated(
+    context: &Context,
+    identity: &NodeIdentity,
+    stretches: &[f64],
+    options: &RigOptions,
     mut shutdown: watch::Receiver<bool>,
+    gate: Option<watch::Receiver<bool>>,
     mut on_answer: impl FnMut(&Answer),
 ) -> Result<Vec<Answer>, RosError> {
     let window = options.window.clamp(1, COMMAND_STATE_DEPTH);
@@ -81,6 +95,12 @@ pub async fn run_rig(
                     domain_id: context.domain_id(),
                 });
             },
+        }
+        if let Some(mut gate) = gate {
+            let opened = tokio::time::timeout(options.discovery_timeout, gate.wait_for(|open| *open)).await;
+            if !matches!(opened, Ok(Ok(_))) {
+                return Err(RosError::RecorderNotReady { seconds: options.discovery_timeout.as_secs_f64() });
+            }
         }
         tokio::time::sleep(options.settle).await;
 

@@ -1,0 +1,132 @@
+//! `stretch-rig bag info | export`: reading recorded bags.
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::PathBuf;
+
+use clap::Subcommand;
+
+use stretch_rig::record::read::read_bag_recovering;
+use stretch_rig::record::{BagError, BagInfo, read_bag};
+use stretch_rig::ros::msgs::{RigState, StretchCommand, from_cdr};
+
+use super::CliError;
+
+#[derive(Debug, Subcommand)]
+pub enum BagCommand {
+    /// Summary of a bag: topics, types, message counts, duration. A truncated or damaged bag
+    /// prints what is recoverable and exits 1.
+    Info {
+        /// The bag folder or its .mcap file.
+        bag: PathBuf,
+    },
+    /// The tension/amplitude/stretch series of a bag (one row per RigState).
+    Export {
+        /// The bag folder or its .mcap file.
+        bag: PathBuf,
+        /// Write CSV (the only format so far).
+        #[arg(long, required = true)]
+        csv: bool,
+        /// Output file (default: stdout).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
+}
+
+pub fn run(command: &BagCommand) -> Result<(), CliError> {
+    match command {
+        BagCommand::Info { bag } => info(bag),
+        BagCommand::Export { bag, out, .. } => export(bag, out.as_ref()),
+    }
+}
+
+fn print_info(info: &BagInfo) -> std::io::Result<()> {
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "bag:        {}", info.path.display())?;
+    writeln!(out, "profile:    {}", info.profile.as_deref().unwrap_or("?"))?;
+    writeln!(out, "size:       {:.1} KiB", info.file_bytes as f64 / 1024.0)?;
+    writeln!(out, "messages:   {}", info.message_count)?;
+    writeln!(out, "duration:   {:.6} s", info.duration_s())?;
+    if let Some(start) = info.start_ns {
+        writeln!(out, "start:      {} ns since the epoch", start)?;
+    }
+    writeln!(out, "chunks:     {}", info.chunks)?;
+    if !info.attachments.is_empty() {
+        writeln!(out, "attachments: {}", info.attachments.join(", "))?;
+    }
+    if !info.metadata.is_empty() {
+        writeln!(out, "metadata:   {}", info.metadata.join(", "))?;
+    }
+    writeln!(out, "topics:")?;
+    for t in &info.topics {
+        writeln!(
+            out,
+            "  {:<28} {:<34} {:>8} msgs  ({}, {})",
+            t.topic, t.type_name, t.count, t.message_encoding, t.schema_encoding
+        )?;
+    }
+    if let Some(config) = &info.run_config {
+        writeln!(out, "run config: {config}")?;
+    }
+    Ok(())
+}
+
+fn info(bag: &PathBuf) -> Result<(), CliError> {
+    let (contents, problem) = read_bag_recovering(bag).map_err(|e| CliError::Bag(e.to_string()))?;
+    print_info(&contents.info)?;
+    match problem {
+        None => Ok(()),
+        Some(detail) => {
+            println!(
+                "recovered:  the {} messages above (everything before the damage)",
+                contents.messages.len()
+            );
+            Err(CliError::Bag(
+                BagError::Truncated { path: contents.info.path, detail, recovered: contents.messages.len() }
+                    .to_string(),
+            ))
+        }
+    }
+}
+
+fn export(bag: &PathBuf, out: Option<&PathBuf>) -> Result<(), CliError> {
+    let contents = read_bag(bag).map_err(|e| CliError::Bag(e.to_string()))?;
+    let decode_error = |topic: &str, e: &dyn std::fmt::Display| {
+        CliError::Bag(format!("{}: a message on {topic} does not decode: {e}", contents.info.path.display()))
+    };
+    let mut commanded: HashMap<u64, f64> = HashMap::new();
+    for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/StretchCommand") {
+        let command: StretchCommand = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, &e))?;
+        commanded.insert(command.seq, command.stretch);
+    }
+    let start = contents.info.start_ns.unwrap_or(0);
+    let mut text =
+        String::from("time_s,seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,error\n");
+    for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
+        let s: RigState = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, &e))?;
+        let commanded = commanded.get(&s.seq).map(|c| c.to_string()).unwrap_or_default();
+        let error = if s.error.contains([',', '"', '\n']) {
+            format!("\"{}\"", s.error.replace('"', "\"\""))
+        } else {
+            s.error.clone()
+        };
+        text.push_str(&format!(
+            "{:.9},{},{},{},{},{},{},{},{},{}\n",
+            (m.log_time.saturating_sub(start)) as f64 * 1e-9,
+            s.seq,
+            commanded,
+            s.stretch,
+            s.tension,
+            s.amplitude,
+            s.bead_fraction,
+            s.phase_name(),
+            s.model,
+            error
+        ));
+    }
+    match out {
+        Some(path) => std::fs::write(path, text)?,
+        None => std::io::stdout().lock().write_all(text.as_bytes())?,
+    }
+    Ok(())
+}
