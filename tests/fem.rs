@@ -222,5 +222,30 @@ fn a_phase_separated_state_at_gamma_10_first_look() {
         assert!(step.energy_per_length < homogeneous_energy, "separated must be below the homogeneous state");
         assert!(rel(step.tension, co.tension) < 2e-3 && rel(amplitude, co.amplitude) < 0.15);
         assert!(step.volume.total_change.abs() < 1e-10);
+        let stable = cylinder.is_stable().unwrap();
+        println!("   stable: {stable}");
+        assert!(stable, "the separated state at mid-plateau must be a stable equilibrium");
+    }
+}
+
+#[test]
+fn stability_test_agrees_with_the_theory_on_homogeneous_states() {
+    // Gamma = 10: concave for 0.577 < lambda < 2.75. On a long cylinder the longest admissible
+    // modulation (wavelength L) makes the homogeneous state unstable essentially wherever e'' < 0.
+    let gamma = 10.0;
+    let mut cylinder = Cylinder::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+    println!("lambda  e'' [pi mu a^2]  stable (FEM, Cholesky of the penalty-condensed stiffness)");
+    for stretch in [0.3, 0.5, 0.7, 1.0, 1.5, 2.5, 3.0, 4.0, 6.0] {
+        cylinder.step_to(stretch).unwrap();
+        let stable = cylinder.is_stable().unwrap();
+        let stiffness = theory::stiffness(gamma, stretch);
+        println!("{stretch:<7} {stiffness:<15.4} {stable}");
+        assert_eq!(stable, stiffness > 0.0, "lambda {stretch}: e'' = {stiffness}, FEM stable = {stable}");
+    }
+    // Gamma = 3 has no concave region: stable everywhere.
+    let mut convex = Cylinder::new(FemConfig::new(3.0, 40.0, 2, 40)).unwrap();
+    for stretch in [0.3, 1.0, 1.5, 3.0, 6.0] {
+        convex.step_to(stretch).unwrap();
+        assert!(convex.is_stable().unwrap(), "Gamma 3, lambda {stretch}");
     }
 }

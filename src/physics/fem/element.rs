@@ -141,6 +141,8 @@ pub struct ElementOutput {
     /// `int (J - 1) R dR dZ` and `int R dR dZ` (per-element volume change, over `2 pi`).
     pub volume_change: f64,
     pub volume: f64,
+    /// `int q q^T R dR dZ` for the pressure basis `q = (1, xi, eta)`: the pressure mass matrix.
+    pub pressure_mass: [[f64; 3]; 3],
 }
 
 /// `J` and `dJ/dv`, `d2J/dv2` for `v = (a, b, c, d, h)`.
@@ -180,6 +182,7 @@ pub fn evaluate(
         max_j_error: 0.0,
         volume_change: 0.0,
         volume: 0.0,
+        pressure_mass: [[0.0; 3]; 3],
     };
     let (dxi, deta) = (2.0 / geometry.hr, 2.0 / geometry.hz);
     let area = 0.25 * geometry.hr * geometry.hz;
@@ -213,6 +216,11 @@ pub fn evaluate(
         out.max_j_error = out.max_j_error.max((j - 1.0).abs());
         out.volume_change += w * (j - 1.0);
         out.volume += w;
+        for m in 0..3 {
+            for l in 0..3 {
+                out.pressure_mass[m][l] += w * pq[m] * pq[l];
+            }
+        }
         let mut fv = [0.0; 5];
         let mut fv_scale = [0.0; 5];
         for k in 0..5 {

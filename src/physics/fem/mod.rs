@@ -80,7 +80,8 @@
 
 pub mod element;
 
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::Side;
+use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
 use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
 use faer::{Mat, linalg::solvers::SolveCore};
 use serde::Serialize;
@@ -310,6 +311,11 @@ struct System {
     symbolic: SymbolicSparseColMat<usize>,
     argsort: faer::sparse::Argsort<usize>,
     lu_symbolic: SymbolicLu<usize>,
+    /// Pattern and symbolic Cholesky of the penalty-condensed displacement stiffness (the
+    /// stability test).
+    stiffness_symbolic: SymbolicSparseColMat<usize>,
+    stiffness_argsort: faer::sparse::Argsort<usize>,
+    llt_symbolic: SymbolicLlt<usize>,
 }
 
 /// A finite-element cylinder and its current state.
@@ -330,6 +336,26 @@ pub struct Cylinder {
 pub const TOLERANCE: f64 = 1e-12;
 const MAX_ITERATIONS: usize = 40;
 const MAX_HALVINGS: usize = 12;
+
+/// The inverse of a symmetric positive 3 x 3 matrix by cofactors; `None` if singular.
+fn invert3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let c = |i: usize, j: usize| {
+        let (i1, i2) = ((i + 1) % 3, (i + 2) % 3);
+        let (j1, j2) = ((j + 1) % 3, (j + 2) % 3);
+        m[i1][j1] * m[i2][j2] - m[i1][j2] * m[i2][j1]
+    };
+    let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
+    if !(det.is_finite() && det != 0.0) {
+        return None;
+    }
+    let mut inv = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            inv[i][j] = c(j, i) / det;
+        }
+    }
+    Some(inv)
+}
 
 /// Homogeneous pressure at stretch `lambda`, in `mu`: the radial balance
 /// `mu/lambda - p = -gamma sqrt(lambda)/a` at the surface.
@@ -386,6 +412,24 @@ impl Cylinder {
             .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
         let lu_symbolic = SymbolicLu::try_new(symbolic.as_ref())
             .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
+        // The free displacement unknowns come first in solver order: `0..displacements`.
+        let displacements = free[..2 * mesh.nodes()].iter().flatten().count();
+        let mut stiffness_pairs = Vec::new();
+        for e in 0..mesh.elements() {
+            let dofs = mesh.element_dofs(e);
+            for &i in &dofs[..2 * NODES] {
+                for &j in &dofs[..2 * NODES] {
+                    if let (Some(fi), Some(fj)) = (free[i], free[j]) {
+                        stiffness_pairs.push(Pair::new(fi, fj));
+                    }
+                }
+            }
+        }
+        let (stiffness_symbolic, stiffness_argsort) =
+            SymbolicSparseColMat::try_new_from_indices(displacements, displacements, &stiffness_pairs)
+                .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
+        let llt_symbolic = SymbolicLlt::try_new(stiffness_symbolic.as_ref(), Side::Lower)
+            .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
         let mut state = vec![0.0; mesh.unknowns()];
         for k in 0..mesh.nodes() {
             state[2 * k] = mesh.node_r[k];
@@ -400,7 +444,14 @@ impl Cylinder {
             reference: Reference::new(),
             free,
             free_count: count,
-            system: System { symbolic, argsort, lu_symbolic },
+            system: System {
+                symbolic,
+                argsort,
+                lu_symbolic,
+                stiffness_symbolic,
+                stiffness_argsort,
+                llt_symbolic,
+            },
             state,
             stretch: 1.0,
         })
@@ -474,6 +525,59 @@ impl Cylinder {
             }
         }
         Ok(dense)
+    }
+
+    /// Whether the current state is a stable equilibrium: the Hessian of the Lagrangian in the
+    /// displacements is positive definite on the tangent space of the volume constraints. By
+    /// Finsler's lemma that holds iff the penalty-condensed stiffness
+    /// `K + k sum_e B_e M_e^-1 B_e^T` (`B_e` the element's displacement-pressure coupling, `M_e`
+    /// its pressure mass matrix) is positive definite for a large enough `k`; it is tested by a
+    /// sparse Cholesky (symbolic factorisation once per mesh), which fails iff it is not.
+    /// `k = 1e4 (1 + max |p|)` dominates the geometric (pressure) stiffness `-2 p J_vv` that
+    /// is the only source of negative curvature off the constraint's tangent space.
+    pub fn is_stable(&self) -> Result<bool, FemError> {
+        let mut values = Vec::new();
+        let np = 2 * self.mesh.nodes();
+        let p_max = self.state[np..].iter().fold(0.0f64, |m, p| m.max(p.abs()));
+        let k = 1e4 * (1.0 + p_max);
+        for e in 0..self.mesh.elements() {
+            let dofs = self.mesh.element_dofs(e);
+            let mut x = [0.0; LOCAL];
+            for (x, &d) in x.iter_mut().zip(&dofs) {
+                *x = self.state[d];
+            }
+            let out =
+                element::evaluate(&self.reference, &self.mesh.geometry(e), self.config.gamma, &x, true)?;
+            let t = out.tangent.as_ref().expect("asked for");
+            let m_inv = invert3(&out.pressure_mass)
+                .ok_or_else(|| FemError::Singular { reason: "singular pressure mass matrix".into() })?;
+            // B M^-1 (18 x 3).
+            let mut bm = [[0.0; 3]; 2 * NODES];
+            for i in 0..2 * NODES {
+                for l in 0..3 {
+                    bm[i][l] = (0..3).map(|m| t[i * LOCAL + 2 * NODES + m] * m_inv[m][l]).sum();
+                }
+            }
+            for i in 0..2 * NODES {
+                for j in 0..2 * NODES {
+                    if self.free[dofs[i]].is_some() && self.free[dofs[j]].is_some() {
+                        let penalty: f64 = (0..3).map(|l| bm[i][l] * t[j * LOCAL + 2 * NODES + l]).sum();
+                        values.push(t[i * LOCAL + j] + k * penalty);
+                    }
+                }
+            }
+        }
+        let matrix = SparseColMat::new_from_argsort(
+            self.system.stiffness_symbolic.clone(),
+            &self.system.stiffness_argsort,
+            &values,
+        )
+        .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
+        match Llt::try_new_with_symbolic(self.system.llt_symbolic.clone(), matrix.as_ref(), Side::Lower) {
+            Ok(_) => Ok(true),
+            Err(faer::sparse::linalg::LltError::Numeric(_)) => Ok(false),
+            Err(e) => Err(FemError::Singular { reason: format!("{e:?}") }),
+        }
     }
 
     /// The axial reaction at the grip, in `pi mu a^2`.
