@@ -34,4 +34,6 @@ log "installing $(echo $requirements)"
 # shellcheck disable=SC2086
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check $requirements
 "$venv/bin/python" -c 'import mcap, mcap_ros2, rosbags.highlevel, rosbags.typesys' 
+# The tests rebuild the venv when this script changes: the stamp is a copy of it.
+cp "$script_dir/bag-python-env.sh" "$venv/.stretch-rig-provisioned"
 log "ready: $venv"

@@ -1,0 +1,208 @@
+//! Recording over DDS (loopback only, each test in a network namespace of its own via
+//! `common::isolated`): `stretch-rig run` leaves a bag that third-party readers decode in full;
+//! a recorder killed with SIGKILL leaves every complete chunk readable; an unwritable bag
+//! folder fails before any node starts.
+
+mod common;
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use stretch_rig::record::read::read_bag_recovering;
+use stretch_rig::record::read_bag;
+use stretch_rig::ros::msgs::{RigState, StretchCommand, from_cdr};
+
+const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `$BAG_VENV` or `target/bag-venv`: Python with mcap, mcap-ros2-support and rosbags, built by
+/// `tools/bag-python-env.sh` when missing or stale, under a lock on `VENV.lock` (call it before
+/// `common::isolated`: it needs PyPI).
+fn bag_venv_python() -> PathBuf {
+    let venv =
+        std::env::var_os("BAG_VENV").map(PathBuf::from).unwrap_or_else(|| repo().join("target/bag-venv"));
+    let python = venv.join("bin/python");
+    let script = repo().join("tools/bag-python-env.sh");
+    // The script leaves a copy of itself as the stamp of a finished venv.
+    let fresh = || {
+        python.exists()
+            && std::fs::read(venv.join(".stretch-rig-provisioned")).ok() == std::fs::read(&script).ok()
+    };
+    if fresh() {
+        return python;
+    }
+    assert!(
+        !common::in_loopback_only_namespace(),
+        "the bag venv {} is missing or stale, and this loopback-only namespace has no network to \
+         build it: run `bash tools/bag-python-env.sh` first",
+        venv.display()
+    );
+    std::fs::create_dir_all(venv.parent().unwrap()).unwrap();
+    let mut lock_path = venv.clone().into_os_string();
+    lock_path.push(".lock");
+    let lock = File::options().create(true).truncate(false).write(true).open(&lock_path).unwrap();
+    lock.lock().unwrap();
+    if !fresh() {
+        let output = Command::new("bash").arg(&script).arg(&venv).stdin(Stdio::null()).output().unwrap();
+        assert!(
+            output.status.success() && fresh(),
+            "building the bag venv with {} failed (it needs PyPI):\n{}",
+            script.display(),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    python
+}
+
+fn cli(domain_id: u16) -> Command {
+    common::require_loopback_only_network();
+    let mut command = Command::new(BIN);
+    command.env("ROS_DOMAIN_ID", domain_id.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+    command
+}
+
+fn only_bag(parent: &Path) -> PathBuf {
+    let bags: Vec<PathBuf> = std::fs::read_dir(parent).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(bags.len(), 1, "{bags:?}");
+    bags.into_iter().next().unwrap()
+}
+
+#[test]
+fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
+    let python = bag_venv_python();
+    if !common::isolated("a_recorded_run_decodes_in_full_with_mcap_and_rosbags") {
+        return;
+    }
+    let temp = tempfile::tempdir().unwrap();
+    let parent = temp.path().join("bags");
+    let output = cli(61)
+        .args(["run", "--settle", "0.3", "--model", "wall1d", "--protocol", "cycle:1:3:0.1"])
+        .arg("--bag-dir")
+        .arg(&parent)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let answers = String::from_utf8_lossy(&output.stdout).lines().count() - 1;
+    assert_eq!(answers, 41);
+    assert!(stderr.contains(&format!("recorder: {} messages", 5 * answers)), "{stderr}");
+    let bag = only_bag(&parent);
+    assert!(bag.file_name().unwrap().to_string_lossy().starts_with("run-"));
+    // Nothing lost: every command, state, profile, tension and amplitude is in the bag.
+    let contents = read_bag(&bag).unwrap();
+    for t in &contents.info.topics {
+        assert_eq!(t.count, answers as u64, "{}", t.topic);
+    }
+    let seqs: Vec<u64> = contents
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/rig/state")
+        .map(|m| from_cdr::<RigState>(&m.data).unwrap().seq)
+        .collect();
+    assert_eq!(seqs, (1..=answers as u64).collect::<Vec<_>>());
+    let first: StretchCommand =
+        from_cdr(&contents.messages.iter().find(|m| m.topic == "/rig/stretch_command").unwrap().data)
+            .unwrap();
+    assert_eq!(first.stretch, 1.0);
+    assert!(contents.info.run_config.as_deref().unwrap().contains("\"model\":\"wall1d\""));
+
+    // Third-party readers decode every message.
+    let check = Command::new(&python).arg(repo().join("tools/bag_check.py")).arg(&bag).output().unwrap();
+    let report = String::from_utf8_lossy(&check.stdout);
+    assert!(check.status.success(), "{report}\n{}", String::from_utf8_lossy(&check.stderr));
+    assert!(report.contains(&format!("ok {}", 5 * answers)), "{report}");
+    assert!(report.contains(&format!("rosbags /rig/profile {answers}")), "{report}");
+
+    // bag info and bag export.
+    let info = Command::new(BIN).args(["bag", "info"]).arg(&bag).output().unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(info.status.success(), "{text}");
+    assert!(
+        text.contains("stretch_rig/msg/RigState") && text.contains(&format!("messages:   {}", 5 * answers)),
+        "{text}"
+    );
+    let csv = temp.path().join("series.csv");
+    let export =
+        Command::new(BIN).args(["bag", "export", "--csv", "--out"]).arg(&csv).arg(&bag).output().unwrap();
+    assert!(export.status.success(), "{}", String::from_utf8_lossy(&export.stderr));
+    let series = std::fs::read_to_string(&csv).unwrap();
+    assert!(series.starts_with("time_s,seq,commanded,stretch,tension,amplitude"));
+    assert_eq!(series.lines().count(), 1 + answers);
+}
+
+#[test]
+fn a_recorder_killed_mid_run_leaves_its_complete_chunks_readable() {
+    if !common::isolated("a_recorder_killed_mid_run_leaves_its_complete_chunks_readable") {
+        return;
+    }
+    let temp = tempfile::tempdir().unwrap();
+    let parent = temp.path().join("bags");
+    // A long wall1d run (profiles make ~16 KiB messages, so chunks close often).
+    let mut run = cli(62)
+        .args(["run", "--settle", "0.2", "--model", "wall1d", "--protocol", "cycle:1:3:0.001;cycle:1:3:0.001"])
+        .arg("--bag-dir")
+        .arg(&parent)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    assert!(run.try_wait().unwrap().is_none(), "the run (8000 commands) ended before the kill");
+    run.kill().unwrap(); // SIGKILL: no destructor, no summary, no footer.
+    run.wait().unwrap();
+    let bag = only_bag(&parent);
+    let (contents, problem) = read_bag_recovering(&bag).unwrap();
+    let problem = problem.expect("a killed recorder leaves no summary");
+    let n = contents.messages.len();
+    assert!(n > 50, "{n} messages recovered ({problem})");
+    // The recovered states are a gap-free prefix of the run.
+    let seqs: Vec<u64> = contents
+        .messages
+        .iter()
+        .filter(|m| m.topic == "/rig/state")
+        .map(|m| from_cdr::<RigState>(&m.data).unwrap().seq)
+        .collect();
+    assert_eq!(seqs, (1..=seqs.len() as u64).collect::<Vec<_>>());
+    // metadata.yaml was kept current (rewritten at each flush).
+    assert!(std::fs::read_to_string(bag.join("metadata.yaml")).unwrap().contains("version: 9"));
+    // bag info: exit 1, the recovered part on stdout, the problem named on stderr.
+    let info = Command::new(BIN).args(["bag", "info"]).arg(&bag).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&info.stdout), String::from_utf8_lossy(&info.stderr));
+    assert_eq!(info.status.code(), Some(1), "{stdout}{stderr}");
+    assert!(
+        stderr.contains("truncated") && stderr.contains("run_0.mcap") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    assert!(stdout.contains("/rig/state") && stdout.contains("recovered:"), "{stdout}");
+    let export = Command::new(BIN).args(["bag", "export", "--csv"]).arg(&bag).output().unwrap();
+    assert_eq!(export.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&export.stderr).contains("truncated"));
+}
+
+#[test]
+fn an_unwritable_bag_folder_fails_before_any_node_starts() {
+    if !common::isolated("an_unwritable_bag_folder_fails_before_any_node_starts") {
+        return;
+    }
+    let temp = tempfile::tempdir().unwrap();
+    let blocker = temp.path().join("a-file");
+    std::fs::write(&blocker, b"").unwrap();
+    let output = cli(63).args(["run", "--bag-dir"]).arg(blocker.join("bags")).output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("cannot record into") && stderr.contains("a-file"), "{stderr}");
+    assert!(output.stdout.is_empty(), "no CSV header: nothing ran");
+    assert_eq!(std::fs::read_dir(temp.path()).unwrap().count(), 1);
+    // --no-record runs without a bag folder at all.
+    let output = cli(63)
+        .args(["run", "--settle", "0.2", "--no-record", "--protocol", "steps:1,1.1", "--bag-dir"])
+        .arg(blocker.join("bags"))
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+}
