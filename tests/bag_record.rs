@@ -144,7 +144,15 @@ fn a_recorder_killed_mid_run_leaves_its_complete_chunks_readable() {
     let parent = temp.path().join("bags");
     // A long wall1d run (profiles make ~16 KiB messages, so chunks close often).
     let mut run = cli(62)
-        .args(["run", "--settle", "0.2", "--model", "wall1d", "--protocol", "cycle:1:3:0.001;cycle:1:3:0.001"])
+        .args([
+            "run",
+            "--settle",
+            "0.2",
+            "--model",
+            "wall1d",
+            "--protocol",
+            "cycle:1:3:0.001;cycle:1:3:0.001",
+        ])
         .arg("--bag-dir")
         .arg(&parent)
         .stdout(Stdio::null())
@@ -205,4 +213,54 @@ fn an_unwritable_bag_folder_fails_before_any_node_starts() {
         .output()
         .unwrap();
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+}
+
+#[test]
+fn a_played_bag_records_back_identically() {
+    if !common::isolated("a_played_bag_records_back_identically") {
+        return;
+    }
+    let temp = tempfile::tempdir().unwrap();
+    let original = temp.path().join("original");
+    let output = cli(64)
+        .args(["run", "--settle", "0.3", "--model", "wall1d", "--protocol", "ramp:1:2:0.1"])
+        .arg("--bag-dir")
+        .arg(&original)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let original = only_bag(&original);
+    let replay = temp.path().join("replay");
+    let recorder = cli(64)
+        .args(["record", "--scene", "replay", "--bag-dir"])
+        .arg(&replay)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Recorded timing at 4x: the bag lasts about 0.1 s, so this stays short.
+    let play = cli(64).args(["play", "--rate", "4", "--wait", "10"]).arg(&original).output().unwrap();
+    let play_err = String::from_utf8_lossy(&play.stderr);
+    unsafe {
+        libc::kill(recorder.id() as i32, libc::SIGTERM);
+    }
+    let recorded = recorder.wait_with_output().unwrap();
+    assert!(play.status.success(), "{play_err}");
+    assert!(play_err.contains("55 of 55 messages republished on 5 topics (5 had subscribers)"), "{play_err}");
+    assert!(recorded.status.success(), "{}", String::from_utf8_lossy(&recorded.stderr));
+    let (a, b) = (read_bag(&original).unwrap(), read_bag(&only_bag(&replay)).unwrap());
+    assert_eq!(a.info.topics, b.info.topics);
+    for topic in a.info.topics.iter().map(|t| &t.topic) {
+        let payloads = |c: &stretch_rig::record::BagContents| {
+            c.messages.iter().filter(|m| &m.topic == topic).map(|m| m.data.clone()).collect::<Vec<_>>()
+        };
+        assert_eq!(payloads(&a), payloads(&b), "{topic}: the replay carries the same bytes in order");
+    }
+    // A damaged bag is refused before any node starts.
+    let mcap = original.join("run_0.mcap");
+    let bytes = std::fs::read(&mcap).unwrap();
+    std::fs::write(&mcap, &bytes[..bytes.len() / 2]).unwrap();
+    let play = cli(64).args(["play", "--fast"]).arg(&original).output().unwrap();
+    let stderr = String::from_utf8_lossy(&play.stderr);
+    assert_eq!(play.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("truncated") && !stderr.contains("panicked"), "{stderr}");
 }

@@ -33,6 +33,72 @@ pub enum BagCommand {
     },
 }
 
+#[derive(Debug, clap::Args)]
+pub struct PlayArgs {
+    /// The bag folder or its .mcap file.
+    pub bag: PathBuf,
+    /// Play recorded time this many times faster (default 1: the original timing).
+    #[arg(long, value_name = "R", conflicts_with = "fast")]
+    pub rate: Option<f64>,
+    /// Publish as fast as possible.
+    #[arg(long)]
+    pub fast: bool,
+    /// Seconds to wait for every topic to have a subscriber before playing anyway.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    pub wait: f64,
+    /// Seconds to wait after the matches before the first message.
+    #[arg(long, value_name = "S", default_value_t = 0.5)]
+    pub settle: f64,
+    /// Use 127.0.0.1 only (as ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST does).
+    #[arg(long)]
+    pub localhost_only: bool,
+}
+
+/// `stretch-rig play`: the bag is read (and checked) in full before any node starts.
+pub fn play(args: &PlayArgs) -> Result<(), CliError> {
+    use stretch_rig::record::player::{DEFAULT_PLAYER_NODE, PlayOptions, play};
+    use stretch_rig::ros::{NodeIdentity, ParticipantOptions, make_context, runtime, termination_signal};
+    let seconds = |name: &str, value: f64| {
+        std::time::Duration::try_from_secs_f64(value).map_err(|_| {
+            CliError::Usage(format!("--{name} must be a finite number of seconds >= 0, got {value}"))
+        })
+    };
+    if let Some(rate) = args.rate
+        && !(rate.is_finite() && rate > 0.0)
+    {
+        return Err(CliError::Usage(format!("--rate must be a finite number > 0, got {rate}")));
+    }
+    let options = PlayOptions {
+        rate: if args.fast { None } else { Some(args.rate.unwrap_or(1.0)) },
+        wait_for_subscribers: seconds("wait", args.wait)?,
+        settle: seconds("settle", args.settle)?,
+    };
+    let participant = ParticipantOptions::from_env(args.localhost_only)?;
+    let contents = read_bag(&args.bag).map_err(|e| CliError::Bag(e.to_string()))?;
+    let identity = NodeIdentity::new("/", DEFAULT_PLAYER_NODE);
+    let rt = runtime()?;
+    let report = rt.block_on(async {
+        let context = make_context(participant)?;
+        let (stop, stopped) = tokio::sync::watch::channel(false);
+        let signals = tokio::spawn(async move {
+            termination_signal().await;
+            let _ = stop.send(true);
+        });
+        let report = play(&context, &identity, &contents, &options, stopped).await;
+        signals.abort();
+        drop(context);
+        report
+    })?;
+    eprintln!(
+        "play: {} of {} messages republished on {} topics ({} had subscribers)",
+        report.published,
+        contents.messages.len(),
+        report.topics,
+        report.matched_topics
+    );
+    Ok(())
+}
+
 pub fn run(command: &BagCommand) -> Result<(), CliError> {
     match command {
         BagCommand::Info { bag } => info(bag),

@@ -51,6 +51,8 @@ pub enum Command {
     Launch(ros::SceneArgs),
     /// The recorder node alone (like `ros2 bag record`): the rig topics into a bag, until Ctrl-C.
     Record(ros::RecordCommandArgs),
+    /// Republish a bag onto the ROS 2 graph (recorded timing, --rate R, or --fast).
+    Play(bag::PlayArgs),
     /// Read recorded bags.
     Bag {
         #[command(subcommand)]
@@ -127,6 +129,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Command::Launch(args) => ros::run_launch_command(&args),
         Command::Record(args) => ros::run_record_command(&args),
         Command::Bag { action } => bag::run(&action),
+        Command::Play(args) => bag::play(&args),
     }
 }
 

@@ -8,6 +8,7 @@
 //! close at [`CHUNK_SIZE`] and at least every [`FLUSH_INTERVAL`], so a killed recorder leaves a
 //! file whose complete chunks are all readable ([`read`] recovers them).
 
+pub mod player;
 pub mod read;
 pub mod recorder;
 pub mod write;

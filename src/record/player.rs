@@ -1,0 +1,188 @@
+//! The player (like `ros2 bag play`): republishes a bag's messages on their recorded topics,
+//! with the recorded timing scaled by a rate, or as fast as the graph takes them.
+
+use std::time::Duration;
+
+use ros2_client::{Context, MessageTypeName, Name, Publisher, QosProfile};
+use tokio::sync::watch;
+
+use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, from_cdr};
+use crate::ros::{NodeIdentity, RosError, SpinningNode, reliable_qos};
+
+use super::BagContents;
+use super::recorder::RECORD_DEPTH;
+
+/// Default node name of the player.
+pub const DEFAULT_PLAYER_NODE: &str = "player";
+
+/// How to replay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlayOptions {
+    /// Recorded time runs this many times faster; `None` publishes as fast as possible.
+    pub rate: Option<f64>,
+    /// How long to wait for every topic to have a subscriber before playing anyway.
+    pub wait_for_subscribers: Duration,
+    /// Extra wait after the matches (the RustDDS late-joiner effect, as in the rig).
+    pub settle: Duration,
+}
+
+impl Default for PlayOptions {
+    fn default() -> Self {
+        Self {
+            rate: Some(1.0),
+            wait_for_subscribers: Duration::from_secs(5),
+            settle: Duration::from_millis(500),
+        }
+    }
+}
+
+/// What the player did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlayReport {
+    pub published: u64,
+    /// Topics that had a subscriber when playing started.
+    pub matched_topics: usize,
+    pub topics: usize,
+}
+
+enum AnyPublisher {
+    Command(Publisher<StretchCommand>),
+    State(Publisher<RigState>),
+    Profile(Publisher<CylinderProfile>),
+    Scalar(Publisher<Float64>),
+}
+
+impl AnyPublisher {
+    async fn publish(&self, data: &[u8]) -> Result<(), String> {
+        async fn one<M: RosMessage + std::fmt::Debug>(p: &Publisher<M>, data: &[u8]) -> Result<(), String> {
+            let message: M = from_cdr(data).map_err(|e| e.to_string())?;
+            p.async_publish(message).await.map_err(|e| format!("{e:?}"))
+        }
+        match self {
+            Self::Command(p) => one(p, data).await,
+            Self::State(p) => one(p, data).await,
+            Self::Profile(p) => one(p, data).await,
+            Self::Scalar(p) => one(p, data).await,
+        }
+    }
+
+    async fn matched(&self, node: &ros2_client::Node) {
+        match self {
+            Self::Command(p) => p.wait_for_subscription(node).await,
+            Self::State(p) => p.wait_for_subscription(node).await,
+            Self::Profile(p) => p.wait_for_subscription(node).await,
+            Self::Scalar(p) => p.wait_for_subscription(node).await,
+        }
+    }
+
+    fn has_subscriber(&self, node: &ros2_client::Node) -> bool {
+        let n = match self {
+            Self::Command(p) => p.get_subscription_count(node),
+            Self::State(p) => p.get_subscription_count(node),
+            Self::Profile(p) => p.get_subscription_count(node),
+            Self::Scalar(p) => p.get_subscription_count(node),
+        };
+        n > 0
+    }
+}
+
+fn make_publisher(
+    node: &mut ros2_client::Node,
+    topic: &str,
+    type_name: &str,
+) -> Result<AnyPublisher, RosError> {
+    fn typed<M: RosMessage>(
+        node: &mut ros2_client::Node,
+        name: &Name,
+        qos: &QosProfile,
+    ) -> Result<Publisher<M>, RosError> {
+        let topic = node
+            .create_topic(name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
+            .map_err(|e| RosError::dds("creating a topic", e))?;
+        node.create_publisher(&topic, Some(qos.clone())).map_err(|e| RosError::dds("creating a publisher", e))
+    }
+    let name = Name::parse(topic)
+        .map_err(|e| RosError::Config(format!("the bag's topic '{topic}' is not a ROS name: {e:?}")))?;
+    let qos = reliable_qos(RECORD_DEPTH);
+    Ok(if type_name == StretchCommand::type_name() {
+        AnyPublisher::Command(typed(node, &name, &qos)?)
+    } else if type_name == RigState::type_name() {
+        AnyPublisher::State(typed(node, &name, &qos)?)
+    } else if type_name == CylinderProfile::type_name() {
+        AnyPublisher::Profile(typed(node, &name, &qos)?)
+    } else if type_name == Float64::type_name() {
+        AnyPublisher::Scalar(typed(node, &name, &qos)?)
+    } else {
+        return Err(RosError::Config(format!(
+            "cannot replay {topic}: its type {type_name} is not one this build knows"
+        )));
+    })
+}
+
+/// Republishes `bag` (in log-time order) until done or `shutdown` turns true.
+pub async fn play(
+    context: &Context,
+    identity: &NodeIdentity,
+    bag: &BagContents,
+    options: &PlayOptions,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<PlayReport, RosError> {
+    if let Some(rate) = options.rate
+        && !(rate.is_finite() && rate > 0.0)
+    {
+        return Err(RosError::Config(format!("the rate must be a finite number > 0, got {rate}")));
+    }
+    let mut node = SpinningNode::start(context, identity)?;
+    let mut publishers: Vec<(String, AnyPublisher)> = Vec::new();
+    let mut failure = None;
+    for topic in &bag.info.topics {
+        match make_publisher(&mut node.node, &topic.topic, &topic.type_name) {
+            Ok(p) => publishers.push((topic.topic.clone(), p)),
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        }
+    }
+    let outcome = async {
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        let all_matched = futures::future::join_all(publishers.iter().map(|(_, p)| p.matched(&node.node)));
+        tokio::select! {
+            _ = shutdown.wait_for(|s| *s) => return Err(RosError::Interrupted { answered: 0, total: bag.messages.len() }),
+            _ = tokio::time::timeout(options.wait_for_subscribers, all_matched) => {}
+        }
+        let matched_topics = publishers.iter().filter(|(_, p)| p.has_subscriber(&node.node)).count();
+        tokio::time::sleep(options.settle).await;
+        let mut order: Vec<usize> = (0..bag.messages.len()).collect();
+        order.sort_by_key(|&i| bag.messages[i].log_time);
+        let first = order.first().map(|&i| bag.messages[i].log_time).unwrap_or(0);
+        let start = tokio::time::Instant::now();
+        let mut published = 0u64;
+        for i in order {
+            let message = &bag.messages[i];
+            if let Some(rate) = options.rate {
+                let offset = Duration::from_secs_f64((message.log_time - first) as f64 * 1e-9 / rate);
+                tokio::select! {
+                    _ = shutdown.wait_for(|s| *s) => break,
+                    _ = tokio::time::sleep_until(start + offset) => {}
+                }
+            } else if *shutdown.borrow() {
+                break;
+            }
+            let Some((_, publisher)) = publishers.iter().find(|(t, _)| *t == message.topic) else { continue };
+            publisher
+                .publish(&message.data)
+                .await
+                .map_err(|e| RosError::dds(&format!("republishing on {}", message.topic), e))?;
+            published += 1;
+        }
+        Ok(PlayReport { published, matched_topics, topics: publishers.len() })
+    }
+    .await;
+    // Reliable writers keep unacknowledged samples; give readers a moment to take the tail.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    node.stop(move || drop(publishers)).await;
+    outcome
+}
