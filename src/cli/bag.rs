@@ -196,3 +196,91 @@ fn export(bag: &PathBuf, out: Option<&PathBuf>) -> Result<(), CliError> {
     }
     Ok(())
 }
+
+/// `stretch-rig bench record`.
+pub fn bench_record(steps: usize, profile_points: usize, dir: &std::path::Path) -> Result<(), CliError> {
+    use std::time::Instant;
+    use stretch_rig::record::recorder::rig_topics;
+    use stretch_rig::record::{BagOptions, BagWriter};
+    use stretch_rig::ros::NodeIdentity;
+    use stretch_rig::ros::msgs::{CylinderProfile, Float64, Header, to_cdr};
+    let bag_error = |e: BagError| CliError::Bag(e.to_string());
+    let codec = |e: stretch_rig::ros::msgs::CdrError| CliError::Bag(e.to_string());
+    // The messages of one step, serialized once (the recorder serializes each; that cost is
+    // in `bench ros`'s throughput).
+    let command = to_cdr(&StretchCommand::quasi_static(1, 1.5)).map_err(codec)?;
+    let mut state = RigState::rejection(1, 1.5, 10.0, "theory", String::new());
+    state.error.clear();
+    let state = to_cdr(&state).map_err(codec)?;
+    let scalar = to_cdr(&Float64 { data: 1.25 }).map_err(codec)?;
+    let profile = (profile_points > 0)
+        .then(|| {
+            let v: Vec<f64> = (0..profile_points).map(|i| 1.0 + i as f64 * 1e-3).collect();
+            to_cdr(&CylinderProfile {
+                header: Header::now(),
+                seq: 1,
+                z: v.clone(),
+                radius: v.clone(),
+                stretch: v,
+                pressure: vec![],
+            })
+        })
+        .transpose()
+        .map_err(codec)?;
+    let mut step: Vec<(usize, &[u8])> = vec![(0, &command), (1, &state), (3, &scalar), (4, &scalar)];
+    if let Some(p) = &profile {
+        step.push((2, p));
+    }
+    let per_step: usize = step.iter().map(|(_, b)| b.len()).sum();
+    std::fs::create_dir_all(dir)?;
+    let topics = rig_topics(&NodeIdentity::new("/rig", "recorder"));
+    let options = BagOptions { parent: dir.to_owned(), scene: "bench".into(), run_config: None };
+    let start = Instant::now();
+    let mut bag = BagWriter::create(&options, &topics).map_err(bag_error)?;
+    let mut t = 1_800_000_000_000_000_000u64;
+    for _ in 0..steps {
+        for &(topic, bytes) in &step {
+            t += 1000;
+            bag.write(topic, t, t, bytes).map_err(bag_error)?;
+        }
+    }
+    let bag_dir = bag.finish().map_err(bag_error)?;
+    let bag_time = start.elapsed().as_secs_f64();
+    let file_bytes = std::fs::metadata(bag_dir.join("bench_0.mcap"))?.len();
+    std::fs::remove_dir_all(&bag_dir)?;
+    // Plain write of the same payload bytes, buffered, synced at the end (as finish() does).
+    let plain = dir.join("plain.bin");
+    let start = Instant::now();
+    {
+        let mut out = std::io::BufWriter::new(std::fs::File::create(&plain)?);
+        for _ in 0..steps {
+            for &(_, bytes) in &step {
+                out.write_all(bytes)?;
+            }
+        }
+        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+    }
+    let plain_time = start.elapsed().as_secs_f64();
+    std::fs::remove_file(&plain)?;
+    let messages = (steps * step.len()) as f64;
+    let payload_mb = (steps * per_step) as f64 / 1e6;
+    println!(
+        "bag writer: {steps} steps x {} messages ({per_step} B of CDR a step{})",
+        step.len(),
+        if profile.is_some() { format!(", profile of {profile_points} nodes") } else { String::new() }
+    );
+    println!(
+        "  mcap (zstd 256 KiB chunks, indexes): {:.0} messages/s, {:.1} MB/s of payload, {:.3} s, file {:.1} MB ({:.1}x smaller)",
+        messages / bag_time,
+        payload_mb / bag_time,
+        bag_time,
+        file_bytes as f64 / 1e6,
+        payload_mb * 1e6 / file_bytes as f64
+    );
+    println!(
+        "  plain buffered write of the same bytes: {:.1} MB/s, {:.3} s",
+        payload_mb / plain_time,
+        plain_time
+    );
+    Ok(())
+}

@@ -41,6 +41,20 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 100)]
         window: usize,
     },
+    /// The bag writer (no DDS): messages/s and MB/s of the rig's message mix (command, state,
+    /// tension, amplitude per step; with --profile-points > 0 a CylinderProfile too) against a
+    /// plain buffered write of the same bytes to the same disk.
+    Record {
+        /// Steps (each 4 or 5 messages).
+        #[arg(long, default_value_t = 50_000)]
+        steps: usize,
+        /// Nodes of the CylinderProfile per step (0: none, as the theory model).
+        #[arg(long, default_value_t = 0)]
+        profile_points: usize,
+        /// Folder for the scratch files (removed afterwards).
+        #[arg(long, value_name = "DIR", default_value = "target/bench-record")]
+        dir: std::path::PathBuf,
+    },
 }
 
 pub fn run(command: &BenchCommand) -> Result<(), CliError> {
@@ -48,6 +62,9 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
         BenchCommand::Theory { count, repeats } => bench_theory(count.max(2), repeats.max(1)),
         BenchCommand::Wall { ref gamma, repeats } => return bench_wall(gamma, repeats.max(1)),
         BenchCommand::Ros { count, window } => return super::ros::bench_ros(count.max(1), window.max(1)),
+        BenchCommand::Record { steps, profile_points, ref dir } => {
+            return super::bag::bench_record(steps.max(1), profile_points, dir);
+        }
     }
     Ok(())
 }
