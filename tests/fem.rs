@@ -249,3 +249,64 @@ fn stability_test_agrees_with_the_theory_on_homogeneous_states() {
         assert!(convex.is_stable().unwrap(), "Gamma 3, lambda {stretch}");
     }
 }
+
+#[test]
+fn fem_model_cycle_at_gamma_10_shows_the_hysteresis_loop() {
+    use stretch_rig::physics::fem::rig::FemModel;
+    use stretch_rig::physics::hysteresis::Phase;
+    use stretch_rig::physics::model::RigModel;
+    use stretch_rig::physics::theory::Theory;
+    let gamma = 10.0;
+    let theory = Theory::new(gamma).unwrap();
+    let co = theory.coexistence().unwrap();
+    let sp = theory.spinodals().unwrap();
+    println!(
+        "theory: lambda1 {:.4}, lambda_- {:.4}, lambda_+ {:.4}, lambda2 {:.4}, T* {:.5} pi mu a^2, A {:.5} a",
+        co.lambda1, sp.lambda_minus, sp.lambda_plus, co.lambda2, co.tension, co.amplitude
+    );
+    let mut model = FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+    let t0 = std::time::Instant::now();
+    let mut up: Vec<f64> = (0..=24).map(|i| 0.3 + 0.2 * i as f64).collect();
+    up.retain(|&s| s <= 5.0);
+    let down: Vec<f64> = up.iter().rev().skip(1).copied().collect();
+    let mut first_separated_up = None;
+    let mut first_homogeneous_down = None;
+    let mut plateau_tension = None;
+    let mut loading = true;
+    println!("stretch  phase         tension [pi mu a^2]  amplitude [a]  jumps");
+    for &stretch in up.iter().chain(&down) {
+        if stretch == *up.last().unwrap() {
+            loading = false;
+        }
+        let a = model.step(stretch).unwrap_or_else(|e| panic!("{e}"));
+        let jumps = model.last_report().unwrap().jumps;
+        println!("{stretch:<8.2} {:<13} {:<20.6} {:<14.5} {jumps}", a.phase.as_str(), a.tension, a.amplitude);
+        if loading && a.phase == Phase::Separated && first_separated_up.is_none() {
+            first_separated_up = Some(stretch);
+        }
+        if !loading && a.phase == Phase::Separated {
+            first_homogeneous_down = None;
+        }
+        if !loading && a.phase == Phase::Homogeneous && first_homogeneous_down.is_none() && stretch < 2.0 {
+            first_homogeneous_down = Some(stretch);
+        }
+        if (stretch - 2.5).abs() < 1e-9 && a.phase == Phase::Separated {
+            plateau_tension = Some(a.tension);
+        }
+    }
+    println!(
+        "cycle: {:.2} s; separated on loading from {first_separated_up:?}, homogeneous again on unloading at {first_homogeneous_down:?}",
+        t0.elapsed().as_secs_f64()
+    );
+    let up_jump = first_separated_up.expect("separates on loading");
+    assert!(
+        up_jump > sp.lambda_minus - 1e-9 && up_jump < sp.lambda_minus + 0.25,
+        "loading jump at {up_jump}"
+    );
+    let tension = plateau_tension.expect("separated at 2.5");
+    assert!(rel(tension, co.tension) < 2e-3, "plateau tension {tension} vs {}", co.tension);
+    // The state is kept across a bad command.
+    let before = model.stretch();
+    assert!(model.step(f64::NAN).is_err());
+    assert_eq!(model.stretch(), before);
+}

@@ -79,6 +79,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod element;
+pub mod rig;
 
 use faer::Side;
 use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
@@ -334,8 +335,8 @@ pub struct Cylinder {
 
 /// Relative residual below which Newton has converged.
 pub const TOLERANCE: f64 = 1e-12;
-const MAX_ITERATIONS: usize = 40;
-const MAX_HALVINGS: usize = 12;
+const MAX_ITERATIONS: usize = 25;
+const MAX_HALVINGS: usize = 6;
 
 /// The inverse of a symmetric positive 3 x 3 matrix by cofactors; `None` if singular.
 fn invert3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
@@ -891,7 +892,7 @@ impl Cylinder {
     }
 
     /// A quasi-static step to `stretch`, carrying the state; the increment is halved (in
-    /// `ln lambda`) up to 12 times when Newton fails. On error the state is unchanged.
+    /// `ln lambda`) up to 6 times when Newton fails. On error the state is unchanged.
     pub fn step_to(&mut self, stretch: f64) -> Result<FemStep, FemError> {
         let target = check_stretch(stretch)?;
         let from = self.stretch;

@@ -1,0 +1,267 @@
+//! The finite-element cylinder as a rig fidelity: quasi-static stretch stepping that carries the
+//! state from command to command and lands every step on a *stable* equilibrium.
+//!
+//! # Path following
+//!
+//! A command is cut into sub-steps of at most `MAX_LOG_STEP` in `ln lambda` (the ramp is
+//! quasi-static, so a loss of stability inside a long command is not jumped over). Each sub-step:
+//!
+//! 1. continues the current branch ([`Cylinder::step_to`]: affine predictor, Newton, halving);
+//! 2. tests the converged state for stability ([`Cylinder::is_stable`]); a stable state is the
+//!    answer — this is what keeps a homogeneous cylinder homogeneous (metastable) past `lambda1`
+//!    on loading, the hysteresis;
+//! 3. if it is unstable (the branch has passed its spinodal), or the branch has ended (a fold,
+//!    e.g. the finite-cylinder end of the separated branch near `lambda2`, where Newton fails
+//!    however small the sub-step), the state jumps: candidates are solved from the slowly-varying ansatz —
+//!    the phase-separated profile (bead at the mirror plane, string at the grip, a tanh wall
+//!    placed by the lever rule) where the mean stretch is inside the binodals, and the homogeneous
+//!    state — and the stable one with the lowest energy is taken.
+//!
+//! No imperfection is needed (the stability test, not a perturbation, detects the instability),
+//! so the answer does not depend on an imperfection size; it does depend, to within one
+//! sub-step, on where along the ramp instability is detected.
+
+use serde::Serialize;
+
+use super::super::hysteresis::Phase;
+use super::super::model::{AxialProfile, ModelError, RigModel, StepAnswer};
+use super::super::theory::{Coexistence, GradientCoefficient, Theory, check_stretch};
+use super::super::wall1d::ContinuumWall;
+use super::{Cylinder, FemConfig, FemError, FemStep};
+
+/// A jump candidate: the stretch its ansatz is solved at, and its axial stretch field.
+type Candidate = (f64, Box<dyn Fn(f64) -> f64>);
+
+/// Largest sub-step of a command in `ln lambda`.
+pub const MAX_LOG_STEP: f64 = 0.05;
+
+/// What one command did, besides the rig's answer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FemCommandReport {
+    pub substeps: usize,
+    /// Sub-steps at which the carried branch was unstable and the state jumped.
+    pub jumps: usize,
+    pub last: FemStep,
+}
+
+/// The FEM fidelity of the rig.
+pub struct FemModel {
+    cylinder: Cylinder,
+    theory: Theory,
+    coexistence: Option<Coexistence>,
+    /// Half-width of the tanh wall of the separated ansatz, in `a`.
+    wall_half_width: f64,
+    last_report: Option<FemCommandReport>,
+}
+
+impl FemModel {
+    /// A cylinder at rest (zero tension, homogeneous) on the given mesh.
+    pub fn new(config: FemConfig) -> Result<Self, FemError> {
+        let theory = Theory::new(config.gamma)?;
+        let mut cylinder = Cylinder::new(config)?;
+        cylinder.step_to(theory.lambda_min())?;
+        // The exact continuum wall of the 1-D model (where there is phase separation).
+        let wall_half_width = ContinuumWall::new(config.gamma, GradientCoefficient::NeoHookean)
+            .map_or(1.0, |w| (0.5 * w.l_wall).clamp(0.2, 5.0));
+        Ok(Self { cylinder, coexistence: theory.coexistence(), theory, wall_half_width, last_report: None })
+    }
+
+    pub fn cylinder(&self) -> &Cylinder {
+        &self.cylinder
+    }
+
+    /// The record of the last successful command.
+    pub fn last_report(&self) -> Option<&FemCommandReport> {
+        self.last_report.as_ref()
+    }
+
+    /// Whether the current state is phase-separated: the surface radius varies by more than
+    /// `1e-3` of the theory's amplitude (`1e-6 a` without phase separation).
+    fn separated(&self, step: &FemStep) -> bool {
+        let threshold = self.coexistence.map_or(1e-6, |co| 1e-3 * co.amplitude);
+        step.radius_max - step.radius_min > threshold
+    }
+
+    /// Solves the jump candidates at `stretch` and keeps the stable one of lowest energy.
+    fn jump(&mut self, stretch: f64) -> Result<FemStep, FemError> {
+        let saddle = (self.cylinder.state.clone(), self.cylinder.stretch);
+        let mut best: Option<(FemStep, Vec<f64>)> = None;
+        let mut last_error = None;
+        // Candidates: (ansatz stretch, profile). A separated start solved at the target directly,
+        // and, as the fallback, solved mid-plateau (where the ansatz is closest to the solution)
+        // and continued along the separated branch to the target: the ansatz neglects the shear,
+        // and near the ends of the plateau Newton from it can run into inverted elements.
+        let mut candidates: Vec<Candidate> = vec![(stretch, Box::new(|_| 1.0))];
+        if let Some(co) = self.coexistence
+            && stretch > co.lambda1
+            && stretch < co.lambda2
+        {
+            let half = 0.5 * self.cylinder.config.length;
+            let mid = 0.5 * (co.lambda1 + co.lambda2);
+            // Newton from the ansatz is sensitive to its wall width (it converges from the 1-D
+            // model's width at Gamma = 10, L = 40 on the 2 x 40 mesh and stagnates from 1.2
+            // times it): a few widths are tried, first at the target, then mid-plateau.
+            for (start, factor) in [(stretch, 1.0), (mid, 1.0), (stretch, 1.25), (mid, 1.25), (mid, 0.8)] {
+                let w = factor * self.wall_half_width;
+                let bead = (co.lambda2 - start) / (co.lambda2 - co.lambda1) * half;
+                candidates.push((
+                    start,
+                    Box::new(move |z: f64| {
+                        co.lambda1 + (co.lambda2 - co.lambda1) * 0.5 * (1.0 + ((z - bead) / w).tanh())
+                    }),
+                ));
+            }
+        }
+        let mut separated_found = false;
+        for (index, (start, profile)) in candidates.iter().enumerate() {
+            if index > 0 && separated_found {
+                break;
+            }
+            self.cylinder.state.clone_from(&saddle.0);
+            self.cylinder.stretch = saddle.1;
+            let solved = self
+                .cylinder
+                .solve_from_ansatz(*start, profile)
+                .and_then(|step| if *start == stretch { Ok(step) } else { self.cylinder.step_to(stretch) });
+            match solved {
+                Ok(step) => match self.cylinder.is_stable() {
+                    Ok(true) => {
+                        separated_found = index > 0;
+                        if best.as_ref().is_none_or(|(b, _)| step.energy_per_length < b.energy_per_length) {
+                            best = Some((step, self.cylinder.state.clone()));
+                        }
+                    }
+                    Ok(false) => {}
+                    Err(e) => last_error = Some(e),
+                },
+                Err(e) => last_error = Some(e),
+            }
+        }
+        match best {
+            Some((step, state)) => {
+                self.cylinder.state = state;
+                self.cylinder.stretch = stretch;
+                Ok(step)
+            }
+            None => {
+                self.cylinder.state = saddle.0;
+                self.cylinder.stretch = saddle.1;
+                Err(FemError::Singular {
+                    reason: format!(
+                        "the state lost stability at stretch {stretch} and no stable candidate was found{}",
+                        last_error.map_or(String::new(), |e| format!(" (last error: {e})"))
+                    ),
+                })
+            }
+        }
+    }
+
+    /// One command: sub-steps with stability checks (see the module docs).
+    fn command(&mut self, target: f64) -> Result<FemCommandReport, FemError> {
+        let from = self.cylinder.stretch;
+        let count = (((target / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
+        let mut jumps = 0;
+        let mut last = None;
+        for i in 1..=count {
+            let stretch = if i == count {
+                target
+            } else {
+                from * ((target / from).ln() * i as f64 / count as f64).exp()
+            };
+            let step = match self.cylinder.step_to(stretch) {
+                Ok(step) if self.cylinder.is_stable()? => step,
+                // Unstable, or the branch has ended (a fold: no equilibrium continues it, so
+                // Newton fails however small the step): jump.
+                Ok(_) => {
+                    jumps += 1;
+                    self.jump(stretch)?
+                }
+                Err(branch_ended) => {
+                    jumps += 1;
+                    self.jump(stretch)
+                        .map_err(|e| FemError::Singular { reason: format!("{branch_ended}; then {e}") })?
+                }
+            };
+            last = Some(step);
+        }
+        Ok(FemCommandReport { substeps: count, jumps, last: last.expect("at least one sub-step") })
+    }
+
+    fn answer(&self, step: &FemStep) -> StepAnswer {
+        let separated = self.separated(step);
+        let axis = self.cylinder.axis_stretch();
+        let half = 0.5 * self.cylinder.config.length;
+        let bead_fraction = if separated {
+            let (lo, hi) = (axis[0].1, axis[axis.len() - 1].1);
+            let mid = 0.5 * (lo + hi);
+            axis.windows(2).find(|w| (w[0].1 - mid) * (w[1].1 - mid) <= 0.0).map_or(0.0, |w| {
+                let t = (mid - w[0].1) / (w[1].1 - w[0].1);
+                (w[0].0 + t * (w[1].0 - w[0].0)) / half
+            })
+        } else if self.coexistence.is_some_and(|co| step.stretch >= co.lambda2) {
+            0.0
+        } else {
+            1.0
+        };
+        let surface = self.cylinder.surface();
+        // On-axis stretch at the surface nodes' heights (the axis difference quotients sit at
+        // the node midpoints; the ends take their neighbour's value).
+        let mut stretch = Vec::with_capacity(surface.len());
+        for j in 0..surface.len() {
+            let left = if j > 0 { Some(axis[j - 1].1) } else { None };
+            let right = axis.get(j).map(|a| a.1);
+            stretch.push(match (left, right) {
+                (Some(l), Some(r)) => 0.5 * (l + r),
+                (Some(l), None) => l,
+                (None, Some(r)) => r,
+                (None, None) => step.stretch,
+            });
+        }
+        StepAnswer {
+            stretch: step.stretch,
+            tension: step.tension,
+            amplitude: if separated { step.radius_max - step.radius_min } else { 0.0 },
+            bead_fraction,
+            phase: if separated { Phase::Separated } else { Phase::Homogeneous },
+            newton_iterations: step.newton.iterations as u32,
+            residual: step.newton.residual,
+            profile: Some(AxialProfile {
+                z: surface.iter().map(|s| s.0).collect(),
+                radius: surface.iter().map(|s| s.1).collect(),
+                stretch,
+                pressure: Vec::new(),
+            }),
+        }
+    }
+}
+
+impl RigModel for FemModel {
+    fn name(&self) -> &'static str {
+        "fem"
+    }
+
+    fn gamma(&self) -> f64 {
+        self.theory.gamma()
+    }
+
+    fn stretch(&self) -> f64 {
+        self.cylinder.stretch
+    }
+
+    fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
+        let stretch = check_stretch(stretch)?;
+        let saved = (self.cylinder.state.clone(), self.cylinder.stretch);
+        match self.command(stretch) {
+            Ok(report) => {
+                let answer = self.answer(&report.last);
+                self.last_report = Some(report);
+                Ok(answer)
+            }
+            Err(e) => {
+                self.cylinder.state = saved.0;
+                self.cylinder.stretch = saved.1;
+                Err(ModelError::SolverFailed { model: "fem", stretch, reason: e.to_string() })
+            }
+        }
+    }
+}
