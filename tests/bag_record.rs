@@ -264,3 +264,88 @@ fn a_played_bag_records_back_identically() {
     assert_eq!(play.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("truncated") && !stderr.contains("panicked"), "{stderr}");
 }
+
+/// The recorder keeps up with the graph at full speed: 100 commands in flight (the throughput
+/// setting of `bench ros`), every message of every topic recorded.
+#[test]
+fn the_recorder_loses_nothing_at_full_pipelined_rate() {
+    use stretch_rig::physics::model::TheoryModel;
+    use stretch_rig::record::recorder::{RecorderOptions, rig_topics, run_recorder};
+    use stretch_rig::record::{BagOptions, BagWriter};
+    use stretch_rig::ros::rig::{RigOptions, run_rig_gated};
+    use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, SolverCore, run_solver};
+    use stretch_rig::ros::{NodeIdentity, ParticipantOptions, make_context, runtime};
+    use tokio::sync::watch;
+
+    if !common::isolated("the_recorder_loses_nothing_at_full_pipelined_rate") {
+        return;
+    }
+    common::require_loopback_only_network();
+    let temp = tempfile::tempdir().unwrap();
+    let n = 5000usize;
+    let stretches: Vec<f64> = (0..n).map(|i| 1.0 + (i % 200) as f64 * 0.01).collect();
+    let participant = ParticipantOptions { domain_id: 65, localhost_only: true };
+    let recorder_identity = NodeIdentity::new("/rig", "recorder");
+    let bag_options = BagOptions { parent: temp.path().to_owned(), scene: "burst".into(), run_config: None };
+    let bag = BagWriter::create(&bag_options, &rig_topics(&recorder_identity)).unwrap();
+    let recorder_options = RecorderOptions::default();
+    let rt = runtime().unwrap();
+    let (answers, recorded, elapsed) = rt.block_on(async {
+        let solver_context = make_context(participant).unwrap();
+        let rig_context = make_context(participant).unwrap();
+        let recorder_context = make_context(participant).unwrap();
+        let core =
+            SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        let (stop, stopped) = watch::channel(false);
+        let (stop_recorder, recorder_stopped) = watch::channel(false);
+        let (ready, gate) = watch::channel(false);
+        let (_never, no_interrupt) = watch::channel(false);
+        let options = RigOptions {
+            discovery_timeout: Duration::from_secs(20),
+            settle: Duration::from_millis(300),
+            window: 100,
+            ..RigOptions::default()
+        };
+        let solver = async {
+            let report =
+                run_solver(&solver_context, &NodeIdentity::new("/rig", "solver"), core, stopped).await;
+            stop_recorder.send(true).unwrap();
+            report
+        };
+        let recorder = run_recorder(
+            &recorder_context,
+            &recorder_identity,
+            bag,
+            &recorder_options,
+            ready,
+            recorder_stopped,
+        );
+        let rig = async {
+            let start = std::time::Instant::now();
+            let answers = run_rig_gated(
+                &rig_context,
+                &NodeIdentity::new("/rig", "rig"),
+                &stretches,
+                &options,
+                no_interrupt,
+                Some(gate),
+                |_| {},
+            )
+            .await;
+            let elapsed = start.elapsed();
+            stop.send(true).unwrap();
+            (answers, elapsed)
+        };
+        let ((answers, elapsed), report, recorded) = tokio::join!(rig, solver, recorder);
+        report.unwrap();
+        (answers.unwrap(), recorded.unwrap(), elapsed)
+    });
+    assert_eq!(answers.len(), n);
+    println!("{n} steps in {elapsed:?}; recorded {:?}", recorded.counts);
+    for (topic, count) in &recorded.counts {
+        let expected = if topic.ends_with("/profile") { 0 } else { n as u64 };
+        assert_eq!(*count, expected, "{topic}");
+    }
+    let contents = read_bag(&recorded.bag).unwrap();
+    assert_eq!(contents.info.message_count, 4 * n as u64);
+}
