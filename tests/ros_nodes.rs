@@ -136,7 +136,7 @@ fn cli_run_prints_the_default_cycle_as_csv() {
     if !common::isolated("cli_run_prints_the_default_cycle_as_csv") {
         return;
     }
-    let output = cli(24).args(["run", "--settle", "0.3"]).output().unwrap();
+    let output = cli(24).args(["run", "--settle", "0.3", "--no-record"]).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
     let stdout = String::from_utf8(output.stdout).unwrap();
