@@ -272,6 +272,9 @@ fn fem_model_cycle_at_gamma_10_shows_the_hysteresis_loop() {
     let mut first_separated_up = None;
     let mut first_homogeneous_down = None;
     let mut plateau_tension = None;
+    let mut drop_up = None;
+    let mut jump_down = None;
+    let mut plateau_tension_down = None;
     let mut loading = true;
     println!("stretch  phase         tension [pi mu a^2]  amplitude [a]  jumps");
     for &stretch in up.iter().chain(&down) {
@@ -291,7 +294,17 @@ fn fem_model_cycle_at_gamma_10_shows_the_hysteresis_loop() {
             first_homogeneous_down = Some(stretch);
         }
         if (stretch - 2.5).abs() < 1e-9 && a.phase == Phase::Separated {
-            plateau_tension = Some(a.tension);
+            if loading {
+                plateau_tension = Some(a.tension);
+            } else {
+                plateau_tension_down = Some(a.tension);
+            }
+        }
+        if loading && first_separated_up.is_some() && a.phase == Phase::Homogeneous && drop_up.is_none() {
+            drop_up = Some(stretch);
+        }
+        if !loading && a.phase == Phase::Separated && jump_down.is_none() {
+            jump_down = Some(stretch);
         }
     }
     println!(
@@ -305,6 +318,20 @@ fn fem_model_cycle_at_gamma_10_shows_the_hysteresis_loop() {
     );
     let tension = plateau_tension.expect("separated at 2.5");
     assert!(rel(tension, co.tension) < 2e-3, "plateau tension {tension} vs {}", co.tension);
+    // The finite cylinder's early drop: homogeneous again before lambda2 on loading.
+    let drop = drop_up.expect("the string takes over on loading");
+    assert!(drop < co.lambda2, "drop at {drop}, lambda2 {}", co.lambda2);
+    // Unloading separates again just below lambda_+ (the first command past the spinodal).
+    let down = jump_down.expect("separates on unloading");
+    assert!(down <= sp.lambda_plus && down > sp.lambda_plus - 0.25, "unloading jump at {down}");
+    // The separated branch is the same state whichever way it is reached.
+    let tension_down = plateau_tension_down.expect("separated at 2.5 on unloading");
+    println!(
+        "early drop at {drop} (lambda2 {:.4}), unloading jump at {down} (lambda_+ {:.4}); T(2.5) loading \
+         {tension:.9}, unloading {tension_down:.9} pi mu a^2 (theory T* {:.6})",
+        co.lambda2, sp.lambda_plus, co.tension
+    );
+    assert!(rel(tension_down, tension) < 1e-8);
     // The state is kept across a bad command.
     let before = model.stretch();
     assert!(model.step(f64::NAN).is_err());

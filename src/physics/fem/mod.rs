@@ -331,6 +331,9 @@ pub struct Cylinder {
     /// Current global unknowns.
     state: Vec<f64>,
     stretch: f64,
+    /// The converged state before the current one on the same branch, with its stretch: the
+    /// secant predictor's other point (cleared whenever the state is set by other means).
+    previous: Option<(Vec<f64>, f64)>,
 }
 
 /// Relative residual below which Newton has converged.
@@ -455,6 +458,7 @@ impl Cylinder {
             },
             state,
             stretch: 1.0,
+            previous: None,
         })
     }
 
@@ -485,6 +489,7 @@ impl Cylinder {
     /// Overwrites the free unknowns (the constrained ones keep the current stretch's values).
     pub fn set_free_values(&mut self, x: &[f64]) {
         assert_eq!(x.len(), self.free_count, "one value per free unknown");
+        self.previous = None;
         for (k, f) in self.free.iter().enumerate() {
             if let Some(f) = f {
                 self.state[k] = x[*f];
@@ -494,6 +499,7 @@ impl Cylinder {
 
     /// Adds `(dr, dz)(R, Z)` to every free nodal position: an imperfection or a distortion.
     pub fn perturb(&mut self, displacement: impl Fn(f64, f64) -> (f64, f64)) {
+        self.previous = None;
         for k in 0..self.mesh.nodes() {
             let (dr, dz) = displacement(self.mesh.node_r[k], self.mesh.node_z[k]);
             if self.free[2 * k].is_some() {
@@ -726,12 +732,17 @@ impl Cylinder {
     fn newton(&self, mut state: Vec<f64>, stretch: f64) -> Result<(Vec<f64>, NewtonReport), FemError> {
         let mut current = self.assemble(&state, true)?;
         let mut damped_steps = 0;
+        let mut history = Vec::with_capacity(MAX_ITERATIONS + 1);
         for iteration in 0..=MAX_ITERATIONS {
             let relative = self.relative_residual(&current);
             if relative <= TOLERANCE {
                 return Ok((state, NewtonReport { iterations: iteration, residual: relative, damped_steps }));
             }
-            if iteration == MAX_ITERATIONS {
+            history.push(relative);
+            // Stagnation: not even halved over the last 4 iterations (a fold, or a start outside
+            // the basin): give up early rather than spend the whole budget.
+            let stagnant = iteration >= 8 && relative > 0.5 * history[iteration - 4];
+            if iteration == MAX_ITERATIONS || stagnant {
                 return Err(FemError::Stagnated {
                     stretch,
                     iterations: iteration,
@@ -813,6 +824,7 @@ impl Cylinder {
     pub fn relax(&mut self) -> Result<FemStep, FemError> {
         let (state, newton) = self.newton(self.state.clone(), self.stretch)?;
         self.state = state;
+        self.previous = None;
         self.report(newton, 1)
     }
 
@@ -872,6 +884,7 @@ impl Cylinder {
         let (state, newton) = self.newton(state, stretch)?;
         self.state = state;
         self.stretch = stretch;
+        self.previous = None;
         self.report(newton, 1)
     }
 
@@ -894,6 +907,11 @@ impl Cylinder {
     /// A quasi-static step to `stretch`, carrying the state; the increment is halved (in
     /// `ln lambda`) up to 6 times when Newton fails. On error the state is unchanged.
     pub fn step_to(&mut self, stretch: f64) -> Result<FemStep, FemError> {
+        self.step_to_with(stretch, MAX_HALVINGS)
+    }
+
+    /// [`Cylinder::step_to`] with a given number of halvings of the increment.
+    pub fn step_to_with(&mut self, stretch: f64, max_halvings: usize) -> Result<FemStep, FemError> {
         let target = check_stretch(stretch)?;
         let from = self.stretch;
         let mut state = self.state.clone();
@@ -902,6 +920,7 @@ impl Cylinder {
         let mut halvings = 0;
         let mut substeps = 0;
         let mut total = NewtonReport { iterations: 0, residual: 0.0, damped_steps: 0 };
+        let mut previous = self.previous.clone();
         while at != target {
             let remaining = (target / at).ln();
             let next = if remaining.abs() <= increment.abs() * (1.0 + 1e-12) {
@@ -909,9 +928,27 @@ impl Cylinder {
             } else {
                 at * increment.exp()
             };
-            match self.newton(self.predict(&state, at, next), next) {
+            // Secant predictor through the last two converged states of the branch (exact in the
+            // grip, zero on the axis and the mirror plane, so the constraints hold), when the
+            // extrapolation is at most twice the last interval; the affine predictor otherwise
+            // or when Newton fails from it.
+            let secant = previous.as_ref().filter(|(_, s0)| (next - at).abs() <= 2.0 * (at - s0).abs()).map(
+                |(x0, s0)| {
+                    let t = (next - at) / (at - s0);
+                    let mut x: Vec<f64> = state.iter().zip(x0).map(|(x1, x0)| x1 + t * (x1 - x0)).collect();
+                    for k in self.mesh.grip_nodes() {
+                        x[2 * k + 1] = next * self.mesh.half_length();
+                    }
+                    x
+                },
+            );
+            let attempt = match secant.map(|x| self.newton(x, next)) {
+                Some(Ok(solved)) => Ok(solved),
+                _ => self.newton(self.predict(&state, at, next), next),
+            };
+            match attempt {
                 Ok((solved, newton)) => {
-                    state = solved;
+                    previous = Some((std::mem::replace(&mut state, solved), at));
                     at = next;
                     substeps += 1;
                     total.iterations += newton.iterations;
@@ -920,11 +957,11 @@ impl Cylinder {
                 }
                 Err(e) => {
                     halvings += 1;
-                    if halvings > MAX_HALVINGS {
+                    if halvings > max_halvings {
                         return Err(FemError::StepFailed {
                             from,
                             to: target,
-                            halvings: MAX_HALVINGS,
+                            halvings: max_halvings,
                             last: Box::new(e),
                         });
                     }
@@ -934,6 +971,7 @@ impl Cylinder {
         }
         self.state = state;
         self.stretch = target;
+        self.previous = previous;
         self.report(total, substeps)
     }
 

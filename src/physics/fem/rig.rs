@@ -14,8 +14,9 @@
 //!    e.g. the finite-cylinder end of the separated branch near `lambda2`, where Newton fails
 //!    however small the sub-step), the state jumps: candidates are solved from the slowly-varying ansatz —
 //!    the phase-separated profile (bead at the mirror plane, string at the grip, a tanh wall
-//!    placed by the lever rule) where the mean stretch is inside the binodals, and the homogeneous
-//!    state — and the stable one with the lowest energy is taken.
+//!    placed by the lever rule, at the target and, failing that, mid-plateau and continued to the
+//!    target) when a homogeneous state lost stability inside the binodals, the homogeneous state
+//!    when a separated branch ended (or outside the binodals); the first stable one is taken.
 //!
 //! No imperfection is needed (the stability test, not a perturbation, detects the instability),
 //! so the answer does not depend on an imperfection size; it does depend, to within one
@@ -83,16 +84,22 @@ impl FemModel {
     }
 
     /// Solves the jump candidates at `stretch` and keeps the stable one of lowest energy.
-    fn jump(&mut self, stretch: f64) -> Result<FemStep, FemError> {
+    fn jump(&mut self, stretch: f64, from_separated: bool) -> Result<FemStep, FemError> {
         let saddle = (self.cylinder.state.clone(), self.cylinder.stretch);
         let mut best: Option<(FemStep, Vec<f64>)> = None;
+        let from_separated = from_separated
+            || self.coexistence.is_none_or(|co| stretch <= co.lambda1 || stretch >= co.lambda2);
         let mut last_error = None;
         // Candidates: (ansatz stretch, profile). A separated start solved at the target directly,
         // and, as the fallback, solved mid-plateau (where the ansatz is closest to the solution)
         // and continued along the separated branch to the target: the ansatz neglects the shear,
         // and near the ends of the plateau Newton from it can run into inverted elements.
-        let mut candidates: Vec<Candidate> = vec![(stretch, Box::new(|_| 1.0))];
-        if let Some(co) = self.coexistence
+        // A separated branch that ends goes homogeneous; a homogeneous one that loses stability
+        // separates (its own ansatz would only find the saddle again).
+        let mut candidates: Vec<Candidate> = Vec::new();
+        if from_separated {
+            candidates.push((stretch, Box::new(|_| 1.0)));
+        } else if let Some(co) = self.coexistence
             && stretch > co.lambda1
             && stretch < co.lambda2
         {
@@ -112,9 +119,8 @@ impl FemModel {
                 ));
             }
         }
-        let mut separated_found = false;
-        for (index, (start, profile)) in candidates.iter().enumerate() {
-            if index > 0 && separated_found {
+        for (start, profile) in &candidates {
+            if best.is_some() {
                 break;
             }
             self.cylinder.state.clone_from(&saddle.0);
@@ -125,12 +131,7 @@ impl FemModel {
                 .and_then(|step| if *start == stretch { Ok(step) } else { self.cylinder.step_to(stretch) });
             match solved {
                 Ok(step) => match self.cylinder.is_stable() {
-                    Ok(true) => {
-                        separated_found = index > 0;
-                        if best.as_ref().is_none_or(|(b, _)| step.energy_per_length < b.energy_per_length) {
-                            best = Some((step, self.cylinder.state.clone()));
-                        }
-                    }
+                    Ok(true) => best = Some((step, self.cylinder.state.clone())),
                     Ok(false) => {}
                     Err(e) => last_error = Some(e),
                 },
@@ -141,11 +142,13 @@ impl FemModel {
             Some((step, state)) => {
                 self.cylinder.state = state;
                 self.cylinder.stretch = stretch;
+                self.cylinder.previous = None;
                 Ok(step)
             }
             None => {
                 self.cylinder.state = saddle.0;
                 self.cylinder.stretch = saddle.1;
+                self.cylinder.previous = None;
                 Err(FemError::Singular {
                     reason: format!(
                         "the state lost stability at stretch {stretch} and no stable candidate was found{}",
@@ -168,17 +171,24 @@ impl FemModel {
             } else {
                 from * ((target / from).ln() * i as f64 / count as f64).exp()
             };
-            let step = match self.cylinder.step_to(stretch) {
+            let from_separated = {
+                let surface = self.cylinder.surface();
+                let (lo, hi) =
+                    surface.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(s.1), hi.max(s.1)));
+                hi - lo > self.coexistence.map_or(1e-6, |co| 1e-3 * co.amplitude)
+            };
+            // Sub-steps are already small: two halvings, then the branch is taken to have ended.
+            let step = match self.cylinder.step_to_with(stretch, 2) {
                 Ok(step) if self.cylinder.is_stable()? => step,
                 // Unstable, or the branch has ended (a fold: no equilibrium continues it, so
                 // Newton fails however small the step): jump.
                 Ok(_) => {
                     jumps += 1;
-                    self.jump(stretch)?
+                    self.jump(stretch, from_separated)?
                 }
                 Err(branch_ended) => {
                     jumps += 1;
-                    self.jump(stretch)
+                    self.jump(stretch, from_separated)
                         .map_err(|e| FemError::Singular { reason: format!("{branch_ended}; then {e}") })?
                 }
             };
@@ -260,6 +270,7 @@ impl RigModel for FemModel {
             Err(e) => {
                 self.cylinder.state = saved.0;
                 self.cylinder.stretch = saved.1;
+                self.cylinder.previous = None;
                 Err(ModelError::SolverFailed { model: "fem", stretch, reason: e.to_string() })
             }
         }
