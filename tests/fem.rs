@@ -337,3 +337,21 @@ fn fem_model_cycle_at_gamma_10_shows_the_hysteresis_loop() {
     assert!(model.step(f64::NAN).is_err());
     assert_eq!(model.stretch(), before);
 }
+
+#[test]
+fn fem_model_below_the_critical_point_never_separates() {
+    use stretch_rig::physics::fem::rig::FemModel;
+    use stretch_rig::physics::hysteresis::Phase;
+    use stretch_rig::physics::model::RigModel;
+    let gamma = 3.0;
+    let mut model = FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+    let mut worst: f64 = 0.0;
+    for stretch in [0.3, 0.6, 1.0, 1.5, 2.5, 4.0, 5.0, 2.0, 0.4] {
+        let a = model.step(stretch).unwrap();
+        assert_eq!(a.phase, Phase::Homogeneous, "Gamma 3 at {stretch}");
+        worst = worst.max(rel(a.tension, theory::tension(gamma, stretch)));
+        assert!(a.newton_iterations >= 1 && a.profile.as_ref().is_some_and(|p| p.z.len() == p.radius.len()));
+    }
+    println!("Gamma 3 cycle: homogeneous throughout, worst |dT|/T = {worst:.2e} (T in pi mu a^2)");
+    assert!(worst < 1e-8);
+}

@@ -72,9 +72,22 @@
 //! homogeneous states, and halves the stretch increment (in `ln lambda`) when Newton fails. On
 //! any failure the previous state is kept.
 //!
-//! Stability of the converged state (inertia of the condensed stiffness), the descent out of
-//! saddles, and the phase-separated states are the next layer (issue 4); this module is its
-//! verified foundation.
+//! Newton finds stationary points of either kind: the homogeneous state stays an equilibrium
+//! past its spinodal. [`Cylinder::is_stable`] tells a minimum from a saddle (sparse Cholesky of the
+//! penalty-condensed stiffness), and [`rig::FemModel`] uses it to follow the energy-minimising
+//! path: sub-stepped commands, a stability test after every sub-step, and a jump to the other
+//! phase (solved from the slowly-varying ansatz) when the branch loses stability or ends.
+//!
+//! # Measured (tests/fem.rs, 2-core machine)
+//!
+//! * tangent vs central differences: `6e-9` absolute on entries up to `58` (`1e-10` relative);
+//! * homogeneous states at Gamma 3 and 10: tension to `7e-14` relative, surface radius to
+//!   `3e-13 a`, volume to `6e-14`;
+//! * Gamma 10, L = 40 a, mid-plateau: T within `5.5e-4` of T*, amplitude `8.5%` below the
+//!   infinite-cylinder theory and `0.8%` above the 1-D wall model on the same cylinder, converged
+//!   to `1e-5` already on 2 x 40 elements; `max |J - 1|` 0.11, 0.025, 0.0047 on 2 x 40, 3 x 80,
+//!   4 x 160 (order about 2.2 in h); the total volume to `1e-15`;
+//! * the Gamma 10, L = 40 a cycle 0.3 -> 4.9 -> 0.3 (47 commands, 2 x 40 elements): 4.2 s.
 
 #![allow(clippy::needless_range_loop)]
 

@@ -42,6 +42,8 @@ pub struct FemCommandReport {
     pub substeps: usize,
     /// Sub-steps at which the carried branch was unstable and the state jumped.
     pub jumps: usize,
+    /// Newton iterations over all sub-steps (jump candidates included only when taken).
+    pub newton_iterations: usize,
     pub last: FemStep,
 }
 
@@ -164,6 +166,7 @@ impl FemModel {
         let from = self.cylinder.stretch;
         let count = (((target / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
         let mut jumps = 0;
+        let mut newton_iterations = 0;
         let mut last = None;
         for i in 1..=count {
             let stretch = if i == count {
@@ -192,9 +195,15 @@ impl FemModel {
                         .map_err(|e| FemError::Singular { reason: format!("{branch_ended}; then {e}") })?
                 }
             };
+            newton_iterations += step.newton.iterations;
             last = Some(step);
         }
-        Ok(FemCommandReport { substeps: count, jumps, last: last.expect("at least one sub-step") })
+        Ok(FemCommandReport {
+            substeps: count,
+            jumps,
+            newton_iterations,
+            last: last.expect("at least one sub-step"),
+        })
     }
 
     fn answer(&self, step: &FemStep) -> StepAnswer {
@@ -263,7 +272,8 @@ impl RigModel for FemModel {
         let saved = (self.cylinder.state.clone(), self.cylinder.stretch);
         match self.command(stretch) {
             Ok(report) => {
-                let answer = self.answer(&report.last);
+                let mut answer = self.answer(&report.last);
+                answer.newton_iterations = report.newton_iterations as u32;
                 self.last_report = Some(report);
                 Ok(answer)
             }
