@@ -355,3 +355,38 @@ fn fem_model_below_the_critical_point_never_separates() {
     println!("Gamma 3 cycle: homogeneous throughout, worst |dT|/T = {worst:.2e} (T in pi mu a^2)");
     assert!(worst < 1e-8);
 }
+
+#[test]
+fn plateau_amplitude_converges_to_the_theory_as_the_cylinder_grows() {
+    // Mid-plateau at Gamma = 10; the bead's plateau decay length is ~5 a, so a 40 a cylinder has
+    // a bead far from uniform, and 200 a is close to the infinite cylinder.
+    use stretch_rig::physics::theory::Theory;
+    let co = Theory::new(10.0).unwrap().coexistence().unwrap();
+    let mid = 0.5 * (co.lambda1 + co.lambda2);
+    let mut errors = Vec::new();
+    println!("L [a]  mesh     A [a]      A/A_th - 1   T/T* - 1     stable  Newton  ms");
+    for (length, nr, nz, width) in [(40.0, 3, 80, 1.0), (100.0, 3, 200, 0.8), (200.0, 3, 400, 0.8)] {
+        let mut cylinder = Cylinder::new(FemConfig::new(10.0, length, nr, nz)).unwrap();
+        let bead = (co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 0.5 * length;
+        let t0 = std::time::Instant::now();
+        let step = cylinder
+            .solve_from_ansatz(mid, |z: f64| {
+                co.lambda1 + (co.lambda2 - co.lambda1) * 0.5 * (1.0 + ((z - bead) / width).tanh())
+            })
+            .unwrap_or_else(|e| panic!("L {length}: {e}"));
+        let amplitude = step.radius_max - step.radius_min;
+        let stable = cylinder.is_stable().unwrap();
+        let error = (amplitude - co.amplitude) / co.amplitude;
+        println!(
+            "{length:<6} {nr}x{nz:<6} {amplitude:<10.6} {error:<+12.2e} {:<+12.2e} {stable:<7} {:<7} {:.0}",
+            (step.tension - co.tension) / co.tension,
+            step.newton.iterations,
+            1e3 * t0.elapsed().as_secs_f64()
+        );
+        assert!(stable);
+        assert!(step.volume.total_change.abs() < 1e-10);
+        errors.push(error.abs());
+    }
+    assert!(errors[0] > errors[1] && errors[1] > errors[2], "amplitude error must fall with L: {errors:?}");
+    assert!(errors[1] < 1e-2 && errors[2] < 1e-3, "{errors:?}");
+}
