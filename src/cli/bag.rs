@@ -2,7 +2,7 @@
 
 use std::collections::HashMap;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Subcommand;
 
@@ -102,7 +102,7 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
 pub fn run(command: &BagCommand) -> Result<(), CliError> {
     match command {
         BagCommand::Info { bag } => info(bag),
-        BagCommand::Export { bag, out, .. } => export(bag, out.as_ref()),
+        BagCommand::Export { bag, out, .. } => export(bag, out.as_deref()),
     }
 }
 
@@ -137,7 +137,7 @@ fn print_info(info: &BagInfo) -> std::io::Result<()> {
     Ok(())
 }
 
-fn info(bag: &PathBuf) -> Result<(), CliError> {
+fn info(bag: &Path) -> Result<(), CliError> {
     let (contents, problem) = read_bag_recovering(bag).map_err(|e| CliError::Bag(e.to_string()))?;
     print_info(&contents.info)?;
     match problem {
@@ -155,7 +155,7 @@ fn info(bag: &PathBuf) -> Result<(), CliError> {
     }
 }
 
-fn export(bag: &PathBuf, out: Option<&PathBuf>) -> Result<(), CliError> {
+fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
     let contents = read_bag(bag).map_err(|e| CliError::Bag(e.to_string()))?;
     let decode_error = |topic: &str, e: &dyn std::fmt::Display| {
         CliError::Bag(format!("{}: a message on {topic} does not decode: {e}", contents.info.path.display()))

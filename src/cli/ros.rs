@@ -30,9 +30,12 @@ pub enum ModelKind {
     /// The 1-D wall model on a cylinder of reference length 40 a (the paper's shortest FEM
     /// cylinder): finite walls, the early drop before lambda2, a profile per step.
     Wall1d,
+    /// The axisymmetric incompressible neo-Hookean FEM on the same 40 a cylinder (Q2/P1-disc,
+    /// 2 x 40 elements): the full model, ~0.1-0.2 s per phase-separated command.
+    Fem,
 }
 
-/// Reference length of the `wall1d` fidelity's cylinder, in `a`.
+/// Reference length of the `wall1d` and `fem` fidelities' cylinder, in `a`.
 const WALL1D_LENGTH: f64 = 40.0;
 
 #[derive(Debug, Clone, clap::Args)]
@@ -227,6 +230,15 @@ pub fn build_model(kind: ModelKind, gamma: f64) -> Result<Box<dyn RigModel>, Cli
                 WALL1D_LENGTH,
                 stretch_rig::physics::theory::GradientCoefficient::NeoHookean,
             )
+            .map_err(|e| CliError::Usage(e.to_string()))?,
+        )),
+        ModelKind::Fem => Ok(Box::new(
+            stretch_rig::physics::fem::rig::FemModel::new(stretch_rig::physics::fem::FemConfig::new(
+                gamma,
+                WALL1D_LENGTH,
+                2,
+                40,
+            ))
             .map_err(|e| CliError::Usage(e.to_string()))?,
         )),
     }
