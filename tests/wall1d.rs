@@ -313,6 +313,11 @@ fn wall_model_as_a_rig_fidelity_traces_the_hysteresis_loop_independently_of_its_
     // The bead fraction follows the lever rule on both branches, wherever the bead sits.
     for a in small.iter().filter(|a| a.phase == Phase::Separated) {
         let lever = (co.lambda2 - a.stretch) / (co.lambda2 - co.lambda1);
-        assert!((a.bead_fraction - lever).abs() < 0.06, "stretch {}: {} vs {lever}", a.stretch, a.bead_fraction);
+        assert!(
+            (a.bead_fraction - lever).abs() < 0.06,
+            "stretch {}: {} vs {lever}",
+            a.stretch,
+            a.bead_fraction
+        );
     }
 }

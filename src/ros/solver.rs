@@ -206,11 +206,17 @@ mod tests {
         assert_eq!((state.model.as_str(), state.phase), ("wall1d", RigState::PHASE_SEPARATED));
         assert!(state.newton_iterations > 0 && state.error.is_empty());
         // Finite cylinder: near, not at, the infinite-cylinder plateau.
-        assert!(state.error_vs_theory != 0.0 && state.error_vs_theory.abs() < 1e-3, "{}", state.error_vs_theory);
+        assert!(
+            state.error_vs_theory != 0.0 && state.error_vs_theory.abs() < 1e-3,
+            "{}",
+            state.error_vs_theory
+        );
         let profile = profile.expect("wall1d publishes its shape");
         assert_eq!(profile.seq, 3);
         let n = profile.z.len();
-        assert!(n > 100 && profile.radius.len() == n && profile.stretch.len() == n && profile.pressure.is_empty());
+        assert!(
+            n > 100 && profile.radius.len() == n && profile.stretch.len() == n && profile.pressure.is_empty()
+        );
         assert!(profile.z.windows(2).all(|w| w[1] > w[0]), "current z ascending");
         let (bad, none) = core.answer(&command(4, f64::NAN));
         assert!(bad.is_error() && none.is_none());
