@@ -3,6 +3,17 @@
 //! The physics ([`physics`]) knows nothing about ROS, recording or visualisation; those are thin
 //! adapters around it: [`ros`] is the ROS 2 graph (rig and solver nodes), [`plot`] draws the
 //! figures of the paper from the models.
+//!
+//! ```
+//! use stretch_rig::physics::theory::Theory;
+//!
+//! // Gamma = gamma / (mu a) = 10: a bead (lambda1) and a string (lambda2) coexist at T*.
+//! let theory = Theory::new(10.0)?;
+//! let phases = theory.coexistence().expect("Gamma = 10 > sqrt(32) phase-separates");
+//! assert!((phases.lambda1 - 0.353142).abs() < 1e-6 && (phases.lambda2 - 4.495079).abs() < 1e-6);
+//! assert!((phases.tension - 9.162213).abs() < 1e-6); // in pi mu a^2
+//! # Ok::<(), stretch_rig::physics::theory::TheoryError>(())
+//! ```
 
 pub mod physics;
 pub mod plot;
