@@ -117,6 +117,20 @@ fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
     assert!(check.status.success(), "{report}\n{}", String::from_utf8_lossy(&check.stderr));
     assert!(report.contains(&format!("ok {}", 5 * answers)), "{report}");
     assert!(report.contains(&format!("rosbags /rig/profile {answers}")), "{report}");
+    // The Rerun viewer's own MCAP checker decodes every topic (status `ok` on each).
+    let mcap_file = std::fs::read_dir(&bag)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .expect("an .mcap file in the bag");
+    let rerun = python.with_file_name("rerun");
+    let check = Command::new(&rerun).args(["mcap", "check", "--full"]).arg(&mcap_file).output().unwrap();
+    let table = String::from_utf8_lossy(&check.stdout);
+    assert!(check.status.success(), "{table}\n{}", String::from_utf8_lossy(&check.stderr));
+    for topic in ["/rig/stretch_command", "/rig/state", "/rig/profile", "/rig/tension", "/rig/amplitude"] {
+        let line = table.lines().find(|l| l.contains(topic)).unwrap_or_else(|| panic!("{topic} missing: {table}"));
+        assert!(line.trim_start().starts_with("ok"), "rerun mcap check: {line}");
+    }
 
     // bag info and bag export.
     let info = Command::new(BIN).args(["bag", "info"]).arg(&bag).output().unwrap();

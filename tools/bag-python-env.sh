@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Make the Python venv the bag tests verify recordings with (third-party readers):
 # mcap + mcap-ros2-support (the MCAP reference library and its ros2msg/CDR decoder) and
-# rosbags (a rosbag2 reader: metadata.yaml, AnyReader, Kilted typestore).
+# rosbags (a rosbag2 reader: metadata.yaml, AnyReader, Kilted typestore), and the Rerun viewer
+# (rerun-sdk 0.36.3, matching the crate) for `rerun mcap check --full`.
 #
 #   usage: tools/bag-python-env.sh [VENV]        (default: $BAG_VENV or target/bag-venv)
 #
@@ -18,6 +19,7 @@ requirements='
 mcap==1.6.0
 mcap-ros2-support==0.6.0
 rosbags==0.11.9
+rerun-sdk==0.36.3
 '
 
 log() { printf '[bag-python-env] %s\n' "$*" >&2; }
@@ -33,7 +35,8 @@ fi
 log "installing $(echo $requirements)"
 # shellcheck disable=SC2086
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check $requirements
-"$venv/bin/python" -c 'import mcap, mcap_ros2, rosbags.highlevel, rosbags.typesys' 
+"$venv/bin/python" -c 'import mcap, mcap_ros2, rosbags.highlevel, rosbags.typesys'
+"$venv/bin/rerun" --version >/dev/null
 # The tests rebuild the venv when this script changes: the stamp is a copy of it.
 cp "$script_dir/bag-python-env.sh" "$venv/.stretch-rig-provisioned"
 log "ready: $venv"

@@ -26,12 +26,14 @@ pub trait RosMessage: Serialize + DeserializeOwned + Clone + Send + 'static {
     }
 
     /// The MCAP `ros2msg` schema: this definition, then each dependency after a line of 80 `=`
-    /// and `MSG: pkg/msg/Type` (the ROS 2 message definition encoding).
+    /// and `MSG: pkg/Type`. The short name is the one field types use (`std_msgs/Header`), and the
+    /// only form Rerun's decoder resolves; Python `mcap-ros2-support` and `rosbags` accept it too
+    /// (they also accept `pkg/msg/Type`, which Rerun 0.36 skips).
     fn schema() -> String {
         let mut text = Self::DEFINITION.to_owned();
         if Self::DEFINITION.contains("std_msgs/Header") {
             for (name, definition) in
-                [("std_msgs/msg/Header", HEADER_MSG), ("builtin_interfaces/msg/Time", TIME_MSG)]
+                [("std_msgs/Header", HEADER_MSG), ("builtin_interfaces/Time", TIME_MSG)]
             {
                 text.push_str(&"=".repeat(80));
                 text.push_str("\nMSG: ");
@@ -330,8 +332,8 @@ mod tests {
         assert!(StretchCommand::DEFINITION.contains("float64 stretch"));
         assert!(RigState::DEFINITION.contains("uint8 PHASE_ERROR = 255"));
         let schema = CylinderProfile::schema();
-        assert!(schema.contains(&format!("{}\nMSG: std_msgs/msg/Header\n", "=".repeat(80))));
-        assert!(schema.ends_with("MSG: builtin_interfaces/msg/Time\nint32 sec\nuint32 nanosec\n"));
+        assert!(schema.contains(&format!("{}\nMSG: std_msgs/Header\n", "=".repeat(80))));
+        assert!(schema.ends_with("MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"));
         assert_eq!(Float64::schema(), "float64 data\n");
         assert_eq!(RigState::type_name(), "stretch_rig/msg/RigState");
     }
