@@ -193,6 +193,20 @@ fn stiff_and_extreme_cases_converge_or_say_why() {
     );
     assert!(r.notes.iter().any(|n| n.contains("validity")));
     assert!(rel(r.tension, r.theory.tension) < 1e-8);
+    // Gamma = 100: walls ~0.06 a (reference), a bead decay length of ~56 a, stiffness contrast
+    // ~1e11 across the wall; Newton crawls along a soft mode but reaches a verified minimum.
+    let r = solved(WallConfig::new(100.0));
+    let w = r.separated.wall.unwrap();
+    println!(
+        "Gamma 100: l_wall {:.4} a (current {:.3} a), T error {:.1e}, bead error {:.1e}, {} iterations",
+        w.l_wall,
+        w.l_wall_current,
+        rel(r.tension, r.theory.tension),
+        rel(w.lambda_bead, r.theory.lambda1),
+        r.separated.newton.iterations
+    );
+    assert!(r.separated.newton.minimum && r.notes.iter().any(|n| n.contains("validity")));
+    assert!(rel(r.tension, r.theory.tension) < 1e-7 && rel(w.lambda_bead, r.theory.lambda1) < 1e-8);
     // A very fine uniform mesh agrees with the adapted one.
     let fine = solved(WallConfig { elements: Some(4000), ..WallConfig::new(6.0) });
     let adapted = solved(WallConfig::new(6.0));

@@ -52,6 +52,9 @@ use super::model::{AxialProfile, ModelError, RigModel, StepAnswer};
 use super::quadrature::{LagrangeBasis, lagrange_values};
 use super::theory::{Coexistence, GradientCoefficient, Theory, TheoryError, check_stretch, near_critical};
 
+/// Newton iterations before a solve is reported as stagnated.
+const MAX_NEWTON_ITERATIONS: usize = 1000;
+
 /// What the wall model was asked to solve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct WallConfig {
@@ -500,7 +503,9 @@ impl Discretisation {
         let mut previous_residual = f64::INFINITY;
         let mut escapes = 0;
         let mut residual = f64::INFINITY;
-        for iteration in 0..200 {
+        // Far from the critical point (Gamma ~ 100) the last stage crawls along a very soft mode
+        // of the bordered system (the bead's decay length is ~56 a) and needs ~220 iterations.
+        for iteration in 0..MAX_NEWTON_ITERATIONS {
             let a = self.assemble(&lambda);
             let c = self.constraint(&lambda, target);
             let neg_g: Vec<f64> = a.gradient.iter().map(|g| -g).collect();
@@ -599,7 +604,7 @@ impl Discretisation {
                 }
             }
         }
-        Err(WallError::Stagnated { iterations: 200, residual, tolerance })
+        Err(WallError::Stagnated { iterations: MAX_NEWTON_ITERATIONS, residual, tolerance })
     }
 
     /// `K v` from the element blocks.
