@@ -128,7 +128,8 @@ fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
     let table = String::from_utf8_lossy(&check.stdout);
     assert!(check.status.success(), "{table}\n{}", String::from_utf8_lossy(&check.stderr));
     for topic in ["/rig/stretch_command", "/rig/state", "/rig/profile", "/rig/tension", "/rig/amplitude"] {
-        let line = table.lines().find(|l| l.contains(topic)).unwrap_or_else(|| panic!("{topic} missing: {table}"));
+        let line =
+            table.lines().find(|l| l.contains(topic)).unwrap_or_else(|| panic!("{topic} missing: {table}"));
         assert!(line.trim_start().starts_with("ok"), "rerun mcap check: {line}");
     }
 

@@ -32,8 +32,7 @@ pub trait RosMessage: Serialize + DeserializeOwned + Clone + Send + 'static {
     fn schema() -> String {
         let mut text = Self::DEFINITION.to_owned();
         if Self::DEFINITION.contains("std_msgs/Header") {
-            for (name, definition) in
-                [("std_msgs/Header", HEADER_MSG), ("builtin_interfaces/Time", TIME_MSG)]
+            for (name, definition) in [("std_msgs/Header", HEADER_MSG), ("builtin_interfaces/Time", TIME_MSG)]
             {
                 text.push_str(&"=".repeat(80));
                 text.push_str("\nMSG: ");
