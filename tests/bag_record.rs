@@ -20,6 +20,15 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// `stretch-rig run` with the wall1d model and `protocol`, recording into `bag_dir`.
+fn recorded_wall1d_run(domain_id: u16, protocol: &str, bag_dir: &Path) -> std::process::Output {
+    cli(domain_id)
+        .args(["run", "--settle", "0.3", "--model", "wall1d", "--protocol", protocol, "--bag-dir"])
+        .arg(bag_dir)
+        .output()
+        .unwrap()
+}
+
 /// `$BAG_VENV` or `target/bag-venv`: Python with mcap, mcap-ros2-support and rosbags, built by
 /// `tools/bag-python-env.sh` when missing or stale, under a lock on `VENV.lock` (call it before
 /// `common::isolated`: it needs PyPI).
@@ -80,12 +89,7 @@ fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
     }
     let temp = tempfile::tempdir().unwrap();
     let parent = temp.path().join("bags");
-    let output = cli(61)
-        .args(["run", "--settle", "0.3", "--model", "wall1d", "--protocol", "cycle:1:3:0.1"])
-        .arg("--bag-dir")
-        .arg(&parent)
-        .output()
-        .unwrap();
+    let output = recorded_wall1d_run(61, "cycle:1:3:0.1", &parent);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
     let answers = String::from_utf8_lossy(&output.stdout).lines().count() - 1;
@@ -237,12 +241,7 @@ fn a_played_bag_records_back_identically() {
     }
     let temp = tempfile::tempdir().unwrap();
     let original = temp.path().join("original");
-    let output = cli(64)
-        .args(["run", "--settle", "0.3", "--model", "wall1d", "--protocol", "ramp:1:2:0.1"])
-        .arg("--bag-dir")
-        .arg(&original)
-        .output()
-        .unwrap();
+    let output = recorded_wall1d_run(64, "ramp:1:2:0.1", &original);
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let original = only_bag(&original);
     let replay = temp.path().join("replay");

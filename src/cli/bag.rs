@@ -171,11 +171,6 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
     for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
         let s: RigState = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, &e))?;
         let commanded = commanded.get(&s.seq).map(|c| c.to_string()).unwrap_or_default();
-        let error = if s.error.contains([',', '"', '\n']) {
-            format!("\"{}\"", s.error.replace('"', "\"\""))
-        } else {
-            s.error.clone()
-        };
         text.push_str(&format!(
             "{:.9},{},{},{},{},{},{},{},{},{}\n",
             (m.log_time.saturating_sub(start)) as f64 * 1e-9,
@@ -187,7 +182,7 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
             s.bead_fraction,
             s.phase_name(),
             s.model,
-            error
+            super::ros::csv_field(&s.error)
         ));
     }
     match out {

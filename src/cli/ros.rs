@@ -444,7 +444,8 @@ impl CsvOut {
     }
 }
 
-fn csv_field(text: &str) -> String {
+/// A CSV field, quoted (RFC 4180) when it holds a comma, a quote or a newline.
+pub(super) fn csv_field(text: &str) -> String {
     if text.contains([',', '"', '\n']) {
         format!("\"{}\"", text.replace('"', "\"\""))
     } else {

@@ -244,6 +244,8 @@ fn density(gamma: f64, c: f64, l: f64, s: f64) -> Density {
 /// The mesh, basis and sparsity structure of one discretisation.
 struct Discretisation {
     gamma: f64,
+    gradient: GradientCoefficient,
+    /// `gradient.denominator()`, the `c` of the density.
     c: f64,
     half_length: f64,
     elements: usize,
@@ -305,6 +307,7 @@ impl Discretisation {
             .unwrap_or_else(|e| unreachable!("symbolic LU of a valid pattern: {e:?}"));
         Self {
             gamma,
+            gradient,
             c: gradient.denominator(),
             half_length,
             elements,
@@ -1324,8 +1327,7 @@ fn measure_wall(
     let z_hi = crossing(disc, lambda, mid + half_span)?;
     let x = |z| current_position(disc, lambda, profile, z);
     let tangent = theory.energy(co.lambda1) + co.tension * (mean - co.lambda1);
-    let gradient =
-        if disc.c == 8.0 { GradientCoefficient::NeoHookean } else { GradientCoefficient::PaperPrinted };
+    let gradient = disc.gradient;
     let gap = co.lambda2 - co.lambda1;
     let tanh_deviation = disc
         .z
