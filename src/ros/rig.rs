@@ -101,6 +101,17 @@ pub async fn run_rig_gated(
             if !matches!(opened, Ok(Ok(_))) {
                 return Err(RosError::RecorderNotReady { seconds: options.discovery_timeout.as_secs_f64() });
             }
+            // The recorder's readers seeing our writer is not our writer seeing them (RustDDS
+            // matches the two ends at different times): commands published before the writer
+            // has matched the recorder's reader never reach the bag. Wait for both subscribers.
+            let both_matched = async {
+                while commands.get_subscription_count(&node.node) < 2 {
+                    tokio::time::sleep(Duration::from_millis(10)).await;
+                }
+            };
+            if tokio::time::timeout(options.discovery_timeout, both_matched).await.is_err() {
+                return Err(RosError::RecorderNotReady { seconds: options.discovery_timeout.as_secs_f64() });
+            }
         }
         tokio::time::sleep(options.settle).await;
 
