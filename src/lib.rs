@@ -2,7 +2,8 @@
 //!
 //! The physics ([`physics`]) knows nothing about ROS, recording or visualisation; those are thin
 //! adapters around it: [`ros`] is the ROS 2 graph (rig and solver nodes), [`plot`] draws the
-//! figures of the paper from the models.
+//! figures of the paper from the models, [`viz`] draws the rig's topics in the Rerun viewer
+//! (the SDK behind the `rerun` feature).
 //!
 //! ```
 //! use stretch_rig::physics::theory::Theory;
@@ -19,3 +20,4 @@ pub mod physics;
 pub mod plot;
 pub mod record;
 pub mod ros;
+pub mod viz;

@@ -52,12 +52,34 @@ pub struct PlayArgs {
     /// Use 127.0.0.1 only (as ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST does).
     #[arg(long)]
     pub localhost_only: bool,
+    #[command(flatten)]
+    pub rerun: stretch_rig::viz::RerunArgs,
+}
+
+impl From<stretch_rig::viz::VizError> for CliError {
+    fn from(error: stretch_rig::viz::VizError) -> Self {
+        match error {
+            stretch_rig::viz::VizError::NotBuilt => CliError::Usage(error.to_string()),
+            other => CliError::Ros(other.to_string()),
+        }
+    }
+}
+
+/// The namespace of a bag's rig topics (that of its `RigState` topic), for the Rerun bridge.
+fn bag_namespace(contents: &stretch_rig::record::BagContents) -> String {
+    let state = contents.info.topics.iter().find(|t| t.type_name == "stretch_rig/msg/RigState");
+    match state.and_then(|t| t.topic.rsplit_once('/')) {
+        Some(("", _)) => "/".to_owned(),
+        Some((namespace, _)) => namespace.to_owned(),
+        None => stretch_rig::ros::DEFAULT_NAMESPACE.to_owned(),
+    }
 }
 
 /// `stretch-rig play`: the bag is read (and checked) in full before any node starts.
 pub fn play(args: &PlayArgs) -> Result<(), CliError> {
     use stretch_rig::record::player::{DEFAULT_PLAYER_NODE, PlayOptions, play};
     use stretch_rig::ros::{NodeIdentity, ParticipantOptions, make_context, runtime, termination_signal};
+    use stretch_rig::viz::BridgeTopics;
     let seconds = |name: &str, value: f64| {
         std::time::Duration::try_from_secs_f64(value).map_err(|_| {
             CliError::Usage(format!("--{name} must be a finite number of seconds >= 0, got {value}"))
@@ -76,6 +98,10 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
     let participant = ParticipantOptions::from_env(args.localhost_only)?;
     let contents = read_bag(&args.bag).map_err(|e| CliError::Bag(e.to_string()))?;
     let identity = NodeIdentity::new("/", DEFAULT_PLAYER_NODE);
+    // `--rerun`: the bridge of live runs draws the replayed topics (one code path, one picture).
+    let recording =
+        contents.info.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let bridge = args.rerun.start(participant, &bag_namespace(&contents), &recording, BridgeTopics::All)?;
     let rt = runtime()?;
     let report = rt.block_on(async {
         let context = make_context(participant)?;
@@ -88,7 +114,10 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
         signals.abort();
         drop(context);
         report
-    })?;
+    });
+    let drawn = bridge.map(|b| b.finish());
+    let report = report?;
+    drawn.transpose()?;
     eprintln!(
         "play: {} of {} messages republished on {} topics ({} had subscribers)",
         report.published,

@@ -20,6 +20,8 @@ use stretch_rig::ros::{
     make_context, runtime, termination_signal,
 };
 
+use stretch_rig::viz::{BridgeTopics, wait_until_open};
+
 use super::{CliError, parse_gamma};
 
 /// The fidelity the solver node runs (more as they land; the node code does not change).
@@ -134,6 +136,8 @@ pub struct RunArgs {
     pub scene: SceneArgs,
     #[command(flatten)]
     pub record: RecordArgs,
+    #[command(flatten)]
+    pub rerun: stretch_rig::viz::RerunArgs,
 }
 
 /// `stretch-rig record`: the recorder node alone, until Ctrl-C / SIGTERM.
@@ -321,7 +325,9 @@ pub fn run_scene_command(run: &RunArgs) -> Result<(), CliError> {
     solver_identity.node_name()?;
     let core = solver_core(&args.solver)?;
     let (stretches, options) = rig_plan(&args.rig, args.solver.gamma)?;
-    // The bag folder is checked (and the bag created) before any node starts.
+    // The Rerun sink and the bag folder are checked (and created) before any node starts.
+    let bridge =
+        run.rerun.start(participant, &args.graph.namespace, &run.record.scene, BridgeTopics::Outputs)?;
     let bag = if run.record.no_record {
         None
     } else {
@@ -334,7 +340,7 @@ pub fn run_scene_command(run: &RunArgs) -> Result<(), CliError> {
     };
     let rt = runtime()?;
     let mut out = CsvOut::new();
-    let (answers, report, recorded) = rt.block_on(async {
+    let outcome = rt.block_on(async {
         // One participant per node, as when they run as separate processes.
         let solver_context = make_context(participant)?;
         let rig_context = make_context(participant)?;
@@ -372,12 +378,15 @@ pub fn run_scene_command(run: &RunArgs) -> Result<(), CliError> {
             }
         };
         let gate = recorder_context.as_ref().map(|_| gate);
+        let bridge_ready = bridge.as_ref().map(|b| b.ready());
         let solver = async {
             let report = run_solver(&solver_context, &solver_identity, core, stopped).await;
             let _ = stop_recorder.send(true);
             report
         };
         let rig = async {
+            // The Rerun bridge has matched the solver's writers before the first command.
+            wait_until_open(bridge_ready, options.discovery_timeout).await;
             let answers =
                 run_rig_gated(&rig_context, &rig_identity, &stretches, &options, interrupted, gate, |a| {
                     out.row(a)
@@ -392,7 +401,10 @@ pub fn run_scene_command(run: &RunArgs) -> Result<(), CliError> {
         drop(solver_context);
         drop(recorder_context);
         Ok::<_, RosError>((answers, report, recorded))
-    })?;
+    });
+    let drawn = bridge.map(|b| b.finish());
+    let (answers, report, recorded) = outcome?;
+    drawn.transpose()?;
     if let Some(recorded) = recorded {
         match recorded {
             Ok(report) => print_record_report(&report),

@@ -1,0 +1,263 @@
+//! The Rerun bridge end to end (feature `rerun`; each DDS test in a loopback-only network
+//! namespace of its own via `common::isolated`): a live run saved to an .rrd passes
+//! `rerun rrd verify` and renders headless to a non-blank picture; replaying the run's bag draws
+//! the same picture; connecting to no viewer warns and never stalls the run; bad sinks fail
+//! before any node starts. Without the feature, `--rerun` is a usage error.
+//!
+//! The viewer is the `rerun` of the bag venv (`target/bag-venv`, or `$BAG_VENV`, rerun-sdk
+//! 0.36.3, built by `tools/bag-python-env.sh` when missing); the headless render needs a Vulkan
+//! driver (Debian `mesa-vulkan-drivers`, lavapipe; `.ci/run` installs it).
+
+#[cfg(feature = "rerun")]
+mod common;
+
+#[cfg(not(feature = "rerun"))]
+#[test]
+fn without_the_feature_rerun_is_a_usage_error() {
+    // Fails on the sink before any node (or DDS participant) starts.
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_stretch-rig"))
+        .args(["run", "--no-record", "--rerun", "save=never.rrd"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--features rerun"), "{stderr}");
+    assert!(!std::path::Path::new("never.rrd").exists());
+}
+
+#[cfg(feature = "rerun")]
+mod with_sdk {
+    use std::fs::File;
+    use std::path::{Path, PathBuf};
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+
+    use super::common;
+
+    const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
+
+    fn repo() -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    }
+
+    /// The bag venv's python (built when missing or stale, under its lock; call it before
+    /// `common::isolated`: building needs PyPI). Its `rerun` is the viewer.
+    fn bag_venv_python() -> PathBuf {
+        let venv =
+            std::env::var_os("BAG_VENV").map(PathBuf::from).unwrap_or_else(|| repo().join("target/bag-venv"));
+        let python = venv.join("bin/python");
+        let script = repo().join("tools/bag-python-env.sh");
+        let fresh = || {
+            python.exists()
+                && std::fs::read(venv.join(".stretch-rig-provisioned")).ok() == std::fs::read(&script).ok()
+        };
+        if fresh() {
+            return python;
+        }
+        assert!(
+            !common::in_loopback_only_namespace(),
+            "the bag venv {} is missing or stale, and this loopback-only namespace has no network to \
+             build it: run `bash tools/bag-python-env.sh` first",
+            venv.display()
+        );
+        std::fs::create_dir_all(venv.parent().unwrap()).unwrap();
+        let mut lock_path = venv.clone().into_os_string();
+        lock_path.push(".lock");
+        let lock = File::options().create(true).truncate(false).write(true).open(&lock_path).unwrap();
+        lock.lock().unwrap();
+        if !fresh() {
+            let output = Command::new("bash").arg(&script).arg(&venv).stdin(Stdio::null()).output().unwrap();
+            assert!(
+                output.status.success() && fresh(),
+                "building the bag venv with {} failed (it needs PyPI):\n{}",
+                script.display(),
+                String::from_utf8_lossy(&output.stderr)
+            );
+        }
+        python
+    }
+
+    fn cli(domain_id: u16) -> Command {
+        common::require_loopback_only_network();
+        let mut command = Command::new(BIN);
+        command.env("ROS_DOMAIN_ID", domain_id.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+        command
+    }
+
+    fn only_bag(parent: &Path) -> PathBuf {
+        let bags: Vec<PathBuf> = std::fs::read_dir(parent).unwrap().map(|e| e.unwrap().path()).collect();
+        assert_eq!(bags.len(), 1, "{bags:?}");
+        bags.into_iter().next().unwrap()
+    }
+
+    /// The bridge's report line on stderr, without the sink.
+    fn drawn_line(stderr: &str) -> String {
+        let line = stderr.lines().find(|l| l.starts_with("rerun: ") && l.contains(" states ("));
+        let line = line.unwrap_or_else(|| panic!("no bridge report in:\n{stderr}"));
+        line.split(" drawn to ").next().unwrap().to_owned()
+    }
+
+    /// `rerun rrd verify FILE`.
+    fn verify(rerun: &Path, rrd: &Path) {
+        let output = Command::new(rerun).args(["rrd", "verify"]).arg(rrd).output().unwrap();
+        assert!(
+            output.status.success(),
+            "rerun rrd verify {}:\n{}\n{}",
+            rrd.display(),
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+
+    /// Renders `rrd` in the headless viewer and returns the PNG's path and its pixel standard
+    /// deviation (0 for a blank image).
+    fn render(python: &Path, rrd: &Path, png: &Path) -> f64 {
+        let rerun = python.with_file_name("rerun");
+        let output = Command::new(&rerun)
+            .args(["--headless", "--window-size", "1600x900", "--screenshot-to"])
+            .arg(png)
+            .arg(rrd)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success() && png.is_file(),
+            "the headless render failed (Vulkan driver missing? `apt-get install mesa-vulkan-drivers`):\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let script = "import sys, numpy; from PIL import Image\n\
+                      a = numpy.asarray(Image.open(sys.argv[1]).convert('RGB'), dtype=float)\n\
+                      print(a.shape[1], a.shape[0], a.std(), len(numpy.unique(a.reshape(-1, 3), axis=0)))";
+        let stats = Command::new(python).args(["-c", script]).arg(png).output().unwrap();
+        let text = String::from_utf8_lossy(&stats.stdout);
+        assert!(stats.status.success(), "{text}{}", String::from_utf8_lossy(&stats.stderr));
+        let fields: Vec<f64> = text.split_whitespace().map(|v| v.parse().unwrap()).collect();
+        println!(
+            "screenshot {}: {} x {} px, pixel std {:.1} (of 255), {} distinct colours",
+            png.display(),
+            fields[0],
+            fields[1],
+            fields[2],
+            fields[3]
+        );
+        assert!(fields[3] > 256.0, "too few colours for the drawn views: {text}");
+        fields[2]
+    }
+
+    #[test]
+    fn a_live_run_saved_to_rrd_verifies_renders_and_replays_to_the_same_picture() {
+        let python = bag_venv_python();
+        if !common::isolated(
+            "with_sdk::a_live_run_saved_to_rrd_verifies_renders_and_replays_to_the_same_picture",
+        ) {
+            return;
+        }
+        let rerun = python.with_file_name("rerun");
+        let temp = tempfile::tempdir().unwrap();
+        let bags = temp.path().join("bags");
+        let live = temp.path().join("live.rrd");
+        // A wall1d cycle, then a ramp to mid-plateau (bead and string on screen), then a jump the
+        // solver rejects (an error state, drawn as a TextLog).
+        let protocol = "cycle:min:5:0.1;ramp:min:2.5:0.1;steps:40";
+        let output = cli(71)
+            .args(["run", "--settle", "0.3", "--model", "wall1d", "--protocol", protocol, "--bag-dir"])
+            .arg(&bags)
+            .arg("--rerun")
+            .arg(format!("save={}", live.display()))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "the jump to 40 is rejected:\n{stderr}");
+        assert!(stderr.contains("the solver rejected 1 of"), "{stderr}");
+        let answers = String::from_utf8_lossy(&output.stdout).lines().count() - 1;
+        let expected = format!("rerun: {answers} states (1 errors), {} profiles", answers - 1);
+        assert_eq!(drawn_line(&stderr), expected, "{stderr}");
+        verify(&rerun, &live);
+
+        let shot = temp.path().join("live.png");
+        let std = render(&python, &live, &shot);
+        assert!(std > 10.0, "the screenshot is blank (pixel std {std})");
+        // Kept for a look (and the README's picture): target/rerun_bridge_live.png.
+        let _ = std::fs::copy(&shot, repo().join("target/rerun_bridge_live.png"));
+
+        // The bag of the same run, replayed through the same bridge, draws the same.
+        let replay = temp.path().join("replay.rrd");
+        let output = cli(71)
+            .args(["play", "--fast", "--wait", "10"])
+            .arg(only_bag(&bags))
+            .arg("--rerun")
+            .arg(format!("save={}", replay.display()))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "{stderr}");
+        assert_eq!(drawn_line(&stderr), expected, "{stderr}");
+        verify(&rerun, &replay);
+        let std = render(&python, &replay, &temp.path().join("replay.png"));
+        assert!(std > 10.0, "the replay's screenshot is blank (pixel std {std})");
+    }
+
+    #[test]
+    fn connecting_to_no_viewer_warns_and_never_stalls_the_run() {
+        if !common::isolated("with_sdk::connecting_to_no_viewer_warns_and_never_stalls_the_run") {
+            return;
+        }
+        // Nothing listens in this namespace. Long enough (thousands of states, seconds of
+        // logging) to overflow the SDK's 100-message gRPC queue, which without a viewer would
+        // block logging and the recording's shutdown for ever.
+        // Output into files: the test waits without reading, and a full pipe would stall the run.
+        let temp = tempfile::tempdir().unwrap();
+        let (out, err) = (temp.path().join("stdout.csv"), temp.path().join("stderr.txt"));
+        let mut child = cli(72)
+            .args(["run", "--settle", "0.3", "--no-record", "--protocol", "cycle:min:5:0.0005"])
+            .args(["--rerun", "connect=rerun+http://127.0.0.1:9876/proxy"])
+            .stdout(File::create(&out).unwrap())
+            .stderr(File::create(&err).unwrap())
+            .spawn()
+            .unwrap();
+        let started = Instant::now();
+        // A hang guard, not a timing assertion: the run takes seconds.
+        while child.try_wait().unwrap().is_none() {
+            if started.elapsed() > Duration::from_secs(300) {
+                let _ = child.kill();
+                panic!("the run with no viewer did not finish within 300 s");
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let status = child.wait().unwrap();
+        let stderr = std::fs::read_to_string(&err).unwrap();
+        assert!(status.success(), "{stderr}");
+        println!("run with no viewer finished in {:.1} s", started.elapsed().as_secs_f64());
+        assert!(
+            stderr.contains("rerun: warning: no Rerun viewer at rerun+http://127.0.0.1:9876/proxy"),
+            "{stderr}"
+        );
+        let answers = std::fs::read_to_string(&out).unwrap().lines().count() - 1;
+        assert!(answers > 18_000, "{answers} answers");
+        assert_eq!(drawn_line(&stderr), format!("rerun: {answers} states (0 errors), {answers} profiles"));
+    }
+
+    #[test]
+    fn bad_rerun_sinks_fail_before_any_node_starts() {
+        if !common::isolated("with_sdk::bad_rerun_sinks_fail_before_any_node_starts") {
+            return;
+        }
+        let temp = tempfile::tempdir().unwrap();
+        let bags = temp.path().join("bags");
+        let output = cli(73).args(["run", "--rerun", "spawn", "--bag-dir"]).arg(&bags).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains("not a Rerun sink"), "{stderr}");
+        // An .rrd that cannot be created: exit 1 naming it, and no bag is left behind.
+        let output = cli(73)
+            .args(["run", "--rerun", "save=/proc/no/such/run.rrd", "--bag-dir"])
+            .arg(&bags)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains("rerun: cannot create /proc/no/such"), "{stderr}");
+        assert!(!bags.exists(), "a bag was created although the run never started");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
