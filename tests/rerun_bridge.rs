@@ -94,7 +94,7 @@ mod with_sdk {
     fn drawn_line(stderr: &str) -> String {
         let line = stderr.lines().find(|l| l.starts_with("rerun: ") && l.contains(" states ("));
         let line = line.unwrap_or_else(|| panic!("no bridge report in:\n{stderr}"));
-        line.split(" drawn to ").next().unwrap().to_owned()
+        line.split(" drawn").next().unwrap().to_owned()
     }
 
     /// `rerun rrd verify FILE`.

@@ -87,6 +87,13 @@ impl LoopPlot {
     }
 }
 
+/// The theory's loop at one Gamma, up to stretch `end`: (stretch, tension, amplitude).
+struct TheoryLoop {
+    gamma: f64,
+    end: f64,
+    curve: Vec<(f64, f64, f64)>,
+}
+
 /// The drawing state of one recording.
 pub struct Painter {
     rec: rerun::RecordingStream,
@@ -95,8 +102,8 @@ pub struct Painter {
     measured: Vec<(f64, f64, f64)>,
     /// Length of `measured` when the measured loops were last drawn.
     drawn: usize,
-    /// Gamma and far end of the theory loop drawn, and the loop.
-    theory: Option<(f64, f64, Vec<(f64, f64, f64)>)>,
+    /// The theory loop drawn.
+    theory: Option<TheoryLoop>,
     loops: [LoopPlot; 2],
     stretch_of_seq: HashMap<u64, f64>,
     pending: HashMap<u64, CylinderProfile>,
@@ -217,16 +224,22 @@ impl Painter {
         let observed_max = self.measured.iter().map(|m| m.0).fold(0.0, f64::max);
         let end = theory_loop_end(gamma, observed_max);
         let mut changed = false;
-        if !matches!(&self.theory, Some((g, e, _)) if *g == gamma && *e >= observed_max) {
+        if !matches!(&self.theory, Some(t) if t.gamma == gamma && t.end >= observed_max) {
             let curve = theory_loop(gamma, end, THEORY_LOOP_POINTS).unwrap_or_default();
-            self.theory = Some((gamma, end, curve));
+            self.theory = Some(TheoryLoop { gamma, end, curve });
             changed = true;
         }
-        let Some((_, end, curve)) = &self.theory else { return changed };
+        let Some(TheoryLoop { end, curve, .. }) = &self.theory else { return changed };
         for (k, plot) in self.loops.iter_mut().enumerate() {
             let y = |p: &(f64, f64, f64)| if k == 0 { p.1 } else { p.2 };
-            let inside =
-                plot.frame.is_some_and(|f| !changed && self.measured.iter().all(|p| f.contains(p.0, y(p))));
+            // Frames only grow to hold every point so far: the newest one decides.
+            let inside = plot.frame.is_some_and(|f| {
+                !changed
+                    && self
+                        .measured
+                        .last()
+                        .is_none_or(|p| !(p.0.is_finite() && y(p).is_finite()) || f.contains(p.0, y(p)))
+            });
             if inside {
                 continue;
             }
@@ -244,7 +257,7 @@ impl Painter {
         // The measured loop is redrawn whole; to keep a long run linear in its length, only when
         // it has grown by 5 % (every state for the first 20), and at the end.
         let grown = self.measured.len() - self.drawn >= (self.drawn / 20).max(1);
-        let curve = self.theory.as_ref().map(|t| t.2.clone()).unwrap_or_default();
+        let curve = self.theory.as_ref().map(|t| t.curve.clone()).unwrap_or_default();
         for (k, plot) in self.loops.iter().enumerate() {
             let Some(frame) = plot.frame else { continue };
             let y = |p: &(f64, f64, f64)| if k == 0 { p.1 } else { p.2 };
@@ -310,12 +323,12 @@ impl Painter {
         let mut lines = Vec::new();
         let mut line_colors = Vec::new();
         for sign in [1.0, -1.0] {
-            for i in 0..profile.z.len() - 1 {
+            for (i, &color) in colors.iter().enumerate().take(profile.z.len() - 1) {
                 lines.push(meridian.polyline([
                     (profile.z[i], sign * profile.radius[i]),
                     (profile.z[i + 1], sign * profile.radius[i + 1]),
                 ]));
-                line_colors.push(colors[i]);
+                line_colors.push(color);
             }
         }
         warn_log(

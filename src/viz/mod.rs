@@ -249,8 +249,12 @@ pub async fn wait_until_open(gate: Option<watch::Receiver<bool>>, timeout: std::
 /// it happened).
 #[cfg_attr(not(feature = "rerun"), allow(dead_code))]
 fn print_report(sink: &RerunSink, report: &BridgeReport) {
+    let delivery = match &report.sink_warning {
+        None => format!("drawn to {sink}"),
+        Some(_) => format!("drawn, but not delivered to {sink} (see the warning above)"),
+    };
     eprintln!(
-        "rerun: {} states ({} errors), {} profiles drawn to {sink}{}",
+        "rerun: {} states ({} errors), {} profiles {delivery}{}",
         report.states,
         report.errors,
         report.profiles,
