@@ -1,8 +1,9 @@
 //! The Rerun bridge end to end (feature `rerun`; each DDS test in a loopback-only network
 //! namespace of its own via `common::isolated`): a live run saved to an .rrd passes
 //! `rerun rrd verify` and renders headless to a non-blank picture; replaying the run's bag draws
-//! the same picture; connecting to no viewer warns and never stalls the run; bad sinks fail
-//! before any node starts. Without the feature, `--rerun` is a usage error.
+//! the same picture; streaming to a running server delivers every state; connecting to no viewer
+//! warns and never stalls the run; bad sinks fail before any node starts. Without the feature,
+//! `--rerun` is a usage error.
 //!
 //! The viewer is the `rerun` of the bag venv (`target/bag-venv`, or `$BAG_VENV`, rerun-sdk
 //! 0.36.3, built by `tools/bag-python-env.sh` when missing); the headless render needs a Vulkan
@@ -195,6 +196,79 @@ mod with_sdk {
         verify(&rerun, &replay);
         let std = render(&python, &replay, &temp.path().join("replay.png"));
         assert!(std > 10.0, "the replay's screenshot is blank (pixel std {std})");
+    }
+
+    /// Rows per entity in `rrd` (`rerun rrd print`; also reads a file streamed without footer).
+    fn rows_of(rerun: &Path, rrd: &Path, entity: &str) -> u64 {
+        let output = Command::new(rerun).args(["rrd", "print"]).arg(rrd).output().unwrap();
+        let text = String::from_utf8_lossy(&output.stdout);
+        let suffix = format!(" - {entity} - ");
+        text.lines()
+            .filter(|l| l.starts_with("Chunk(") && l.contains(&suffix))
+            .map(|l| {
+                l.split(" with ").nth(1).and_then(|r| r.split(' ').next()).unwrap().parse::<u64>().unwrap()
+            })
+            .sum()
+    }
+
+    #[test]
+    fn streaming_to_a_running_viewer_delivers_every_state() {
+        let python = bag_venv_python();
+        if !common::isolated("with_sdk::streaming_to_a_running_viewer_delivers_every_state") {
+            return;
+        }
+        use std::os::unix::process::CommandExt;
+        let rerun = python.with_file_name("rerun");
+        let temp = tempfile::tempdir().unwrap();
+        let streamed = temp.path().join("streamed.rrd");
+        // `rerun --save`: a gRPC server like the viewer's, writing what it receives to a file. Its
+        // own process group, so the stop reaches the binary behind the Python launcher.
+        let mut server = Command::new(&rerun)
+            .args(["--port", "9877", "--save"])
+            .arg(&streamed)
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .process_group(0)
+            .spawn()
+            .unwrap();
+        let started = Instant::now();
+        while std::net::TcpStream::connect(("127.0.0.1", 9877)).is_err() {
+            assert!(started.elapsed() < Duration::from_secs(60), "rerun --save did not listen within 60 s");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let output = cli(74)
+            .args([
+                "run",
+                "--settle",
+                "0.3",
+                "--no-record",
+                "--model",
+                "wall1d",
+                "--protocol",
+                "cycle:min:5:0.1",
+            ])
+            .args(["--rerun", "connect=rerun+http://127.0.0.1:9877/proxy"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        std::thread::sleep(Duration::from_secs(1));
+        unsafe { libc::kill(-(server.id() as i32), libc::SIGTERM) };
+        let _ = server.wait();
+        assert!(output.status.success(), "{stderr}");
+        assert!(!stderr.contains("warning"), "{stderr}");
+        let answers = String::from_utf8_lossy(&output.stdout).lines().count() - 1;
+        assert!(
+            stderr.contains(&format!(
+                "rerun: {answers} states (0 errors), {answers} profiles drawn to the Rerun viewer at \
+                 rerun+http://127.0.0.1:9877/proxy"
+            )),
+            "{stderr}"
+        );
+        // Every state and every shape reached the server.
+        assert_eq!(rows_of(&rerun, &streamed, "/series/tension"), answers as u64);
+        assert_eq!(rows_of(&rerun, &streamed, "/cylinder/surface"), answers as u64);
     }
 
     #[test]
