@@ -8,6 +8,7 @@
 //! timelines are integers or times).
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -97,6 +98,8 @@ struct TheoryLoop {
 /// The drawing state of one recording.
 pub struct Painter {
     rec: rerun::RecordingStream,
+    /// Tells a live sink that the next flush is the last one.
+    finishing: Arc<AtomicBool>,
     report: BridgeReport,
     /// Measured non-error states in arrival order: (stretch, tension, amplitude).
     measured: Vec<(f64, f64, f64)>,
@@ -118,10 +121,11 @@ fn warn_log(result: Result<(), rerun::RecordingStreamError>) {
 }
 
 impl Painter {
-    pub fn new(rec: rerun::RecordingStream) -> Self {
+    pub fn new(rec: rerun::RecordingStream, finishing: Arc<AtomicBool>) -> Self {
         warn_log(rec.log_static(CYLINDER, &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()));
         Self {
             rec,
+            finishing,
             report: BridgeReport::default(),
             measured: Vec::new(),
             drawn: 0,
@@ -364,6 +368,7 @@ impl Painter {
         if self.drawn < self.measured.len() {
             self.draw_final_loops();
         }
+        self.finishing.store(true, Ordering::Relaxed);
         if let Err(e) = self.rec.flush_with_timeout(FINISH_TIMEOUT) {
             eprintln!("rerun: warning: the recording was not fully flushed: {e}");
         }
@@ -387,6 +392,7 @@ fn open_recording(
     sink: &RerunSink,
     name: &str,
     warning: Arc<Mutex<Option<String>>>,
+    finishing: Arc<AtomicBool>,
 ) -> Result<rerun::RecordingStream, VizError> {
     let builder = rerun::RecordingStreamBuilder::new(APPLICATION_ID).recording_name(name);
     let rec = match sink {
@@ -398,7 +404,7 @@ fn open_recording(
             builder.save(path).map_err(|e| VizError::Sink(format!("cannot write {}: {e}", path.display())))?
         }
         RerunSink::Connect(url) => {
-            let guarded = GuardedGrpcSink::new(url, warning).map_err(VizError::Sink)?;
+            let guarded = GuardedGrpcSink::new(url, warning, finishing).map_err(VizError::Sink)?;
             let rec = builder.buffered().map_err(|e| VizError::Sink(e.to_string()))?;
             rec.set_sink(Box::new(guarded));
             rec
@@ -512,13 +518,15 @@ impl Running {
             .node_name()
             .map_err(|e| VizError::Node(e.to_string()))?;
         let warning = Arc::new(Mutex::new(None));
-        let rec = open_recording(sink, &options.recording_name, Arc::clone(&warning))?;
+        let finishing = Arc::new(AtomicBool::new(false));
+        let rec =
+            open_recording(sink, &options.recording_name, Arc::clone(&warning), Arc::clone(&finishing))?;
         let (inputs, received) = mpsc::channel::<Input>();
         let (report_tx, done) = mpsc::channel();
         std::thread::Builder::new()
             .name("rerun-draw".into())
             .spawn(move || {
-                let mut painter = Painter::new(rec);
+                let mut painter = Painter::new(rec, finishing);
                 while let Ok(input) = received.recv() {
                     painter.handle(input);
                 }

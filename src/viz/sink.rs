@@ -8,6 +8,7 @@
 //! everything with one warning. So `send` and `flush_blocking` are bounded and the recording
 //! always shuts down.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -28,22 +29,30 @@ enum Mode {
     Dropping,
 }
 
-/// See the module documentation. `warning` is shared with the bridge for its report.
+/// See the module documentation. `warning` is shared with the bridge for its report;
+/// `finishing` is set by the bridge before its last flush, the only one that waits for a viewer
+/// still connecting (the SDK also flushes when the sink is installed: that one must not wait).
 pub struct GuardedGrpcSink {
     inner: GrpcSink,
     url: String,
     mode: Mutex<Mode>,
     warning: Arc<Mutex<Option<String>>>,
+    finishing: Arc<AtomicBool>,
 }
 
 impl GuardedGrpcSink {
-    pub fn new(url: &str, warning: Arc<Mutex<Option<String>>>) -> Result<Self, String> {
+    pub fn new(
+        url: &str,
+        warning: Arc<Mutex<Option<String>>>,
+        finishing: Arc<AtomicBool>,
+    ) -> Result<Self, String> {
         let uri = url.parse().map_err(|e| format!("'{url}' is not a Rerun viewer address: {e}"))?;
         Ok(Self {
             inner: GrpcSink::new(uri),
             url: url.to_owned(),
             mode: Mutex::new(Mode::Waiting { since: Instant::now(), held: Vec::new() }),
             warning,
+            finishing,
         })
     }
 
@@ -117,6 +126,8 @@ impl LogSink for GuardedGrpcSink {
                         return self.inner.flush_blocking(timeout.saturating_sub(start.elapsed()));
                     }
                     Mode::Dropping => return Ok(()),
+                    // Held until the viewer connects (or the grace ends); only the last flush waits.
+                    Mode::Waiting { .. } if !self.finishing.load(Ordering::Relaxed) => return Ok(()),
                     Mode::Waiting { .. } => {}
                 }
             }
