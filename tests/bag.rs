@@ -75,6 +75,11 @@ fn a_bag_reads_back_exactly() {
     let yaml = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
     assert!(yaml.contains("version: 9") && yaml.contains("message_count: 1500"), "{yaml}");
     assert!(yaml.contains("name: /rig/state") && yaml.contains("type: stretch_rig/msg/RigState"));
+    // REP-2011 type hashes (src/ros/type_hash.rs; checked against the ROS 2 build in ros_interop.rs).
+    let hashes: Vec<&str> =
+        yaml.lines().filter_map(|l| l.trim().strip_prefix("type_description_hash: ")).collect();
+    assert_eq!(hashes.len(), 3, "{yaml}");
+    assert!(hashes.iter().all(|h| h.starts_with("RIHS01_") && h.len() == 71), "{hashes:?}");
     let contents = read_bag(&dir).unwrap();
     let info = &contents.info;
     assert_eq!(info.profile.as_deref(), Some("ros2"));
@@ -85,6 +90,8 @@ fn a_bag_reads_back_exactly() {
             (t.count, t.schema_encoding.as_str(), t.message_encoding.as_str()),
             (500, "ros2msg", "cdr")
         );
+        let hash = t.type_hash.as_deref().expect("topic_type_hash in the channel metadata");
+        assert!(hashes.contains(&hash), "{hash} not in metadata.yaml");
     }
     assert!((info.duration_s() - 0.499000002).abs() < 1e-9, "{}", info.duration_s());
     assert!(info.chunks >= 1);

@@ -265,3 +265,54 @@ enum Erased {
     S(RigState),
     P(CylinderProfile),
 }
+
+/// The `RIHS01` type hashes the bags record are the ones the ROS 2 build computes: compared with
+/// the `type_hashes` of the `.json` type descriptions that the Kilted `std_msgs` wheel ships and
+/// that the cmake build of `msg/` writes.
+#[test]
+fn type_hashes_match_the_installed_type_descriptions() {
+    use stretch_rig::ros::msgs::RosMessage;
+    use stretch_rig::ros::type_hash::rihs01;
+    let venv = common::ros_venv_setup().parent().unwrap().to_owned();
+    let cases = [
+        (RigState::type_name(), RigState::schema(), "install/share/stretch_rig/msg/RigState.json"),
+        (
+            StretchCommand::type_name(),
+            StretchCommand::schema(),
+            "install/share/stretch_rig/msg/StretchCommand.json",
+        ),
+        (
+            CylinderProfile::type_name(),
+            CylinderProfile::schema(),
+            "install/share/stretch_rig/msg/CylinderProfile.json",
+        ),
+        (Float64::type_name(), Float64::schema(), "share/std_msgs/msg/Float64.json"),
+    ];
+    for (type_name, schema, json) in cases {
+        let path = venv.join(json);
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let installed: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let hashes = installed["type_hashes"].as_array().expect("type_hashes");
+        let expected = hashes
+            .iter()
+            .find(|h| h["type_name"] == type_name.as_str())
+            .and_then(|h| h["hash_string"].as_str())
+            .unwrap_or_else(|| panic!("{type_name} not in {}", path.display()));
+        let ours = rihs01(&type_name, &schema).unwrap();
+        println!("{type_name}: {ours}");
+        assert_eq!(ours, expected, "{type_name}");
+        // Every referenced type's hash too (std_msgs/Header, builtin_interfaces/Time).
+        for reference in hashes.iter().skip(1) {
+            let name = reference["type_name"].as_str().unwrap();
+            let short = name.replace("/msg/", "/");
+            // The schema from the dependency's own definition on: its text, then its dependencies.
+            let dependency_schema = schema.split(&format!("MSG: {short}\n")).nth(1).expect("in the schema");
+            let ours = rihs01(name, dependency_schema).unwrap();
+            assert_eq!(
+                ours,
+                reference["hash_string"].as_str().unwrap(),
+                "{name} (referenced by {type_name})"
+            );
+        }
+    }
+}

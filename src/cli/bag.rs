@@ -130,6 +130,9 @@ fn print_info(info: &BagInfo) -> std::io::Result<()> {
             "  {:<28} {:<34} {:>8} msgs  ({}, {})",
             t.topic, t.type_name, t.count, t.message_encoding, t.schema_encoding
         )?;
+        if let Some(hash) = &t.type_hash {
+            writeln!(out, "  {:<28} type hash {hash}", "")?;
+        }
     }
     if let Some(config) = &info.run_config {
         writeln!(out, "run config: {config}")?;

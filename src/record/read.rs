@@ -17,6 +17,8 @@ pub struct TopicSummary {
     pub type_name: String,
     pub schema_encoding: String,
     pub message_encoding: String,
+    /// The `topic_type_hash` channel metadata (REP-2011 `RIHS01_...`), if the writer recorded it.
+    pub type_hash: Option<String>,
     pub count: u64,
 }
 
@@ -131,6 +133,7 @@ pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<String>),
                         .map(|s| s.encoding.clone())
                         .unwrap_or_default(),
                     message_encoding: m.channel.message_encoding.clone(),
+                    type_hash: m.channel.metadata.get("topic_type_hash").cloned(),
                     count: 0,
                 });
                 entry.count += 1;
@@ -181,6 +184,7 @@ pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<String>),
                             .map(|s| s.encoding.clone())
                             .unwrap_or_default(),
                         message_encoding: channel.message_encoding.clone(),
+                        type_hash: channel.metadata.get("topic_type_hash").cloned(),
                         count: 0,
                     });
                 }

@@ -11,6 +11,8 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, Compression, WriteOptions};
 
+use crate::ros::type_hash::rihs01;
+
 use super::{BagError, CHUNK_SIZE, FLUSH_INTERVAL, MIN_FREE_BYTES, RUN_CONFIG_NAME, utc_stamp};
 
 /// The offered QoS of a topic, as rosbag2 records it (reliable or best effort, volatile or
@@ -75,6 +77,8 @@ pub struct BagOptions {
 struct TopicState {
     channel: u16,
     topic: BagTopic,
+    /// REP-2011 hash of the topic's type (`RIHS01_...`).
+    type_hash: String,
     count: u64,
 }
 
@@ -197,9 +201,14 @@ impl BagWriter {
             let schema = mcap
                 .add_schema(&topic.type_name, "ros2msg", topic.schema.as_bytes())
                 .map_err(|e| fail(&e))?;
-            let metadata = BTreeMap::from([("offered_qos_profiles".to_owned(), topic.qos.yaml(""))]);
+            let type_hash = rihs01(&topic.type_name, &topic.schema).map_err(|e| fail(&e))?;
+            // The channel metadata rosbag2's MCAP storage plugin writes (Jazzy and later).
+            let metadata = BTreeMap::from([
+                ("offered_qos_profiles".to_owned(), topic.qos.yaml("")),
+                ("topic_type_hash".to_owned(), type_hash.clone()),
+            ]);
             let channel = mcap.add_channel(schema, &topic.topic, "cdr", &metadata).map_err(|e| fail(&e))?;
-            states.push(TopicState { channel, topic: topic.clone(), count: 0 });
+            states.push(TopicState { channel, topic: topic.clone(), type_hash, count: 0 });
         }
         if let Some(config) = &options.run_config {
             let mut metadata = BTreeMap::from([("run_config_json".to_owned(), config.clone())]);
@@ -336,7 +345,7 @@ impl BagWriter {
                 yaml_str(&t.topic.type_name),
             ));
             y.push_str(&t.topic.qos.yaml("          "));
-            y.push_str("        type_description_hash: \"\"\n");
+            y.push_str(&format!("        type_description_hash: {}\n", yaml_str(&t.type_hash)));
             y.push_str(&format!("      message_count: {}\n", t.count));
         }
         y.push_str("  compression_format: \"\"\n  compression_mode: \"\"\n");

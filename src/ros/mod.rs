@@ -17,6 +17,7 @@ pub mod msgs;
 pub mod protocol;
 pub mod rig;
 pub mod solver;
+pub mod type_hash;
 
 use std::fmt::Debug;
 use std::time::Duration;
