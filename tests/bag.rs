@@ -172,3 +172,116 @@ fn an_unwritable_folder_fails_at_start_and_leaves_nothing() {
     }
     assert_eq!(std::fs::read_dir(&readonly).unwrap().count(), usize::from(is_root));
 }
+
+/// Runs the calling test again, alone, in a private mount namespace (`unshare -m` as root,
+/// `unshare -rm` otherwise) where it may mount small tmpfs file systems; returns true in that
+/// child. Returns false (after checking the child) in the parent, and skips with a message where
+/// the machine allows no mount namespace.
+fn in_private_mount_namespace(test_name: &str) -> bool {
+    const CHILD: &str = "STRETCH_RIG_TEST_MOUNT_NS_CHILD";
+    if std::env::var_os(CHILD).is_some() {
+        return true;
+    }
+    let is_root = unsafe { libc::geteuid() } == 0;
+    let flags = if is_root { "-m" } else { "-rm" };
+    let probe = std::process::Command::new("unshare").args([flags, "true"]).status();
+    if !probe.is_ok_and(|s| s.success()) {
+        println!("SKIPPED {test_name}: `unshare {flags}` is not permitted here (no mount namespace)");
+        return false;
+    }
+    let output = std::process::Command::new("unshare")
+        .arg(flags)
+        .arg(std::env::current_exe().unwrap())
+        .args(["--exact", test_name, "--nocapture", "--test-threads=1"])
+        .env(CHILD, "1")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    print!("{stdout}");
+    assert!(
+        output.status.success() && stdout.contains("1 passed"),
+        "{test_name} in a mount namespace failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    false
+}
+
+fn mount_tmpfs(dir: &Path, megabytes: u32) {
+    std::fs::create_dir_all(dir).unwrap();
+    let status = std::process::Command::new("mount")
+        .args(["-t", "tmpfs", "-o", &format!("size={megabytes}m"), "tmpfs"])
+        .arg(dir)
+        .status()
+        .unwrap();
+    assert!(status.success(), "mount tmpfs on {}", dir.display());
+}
+
+/// A full disk: refused at start with the free space named (nothing left behind); and when the
+/// disk fills up mid-run anyway (another process took the space), the writer returns a clear
+/// error instead of panicking and every chunk completed before stays readable.
+#[test]
+fn a_full_disk_is_refused_at_start_and_a_disk_filling_mid_run_keeps_what_was_written() {
+    if !in_private_mount_namespace(
+        "a_full_disk_is_refused_at_start_and_a_disk_filling_mid_run_keeps_what_was_written",
+    ) {
+        return;
+    }
+    let temp = tempfile::tempdir().unwrap();
+    let small = temp.path().join("small");
+    mount_tmpfs(&small, 8);
+    let options = BagOptions { parent: small.join("bags"), scene: "unit".into(), run_config: None };
+    let error = BagWriter::create(&options, &topics()).err().expect("8 MiB free must be refused");
+    println!("8 MiB tmpfs: {error}");
+    assert!(error.to_string().contains("MiB free"), "{error}");
+    assert!(!small.join("bags").exists(), "nothing may be left behind");
+
+    let filling = temp.path().join("filling");
+    mount_tmpfs(&filling, 24);
+    let options = BagOptions { parent: filling.join("bags"), ..options };
+    let mut bag = BagWriter::create(&options, &topics()).expect("24 MiB free is enough to start");
+    let dir = bag.dir().to_owned();
+    let t0 = 1_700_000_000_000_000_000u64;
+    let mut written = 0u64;
+    for seq in 0..200 {
+        let t = t0 + seq * 1_000_000;
+        bag.write(1, t, t, &to_cdr(&state(seq)).unwrap()).unwrap();
+        written += 1;
+    }
+    bag.flush().unwrap();
+    // Another process fills the file system.
+    let filler = filling.join("filler");
+    {
+        use std::io::Write;
+        let mut file = std::fs::File::create(&filler).unwrap();
+        let block = vec![0u8; 1 << 20];
+        while file.write_all(&block).is_ok() {}
+    }
+    let mut failure = None;
+    for seq in 200..200_000 {
+        let t = t0 + seq * 1_000_000;
+        let result = bag.write(1, t, t, &to_cdr(&state(seq)).unwrap()).and_then(|_| bag.flush());
+        if let Err(e) = result {
+            failure = Some(e);
+            break;
+        }
+        written += 1;
+    }
+    let failure = failure.expect("writing to a full disk must fail");
+    println!("disk full mid-run after {written} messages: {failure}");
+    assert!(matches!(failure, BagError::Write { .. }), "{failure:?}");
+    assert!(failure.to_string().to_lowercase().contains("no space"), "{failure}");
+    drop(bag);
+    std::fs::remove_file(&filler).unwrap();
+    // Everything flushed before the disk filled up is readable (the file has no footer).
+    let (contents, problem) = read_bag_recovering(&dir).expect("the bag is unreadable after a full disk");
+    let recovered = contents.messages.len();
+    println!("recovered {recovered} of {written} messages written before the failure ({problem:?})");
+    for (seq, m) in contents.messages.iter().enumerate() {
+        let decoded: RigState = from_cdr(&m.data).unwrap();
+        assert!(
+            decoded.seq == seq as u64 && decoded.tension == 0.5 + seq as f64,
+            "not an exact prefix at {seq}"
+        );
+    }
+    assert!(recovered >= 200, "the 200 messages flushed before the disk filled up are lost");
+}
