@@ -7,7 +7,15 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
-    let args = cli::Args::parse();
+    // `--ros-args -r __ns:=... -r __node:=...`, as ROS 2 launch tools pass them.
+    let argv = match cli::ros_args::expand(std::env::args_os().collect()) {
+        Ok(argv) => argv,
+        Err(message) => {
+            eprintln!("stretch-rig: error: {message}");
+            return ExitCode::from(2);
+        }
+    };
+    let args = cli::Args::parse_from(argv);
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {

@@ -152,8 +152,17 @@ fn cli_solver_and_rig_as_separate_processes() {
     if !common::isolated("cli_solver_and_rig_as_separate_processes") {
         return;
     }
-    let solver = cli(25).args(["solver", "--gamma", "8"]).stderr(Stdio::piped()).spawn().unwrap();
-    let output = cli(25).args(["rig", "--protocol", "steps:1,1.2", "--protocol", "hold:1"]).output().unwrap();
+    // The solver is put into /lab the ROS 2 way (`--ros-args -r __ns:=`), the rig by its option:
+    // they meet only if the remapping took effect.
+    let solver = cli(25)
+        .args(["solver", "--gamma", "8", "--ros-args", "-r", "__ns:=/lab", "-r", "__node:=solver8"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let output = cli(25)
+        .args(["rig", "--namespace", "/lab", "--protocol", "steps:1,1.2", "--protocol", "hold:1"])
+        .output()
+        .unwrap();
     // SIGTERM: the solver shuts down cleanly and says what it did.
     unsafe_sigterm(solver.id());
     let solver_out = solver.wait_with_output().unwrap();

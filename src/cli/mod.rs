@@ -3,6 +3,7 @@
 mod bag;
 mod bench;
 mod ros;
+pub mod ros_args;
 mod theory;
 mod wall;
 
