@@ -18,4 +18,6 @@
 pub mod physics;
 pub mod plot;
 pub mod record;
+pub mod report;
 pub mod ros;
+pub mod scene;

@@ -2,6 +2,7 @@
 
 mod bag;
 mod bench;
+mod report;
 mod ros;
 mod theory;
 mod wall;
@@ -43,12 +44,17 @@ pub enum Command {
     Solver(ros::SolverCommandArgs),
     /// The ROS 2 rig node: runs a stretch protocol against a solver, prints the answers as CSV.
     Rig(ros::RigCommandArgs),
-    /// Both nodes in this process (one DDS participant each): Gamma = 10, theory, a cycle from
-    /// lambda_min to 5 and back by default; prints the answers as CSV.
-    /// Records every rig topic into `bags/<scene>-<UTC time>/` unless --no-record.
-    Run(ros::RunArgs),
-    /// The solver and the rig as two child processes, stopped cleanly on Ctrl-C / SIGTERM.
-    Launch(ros::SceneArgs),
+    /// Run a scene (TOML; default: the embedded Gamma = 10 FEM hysteresis cycle): the solver,
+    /// the rig and, when the scene records, the recorder in this process (one DDS participant
+    /// each); prints the answers as CSV. `--dry-run` prints what it would start. Flags override
+    /// the scene.
+    Run(ros::SceneRunArgs),
+    /// Run a scene with the solver and the rig as child processes (the recorder, if any, in
+    /// this one), stopped cleanly on Ctrl-C / SIGTERM.
+    Launch(ros::SceneRunArgs),
+    /// Figures (PNG) and a markdown table of a run's errors against the theory, from a scene
+    /// (its models run in this process, without ROS) or from a recorded bag.
+    Report(report::ReportArgs),
     /// The recorder node alone (like `ros2 bag record`): the rig topics into a bag, until Ctrl-C.
     Record(ros::RecordCommandArgs),
     /// Republish a bag onto the ROS 2 graph (recorded timing, --rate R, or --fast).
@@ -128,6 +134,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Command::Run(args) => ros::run_scene_command(&args),
         Command::Launch(args) => ros::run_launch_command(&args),
         Command::Record(args) => ros::run_record_command(&args),
+        Command::Report(args) => report::run(&args),
         Command::Bag { action } => bag::run(&action),
         Command::Play(args) => bag::play(&args),
     }

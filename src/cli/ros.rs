@@ -7,10 +7,12 @@ use std::time::Duration;
 
 use tokio::sync::watch;
 
-use stretch_rig::physics::model::{RigModel, TheoryModel};
+use stretch_rig::physics::fem::FemConfig;
+use stretch_rig::physics::model::TheoryModel;
 use stretch_rig::record::recorder::{
     DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder,
 };
+use stretch_rig::record::write::check_writable;
 use stretch_rig::record::{BagOptions, BagWriter};
 use stretch_rig::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
 use stretch_rig::ros::rig::{Answer, RigOptions, run_rig, run_rig_gated};
@@ -18,6 +20,10 @@ use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, SolverCore, SolverReport,
 use stretch_rig::ros::{
     DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, ParticipantOptions, RosError,
     make_context, runtime, termination_signal,
+};
+use stretch_rig::scene::{
+    DEFAULT_FEM_AXIAL, DEFAULT_FEM_RADIAL, DEFAULT_LENGTH, ModelSpec, Overrides, SCENE_ATTACHMENT,
+    SCENE_METADATA, Scene,
 };
 
 use super::{CliError, parse_gamma};
@@ -27,16 +33,23 @@ use super::{CliError, parse_gamma};
 pub enum ModelKind {
     /// The closed-form phase-separation theory with its hysteresis predictor.
     Theory,
-    /// The 1-D wall model on a cylinder of reference length 40 a (the paper's shortest FEM
-    /// cylinder): finite walls, the early drop before lambda2, a profile per step.
+    /// The 1-D wall model on a cylinder of reference length --length (default 40 a, the paper's
+    /// shortest FEM cylinder): finite walls, the early drop before lambda2, a profile per step.
     Wall1d,
-    /// The axisymmetric incompressible neo-Hookean FEM on the same 40 a cylinder (Q2/P1-disc,
-    /// 2 x 40 elements): the full model, ~0.1-0.2 s per phase-separated command.
+    /// The axisymmetric incompressible neo-Hookean FEM on the same cylinder (Q2/P1-disc,
+    /// default 2 x 40 elements): the full model, ~0.1-0.2 s per phase-separated command.
     Fem,
 }
 
-/// Reference length of the `wall1d` and `fem` fidelities' cylinder, in `a`.
-const WALL1D_LENGTH: f64 = 40.0;
+impl ModelKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Theory => "theory",
+            Self::Wall1d => "wall1d",
+            Self::Fem => "fem",
+        }
+    }
+}
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct GraphArgs {
@@ -62,6 +75,35 @@ pub struct SolverArgs {
     /// Node name of the solver.
     #[arg(long, value_name = "NAME", default_value = DEFAULT_SOLVER_NODE)]
     pub solver_name: String,
+    /// Reference length L/a of the wall1d and fem cylinders.
+    #[arg(long, value_name = "L", default_value_t = DEFAULT_LENGTH)]
+    pub length: f64,
+    /// FEM elements across the radius.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_FEM_RADIAL)]
+    pub radial: usize,
+    /// FEM elements along L/2.
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_FEM_AXIAL)]
+    pub axial: usize,
+    /// FEM axial grading (ratio of consecutive element lengths from the bead centre out).
+    #[arg(long, value_name = "G", default_value_t = 1.0)]
+    pub grading: f64,
+    /// Publish no /rig/profile (and create no profile publisher).
+    #[arg(long)]
+    pub no_profile: bool,
+}
+
+impl SolverArgs {
+    fn model_spec(&self) -> ModelSpec {
+        match self.model {
+            ModelKind::Theory => ModelSpec::Theory,
+            ModelKind::Wall1d => ModelSpec::Wall1d { length: self.length },
+            ModelKind::Fem => {
+                let mut config = FemConfig::new(self.gamma, self.length, self.radial, self.axial);
+                config.axial_grading = self.grading;
+                ModelSpec::Fem { config, tolerance: None }
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -83,6 +125,12 @@ pub struct RigArgs {
     /// Seconds to wait after discovery before the first command.
     #[arg(long, value_name = "S", default_value_t = 1.0)]
     pub settle: f64,
+    /// Also write the CSV rows into FILE.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<std::path::PathBuf>,
+    /// Wait until a recorder too subscribes to the commands (`launch` records in the launcher).
+    #[arg(long, hide = true)]
+    pub wait_for_recorder: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -104,36 +152,151 @@ pub struct RigCommandArgs {
     pub gamma: f64,
 }
 
+/// `stretch-rig run | launch [SCENE]`: a scene, with the old flags as overrides.
 #[derive(Debug, clap::Args)]
-pub struct SceneArgs {
+pub struct SceneRunArgs {
+    /// Scene file (TOML, see launch_scripts/); default: the embedded default scene, the
+    /// Gamma = 10 hysteresis cycle with the FEM, recorded, with its report.
+    #[arg(value_name = "SCENE")]
+    pub scene_file: Option<std::path::PathBuf>,
+    /// Print the node graph, topics, model and outputs the scene would start; start nothing.
+    #[arg(long)]
+    pub dry_run: bool,
     #[command(flatten)]
-    pub graph: GraphArgs,
-    #[command(flatten)]
-    pub solver: SolverArgs,
-    #[command(flatten)]
-    pub rig: RigArgs,
+    pub overrides: OverrideArgs,
 }
 
-/// Recording options of `stretch-rig run`.
+/// Command-line values that replace the scene's.
 #[derive(Debug, Clone, clap::Args)]
-pub struct RecordArgs {
-    /// Do not record the run (by default every run leaves a bag).
+pub struct OverrideArgs {
+    /// Elastocapillary number Gamma = gamma/(mu a) (replaces [cylinder]).
+    #[arg(long, short = 'g', value_name = "G", value_parser = parse_gamma, allow_negative_numbers = true)]
+    pub gamma: Option<f64>,
+    /// Fidelity of the solver (replaces [model] kind; the scene's mesh options are dropped).
+    #[arg(long, value_enum)]
+    pub model: Option<ModelKind>,
+    /// Largest stretch change of one command, as a factor either way.
+    #[arg(long, value_name = "RATIO")]
+    pub max_jump_ratio: Option<f64>,
+    /// Stretch protocol (replaces [protocol]): `;`-joined `ramp:FROM:TO:STEP`,
+    /// `cycle:FROM:TO:STEP`, `steps:L1,L2,...`, `hold:N`; repeat to append.
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
+    pub protocol: Vec<String>,
+    /// Namespace of the nodes.
+    #[arg(long, value_name = "NS")]
+    pub namespace: Option<String>,
+    /// Use 127.0.0.1 only (as ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST does).
+    #[arg(long)]
+    pub localhost_only: bool,
+    #[arg(long, value_name = "NAME")]
+    pub rig_name: Option<String>,
+    #[arg(long, value_name = "NAME")]
+    pub solver_name: Option<String>,
+    /// Seconds to wait for the solver to be discovered.
+    #[arg(long, value_name = "S")]
+    pub discovery_timeout: Option<f64>,
+    /// Seconds to wait for each answer.
+    #[arg(long, value_name = "S")]
+    pub answer_timeout: Option<f64>,
+    /// Seconds to wait after discovery before the first command.
+    #[arg(long, value_name = "S")]
+    pub settle: Option<f64>,
+    /// Do not record (replaces [outputs] record).
     #[arg(long)]
     pub no_record: bool,
-    /// Folder the bag folder `<scene>-<UTC time>/` goes into (created if missing).
-    #[arg(long, value_name = "DIR", default_value = "bags")]
-    pub bag_dir: std::path::PathBuf,
-    /// Scene name: the bag is `<DIR>/<scene>-<UTC time>/<scene>_0.mcap`.
-    #[arg(long, value_name = "NAME", default_value = "run")]
-    pub scene: String,
+    /// Folder the bag folder `<scene>-<UTC time>/` goes into.
+    #[arg(long, value_name = "DIR")]
+    pub bag_dir: Option<std::path::PathBuf>,
+    /// Scene name (the bag is `<DIR>/<NAME>-<UTC time>/<NAME>_0.mcap`).
+    #[arg(long = "scene", value_name = "NAME")]
+    pub scene_name: Option<String>,
 }
 
-#[derive(Debug, clap::Args)]
-pub struct RunArgs {
-    #[command(flatten)]
-    pub scene: SceneArgs,
-    #[command(flatten)]
-    pub record: RecordArgs,
+impl OverrideArgs {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            gamma: self.gamma,
+            model: self.model.map(|m| m.name().to_owned()),
+            max_jump_ratio: self.max_jump_ratio,
+            protocol: self.protocol.clone(),
+            namespace: self.namespace.clone(),
+            localhost_only: self.localhost_only,
+            rig_name: self.rig_name.clone(),
+            solver_name: self.solver_name.clone(),
+            settle_s: self.settle,
+            discovery_timeout_s: self.discovery_timeout,
+            answer_timeout_s: self.answer_timeout,
+            no_record: self.no_record,
+            bag_dir: self.bag_dir.clone(),
+            name: self.scene_name.clone(),
+        }
+    }
+}
+
+/// The scene of `run` / `launch` / `report`, validated: a bad one is a usage error (exit 2)
+/// before anything starts or is written.
+pub fn load_scene(file: Option<&std::path::Path>, overrides: &Overrides) -> Result<Scene, CliError> {
+    let scene = match file {
+        Some(path) => Scene::load(path, overrides),
+        None => Scene::default_scene(overrides),
+    }
+    .map_err(|e| CliError::Usage(e.to_string()))?;
+    if scene.outputs.rerun.is_on() {
+        // Built with the feature (else the scene failed to load): the bridge is wired in by
+        // the Rerun branch.
+        return Err(CliError::Usage(format!(
+            "scene {}: [outputs] rerun = {}: the Rerun bridge is not wired into run/launch in this build yet",
+            scene.origin,
+            scene.outputs.rerun.describe()
+        )));
+    }
+    Ok(scene)
+}
+
+/// The DDS participant options of a scene: its domain (else `ROS_DOMAIN_ID`) and range.
+fn scene_participant(scene: &Scene) -> Result<ParticipantOptions, CliError> {
+    let mut options = ParticipantOptions::from_env(scene.ros.localhost_only)?;
+    if let Some(domain) = scene.ros.domain_id {
+        options.domain_id = domain;
+    }
+    Ok(options)
+}
+
+/// The bag of a scene, with the scene text and the resolved configuration attached. The folder
+/// was checked before (so a failure here is exit 1, and leaves nothing behind).
+fn create_scene_bag(scene: &Scene, recorder: &NodeIdentity) -> Result<BagWriter, CliError> {
+    let topics: Vec<_> = rig_topics(recorder)
+        .into_iter()
+        .filter(|t| scene.outputs.topics.iter().any(|name| recorder.topic_path(name) == t.topic))
+        .collect();
+    let options = BagOptions {
+        parent: scene.outputs.bag_dir.clone(),
+        scene: scene.name.clone(),
+        run_config: Some(scene.config_json()),
+    };
+    let mut bag = BagWriter::create(&options, &topics).map_err(bag_error)?;
+    if let Err(e) = bag.attach(
+        SCENE_ATTACHMENT,
+        "application/toml",
+        scene.text.as_bytes(),
+        Some((SCENE_METADATA, scene.metadata())),
+    ) {
+        let dir = bag.dir().to_owned();
+        drop(bag);
+        let _ = std::fs::remove_dir_all(dir);
+        return Err(bag_error(e));
+    }
+    Ok(bag)
+}
+
+/// Writes the scene's report (if it asks for one) from a run's answers.
+fn write_scene_report(scene: &Scene, record: stretch_rig::report::RunRecord) -> Result<(), CliError> {
+    let Some(dir) = &scene.outputs.report else { return Ok(()) };
+    let written = stretch_rig::report::write(&record, dir).map_err(|e| CliError::Bag(e.to_string()))?;
+    for path in written {
+        eprintln!("report: {}", path.display());
+    }
+    Ok(())
 }
 
 /// `stretch-rig record`: the recorder node alone, until Ctrl-C / SIGTERM.
@@ -147,30 +310,6 @@ pub struct RecordCommandArgs {
     /// Scene name: the bag is `<DIR>/<scene>-<UTC time>/<scene>_0.mcap`.
     #[arg(long, value_name = "NAME", default_value = "record")]
     pub scene: String,
-}
-
-/// The run configuration stored in the bag (a bag alone says how to reproduce its run).
-fn run_config(args: &SceneArgs, stretches: &[f64]) -> String {
-    let model = clap::ValueEnum::to_possible_value(&args.solver.model).map(|v| v.get_name().to_owned());
-    serde_json::json!({
-        "stretch_rig_version": env!("CARGO_PKG_VERSION"),
-        "command": "run",
-        "namespace": args.graph.namespace,
-        "solver": {
-            "gamma": args.solver.gamma,
-            "model": model,
-            "max_jump_ratio": args.solver.max_jump_ratio,
-            "name": args.solver.solver_name,
-        },
-        "rig": {
-            "protocol": if args.rig.protocol.is_empty() { DEFAULT_PROTOCOL.to_owned() } else { args.rig.protocol.join(";") },
-            "commands": stretches.len(),
-            "name": args.rig.rig_name,
-            "settle_s": args.rig.settle,
-            "answer_timeout_s": args.rig.answer_timeout,
-        },
-    })
-    .to_string()
 }
 
 fn bag_error(error: stretch_rig::record::BagError) -> CliError {
@@ -219,33 +358,9 @@ fn seconds(name: &str, value: f64) -> Result<Duration, CliError> {
     })
 }
 
-pub fn build_model(kind: ModelKind, gamma: f64) -> Result<Box<dyn RigModel>, CliError> {
-    match kind {
-        ModelKind::Theory => {
-            Ok(Box::new(TheoryModel::new(gamma).map_err(|e| CliError::Usage(e.to_string()))?))
-        }
-        ModelKind::Wall1d => Ok(Box::new(
-            stretch_rig::physics::wall1d::Wall1dModel::new(
-                gamma,
-                WALL1D_LENGTH,
-                stretch_rig::physics::theory::GradientCoefficient::NeoHookean,
-            )
-            .map_err(|e| CliError::Usage(e.to_string()))?,
-        )),
-        ModelKind::Fem => Ok(Box::new(
-            stretch_rig::physics::fem::rig::FemModel::new(stretch_rig::physics::fem::FemConfig::new(
-                gamma,
-                WALL1D_LENGTH,
-                2,
-                40,
-            ))
-            .map_err(|e| CliError::Usage(e.to_string()))?,
-        )),
-    }
-}
-
 fn solver_core(args: &SolverArgs) -> Result<SolverCore, CliError> {
-    Ok(SolverCore::new(build_model(args.model, args.gamma)?, args.max_jump_ratio)?)
+    let model = args.model_spec().build(args.gamma).map_err(CliError::Usage)?;
+    Ok(SolverCore::new(model, args.max_jump_ratio)?.with_profile(!args.no_profile))
 }
 
 fn rig_plan(args: &RigArgs, gamma: f64) -> Result<(Vec<f64>, RigOptions), CliError> {
@@ -299,41 +414,58 @@ pub fn run_rig_command(args: &RigCommandArgs) -> Result<(), CliError> {
     let identity = NodeIdentity::new(&args.graph.namespace, &args.rig.rig_name);
     identity.node_name()?;
     let (stretches, options) = rig_plan(&args.rig, args.gamma)?;
+    let mut out = CsvOut::new(args.rig.csv.as_deref())?;
     let rt = runtime()?;
-    let mut out = CsvOut::new();
     let answers = rt.block_on(async {
         let context = make_context(participant)?;
+        // Under `launch` with recording, the launcher's recorder is the second subscriber to
+        // wait for (an open gate makes the rig wait for both).
+        let gate = args.rig.wait_for_recorder.then(|| watch::channel(true).1);
         let answers =
-            run_rig(&context, &identity, &stretches, &options, shutdown_on_signal(), |a| out.row(a)).await;
+            run_rig_gated(&context, &identity, &stretches, &options, shutdown_on_signal(), gate, |a| {
+                out.row(a)
+            })
+            .await;
         drop(context);
         answers
     })?;
     summarize(&answers, None)
 }
 
-pub fn run_scene_command(run: &RunArgs) -> Result<(), CliError> {
-    let args = &run.scene;
-    let participant = ParticipantOptions::from_env(args.graph.localhost_only)?;
-    let rig_identity = NodeIdentity::new(&args.graph.namespace, &args.rig.rig_name);
-    let solver_identity = NodeIdentity::new(&args.graph.namespace, &args.solver.solver_name);
-    let recorder_identity = NodeIdentity::new(&args.graph.namespace, DEFAULT_RECORDER_NODE);
+pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
+    let scene = load_scene(args.scene_file.as_deref(), &args.overrides.overrides())?;
+    if args.dry_run {
+        print!("{}", scene.describe(false));
+        return Ok(());
+    }
+    for note in &scene.notes {
+        eprintln!("scene: {note}");
+    }
+    let participant = scene_participant(&scene)?;
+    let rig_identity = NodeIdentity::new(&scene.ros.namespace, &scene.ros.rig_name);
+    let solver_identity = NodeIdentity::new(&scene.ros.namespace, &scene.ros.solver_name);
+    let recorder_identity = NodeIdentity::new(&scene.ros.namespace, DEFAULT_RECORDER_NODE);
     rig_identity.node_name()?;
     solver_identity.node_name()?;
-    let core = solver_core(&args.solver)?;
-    let (stretches, options) = rig_plan(&args.rig, args.solver.gamma)?;
-    // The bag folder is checked (and the bag created) before any node starts.
-    let bag = if run.record.no_record {
-        None
-    } else {
-        let bag_options = BagOptions {
-            parent: run.record.bag_dir.clone(),
-            scene: run.record.scene.clone(),
-            run_config: Some(run_config(args, &stretches)),
-        };
-        Some(BagWriter::create(&bag_options, &rig_topics(&recorder_identity)).map_err(bag_error)?)
+    let options = RigOptions {
+        discovery_timeout: seconds("discovery-timeout", scene.ros.discovery_timeout_s)?,
+        answer_timeout: seconds("answer-timeout", scene.ros.answer_timeout_s)?,
+        settle: seconds("settle", scene.ros.settle_s)?,
+        window: 1,
     };
+    let stretches = scene.stretches.clone();
+    // The bag folder is checked before the model is built, and the bag created before any node
+    // starts.
+    if scene.outputs.record {
+        check_writable(&scene.outputs.bag_dir).map_err(bag_error)?;
+    }
+    let model = scene.model.build(scene.gamma).map_err(CliError::Usage)?;
+    let core = SolverCore::new(model, scene.max_jump_ratio)?.with_profile(scene.outputs.profile);
+    let bag = if scene.outputs.record { Some(create_scene_bag(&scene, &recorder_identity)?) } else { None };
+    let bag_dir = bag.as_ref().map(|b| b.dir().to_owned());
+    let mut out = CsvOut::new(scene.outputs.csv.as_deref())?;
+    let started = std::time::Instant::now();
     let rt = runtime()?;
-    let mut out = CsvOut::new();
     let (answers, report, recorded) = rt.block_on(async {
         // One participant per node, as when they run as separate processes.
         let solver_context = make_context(participant)?;
@@ -403,30 +535,64 @@ pub fn run_scene_command(run: &RunArgs) -> Result<(), CliError> {
         }
     }
     let report = report?;
-    summarize(&answers?, Some(report))
+    let answers = answers?;
+    summarize(&answers, Some(report))?;
+    let record = stretch_rig::report::RunRecord {
+        scene: scene.name.clone(),
+        source: match &bag_dir {
+            Some(dir) => format!(
+                "ROS run of scene {} (`stretch-rig run`), recorded in {}",
+                scene.origin,
+                dir.display()
+            ),
+            None => format!("ROS run of scene {} (`stretch-rig run`)", scene.origin),
+        },
+        gamma: scene.gamma,
+        model: scene.model.kind().to_owned(),
+        model_detail: Some(scene.model.describe()),
+        states: answers.iter().map(|a| a.state.clone()).collect(),
+        figures: scene.outputs.figures.clone(),
+        wall_time_s: Some(started.elapsed().as_secs_f64()),
+    };
+    write_scene_report(&scene, record)
 }
 
-/// CSV rows on stdout, one per answer, written as the answers arrive.
+/// CSV rows on stdout (and into the scene's CSV file), one per answer, written as they arrive.
 struct CsvOut {
     out: std::io::Stdout,
+    file: Option<std::io::BufWriter<std::fs::File>>,
     failed: bool,
 }
 
+const CSV_HEADER: &str =
+    "seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,solve_time_us,round_trip_us,error";
+
 impl CsvOut {
-    fn new() -> Self {
+    /// Creates the CSV file (and its folder) first: an unwritable path fails before any node.
+    fn new(file: Option<&std::path::Path>) -> Result<Self, CliError> {
+        let file = match file {
+            None => None,
+            Some(path) => {
+                if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(parent).map_err(|e| {
+                        CliError::Bag(format!("cannot create the CSV folder {}: {e}", parent.display()))
+                    })?;
+                }
+                let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(|e| {
+                    CliError::Bag(format!("cannot write the CSV file {}: {e}", path.display()))
+                })?);
+                writeln!(f, "{CSV_HEADER}")?;
+                Some(f)
+            }
+        };
         let mut out = std::io::stdout();
-        let failed = writeln!(
-            out,
-            "seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,solve_time_us,round_trip_us,error"
-        )
-        .is_err();
-        Self { out, failed }
+        let failed = writeln!(out, "{CSV_HEADER}").is_err();
+        Ok(Self { out, file, failed })
     }
 
     fn row(&mut self, answer: &Answer) {
         let s = &answer.state;
-        self.failed |= writeln!(
-            self.out,
+        let row = format!(
             "{},{},{},{},{},{},{},{},{:.3},{:.1},{}",
             s.seq,
             answer.commanded,
@@ -439,8 +605,11 @@ impl CsvOut {
             s.solve_time * 1e6,
             answer.round_trip.as_secs_f64() * 1e6,
             csv_field(&s.error),
-        )
-        .is_err();
+        );
+        self.failed |= writeln!(self.out, "{row}").is_err();
+        if let Some(file) = self.file.as_mut() {
+            self.failed |= writeln!(file, "{row}").and_then(|_| file.flush()).is_err();
+        }
     }
 }
 
@@ -490,57 +659,83 @@ fn summarize(answers: &[Answer], report: Option<SolverReport>) -> Result<(), Cli
     }
 }
 
-/// `stretch-rig launch`: the solver and the rig as two child processes of this one. The rig's
-/// end stops the solver; SIGINT/SIGTERM stop both; children also get SIGTERM if this process
-/// dies (PR_SET_PDEATHSIG), so none is left behind.
-pub fn run_launch_command(args: &SceneArgs) -> Result<(), CliError> {
-    // Validate here, so a bad argument fails before any process starts.
-    ParticipantOptions::from_env(args.graph.localhost_only)?;
-    NodeIdentity::new(&args.graph.namespace, &args.rig.rig_name).node_name()?;
-    NodeIdentity::new(&args.graph.namespace, &args.solver.solver_name).node_name()?;
-    solver_core(&args.solver)?;
-    rig_plan(&args.rig, args.solver.gamma)?;
+/// `stretch-rig launch`: the solver and the rig as two child processes of this one, and the
+/// recorder (when the scene records) in this process. The rig's end stops the solver, then the
+/// recorder drains and closes the bag; SIGINT/SIGTERM stop both children first; children also
+/// get SIGTERM if this process dies (PR_SET_PDEATHSIG), so none is left behind.
+pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
+    // Everything is validated here, so a bad scene fails before any process starts.
+    let scene = load_scene(args.scene_file.as_deref(), &args.overrides.overrides())?;
+    if args.dry_run {
+        print!("{}", scene.describe(true));
+        return Ok(());
+    }
+    for note in &scene.notes {
+        eprintln!("scene: {note}");
+    }
+    let participant = scene_participant(&scene)?;
+    let recorder_identity = NodeIdentity::new(&scene.ros.namespace, DEFAULT_RECORDER_NODE);
+    let bag = if scene.outputs.record { Some(create_scene_bag(&scene, &recorder_identity)?) } else { None };
 
     let exe = std::env::current_exe()
         .map_err(|e| CliError::Ros(format!("cannot find this program's path to start the nodes: {e}")))?;
-    let mut graph = vec!["--namespace".to_owned(), args.graph.namespace.clone()];
-    if args.graph.localhost_only {
+    let mut graph = vec!["--namespace".to_owned(), scene.ros.namespace.clone()];
+    if participant.localhost_only {
         graph.push("--localhost-only".into());
     }
-    let s = &args.solver;
     let mut solver_args = vec!["solver".to_owned()];
     solver_args.extend(graph.iter().cloned());
     solver_args.extend([
         "--gamma".into(),
-        s.gamma.to_string(),
+        scene.gamma.to_string(),
         "--model".into(),
-        clap::ValueEnum::to_possible_value(&s.model).map(|v| v.get_name().to_owned()).unwrap_or_default(),
+        scene.model.kind().into(),
         "--max-jump-ratio".into(),
-        s.max_jump_ratio.to_string(),
+        scene.max_jump_ratio.to_string(),
         "--solver-name".into(),
-        s.solver_name.clone(),
+        scene.ros.solver_name.clone(),
     ]);
-    let r = &args.rig;
+    match scene.model {
+        ModelSpec::Theory => {}
+        ModelSpec::Wall1d { length } => solver_args.extend(["--length".into(), length.to_string()]),
+        ModelSpec::Fem { config, .. } => solver_args.extend([
+            "--length".into(),
+            config.length.to_string(),
+            "--radial".into(),
+            config.radial_elements.to_string(),
+            "--axial".into(),
+            config.axial_elements.to_string(),
+            "--grading".into(),
+            config.axial_grading.to_string(),
+        ]),
+    }
+    if !scene.outputs.profile {
+        solver_args.push("--no-profile".into());
+    }
     let mut rig_args = vec!["rig".to_owned()];
     rig_args.extend(graph);
     rig_args.extend([
         "--gamma".into(),
-        s.gamma.to_string(),
+        scene.gamma.to_string(),
         "--rig-name".into(),
-        r.rig_name.clone(),
+        scene.ros.rig_name.clone(),
         "--discovery-timeout".into(),
-        r.discovery_timeout.to_string(),
+        scene.ros.discovery_timeout_s.to_string(),
         "--answer-timeout".into(),
-        r.answer_timeout.to_string(),
+        scene.ros.answer_timeout_s.to_string(),
         "--settle".into(),
-        r.settle.to_string(),
+        scene.ros.settle_s.to_string(),
+        format!("--protocol={}", scene.protocol),
     ]);
-    for spec in &r.protocol {
-        rig_args.push(format!("--protocol={spec}"));
+    if let Some(csv) = &scene.outputs.csv {
+        rig_args.extend(["--csv".into(), csv.display().to_string()]);
     }
-
-    let mut solver = spawn_child(&exe, &solver_args)?;
-    let mut rig = match spawn_child(&exe, &rig_args) {
+    if bag.is_some() {
+        rig_args.push("--wait-for-recorder".into());
+    }
+    let domain = participant.domain_id.to_string();
+    let mut solver = spawn_child(&exe, &solver_args, &domain)?;
+    let mut rig = match spawn_child(&exe, &rig_args, &domain) {
         Ok(child) => child,
         Err(e) => {
             stop_children(&mut [&mut solver]);
@@ -549,35 +744,92 @@ pub fn run_launch_command(args: &SceneArgs) -> Result<(), CliError> {
     };
     eprintln!("launch: solver pid {}, rig pid {}", solver.id(), rig.id());
     let rt = runtime()?;
-    let interrupted = rt.block_on(async {
-        let wait_rig = async {
-            loop {
-                match rig.try_wait() {
-                    Ok(Some(_)) | Err(_) => break,
-                    Ok(None) => tokio::time::sleep(Duration::from_millis(20)).await,
+    let (interrupted, statuses, recorded) = rt.block_on(async {
+        let recorder_context = match &bag {
+            Some(_) => match make_context(participant) {
+                Ok(context) => Some(context),
+                Err(e) => {
+                    stop_children(&mut [&mut rig, &mut solver]);
+                    return Err(e);
                 }
+            },
+            None => None,
+        };
+        let (stop_recorder, recorder_stopped) = watch::channel(false);
+        let (ready, _ready) = watch::channel(false);
+        let recorder = async {
+            match (bag, &recorder_context) {
+                (Some(bag), Some(context)) => Some(
+                    run_recorder(
+                        context,
+                        &recorder_identity,
+                        bag,
+                        &RecorderOptions::default(),
+                        ready,
+                        recorder_stopped,
+                    )
+                    .await,
+                ),
+                _ => None,
             }
         };
-        tokio::select! {
-            _ = termination_signal() => true,
-            _ = wait_rig => false,
+        let supervise = async {
+            let wait_rig = async {
+                loop {
+                    match rig.try_wait() {
+                        Ok(Some(_)) | Err(_) => break,
+                        Ok(None) => tokio::time::sleep(Duration::from_millis(20)).await,
+                    }
+                }
+            };
+            let interrupted = tokio::select! {
+                _ = termination_signal() => true,
+                _ = wait_rig => false,
+            };
+            let statuses = stop_children(&mut [&mut rig, &mut solver]);
+            let _ = stop_recorder.send(true);
+            (interrupted, statuses)
+        };
+        let ((interrupted, statuses), recorded) = tokio::join!(supervise, recorder);
+        drop(recorder_context);
+        Ok::<_, RosError>((interrupted, statuses, recorded))
+    })?;
+    let bag_dir = match recorded {
+        Some(Ok(report)) => {
+            print_record_report(&report);
+            Some(report.bag)
         }
-    });
-    let statuses = stop_children(&mut [&mut rig, &mut solver]);
+        Some(Err(e)) => return Err(e.into()),
+        None => None,
+    };
     if interrupted {
         return Err(CliError::Ros("interrupted; the solver and the rig were stopped".into()));
     }
     match statuses[0] {
-        Some(status) if status.success() => Ok(()),
-        Some(status) => Err(CliError::Ros(format!("the rig failed ({status})"))),
-        None => Err(CliError::Ros("the rig's exit status is unknown".into())),
+        Some(status) if status.success() => {}
+        Some(status) => return Err(CliError::Ros(format!("the rig failed ({status})"))),
+        None => return Err(CliError::Ros("the rig's exit status is unknown".into())),
+    }
+    // The rig's answers are in the bag (the children keep their own), so the report reads it.
+    match (&scene.outputs.report, bag_dir) {
+        (Some(_), Some(dir)) => {
+            let record = stretch_rig::report::from_bag(&dir).map_err(|e| CliError::Bag(e.to_string()))?;
+            write_scene_report(&scene, record)
+        }
+        (Some(_), None) => {
+            eprintln!(
+                "launch: no report: the scene does not record, and the answers stay in the rig process"
+            );
+            Ok(())
+        }
+        _ => Ok(()),
     }
 }
 
-fn spawn_child(exe: &std::path::Path, args: &[String]) -> Result<Child, CliError> {
+fn spawn_child(exe: &std::path::Path, args: &[String], domain_id: &str) -> Result<Child, CliError> {
     use std::os::unix::process::CommandExt;
     let mut command = ProcessCommand::new(exe);
-    command.args(args);
+    command.args(args).env("ROS_DOMAIN_ID", domain_id);
     // SAFETY: prctl is async-signal-safe; it only sets this child's parent-death signal.
     unsafe {
         command.pre_exec(|| {

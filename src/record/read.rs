@@ -216,6 +216,24 @@ pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<String>),
     Ok((BagContents { info, messages }, problem))
 }
 
+/// The data of the attachment `name` of a bag (None if it has none of that name); needs the
+/// file's summary, so a truncated bag is an error.
+pub fn read_attachment(path: &Path, name: &str) -> Result<Option<Vec<u8>>, BagError> {
+    let file = mcap_file(path)?;
+    let bytes = fs::read(&file).map_err(|e| BagError::Open { path: file.clone(), detail: e.to_string() })?;
+    let corrupt = |detail: String| BagError::Corrupt { path: file.clone(), detail };
+    let summary = mcap::Summary::read(&bytes)
+        .map_err(|e| corrupt(describe(&e)))?
+        .ok_or_else(|| corrupt("the file has no summary section (the recorder did not finish)".into()))?;
+    match summary.attachment_indexes.iter().find(|a| a.name == name) {
+        None => Ok(None),
+        Some(index) => {
+            let attachment = mcap::read::attachment(&bytes, index).map_err(|e| corrupt(describe(&e)))?;
+            Ok(Some(attachment.data.into_owned()))
+        }
+    }
+}
+
 /// The profile of the MCAP header record (right after the magic), if it parses.
 fn read_header_profile(bytes: &[u8]) -> Option<String> {
     let rest = bytes.get(MAGIC.len()..)?;

@@ -92,7 +92,7 @@ fn unix_ns() -> u64 {
 }
 
 /// Records the rig's topics (`bag` must have been created with [`rig_topics`] of the same
-/// namespace) until `shutdown` turns true, then drains and finishes the bag. `ready` turns
+/// namespace, or a subset of them: only the bag's topics are subscribed to) until `shutdown` turns true, then drains and finishes the bag. `ready` turns
 /// true once every topic has a matched publisher.
 pub async fn run_recorder(
     context: &Context,
@@ -104,27 +104,62 @@ pub async fn run_recorder(
 ) -> Result<RecordReport, RosError> {
     let record_error = |e: super::BagError| RosError::Record(e.to_string());
     let mut node = SpinningNode::start(context, identity)?;
-    let commands = subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, RECORD_DEPTH)?;
-    let states = subscription::<RigState>(&mut node.node, TOPIC_STATE, RECORD_DEPTH)?;
-    let profiles = subscription::<CylinderProfile>(&mut node.node, TOPIC_PROFILE, RECORD_DEPTH)?;
-    let tensions = subscription::<Float64>(&mut node.node, TOPIC_TENSION, RECORD_DEPTH)?;
-    let amplitudes = subscription::<Float64>(&mut node.node, TOPIC_AMPLITUDE, RECORD_DEPTH)?;
+    // Only the topics the bag was created with (a scene may record a subset); each message is
+    // written to its topic's index in the bag.
+    let index = |name: &str| bag.topic_index(&identity.topic_path(name));
+    let commands = index(TOPIC_STRETCH_COMMAND)
+        .map(|i| {
+            subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, RECORD_DEPTH)
+                .map(|s| (i, s))
+        })
+        .transpose()?;
+    let states = index(TOPIC_STATE)
+        .map(|i| subscription::<RigState>(&mut node.node, TOPIC_STATE, RECORD_DEPTH).map(|s| (i, s)))
+        .transpose()?;
+    let profiles = index(TOPIC_PROFILE)
+        .map(|i| subscription::<CylinderProfile>(&mut node.node, TOPIC_PROFILE, RECORD_DEPTH).map(|s| (i, s)))
+        .transpose()?;
+    let tensions = index(TOPIC_TENSION)
+        .map(|i| subscription::<Float64>(&mut node.node, TOPIC_TENSION, RECORD_DEPTH).map(|s| (i, s)))
+        .transpose()?;
+    let amplitudes = index(TOPIC_AMPLITUDE)
+        .map(|i| subscription::<Float64>(&mut node.node, TOPIC_AMPLITUDE, RECORD_DEPTH).map(|s| (i, s)))
+        .transpose()?;
     let outcome = async {
-        let mut merged = futures::stream::select_all([
-            raw(0, &commands),
-            raw(1, &states),
-            raw(2, &profiles),
-            raw(3, &tensions),
-            raw(4, &amplitudes),
-        ]);
+        let mut streams = Vec::new();
+        if let Some((i, s)) = &commands {
+            streams.push(raw(*i, s));
+        }
+        if let Some((i, s)) = &states {
+            streams.push(raw(*i, s));
+        }
+        if let Some((i, s)) = &profiles {
+            streams.push(raw(*i, s));
+        }
+        if let Some((i, s)) = &tensions {
+            streams.push(raw(*i, s));
+        }
+        if let Some((i, s)) = &amplitudes {
+            streams.push(raw(*i, s));
+        }
+        let mut merged = futures::stream::select_all(streams);
         let matched = async {
-            tokio::join!(
-                commands.wait_for_publisher(&node.node),
-                states.wait_for_publisher(&node.node),
-                profiles.wait_for_publisher(&node.node),
-                tensions.wait_for_publisher(&node.node),
-                amplitudes.wait_for_publisher(&node.node),
-            );
+            // Every recorded topic has a publisher (in turn: all of them is what counts).
+            if let Some((_, s)) = &commands {
+                s.wait_for_publisher(&node.node).await;
+            }
+            if let Some((_, s)) = &states {
+                s.wait_for_publisher(&node.node).await;
+            }
+            if let Some((_, s)) = &profiles {
+                s.wait_for_publisher(&node.node).await;
+            }
+            if let Some((_, s)) = &tensions {
+                s.wait_for_publisher(&node.node).await;
+            }
+            if let Some((_, s)) = &amplitudes {
+                s.wait_for_publisher(&node.node).await;
+            }
         };
         let mut matched = std::pin::pin!(matched);
         let mut is_ready = false;

@@ -232,6 +232,34 @@ impl BagWriter {
         Ok(writer)
     }
 
+    /// Stores a file in the bag as an MCAP attachment and, when `metadata` is given, a metadata
+    /// record `name` beside it (e.g. the scene a run came from), then flushes: call it before
+    /// the first message.
+    pub fn attach(
+        &mut self,
+        attachment_name: &str,
+        media_type: &str,
+        data: &[u8],
+        metadata: Option<(&str, BTreeMap<String, String>)>,
+    ) -> Result<(), BagError> {
+        let path = self.mcap_path();
+        let fail = |e: &dyn std::fmt::Display| BagError::Write { path: path.clone(), detail: e.to_string() };
+        let mcap = self.mcap.as_mut().ok_or_else(|| fail(&"the bag is closed"))?;
+        if let Some((name, metadata)) = metadata {
+            mcap.write_metadata(&Metadata { name: name.into(), metadata }).map_err(|e| fail(&e))?;
+        }
+        let now = now_ns();
+        mcap.attach(&Attachment {
+            log_time: now,
+            create_time: now,
+            name: attachment_name.into(),
+            media_type: media_type.into(),
+            data: Cow::Borrowed(data),
+        })
+        .map_err(|e| fail(&e))?;
+        mcap.flush().map_err(|e| fail(&e))
+    }
+
     /// The bag folder.
     pub fn dir(&self) -> &Path {
         &self.dir

@@ -32,6 +32,8 @@ pub struct SolverCore {
     /// The infinite-cylinder theory fed the same accepted commands, for `error_vs_theory`.
     reference: TheoryModel,
     max_jump_ratio: f64,
+    /// Whether answers carry the shape for `/rig/profile` (off: no profile publisher at all).
+    publish_profile: bool,
 }
 
 impl SolverCore {
@@ -42,7 +44,18 @@ impl SolverCore {
             )));
         }
         let reference = TheoryModel::new(model.gamma()).map_err(|e| RosError::Config(e.to_string()))?;
-        Ok(Self { model, reference, max_jump_ratio })
+        Ok(Self { model, reference, max_jump_ratio, publish_profile: true })
+    }
+
+    /// Turns `/rig/profile` on or off (on by default; a scene turns it off when nothing consumes
+    /// it, and then the node creates no profile publisher).
+    pub fn with_profile(mut self, publish: bool) -> Self {
+        self.publish_profile = publish;
+        self
+    }
+
+    pub fn publishes_profile(&self) -> bool {
+        self.publish_profile
     }
 
     pub fn model(&self) -> &dyn RigModel {
@@ -89,7 +102,11 @@ impl SolverCore {
             Err(_) => f64::NAN,
         };
         let state = RigState::from_answer(command.seq, &answer, gamma, name, solve_time, error_vs_theory);
-        let profile = answer.profile.as_ref().map(|p| CylinderProfile::from_profile(command.seq, p));
+        let profile = answer
+            .profile
+            .as_ref()
+            .filter(|_| self.publish_profile)
+            .map(|p| CylinderProfile::from_profile(command.seq, p));
         (state, profile)
     }
 }
@@ -114,7 +131,11 @@ pub async fn run_solver(
     let states: Publisher<RigState> = publisher(&mut node.node, TOPIC_STATE, COMMAND_STATE_DEPTH)?;
     let tensions: Publisher<Float64> = publisher(&mut node.node, TOPIC_TENSION, SCALAR_DEPTH)?;
     let amplitudes: Publisher<Float64> = publisher(&mut node.node, TOPIC_AMPLITUDE, SCALAR_DEPTH)?;
-    let profiles: Publisher<CylinderProfile> = publisher(&mut node.node, TOPIC_PROFILE, PROFILE_DEPTH)?;
+    let profiles: Option<Publisher<CylinderProfile>> = if core.publishes_profile() {
+        Some(publisher(&mut node.node, TOPIC_PROFILE, PROFILE_DEPTH)?)
+    } else {
+        None
+    };
     let mut report = SolverReport::default();
     {
         let mut stream = Box::pin(commands.async_stream());
@@ -146,7 +167,7 @@ pub async fn run_solver(
                 let _ = tensions.async_publish(Float64 { data: tension }).await;
                 let _ = amplitudes.async_publish(Float64 { data: amplitude }).await;
             }
-            if let Some(profile) = profile {
+            if let (Some(profile), Some(profiles)) = (profile, &profiles) {
                 let _ = profiles.async_publish(profile).await;
             }
         }

@@ -1,0 +1,52 @@
+//! `stretch-rig report SCENE_OR_BAG --out DIR`.
+
+use std::path::{Path, PathBuf};
+
+use stretch_rig::report::{RunRecord, from_bag, run_in_process, write};
+use stretch_rig::scene::Overrides;
+
+use super::CliError;
+use super::ros::load_scene;
+
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// A scene (.toml: its protocol runs through its model in this process, without ROS) or a
+    /// recorded bag (its folder or .mcap).
+    #[arg(value_name = "SCENE_OR_BAG")]
+    pub input: PathBuf,
+    /// Folder for the PNGs and report.md (default: out/report/<scene>).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+fn is_bag(path: &Path) -> bool {
+    path.is_dir() || path.extension().is_some_and(|e| e == "mcap")
+}
+
+pub fn run(args: &ReportArgs) -> Result<(), CliError> {
+    let input = &args.input;
+    if !input.exists() {
+        return Err(CliError::Usage(format!(
+            "no such scene or bag: {} (give a scene .toml, a bag folder or its .mcap)",
+            input.display()
+        )));
+    }
+    let record: RunRecord = if is_bag(input) {
+        from_bag(input).map_err(|e| CliError::Bag(e.to_string()))?
+    } else {
+        let scene = load_scene(Some(input), &Overrides::default())?;
+        eprintln!(
+            "report: running scene {} in this process ({} commands, {} model; no ROS)",
+            scene.name,
+            scene.stretches.len(),
+            scene.model.kind()
+        );
+        run_in_process(&scene).map_err(|e| CliError::Solver(e.to_string()))?
+    };
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/report").join(&record.scene));
+    let written = write(&record, &out).map_err(|e| CliError::Bag(e.to_string()))?;
+    for path in written {
+        println!("{}", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,426 @@
+//! Reports: a run's answers against the infinite-cylinder theory fed the same protocol — PNG
+//! figures (tension and amplitude against stretch, the theory's loop beside the model's points)
+//! and a markdown table of the errors against solve time, per command and summarised.
+//!
+//! The answers come from a recorded bag ([`from_bag`]), from a live run, or from the models run
+//! in this process without ROS ([`run_in_process`]: the solver node's own command handling,
+//! [`SolverCore`], so the numbers are the ones a node would publish, minus the transport).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::physics::hysteresis::{HysteresisPredictor, Phase};
+use crate::physics::theory::{GradientCoefficient, Theory};
+use crate::plot::{Legend, PALETTE, Panel, PlotError, Series, Stroke, render_png};
+use crate::record::read::read_attachment;
+use crate::record::read_bag;
+use crate::ros::msgs::{RigState, StretchCommand, from_cdr};
+use crate::ros::solver::SolverCore;
+use crate::scene::{Overrides, PaperFigure, SCENE_ATTACHMENT, Scene};
+
+/// Why a report could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    #[error("{0}")]
+    Input(String),
+    #[error(transparent)]
+    Plot(#[from] PlotError),
+    #[error("cannot write {path}: {source}")]
+    Write { path: PathBuf, source: std::io::Error },
+}
+
+/// The answers of one run and where they came from.
+#[derive(Debug, Clone)]
+pub struct RunRecord {
+    pub scene: String,
+    /// How the answers were obtained (a bag, a ROS run, an in-process run).
+    pub source: String,
+    pub gamma: f64,
+    pub model: String,
+    /// The model's description (mesh, length), when known.
+    pub model_detail: Option<String>,
+    /// One state per command, in command order (rejections included).
+    pub states: Vec<RigState>,
+    /// Paper figures to draw beside the run's.
+    pub figures: Vec<PaperFigure>,
+    /// Wall-clock time of the whole run, when known, in s.
+    pub wall_time_s: Option<f64>,
+}
+
+/// One command against the theory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommandRow {
+    pub seq: u64,
+    pub stretch: f64,
+    pub phase: String,
+    pub theory_phase: &'static str,
+    /// In `pi mu a^2`.
+    pub tension: f64,
+    pub theory_tension: f64,
+    /// `(T - T_theory) / T*` (T* the plateau tension; without phase separation, the largest
+    /// theory tension of the run).
+    pub tension_error: f64,
+    /// In `a`.
+    pub amplitude: f64,
+    pub theory_amplitude: f64,
+    /// `A - A_theory`, in `a`.
+    pub amplitude_error: f64,
+    pub solve_time_s: f64,
+    pub rejected: bool,
+}
+
+/// The summary rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    pub commands: usize,
+    pub rejected: usize,
+    /// Commands where the model and the theory are in different phases (finite cylinders
+    /// jump later and drop earlier than the infinite one).
+    pub phase_mismatches: usize,
+    /// Max |tension error| and max |amplitude error| where both are phase-separated (the
+    /// plateau: T against T*, A against the theory's amplitude).
+    pub plateau_tension_error: f64,
+    pub plateau_amplitude_error: f64,
+    pub plateau_commands: usize,
+    /// The same where both are homogeneous.
+    pub homogeneous_tension_error: f64,
+    pub homogeneous_commands: usize,
+    pub solve_total_s: f64,
+    pub solve_median_s: f64,
+    pub solve_max_s: f64,
+    /// The tension scale of the errors (T*, or the largest theory tension).
+    pub tension_scale: f64,
+}
+
+/// Feeds the theory the run's accepted commands, in order (rejected commands leave both
+/// untouched), and compares.
+pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportError> {
+    let theory = Theory::new(record.gamma).map_err(|e| ReportError::Input(e.to_string()))?;
+    let mut predictor = HysteresisPredictor::new(theory.clone());
+    let mut rows = Vec::with_capacity(record.states.len());
+    let mut predictions = Vec::with_capacity(record.states.len());
+    for state in &record.states {
+        let rejected = state.is_error();
+        let prediction = if rejected {
+            predictor.prediction()
+        } else {
+            predictor
+                .step(state.stretch)
+                .map_err(|e| ReportError::Input(format!("seq {}: {e}", state.seq)))?
+        };
+        predictions.push((state, prediction, rejected));
+    }
+    let tension_scale = theory.coexistence().map(|c| c.tension).unwrap_or_else(|| {
+        predictions.iter().map(|(_, p, _)| p.tension.abs()).fold(0.0, f64::max).max(1e-300)
+    });
+    for (state, p, rejected) in predictions {
+        rows.push(CommandRow {
+            seq: state.seq,
+            stretch: state.stretch,
+            phase: state.phase_name(),
+            theory_phase: p.phase.as_str(),
+            tension: state.tension,
+            theory_tension: p.tension,
+            tension_error: (state.tension - p.tension) / tension_scale,
+            amplitude: state.amplitude,
+            theory_amplitude: p.amplitude,
+            amplitude_error: state.amplitude - p.amplitude,
+            solve_time_s: state.solve_time,
+            rejected,
+        });
+    }
+    let good: Vec<&CommandRow> = rows.iter().filter(|r| !r.rejected).collect();
+    let max_abs = |it: &mut dyn Iterator<Item = f64>| it.map(f64::abs).fold(0.0, f64::max);
+    let plateau: Vec<&&CommandRow> = good
+        .iter()
+        .filter(|r| r.phase == "separated" && r.theory_phase == Phase::Separated.as_str())
+        .collect();
+    let homogeneous: Vec<&&CommandRow> = good
+        .iter()
+        .filter(|r| r.phase == "homogeneous" && r.theory_phase == Phase::Homogeneous.as_str())
+        .collect();
+    let mut solves: Vec<f64> = good.iter().map(|r| r.solve_time_s).collect();
+    solves.sort_by(f64::total_cmp);
+    let summary = Summary {
+        commands: rows.len(),
+        rejected: rows.len() - good.len(),
+        phase_mismatches: good.iter().filter(|r| r.phase != r.theory_phase).count(),
+        plateau_tension_error: max_abs(&mut plateau.iter().map(|r| r.tension_error)),
+        plateau_amplitude_error: max_abs(&mut plateau.iter().map(|r| r.amplitude_error)),
+        plateau_commands: plateau.len(),
+        homogeneous_tension_error: max_abs(&mut homogeneous.iter().map(|r| r.tension_error)),
+        homogeneous_commands: homogeneous.len(),
+        solve_total_s: solves.iter().sum(),
+        solve_median_s: solves.get(solves.len() / 2).copied().unwrap_or(f64::NAN),
+        solve_max_s: solves.last().copied().unwrap_or(f64::NAN),
+        tension_scale,
+    };
+    Ok((rows, summary))
+}
+
+/// Runs a scene's protocol through its model in this process (no DDS): the solver node's
+/// command handling, one command after the other, as the quasi-static rig would send them.
+pub fn run_in_process(scene: &Scene) -> Result<RunRecord, ReportError> {
+    let started = std::time::Instant::now();
+    let model = scene.model.build(scene.gamma).map_err(ReportError::Input)?;
+    let mut core = SolverCore::new(model, scene.max_jump_ratio)
+        .map_err(|e| ReportError::Input(e.to_string()))?
+        .with_profile(false);
+    let states = scene
+        .stretches
+        .iter()
+        .enumerate()
+        .map(|(i, &s)| core.answer(&StretchCommand::quasi_static(i as u64 + 1, s)).0)
+        .collect();
+    Ok(RunRecord {
+        scene: scene.name.clone(),
+        source: format!(
+            "scene {} run in this process without ROS (the solver's command handling)",
+            scene.origin
+        ),
+        gamma: scene.gamma,
+        model: scene.model.kind().to_owned(),
+        model_detail: Some(scene.model.describe()),
+        states,
+        figures: scene.outputs.figures.clone(),
+        wall_time_s: Some(started.elapsed().as_secs_f64()),
+    })
+}
+
+/// The run recorded in a bag: its `RigState`s (by seq), and the scene attached to it, if any.
+pub fn from_bag(path: &Path) -> Result<RunRecord, ReportError> {
+    let contents = read_bag(path).map_err(|e| ReportError::Input(e.to_string()))?;
+    let mut states: Vec<RigState> = Vec::new();
+    for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
+        states.push(from_cdr(&m.data).map_err(|e| {
+            ReportError::Input(format!(
+                "{}: a RigState on {} does not decode: {e}",
+                contents.info.path.display(),
+                m.topic
+            ))
+        })?);
+    }
+    if states.is_empty() {
+        return Err(ReportError::Input(format!(
+            "{} holds no RigState messages (was /rig/state recorded?)",
+            contents.info.path.display()
+        )));
+    }
+    states.sort_by_key(|s| s.seq);
+    states.dedup_by_key(|s| s.seq);
+    let first = &states[0];
+    let (gamma, model) = (first.gamma, first.model.clone());
+    let stem = contents.info.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut scene_name = stem.strip_suffix("_0").unwrap_or(&stem).to_owned();
+    let mut figures = Vec::new();
+    let mut model_detail = None;
+    if let Ok(Some(bytes)) = read_attachment(path, SCENE_ATTACHMENT)
+        && let Ok(text) = String::from_utf8(bytes)
+        && let Ok(scene) = Scene::parse(&text, "(attached to the bag)", &scene_name, &Overrides::default())
+    {
+        scene_name = scene.name.clone();
+        figures = scene.outputs.figures.clone();
+        model_detail = Some(scene.model.describe());
+    }
+    Ok(RunRecord {
+        scene: scene_name,
+        source: format!("bag {}", contents.info.path.display()),
+        gamma,
+        model,
+        model_detail,
+        states,
+        figures,
+        wall_time_s: Some(contents.info.duration_s()),
+    })
+}
+
+/// The markdown report.
+pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# Report: scene `{}`\n", record.scene);
+    let _ = writeln!(md, "* source: {}", record.source);
+    let _ = writeln!(
+        md,
+        "* model: `{}`{}",
+        record.model,
+        record.model_detail.as_ref().map(|d| format!(" — {d}")).unwrap_or_default()
+    );
+    let _ = writeln!(
+        md,
+        "* Gamma = {}; reference: the infinite-cylinder theory with its hysteresis predictor, fed the same commands",
+        record.gamma
+    );
+    let _ = writeln!(
+        md,
+        "* tension errors are `(T - T_theory) / {}` with {} = {:.9} pi mu a^2; amplitude errors `A - A_theory` in a\n",
+        if record.gamma > crate::physics::theory::GAMMA_CRITICAL { "T*" } else { "T_max" },
+        if record.gamma > crate::physics::theory::GAMMA_CRITICAL { "T*" } else { "T_max" },
+        summary.tension_scale
+    );
+    let _ = writeln!(md, "## Summary\n\n| quantity | value |\n|---|---|");
+    let rows_summary = [
+        ("commands (rejected)", format!("{} ({})", summary.commands, summary.rejected)),
+        ("phase differs from the theory", format!("{} commands", summary.phase_mismatches)),
+        (
+            "plateau (both separated): max abs tension error vs T*",
+            format!("{:.3e} over {} commands", summary.plateau_tension_error, summary.plateau_commands),
+        ),
+        ("plateau: max abs amplitude error", format!("{:.3e} a", summary.plateau_amplitude_error)),
+        (
+            "homogeneous (both): max abs tension error",
+            format!(
+                "{:.3e} over {} commands",
+                summary.homogeneous_tension_error, summary.homogeneous_commands
+            ),
+        ),
+        (
+            "solve time: total / median / max",
+            format!(
+                "{:.3} s / {:.3} ms / {:.3} ms",
+                summary.solve_total_s,
+                summary.solve_median_s * 1e3,
+                summary.solve_max_s * 1e3
+            ),
+        ),
+        ("run wall time", record.wall_time_s.map_or("unknown".into(), |t| format!("{t:.3} s"))),
+    ];
+    for (k, v) in rows_summary {
+        let _ = writeln!(md, "| {k} | {v} |");
+    }
+    let _ = writeln!(
+        md,
+        "\n## Per command\n\n| seq | stretch | phase | theory phase | T [pi mu a^2] | T theory | T error | A [a] | A theory | A error [a] | solve [ms] | cumulative solve [s] |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    let mut cumulative = 0.0;
+    for r in rows {
+        cumulative += if r.rejected { 0.0 } else { r.solve_time_s };
+        let _ = writeln!(
+            md,
+            "| {} | {:.6} | {} | {} | {:.9} | {:.9} | {:.3e} | {:.6} | {:.6} | {:.3e} | {:.3} | {:.3} |",
+            r.seq,
+            r.stretch,
+            r.phase,
+            r.theory_phase,
+            r.tension,
+            r.theory_tension,
+            r.tension_error,
+            r.amplitude,
+            r.theory_amplitude,
+            r.amplitude_error,
+            r.solve_time_s * 1e3,
+            cumulative
+        );
+    }
+    md
+}
+
+/// The theory's loop along the run's protocol, refined between commands so the jumps sit where
+/// the theory puts them: `(stretch, tension, amplitude)`.
+fn theory_loop(gamma: f64, states: &[RigState]) -> Vec<(f64, f64, f64)> {
+    let Ok(theory) = Theory::new(gamma) else { return Vec::new() };
+    let mut predictor = HysteresisPredictor::new(theory);
+    let mut points = Vec::new();
+    let mut previous: Option<f64> = None;
+    for state in states.iter().filter(|s| !s.is_error()) {
+        let to = state.stretch;
+        let from = previous.unwrap_or(to);
+        for k in 1..=20 {
+            let s = from + (to - from) * k as f64 / 20.0;
+            if let Ok(p) = predictor.step(s) {
+                points.push((p.stretch, p.tension, p.amplitude));
+            }
+        }
+        previous = Some(to);
+    }
+    points
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = 0.05 * (hi - lo).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// Writes `report.md`, `tension_amplitude.png` and the scene's paper figures into `dir`.
+pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    let (rows, summary) = compare(record)?;
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Write { path: dir.to_owned(), source })?;
+    let mut written = Vec::new();
+    let good: Vec<&RigState> = record.states.iter().filter(|s| !s.is_error()).collect();
+    let curve = theory_loop(record.gamma, &record.states);
+    let x_range = range(good.iter().map(|s| s.stretch).chain(curve.iter().map(|c| c.0)));
+    let label = format!("{} (run)", record.model);
+    let tension_panel = {
+        let series = vec![
+            Series::new(
+                "theory loop (same protocol)",
+                curve.iter().map(|c| (c.0, c.1)).collect(),
+                PALETTE[1],
+                Stroke::Solid,
+            ),
+            Series::new(
+                label.clone(),
+                good.iter().map(|s| (s.stretch, s.tension)).collect(),
+                PALETTE[0],
+                Stroke::Markers,
+            ),
+        ];
+        Panel {
+            title: format!("Tension, Γ = {}", record.gamma),
+            x_label: "stretch λ".into(),
+            y_label: "T [π μ a²]".into(),
+            x_range,
+            y_range: range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1))),
+            log_x: false,
+            log_y: false,
+            series,
+            legend: Legend::LowerRight,
+        }
+    };
+    let amplitude_panel = {
+        let series = vec![
+            Series::new(
+                "theory loop (same protocol)",
+                curve.iter().map(|c| (c.0, c.2)).collect(),
+                PALETTE[1],
+                Stroke::Solid,
+            ),
+            Series::new(
+                label,
+                good.iter().map(|s| (s.stretch, s.amplitude)).collect(),
+                PALETTE[0],
+                Stroke::Markers,
+            ),
+        ];
+        Panel {
+            title: format!("Amplitude, Γ = {}", record.gamma),
+            x_label: "stretch λ".into(),
+            y_label: "A [a]".into(),
+            x_range,
+            y_range: range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).chain([0.0])),
+            log_x: false,
+            log_y: false,
+            series,
+            legend: Legend::UpperMiddle,
+        }
+    };
+    let png = dir.join("tension_amplitude.png");
+    render_png(&png, &[tension_panel, amplitude_panel], 2, (1400, 560))?;
+    written.push(png);
+    if record.figures.iter().any(|f| matches!(f, PaperFigure::Fig2 | PaperFigure::Fig3)) {
+        written.extend(crate::plot::theory::write_figures(dir, GradientCoefficient::NeoHookean)?);
+    }
+    if record.figures.contains(&PaperFigure::Fig4) {
+        written.extend(crate::plot::walls::write_figures(dir)?);
+    }
+    let md_path = dir.join("report.md");
+    std::fs::write(&md_path, markdown(record, &rows, &summary))
+        .map_err(|source| ReportError::Write { path: md_path.clone(), source })?;
+    written.push(md_path);
+    Ok(written)
+}

@@ -1,0 +1,1201 @@
+//! Scenes: a TOML file that says what an experiment is (cylinder, model, stretch protocol) and
+//! what it needs (recording, profile publishing, Rerun, CSV, report, ROS options), so the
+//! launcher starts exactly that and nothing else.
+//!
+//! ```toml
+//! [scene]
+//! name = "gamma10_theory_cycle"          # default: the file's stem
+//! description = "Fig. 3c loop at Gamma = 10"
+//!
+//! [cylinder]
+//! gamma = 10.0                           # or gamma_si (N/m), mu (Pa), radius (m)
+//! length = 40.0                          # L/a, for wall1d and fem
+//!
+//! [model]
+//! kind = "fem"                           # theory | wall1d | fem
+//! radial = 2                             # fem: elements across the radius
+//! axial = 40                             # fem: elements along L/2
+//! grading = 1.0                          # fem: ratio of consecutive axial element lengths
+//! tolerance = 1e-10                      # fem: bound on Newton's relative residual
+//! max_jump_ratio = 10.0                  # larger one-command stretch changes are rejected
+//!
+//! [protocol]
+//! segments = [{ kind = "cycle", from = "min", to = 5.0, step = 0.05 }]
+//! # or: spec = "cycle:min:5:0.05"        (the `stretch-rig rig --protocol` syntax)
+//!
+//! [outputs]
+//! record = true                          # a bag under <bag_dir>/<name>-<UTC>/
+//! topics = ["stretch_command", "state", "tension", "amplitude"]
+//! bag_dir = "bags"
+//! rerun = "off"                          # off | connect | connect=URL | save=FILE
+//! profile = false                        # publish /rig/profile
+//! csv = "out/run.csv"                    # the answers as CSV
+//! report = "out/report"                  # figures + error table (stretch-rig report)
+//! figures = ["fig3"]                     # paper figures the report adds: fig2, fig3, fig4
+//!
+//! [ros]
+//! domain_id = 0
+//! namespace = "/rig"
+//! localhost_only = true
+//! ```
+//!
+//! [`Scene::load`] parses (`deny_unknown_fields`: an unknown key is an error naming it and its
+//! line) and validates everything before anything starts, so a bad scene exits with 2 and
+//! writes nothing. Relative paths are relative to the working directory.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::physics::fem::{FemConfig, TOLERANCE as FEM_TOLERANCE};
+use crate::physics::model::{RigModel, TheoryModel};
+use crate::physics::theory::{GAMMA_CRITICAL, GradientCoefficient, Theory, check_gamma};
+use crate::physics::wall1d::{ContinuumWall, Wall1dModel};
+use crate::ros::context::MAX_DOMAIN_ID;
+use crate::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
+use crate::ros::solver::DEFAULT_MAX_JUMP_RATIO;
+use crate::ros::{
+    DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, TOPIC_AMPLITUDE, TOPIC_PROFILE,
+    TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION,
+};
+
+/// The scene `stretch-rig run` runs without arguments: the Gamma = 10 hysteresis cycle with the
+/// FEM, recorded, with its report (a copy of `launch_scripts/gamma10_fem_cycle.toml`).
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../../launch_scripts/gamma10_fem_cycle.toml");
+/// The name the embedded default scene has when it has none of its own.
+pub const DEFAULT_SCENE_NAME: &str = "gamma10_fem_cycle";
+/// Reference length of the wall1d and FEM cylinders when a scene gives none, in `a`.
+pub const DEFAULT_LENGTH: f64 = 40.0;
+/// Default FEM mesh: elements across the radius and along `L/2`.
+pub const DEFAULT_FEM_RADIAL: usize = 2;
+pub const DEFAULT_FEM_AXIAL: usize = 40;
+/// Attachment names in the bag.
+pub const SCENE_ATTACHMENT: &str = "scene.toml";
+pub const SCENE_METADATA: &str = "stretch_rig/scene";
+
+/// Every topic the rig graph can carry, relative to its namespace.
+pub const ALL_TOPICS: [&str; 5] =
+    [TOPIC_STRETCH_COMMAND, TOPIC_STATE, TOPIC_PROFILE, TOPIC_TENSION, TOPIC_AMPLITUDE];
+
+/// Why a scene cannot run. Every variant is the user's to fix (exit status 2).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    #[error("cannot read scene {path}: {detail}")]
+    Read { path: PathBuf, detail: String },
+    /// A TOML or schema error (syntax, unknown key, wrong type) at a line.
+    #[error("scene {origin}: {}{message}", line_prefix(*line))]
+    Syntax { origin: String, line: Option<usize>, message: String },
+    /// A value out of range, or options that do not go together.
+    #[error("scene {origin}: {}{message}", line_prefix(*line))]
+    Invalid { origin: String, line: Option<usize>, message: String },
+    #[error("scene {origin} needs cargo feature `{feature}`: rebuild with --features {feature} ({why})")]
+    FeatureMissing { origin: String, feature: &'static str, why: String },
+}
+
+fn line_prefix(line: Option<usize>) -> String {
+    line.map(|n| format!("line {n}: ")).unwrap_or_else(|| "(command line) ".into())
+}
+
+/// The span of a value set from the command line (no line in the file).
+const OVERRIDE_SPAN: Range<usize> = usize::MAX..usize::MAX;
+
+fn over<T>(value: T) -> Spanned<T> {
+    Spanned::new(OVERRIDE_SPAN, value)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The file as written (every key optional; spans kept for the messages).
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneFile {
+    #[serde(default)]
+    scene: SceneSection,
+    #[serde(default)]
+    cylinder: CylinderSection,
+    #[serde(default)]
+    model: ModelSection,
+    #[serde(default)]
+    protocol: ProtocolSection,
+    #[serde(default)]
+    outputs: OutputsSection,
+    #[serde(default)]
+    ros: RosSection,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneSection {
+    name: Option<Spanned<String>>,
+    description: Option<String>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CylinderSection {
+    gamma: Option<Spanned<f64>>,
+    gamma_si: Option<Spanned<f64>>,
+    mu: Option<Spanned<f64>>,
+    radius: Option<Spanned<f64>>,
+    length: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModelSection {
+    kind: Option<Spanned<String>>,
+    radial: Option<Spanned<usize>>,
+    axial: Option<Spanned<usize>>,
+    grading: Option<Spanned<f64>>,
+    tolerance: Option<Spanned<f64>>,
+    max_jump_ratio: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProtocolSection {
+    spec: Option<Spanned<String>>,
+    segments: Option<Vec<Spanned<Segment>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Segment {
+    kind: String,
+    from: Option<StretchValue>,
+    to: Option<StretchValue>,
+    step: Option<f64>,
+    stretches: Option<Vec<f64>>,
+    count: Option<usize>,
+}
+
+/// A stretch: a number, or `"min"` (the zero-tension stretch of Gamma).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+enum StretchValue {
+    Number(f64),
+    Word(String),
+}
+
+impl StretchValue {
+    fn spec(&self) -> String {
+        match self {
+            Self::Number(x) => x.to_string(),
+            Self::Word(w) => w.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct OutputsSection {
+    record: Option<Spanned<bool>>,
+    topics: Option<Spanned<Vec<String>>>,
+    bag_dir: Option<Spanned<String>>,
+    rerun: Option<Spanned<String>>,
+    profile: Option<Spanned<bool>>,
+    csv: Option<String>,
+    report: Option<String>,
+    figures: Option<Spanned<Vec<String>>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RosSection {
+    domain_id: Option<Spanned<i64>>,
+    namespace: Option<Spanned<String>>,
+    localhost_only: Option<bool>,
+    rig_name: Option<Spanned<String>>,
+    solver_name: Option<Spanned<String>>,
+    settle_s: Option<Spanned<f64>>,
+    discovery_timeout_s: Option<Spanned<f64>>,
+    answer_timeout_s: Option<Spanned<f64>>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// The validated scene.
+
+/// Which fidelity the solver runs, with its options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ModelSpec {
+    /// The closed-form theory (an infinite cylinder): no mesh, no profile.
+    Theory,
+    /// The 1-D wall model on a cylinder of `length` a (its mesh follows the exact wall width).
+    Wall1d { length: f64 },
+    /// The axisymmetric FEM.
+    Fem { config: FemConfig, tolerance: Option<f64> },
+}
+
+impl ModelSpec {
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::Theory => "theory",
+            Self::Wall1d { .. } => "wall1d",
+            Self::Fem { .. } => "fem",
+        }
+    }
+
+    /// Whether the model resolves the shape (so it has a profile to publish).
+    pub fn resolves_shape(&self) -> bool {
+        !matches!(self, Self::Theory)
+    }
+
+    /// The cylinder length the model uses (None: infinite).
+    pub fn length(&self) -> Option<f64> {
+        match self {
+            Self::Theory => None,
+            Self::Wall1d { length } => Some(*length),
+            Self::Fem { config, .. } => Some(config.length),
+        }
+    }
+
+    /// Builds the model (for the FEM: the mesh and its factorisation).
+    pub fn build(&self, gamma: f64) -> Result<Box<dyn RigModel>, String> {
+        Ok(match *self {
+            Self::Theory => Box::new(TheoryModel::new(gamma).map_err(|e| e.to_string())?),
+            Self::Wall1d { length } => Box::new(
+                Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean)
+                    .map_err(|e| e.to_string())?,
+            ),
+            Self::Fem { config, .. } => Box::new(
+                crate::physics::fem::rig::FemModel::new(FemConfig { gamma, ..config })
+                    .map_err(|e| e.to_string())?,
+            ),
+        })
+    }
+
+    /// One line for `--dry-run` and the report.
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Theory => "theory (closed form, infinite cylinder; no mesh)".into(),
+            Self::Wall1d { length } => format!("wall1d (1-D wall model, L = {length} a, degree-4 elements)"),
+            Self::Fem { config, tolerance } => format!(
+                "fem (axisymmetric Q2/P1-disc, L = {} a, {} x {} elements, axial grading {}, Newton \
+                 tolerance {:e}{})",
+                config.length,
+                config.radial_elements,
+                config.axial_elements,
+                config.axial_grading,
+                FEM_TOLERANCE,
+                tolerance.map(|t| format!(" (scene asks <= {t:e})")).unwrap_or_default()
+            ),
+        }
+    }
+}
+
+/// Where the Rerun bridge sends its data.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RerunOutput {
+    Off,
+    /// Connect to a viewer (None: the SDK's default address).
+    Connect(Option<String>),
+    /// Write an `.rrd` file.
+    Save(PathBuf),
+}
+
+impl RerunOutput {
+    /// `off`, `connect`, `connect=URL` or `save=FILE` (the `--rerun` option's syntax).
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let text = text.trim();
+        match text.split_once('=') {
+            None if text == "off" => Ok(Self::Off),
+            None if text == "connect" => Ok(Self::Connect(None)),
+            Some(("connect", url)) if !url.trim().is_empty() => Ok(Self::Connect(Some(url.trim().into()))),
+            Some(("save", file)) if !file.trim().is_empty() => Ok(Self::Save(PathBuf::from(file.trim()))),
+            _ => Err(format!(
+                "rerun = \"{text}\" is not one of \"off\", \"connect\", \"connect=URL\", \"save=FILE\""
+            )),
+        }
+    }
+
+    pub fn is_on(&self) -> bool {
+        !matches!(self, Self::Off)
+    }
+
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Off => "off".into(),
+            Self::Connect(None) => "connect (default viewer address)".into(),
+            Self::Connect(Some(url)) => format!("connect={url}"),
+            Self::Save(path) => format!("save={}", path.display()),
+        }
+    }
+}
+
+/// Paper figures the report draws from the theory and the wall model beside the run's own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PaperFigure {
+    /// Fig. 2a-c (energy and tension at several Gamma) and Fig. 3a-b (amplitude vs Gamma).
+    Fig2,
+    Fig3,
+    /// Fig. 4b-c: wall profiles and l_wall against Gamma (the 1-D wall model).
+    Fig4,
+}
+
+impl PaperFigure {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Fig2 => "fig2",
+            Self::Fig3 => "fig3",
+            Self::Fig4 => "fig4",
+        }
+    }
+}
+
+/// What the scene writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outputs {
+    /// Record a bag under `<bag_dir>/<name>-<UTC>/`.
+    pub record: bool,
+    /// Recorded topics, relative to the namespace (empty when not recording).
+    pub topics: Vec<String>,
+    pub bag_dir: PathBuf,
+    pub rerun: RerunOutput,
+    /// Whether the solver publishes `/rig/profile` (only models that resolve the shape do).
+    pub profile: bool,
+    /// The answers as CSV (the rows `run` prints).
+    pub csv: Option<PathBuf>,
+    /// Folder of the report written after the run.
+    pub report: Option<PathBuf>,
+    pub figures: Vec<PaperFigure>,
+}
+
+/// ROS options of the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RosSettings {
+    /// None: `ROS_DOMAIN_ID` (default 0) decides.
+    pub domain_id: Option<u16>,
+    pub namespace: String,
+    pub localhost_only: bool,
+    pub rig_name: String,
+    pub solver_name: String,
+    pub settle_s: f64,
+    pub discovery_timeout_s: f64,
+    pub answer_timeout_s: f64,
+}
+
+/// A validated scene: everything a run needs, nothing built yet.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    pub name: String,
+    /// The file, or `<embedded default scene>`.
+    pub origin: String,
+    /// The TOML text as given (stored in the bag).
+    pub text: String,
+    pub description: Option<String>,
+    pub gamma: f64,
+    /// `(gamma [N/m], mu [Pa], radius [m])` when the cylinder was given in SI units.
+    pub gamma_si: Option<(f64, f64, f64)>,
+    pub model: ModelSpec,
+    pub max_jump_ratio: f64,
+    /// The protocol in `--protocol` syntax, and its stretches.
+    pub protocol: String,
+    pub stretches: Vec<f64>,
+    pub outputs: Outputs,
+    pub ros: RosSettings,
+    /// What the validation decided on the scene's behalf (shown by `--dry-run`).
+    pub notes: Vec<String>,
+    /// Command-line overrides applied, as `key=value`.
+    pub overrides: Vec<String>,
+}
+
+/// Command-line values that replace the scene's (the old `run`/`launch` flags).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    pub gamma: Option<f64>,
+    /// `theory`, `wall1d` or `fem`.
+    pub model: Option<String>,
+    pub max_jump_ratio: Option<f64>,
+    /// Joined with `;` when given several times.
+    pub protocol: Vec<String>,
+    pub namespace: Option<String>,
+    pub localhost_only: bool,
+    pub rig_name: Option<String>,
+    pub solver_name: Option<String>,
+    pub settle_s: Option<f64>,
+    pub discovery_timeout_s: Option<f64>,
+    pub answer_timeout_s: Option<f64>,
+    pub no_record: bool,
+    pub bag_dir: Option<PathBuf>,
+    /// The scene (and bag) name.
+    pub name: Option<String>,
+}
+
+impl Overrides {
+    fn apply(&self, file: &mut SceneFile, applied: &mut Vec<String>) {
+        if let Some(g) = self.gamma {
+            file.cylinder = CylinderSection {
+                gamma: Some(over(g)),
+                length: file.cylinder.length.take(),
+                ..Default::default()
+            };
+            applied.push(format!("gamma={g}"));
+        }
+        if let Some(kind) = &self.model {
+            let previous =
+                file.model.kind.as_ref().map(|k| k.get_ref().clone()).unwrap_or_else(|| "theory".into());
+            if *kind != previous {
+                // The mesh options belong to the scene's model, not the one asked for.
+                file.model.radial = None;
+                file.model.axial = None;
+                file.model.grading = None;
+                file.model.tolerance = None;
+            }
+            file.model.kind = Some(over(kind.clone()));
+            applied.push(format!("model={kind}"));
+        }
+        if let Some(r) = self.max_jump_ratio {
+            file.model.max_jump_ratio = Some(over(r));
+            applied.push(format!("max_jump_ratio={r}"));
+        }
+        if !self.protocol.is_empty() {
+            let spec = self.protocol.join(";");
+            file.protocol = ProtocolSection { spec: Some(over(spec.clone())), segments: None };
+            applied.push(format!("protocol={spec}"));
+        }
+        let ros = &mut file.ros;
+        for (target, value, key) in [
+            (&mut ros.namespace, &self.namespace, "namespace"),
+            (&mut ros.rig_name, &self.rig_name, "rig_name"),
+            (&mut ros.solver_name, &self.solver_name, "solver_name"),
+        ] {
+            if let Some(v) = value {
+                *target = Some(over(v.clone()));
+                applied.push(format!("{key}={v}"));
+            }
+        }
+        for (target, value, key) in [
+            (&mut ros.settle_s, self.settle_s, "settle_s"),
+            (&mut ros.discovery_timeout_s, self.discovery_timeout_s, "discovery_timeout_s"),
+            (&mut ros.answer_timeout_s, self.answer_timeout_s, "answer_timeout_s"),
+        ] {
+            if let Some(v) = value {
+                *target = Some(over(v));
+                applied.push(format!("{key}={v}"));
+            }
+        }
+        if self.localhost_only {
+            ros.localhost_only = Some(true);
+            applied.push("localhost_only=true".into());
+        }
+        if self.no_record {
+            let outputs = &mut file.outputs;
+            outputs.record = Some(over(false));
+            outputs.topics = None;
+            outputs.bag_dir = None;
+            applied.push("record=false".into());
+        } else if let Some(dir) = &self.bag_dir {
+            file.outputs.bag_dir = Some(over(dir.display().to_string()));
+            applied.push(format!("bag_dir={}", dir.display()));
+        }
+        if let Some(name) = &self.name {
+            file.scene.name = Some(over(name.clone()));
+            applied.push(format!("name={name}"));
+        }
+    }
+}
+
+/// The 1-based line of a byte offset (None for a command-line value).
+fn line_of(text: &str, span: &Range<usize>) -> Option<usize> {
+    if *span == OVERRIDE_SPAN {
+        return None;
+    }
+    let end = span.start.min(text.len());
+    Some(text[..end].bytes().filter(|&b| b == b'\n').count() + 1)
+}
+
+struct Checker<'a> {
+    origin: &'a str,
+    text: &'a str,
+}
+
+impl Checker<'_> {
+    fn invalid<T>(&self, span: Option<&Range<usize>>, message: impl Into<String>) -> Result<T, SceneError> {
+        Err(SceneError::Invalid {
+            origin: self.origin.to_owned(),
+            // A whole-scene problem with no key of its own points at the top of the file.
+            line: span.map_or(Some(1), |s| line_of(self.text, s)),
+            message: message.into(),
+        })
+    }
+
+    fn positive(&self, key: &str, value: &Spanned<f64>, unit: &str) -> Result<f64, SceneError> {
+        let v = *value.get_ref();
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            self.invalid(Some(&value.span()), format!("{key} must be finite and > 0{unit}, got {v}"))
+        }
+    }
+
+    fn seconds(&self, key: &str, value: Option<&Spanned<f64>>, default: f64) -> Result<f64, SceneError> {
+        match value {
+            None => Ok(default),
+            Some(v) if v.get_ref().is_finite() && *v.get_ref() >= 0.0 => Ok(*v.get_ref()),
+            Some(v) => self.invalid(
+                Some(&v.span()),
+                format!("[ros] {key} must be a finite number of seconds >= 0, got {}", v.get_ref()),
+            ),
+        }
+    }
+}
+
+/// The largest axial element of a FEM mesh along `L/2`, in `a` (reference lengths).
+pub fn largest_axial_element(config: &FemConfig) -> f64 {
+    let n = config.axial_elements.max(1);
+    let g = config.axial_grading;
+    let widths: Vec<f64> = (0..n).map(|j| g.powi(j as i32)).collect();
+    let total: f64 = widths.iter().sum();
+    widths.iter().fold(0.0_f64, |m, &w| m.max(w)) * 0.5 * config.length / total
+}
+
+impl Scene {
+    /// Reads and validates a scene file.
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SceneError::Read { path: path.to_owned(), detail: e.to_string() })?;
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        Self::parse(&text, &path.display().to_string(), &stem, overrides)
+    }
+
+    /// The embedded default scene (`launch_scripts/gamma10_fem_cycle.toml`).
+    pub fn default_scene(overrides: &Overrides) -> Result<Self, SceneError> {
+        Self::parse(DEFAULT_SCENE_TOML, "<embedded default scene>", DEFAULT_SCENE_NAME, overrides)
+    }
+
+    /// Parses and validates scene text; `origin` names it in messages, `default_name` is used
+    /// when `[scene] name` is missing.
+    pub fn parse(
+        text: &str,
+        origin: &str,
+        default_name: &str,
+        overrides: &Overrides,
+    ) -> Result<Self, SceneError> {
+        let mut file: SceneFile = toml::from_str(text).map_err(|e| SceneError::Syntax {
+            origin: origin.to_owned(),
+            line: Some(e.span().map_or(1, |s| line_of(text, &s).unwrap_or(1))),
+            message: e.message().trim().to_owned(),
+        })?;
+        let mut applied = Vec::new();
+        overrides.apply(&mut file, &mut applied);
+        let check = Checker { origin, text };
+        let mut notes = Vec::new();
+
+        // [scene]
+        let name = match &file.scene.name {
+            Some(n) => (n.get_ref().clone(), Some(n.span())),
+            None => (default_name.to_owned(), None),
+        };
+        let name_ok = !name.0.is_empty()
+            && name.0.chars().all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+            && !name.0.starts_with('.');
+        if !name_ok {
+            return check.invalid(
+                name.1.as_ref(),
+                format!(
+                    "[scene] name '{}' must be letters, digits, '_', '-' or '.' (it names the bag folder)",
+                    name.0
+                ),
+            );
+        }
+        let name = name.0;
+
+        // [cylinder]
+        let c = &file.cylinder;
+        let (gamma, gamma_si) = match (&c.gamma, &c.gamma_si, &c.mu, &c.radius) {
+            (Some(g), None, None, None) => {
+                let value = *g.get_ref();
+                let gamma = check_gamma(value)
+                    .or_else(|e| check.invalid(Some(&g.span()), format!("[cylinder] gamma: {e}")))?;
+                (gamma, None)
+            }
+            (Some(g), _, _, _) => {
+                return check.invalid(
+                    Some(&g.span()),
+                    "[cylinder] give either gamma (= gamma/(mu a)) or gamma_si with mu and radius, not both",
+                );
+            }
+            (None, Some(g), Some(mu), Some(r)) => {
+                let g_si = check.positive("[cylinder] gamma_si", g, " N/m")?;
+                let mu_si = check.positive("[cylinder] mu", mu, " Pa")?;
+                let r_si = check.positive("[cylinder] radius", r, " m")?;
+                let gamma = g_si / (mu_si * r_si);
+                let gamma = check_gamma(gamma).or_else(|e| {
+                    check.invalid(Some(&g.span()), format!("[cylinder] gamma_si/(mu radius) = {gamma}: {e}"))
+                })?;
+                notes.push(format!("Gamma = gamma/(mu a) = {g_si} N/m / ({mu_si} Pa x {r_si} m) = {gamma}"));
+                (gamma, Some((g_si, mu_si, r_si)))
+            }
+            (None, None, None, None) => {
+                return check
+                    .invalid(None, "[cylinder] needs gamma (or gamma_si, mu and radius in SI units)");
+            }
+            (None, g, mu, r) => {
+                let missing: Vec<&str> =
+                    [("gamma_si", g.is_none()), ("mu", mu.is_none()), ("radius", r.is_none())]
+                        .into_iter()
+                        .filter_map(|(k, m)| m.then_some(k))
+                        .collect();
+                let span = g.as_ref().or(mu.as_ref()).or(r.as_ref()).map(|s| s.span());
+                return check.invalid(
+                    span.as_ref(),
+                    format!(
+                        "[cylinder] SI units need gamma_si, mu and radius together; missing {}",
+                        missing.join(", ")
+                    ),
+                );
+            }
+        };
+        let length = match &c.length {
+            Some(l) => {
+                let v = *l.get_ref();
+                if !(v.is_finite() && v > 0.0) {
+                    return check.invalid(
+                        Some(&l.span()),
+                        format!("[cylinder] length (L/a) must be finite and > 0, got {v}"),
+                    );
+                }
+                Some((v, l.span()))
+            }
+            None => None,
+        };
+        let theory = Theory::new(gamma).or_else(|e| check.invalid(None, e.to_string()))?;
+
+        // [model]
+        let m = &file.model;
+        let kind =
+            m.kind.as_ref().map(|k| (k.get_ref().as_str(), Some(k.span()))).unwrap_or(("theory", None));
+        let mesh_keys: Vec<(&str, Range<usize>)> = [
+            ("radial", m.radial.as_ref().map(|s| s.span())),
+            ("axial", m.axial.as_ref().map(|s| s.span())),
+            ("grading", m.grading.as_ref().map(|s| s.span())),
+            ("tolerance", m.tolerance.as_ref().map(|s| s.span())),
+        ]
+        .into_iter()
+        .filter_map(|(k, s)| s.map(|s| (k, s)))
+        .collect();
+        let model = match kind.0 {
+            "theory" | "wall1d" => {
+                if let Some((key, span)) = mesh_keys.first() {
+                    return check.invalid(
+                        Some(span),
+                        format!("[model] {key} is a FEM option; kind = \"{}\" takes none", kind.0),
+                    );
+                }
+                if kind.0 == "theory" {
+                    if let Some((l, _)) = length {
+                        notes.push(format!(
+                            "the theory is the infinite cylinder: length = {l} is not used by the model"
+                        ));
+                    }
+                    ModelSpec::Theory
+                } else {
+                    if !theory.phase_separates() {
+                        return check.invalid(
+                            kind.1.as_ref(),
+                            format!(
+                                "[model] kind = \"wall1d\" needs phase separation, Gamma > sqrt(32) = \
+                                 {GAMMA_CRITICAL:.6}; got Gamma = {gamma}"
+                            ),
+                        );
+                    }
+                    ModelSpec::Wall1d { length: length.as_ref().map_or(DEFAULT_LENGTH, |l| l.0) }
+                }
+            }
+            "fem" => {
+                let radial = m.radial.as_ref().map_or(DEFAULT_FEM_RADIAL, |r| *r.get_ref());
+                let axial = m.axial.as_ref().map_or(DEFAULT_FEM_AXIAL, |a| *a.get_ref());
+                for (key, value, spanned) in [("radial", radial, &m.radial), ("axial", axial, &m.axial)] {
+                    if !(1..=100_000).contains(&value) {
+                        return check.invalid(
+                            spanned.as_ref().map(|s| s.span()).as_ref(),
+                            format!("[model] {key} must be 1 to 100000 elements, got {value}"),
+                        );
+                    }
+                }
+                let grading = m.grading.as_ref().map_or(1.0, |g| *g.get_ref());
+                if !(grading.is_finite() && (0.5..=2.0).contains(&grading)) {
+                    return check.invalid(
+                        m.grading.as_ref().map(|s| s.span()).as_ref(),
+                        format!(
+                            "[model] grading (ratio of consecutive axial element lengths) must be in [0.5, 2], got {grading}"
+                        ),
+                    );
+                }
+                let tolerance = match &m.tolerance {
+                    None => None,
+                    Some(t) => {
+                        let v = *t.get_ref();
+                        if !(v.is_finite() && v > 0.0) {
+                            return check.invalid(
+                                Some(&t.span()),
+                                format!("[model] tolerance must be finite and > 0, got {v}"),
+                            );
+                        }
+                        if v < FEM_TOLERANCE {
+                            return check.invalid(
+                                Some(&t.span()),
+                                format!(
+                                    "[model] tolerance = {v:e} is tighter than the FEM's Newton converges to \
+                                     ({FEM_TOLERANCE:e} of the residual's rounding scale)"
+                                ),
+                            );
+                        }
+                        Some(v)
+                    }
+                };
+                let mut config =
+                    FemConfig::new(gamma, length.as_ref().map_or(DEFAULT_LENGTH, |l| l.0), radial, axial);
+                config.axial_grading = grading;
+                // A wall must span at least two axial elements, or the mesh cannot represent it.
+                if let Ok(wall) = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean) {
+                    let h = largest_axial_element(&config);
+                    if h > 0.5 * wall.l_wall {
+                        let needed = (config.length / wall.l_wall).ceil() as usize;
+                        let span =
+                            m.axial.as_ref().map(|s| s.span()).or(length.as_ref().map(|l| l.1.clone()));
+                        return check.invalid(
+                            span.as_ref(),
+                            format!(
+                                "[model] the FEM mesh is too coarse to represent a wall: its largest axial \
+                                 element is {h:.4} a, more than half the wall length l_wall = {:.4} a at \
+                                 Gamma = {gamma} (need axial >= {needed} on L = {} a with uniform grading)",
+                                wall.l_wall, config.length
+                            ),
+                        );
+                    }
+                }
+                ModelSpec::Fem { config, tolerance }
+            }
+            other => {
+                return check.invalid(
+                    kind.1.as_ref(),
+                    format!("[model] kind = \"{other}\" is not one of \"theory\", \"wall1d\", \"fem\""),
+                );
+            }
+        };
+        let max_jump_ratio = match &m.max_jump_ratio {
+            None => DEFAULT_MAX_JUMP_RATIO,
+            Some(r) if r.get_ref().is_finite() && *r.get_ref() > 1.0 => *r.get_ref(),
+            Some(r) => {
+                return check.invalid(
+                    Some(&r.span()),
+                    format!("[model] max_jump_ratio must be finite and > 1, got {}", r.get_ref()),
+                );
+            }
+        };
+
+        // [protocol]
+        let p = &file.protocol;
+        let (protocol, protocol_span) = match (&p.spec, &p.segments) {
+            (Some(_), Some(segments)) if !segments.is_empty() => {
+                return check
+                    .invalid(Some(&segments[0].span()), "[protocol] give either spec or segments, not both");
+            }
+            (Some(spec), _) => (spec.get_ref().clone(), Some(spec.span())),
+            (None, Some(segments)) if !segments.is_empty() => {
+                let mut parts = Vec::new();
+                for segment in segments {
+                    parts.push(segment_spec(&check, segment)?);
+                }
+                (parts.join(";"), Some(segments[0].span()))
+            }
+            (None, Some(empty)) => {
+                let _ = empty;
+                return check.invalid(None, "[protocol] segments is empty");
+            }
+            (None, None) => (DEFAULT_PROTOCOL.to_owned(), None),
+        };
+        let stretches = parse_protocol(&protocol, gamma)
+            .or_else(|e| check.invalid(protocol_span.as_ref(), format!("[protocol] {e}")))?;
+
+        // [ros]
+        let r = &file.ros;
+        let domain_id = match &r.domain_id {
+            None => None,
+            Some(d) => match u16::try_from(*d.get_ref()) {
+                Ok(id) if id <= MAX_DOMAIN_ID => Some(id),
+                _ => {
+                    return check.invalid(
+                        Some(&d.span()),
+                        format!(
+                            "[ros] domain_id must be an integer from 0 to {MAX_DOMAIN_ID}, got {}",
+                            d.get_ref()
+                        ),
+                    );
+                }
+            },
+        };
+        let text_or = |v: &Option<Spanned<String>>, default: &str| {
+            (v.as_ref().map_or(default.to_owned(), |s| s.get_ref().clone()), v.as_ref().map(|s| s.span()))
+        };
+        let namespace = text_or(&r.namespace, DEFAULT_NAMESPACE);
+        let rig_name = text_or(&r.rig_name, DEFAULT_RIG_NODE);
+        let solver_name = text_or(&r.solver_name, DEFAULT_SOLVER_NODE);
+        for (node, span) in [(&rig_name.0, &rig_name.1), (&solver_name.0, &solver_name.1)] {
+            if let Err(e) = NodeIdentity::new(&namespace.0, node).node_name() {
+                return check.invalid(span.as_ref().or(namespace.1.as_ref()), format!("[ros] {e}"));
+            }
+        }
+        let ros = RosSettings {
+            domain_id,
+            namespace: namespace.0,
+            localhost_only: r.localhost_only.unwrap_or(false),
+            rig_name: rig_name.0,
+            solver_name: solver_name.0,
+            settle_s: check.seconds("settle_s", r.settle_s.as_ref(), 1.0)?,
+            discovery_timeout_s: check.seconds(
+                "discovery_timeout_s",
+                r.discovery_timeout_s.as_ref(),
+                15.0,
+            )?,
+            answer_timeout_s: check.seconds("answer_timeout_s", r.answer_timeout_s.as_ref(), 10.0)?,
+        };
+
+        // [outputs]
+        let o = &file.outputs;
+        let rerun = match &o.rerun {
+            None => RerunOutput::Off,
+            Some(text) => RerunOutput::parse(text.get_ref())
+                .or_else(|e| check.invalid(Some(&text.span()), format!("[outputs] {e}")))?,
+        };
+        if rerun.is_on() && !cfg!(feature = "rerun") {
+            return Err(SceneError::FeatureMissing {
+                origin: origin.to_owned(),
+                feature: "rerun",
+                why: format!("[outputs] rerun = \"{}\"", o.rerun.as_ref().map_or("", |r| r.get_ref())),
+            });
+        }
+        let profile = match &o.profile {
+            Some(p) if !*p.get_ref() && rerun.is_on() => {
+                return check.invalid(
+                    Some(&p.span()),
+                    "[outputs] profile = false with rerun on: the Rerun bridge draws the shapes from /rig/profile",
+                );
+            }
+            Some(p) => *p.get_ref(),
+            // The Rerun bridge is a consumer of the profile.
+            None => rerun.is_on(),
+        };
+        let profile = if profile && !model.resolves_shape() {
+            notes.push("profile = true, but the theory model resolves no shape: no profile publisher".into());
+            false
+        } else {
+            profile
+        };
+        let record = o.record.as_ref().is_none_or(|r| *r.get_ref());
+        if !record {
+            if let Some(topics) = &o.topics {
+                return check.invalid(
+                    Some(&topics.span()),
+                    "[outputs] topics is set but record = false: nothing would record them",
+                );
+            }
+            if let Some(dir) = &o.bag_dir {
+                return check.invalid(Some(&dir.span()), "[outputs] bag_dir is set but record = false");
+            }
+        }
+        let topics: Vec<String> = if !record {
+            Vec::new()
+        } else if let Some(list) = &o.topics {
+            let mut topics = Vec::new();
+            for topic in list.get_ref() {
+                let relative = topic
+                    .strip_prefix(&format!("{}/", ros.namespace.trim_end_matches('/')))
+                    .unwrap_or(topic.as_str());
+                if !ALL_TOPICS.contains(&relative) {
+                    return check.invalid(
+                        Some(&list.span()),
+                        format!(
+                            "[outputs] topics: '{topic}' is not a rig topic (one of {} below {})",
+                            ALL_TOPICS.join(", "),
+                            ros.namespace
+                        ),
+                    );
+                }
+                if relative == TOPIC_PROFILE && !profile {
+                    return check.invalid(
+                        Some(&list.span()),
+                        "[outputs] topics lists profile, but no profile is published (set profile = true \
+                         with the wall1d or fem model)",
+                    );
+                }
+                if topics.iter().any(|t| t == relative) {
+                    return check
+                        .invalid(Some(&list.span()), format!("[outputs] topics lists '{topic}' twice"));
+                }
+                topics.push(relative.to_owned());
+            }
+            if topics.is_empty() {
+                return check.invalid(Some(&list.span()), "[outputs] topics is empty (use record = false)");
+            }
+            topics
+        } else {
+            ALL_TOPICS.iter().filter(|t| profile || **t != TOPIC_PROFILE).map(|t| (*t).to_owned()).collect()
+        };
+        let figures = match &o.figures {
+            None => Vec::new(),
+            Some(list) => {
+                let mut figures = Vec::new();
+                for f in list.get_ref() {
+                    figures.push(match f.as_str() {
+                        "fig2" => PaperFigure::Fig2,
+                        "fig3" => PaperFigure::Fig3,
+                        "fig4" => PaperFigure::Fig4,
+                        other => {
+                            return check.invalid(
+                                Some(&list.span()),
+                                format!("[outputs] figures: '{other}' is not one of fig2, fig3, fig4"),
+                            );
+                        }
+                    });
+                }
+                figures
+            }
+        };
+        let outputs = Outputs {
+            record,
+            topics,
+            bag_dir: PathBuf::from(o.bag_dir.as_ref().map_or("bags", |d| d.get_ref().as_str())),
+            rerun,
+            profile,
+            csv: o.csv.as_ref().map(PathBuf::from),
+            report: o.report.as_ref().map(PathBuf::from),
+            figures,
+        };
+        Ok(Self {
+            name,
+            origin: origin.to_owned(),
+            text: text.to_owned(),
+            description: file.scene.description.clone(),
+            gamma,
+            gamma_si,
+            model,
+            max_jump_ratio,
+            protocol,
+            stretches,
+            outputs,
+            ros,
+            notes,
+            overrides: applied,
+        })
+    }
+
+    /// The resolved configuration as JSON (stored in the bag beside the scene text: with it and
+    /// this program's version, a bag reproduces its run).
+    pub fn config_json(&self) -> String {
+        let model = match &self.model {
+            ModelSpec::Theory => serde_json::json!({ "kind": "theory" }),
+            ModelSpec::Wall1d { length } => serde_json::json!({ "kind": "wall1d", "length": length }),
+            ModelSpec::Fem { config, tolerance } => serde_json::json!({
+                "kind": "fem",
+                "length": config.length,
+                "radial": config.radial_elements,
+                "axial": config.axial_elements,
+                "grading": config.axial_grading,
+                "tolerance": tolerance,
+                "newton_tolerance": FEM_TOLERANCE,
+            }),
+        };
+        serde_json::json!({
+            "stretch_rig_version": env!("CARGO_PKG_VERSION"),
+            "command": "run",
+            "scene": self.name,
+            "scene_origin": self.origin,
+            "overrides": self.overrides,
+            "namespace": self.ros.namespace,
+            "solver": {
+                "gamma": self.gamma,
+                "gamma_si": self.gamma_si.map(|(g, mu, a)| serde_json::json!({"gamma_n_per_m": g, "mu_pa": mu, "radius_m": a})),
+                "model": self.model.kind(),
+                "model_options": model,
+                "max_jump_ratio": self.max_jump_ratio,
+                "name": self.ros.solver_name,
+                "profile": self.outputs.profile,
+            },
+            "rig": {
+                "protocol": self.protocol,
+                "commands": self.stretches.len(),
+                "name": self.ros.rig_name,
+                "settle_s": self.ros.settle_s,
+                "answer_timeout_s": self.ros.answer_timeout_s,
+                "discovery_timeout_s": self.ros.discovery_timeout_s,
+            },
+            "outputs": {
+                "record": self.outputs.record,
+                "topics": self.outputs.topics,
+                "rerun": self.outputs.rerun.describe(),
+            },
+        })
+        .to_string()
+    }
+
+    /// Metadata entries of the scene record in the bag.
+    pub fn metadata(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            ("name".to_owned(), self.name.clone()),
+            ("origin".to_owned(), self.origin.clone()),
+            ("toml".to_owned(), self.text.clone()),
+            ("overrides".to_owned(), self.overrides.join(" ")),
+        ])
+    }
+
+    /// What `--dry-run` prints: the nodes, topics, model and outputs a run would start.
+    pub fn describe(&self, launch: bool) -> String {
+        let ns = |t: &str| NodeIdentity::new(&self.ros.namespace, "x").topic_path(t);
+        let mut out = String::new();
+        let mut line = |s: String| {
+            out.push_str(&s);
+            out.push('\n');
+        };
+        line(format!("scene:    {} ({})", self.name, self.origin));
+        if let Some(d) = &self.description {
+            line(format!("          {d}"));
+        }
+        if !self.overrides.is_empty() {
+            line(format!("overrides: {}", self.overrides.join(", ")));
+        }
+        line(format!(
+            "cylinder: Gamma = {}{}",
+            self.gamma,
+            self.model.length().map(|l| format!(", L = {l} a")).unwrap_or_default()
+        ));
+        line(format!("model:    {}", self.model.describe()));
+        line(format!(
+            "protocol: {} ({} commands, stretch {:.4} .. {:.4})",
+            self.protocol,
+            self.stretches.len(),
+            self.stretches.iter().copied().fold(f64::INFINITY, f64::min),
+            self.stretches.iter().copied().fold(0.0, f64::max)
+        ));
+        let domain = self.ros.domain_id.map_or("ROS_DOMAIN_ID (default 0)".to_owned(), |d| d.to_string());
+        line(format!(
+            "ros:      domain {domain}, namespace {}, {}",
+            self.ros.namespace,
+            if self.ros.localhost_only { "localhost only" } else { "discovery range from the environment" }
+        ));
+        let how = if launch { "process" } else { "participant in this process" };
+        line("nodes:".into());
+        line(format!(
+            "  {}/{} ({how}): {} model",
+            self.ros.namespace.trim_end_matches('/'),
+            self.ros.solver_name,
+            self.model.kind()
+        ));
+        let mut published = vec![ns(TOPIC_STATE), ns(TOPIC_TENSION), ns(TOPIC_AMPLITUDE)];
+        if self.outputs.profile {
+            published.push(ns(TOPIC_PROFILE));
+        }
+        line(format!("    subscribes {}; publishes {}", ns(TOPIC_STRETCH_COMMAND), published.join(", ")));
+        line(format!(
+            "  {}/{} ({how}): {} commands, one in flight",
+            self.ros.namespace.trim_end_matches('/'),
+            self.ros.rig_name,
+            self.stretches.len()
+        ));
+        line(format!("    publishes {}; subscribes {}", ns(TOPIC_STRETCH_COMMAND), ns(TOPIC_STATE)));
+        if self.outputs.record {
+            let where_ = if launch { "in the launcher" } else { "participant in this process" };
+            line(format!(
+                "  {}/recorder ({where_}): {}",
+                self.ros.namespace.trim_end_matches('/'),
+                self.outputs.topics.iter().map(|t| ns(t)).collect::<Vec<_>>().join(", ")
+            ));
+        }
+        if self.outputs.rerun.is_on() {
+            line(format!("  rerun bridge: {}", self.outputs.rerun.describe()));
+        }
+        line("outputs:".into());
+        line(format!(
+            "  bag:     {}",
+            if self.outputs.record {
+                format!(
+                    "{}/{}-<UTC>/{}_0.mcap (+ metadata.yaml; scene and config attached)",
+                    self.outputs.bag_dir.display(),
+                    self.name,
+                    self.name
+                )
+            } else {
+                "none (record = false)".into()
+            }
+        ));
+        line(format!("  profile: {}", if self.outputs.profile { "published" } else { "not published" }));
+        line(format!("  rerun:   {}", self.outputs.rerun.describe()));
+        line(format!(
+            "  csv:     {}",
+            self.outputs
+                .csv
+                .as_ref()
+                .map_or("stdout only".into(), |p| format!("{} (and stdout)", p.display()))
+        ));
+        line(format!(
+            "  report:  {}",
+            self.outputs.report.as_ref().map_or("none".into(), |p| {
+                let figures: Vec<&str> = self.outputs.figures.iter().map(|f| f.name()).collect();
+                format!(
+                    "{}{}",
+                    p.display(),
+                    if figures.is_empty() { String::new() } else { format!(" (+ {})", figures.join(", ")) }
+                )
+            })
+        ));
+        for note in &self.notes {
+            line(format!("note:     {note}"));
+        }
+        out
+    }
+}
+
+fn segment_spec(check: &Checker, segment: &Spanned<Segment>) -> Result<String, SceneError> {
+    let span = segment.span();
+    let s = segment.get_ref();
+    let fail = |m: String| {
+        check.invalid::<String>(Some(&span), format!("[protocol] segment kind = \"{}\": {m}", s.kind))
+    };
+    let allowed: &[&str] = match s.kind.as_str() {
+        "ramp" | "cycle" => &["from", "to", "step"],
+        "steps" => &["stretches"],
+        "hold" => &["count"],
+        other => {
+            return check.invalid(
+                Some(&span),
+                format!("[protocol] segment kind = \"{other}\" is not one of ramp, cycle, steps, hold"),
+            );
+        }
+    };
+    let present = [
+        ("from", s.from.is_some()),
+        ("to", s.to.is_some()),
+        ("step", s.step.is_some()),
+        ("stretches", s.stretches.is_some()),
+        ("count", s.count.is_some()),
+    ];
+    for (key, is_set) in present {
+        if is_set && !allowed.contains(&key) {
+            return fail(format!("takes {}, not {key}", allowed.join(", ")));
+        }
+        if !is_set && allowed.contains(&key) {
+            return fail(format!("needs {key}"));
+        }
+    }
+    Ok(match s.kind.as_str() {
+        "ramp" | "cycle" => format!(
+            "{}:{}:{}:{}",
+            s.kind,
+            s.from.as_ref().map(StretchValue::spec).unwrap_or_default(),
+            s.to.as_ref().map(StretchValue::spec).unwrap_or_default(),
+            s.step.unwrap_or_default()
+        ),
+        "steps" => {
+            let list = s.stretches.as_deref().unwrap_or_default();
+            if list.is_empty() {
+                return fail("stretches is empty".into());
+            }
+            format!("steps:{}", list.iter().map(f64::to_string).collect::<Vec<_>>().join(","))
+        }
+        _ => format!("hold:{}", s.count.unwrap_or_default()),
+    })
+}
