@@ -23,7 +23,19 @@ fn repo() -> PathBuf {
 /// `stretch-rig run` with the wall1d model and `protocol`, recording into `bag_dir`.
 fn recorded_wall1d_run(domain_id: u16, protocol: &str, bag_dir: &Path) -> std::process::Output {
     cli(domain_id)
-        .args(["run", "--settle", "0.3", "--model", "wall1d", "--protocol", protocol, "--bag-dir"])
+        .args([
+            "run",
+            "--scene",
+            "run",
+            "--no-report",
+            "--settle",
+            "0.3",
+            "--model",
+            "wall1d",
+            "--protocol",
+            protocol,
+        ])
+        .arg("--bag-dir")
         .arg(bag_dir)
         .output()
         .unwrap()
@@ -165,6 +177,9 @@ fn a_recorder_killed_mid_run_leaves_its_complete_chunks_readable() {
     let mut run = cli(62)
         .args([
             "run",
+            "--scene",
+            "run",
+            "--no-report",
             "--settle",
             "0.2",
             "--model",
@@ -227,7 +242,16 @@ fn an_unwritable_bag_folder_fails_before_any_node_starts() {
     assert_eq!(std::fs::read_dir(temp.path()).unwrap().count(), 1);
     // --no-record runs without a bag folder at all.
     let output = cli(63)
-        .args(["run", "--settle", "0.2", "--no-record", "--protocol", "steps:1,1.1", "--bag-dir"])
+        .args([
+            "run",
+            "--settle",
+            "0.2",
+            "--no-record",
+            "--no-report",
+            "--protocol",
+            "steps:1,1.1",
+            "--bag-dir",
+        ])
         .arg(blocker.join("bags"))
         .output()
         .unwrap();

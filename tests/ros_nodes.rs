@@ -136,7 +136,10 @@ fn cli_run_prints_the_default_cycle_as_csv() {
     if !common::isolated("cli_run_prints_the_default_cycle_as_csv") {
         return;
     }
-    let output = cli(24).args(["run", "--settle", "0.3", "--no-record"]).output().unwrap();
+    let output = cli(24)
+        .args(["run", "--model", "theory", "--settle", "0.3", "--no-record", "--no-report"])
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
     let stdout = String::from_utf8(output.stdout).unwrap();
@@ -210,7 +213,20 @@ fn cli_launch_runs_both_nodes_as_processes() {
     if !common::isolated("cli_launch_runs_both_nodes_as_processes") {
         return;
     }
-    let output = cli(28).args(["launch", "--protocol", "ramp:1:2:0.25", "--settle", "0.3"]).output().unwrap();
+    let output = cli(28)
+        .args([
+            "launch",
+            "--model",
+            "theory",
+            "--no-record",
+            "--no-report",
+            "--protocol",
+            "ramp:1:2:0.25",
+            "--settle",
+            "0.3",
+        ])
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
     assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), 6);
@@ -226,7 +242,16 @@ fn cli_launch_stops_both_children_on_sigterm() {
     }
     // A long hold, so the run is still going when it is stopped.
     let mut launch = cli(29)
-        .args(["launch", "--protocol", "steps:1;hold:1000000", "--settle", "0.2"])
+        .args([
+            "launch",
+            "--model",
+            "theory",
+            "--no-record",
+            "--protocol",
+            "steps:1;hold:1000000",
+            "--settle",
+            "0.2",
+        ])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()

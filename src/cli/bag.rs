@@ -140,6 +140,16 @@ fn print_info(info: &BagInfo) -> std::io::Result<()> {
 fn info(bag: &Path) -> Result<(), CliError> {
     let (contents, problem) = read_bag_recovering(bag).map_err(|e| CliError::Bag(e.to_string()))?;
     print_info(&contents.info)?;
+    // The scene the run came from (`run SCENE` attaches it): with the run config, how to rerun it.
+    if problem.is_none()
+        && let Ok(Some(scene)) =
+            stretch_rig::record::read::read_attachment(bag, stretch_rig::scene::SCENE_ATTACHMENT)
+    {
+        println!("scene ({}):", stretch_rig::scene::SCENE_ATTACHMENT);
+        for line in String::from_utf8_lossy(&scene).lines() {
+            println!("  | {line}");
+        }
+    }
     match problem {
         None => Ok(()),
         Some(detail) => {

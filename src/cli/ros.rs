@@ -210,6 +210,9 @@ pub struct OverrideArgs {
     /// Scene name (the bag is `<DIR>/<NAME>-<UTC time>/<NAME>_0.mcap`).
     #[arg(long = "scene", value_name = "NAME")]
     pub scene_name: Option<String>,
+    /// Write no report (replaces [outputs] report).
+    #[arg(long)]
+    pub no_report: bool,
 }
 
 impl OverrideArgs {
@@ -229,6 +232,7 @@ impl OverrideArgs {
             no_record: self.no_record,
             bag_dir: self.bag_dir.clone(),
             name: self.scene_name.clone(),
+            no_report: self.no_report,
         }
     }
 }

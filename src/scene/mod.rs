@@ -422,6 +422,8 @@ pub struct Overrides {
     pub bag_dir: Option<PathBuf>,
     /// The scene (and bag) name.
     pub name: Option<String>,
+    /// Write no report.
+    pub no_report: bool,
 }
 
 impl Overrides {
@@ -490,6 +492,11 @@ impl Overrides {
         } else if let Some(dir) = &self.bag_dir {
             file.outputs.bag_dir = Some(over(dir.display().to_string()));
             applied.push(format!("bag_dir={}", dir.display()));
+        }
+        if self.no_report {
+            file.outputs.report = None;
+            file.outputs.figures = None;
+            applied.push("report=none".into());
         }
         if let Some(name) = &self.name {
             file.scene.name = Some(over(name.clone()));
@@ -862,13 +869,6 @@ impl Scene {
             Some(text) => RerunOutput::parse(text.get_ref())
                 .or_else(|e| check.invalid(Some(&text.span()), format!("[outputs] {e}")))?,
         };
-        if rerun.is_on() && !cfg!(feature = "rerun") {
-            return Err(SceneError::FeatureMissing {
-                origin: origin.to_owned(),
-                feature: "rerun",
-                why: format!("[outputs] rerun = \"{}\"", o.rerun.as_ref().map_or("", |r| r.get_ref())),
-            });
-        }
         let profile = match &o.profile {
             Some(p) if !*p.get_ref() && rerun.is_on() => {
                 return check.invalid(
@@ -880,6 +880,14 @@ impl Scene {
             // The Rerun bridge is a consumer of the profile.
             None => rerun.is_on(),
         };
+        // Checked after the options' consistency: a contradictory scene is wrong in any build.
+        if rerun.is_on() && !cfg!(feature = "rerun") {
+            return Err(SceneError::FeatureMissing {
+                origin: origin.to_owned(),
+                feature: "rerun",
+                why: format!("[outputs] rerun = \"{}\"", o.rerun.as_ref().map_or("", |r| r.get_ref())),
+            });
+        }
         let profile = if profile && !model.resolves_shape() {
             notes.push("profile = true, but the theory model resolves no shape: no profile publisher".into());
             false
