@@ -81,6 +81,8 @@ pub struct Summary {
     /// plateau: T against T*, A against the theory's amplitude).
     pub plateau_tension_error: f64,
     pub plateau_amplitude_error: f64,
+    /// Median |tension error| on the plateau (the max sits near the finite cylinder's jumps).
+    pub plateau_tension_error_median: f64,
     pub plateau_commands: usize,
     /// The same where both are homogeneous.
     pub homogeneous_tension_error: f64,
@@ -96,7 +98,7 @@ pub struct Summary {
 /// untouched), and compares.
 pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportError> {
     let theory = Theory::new(record.gamma).map_err(|e| ReportError::Input(e.to_string()))?;
-    let mut predictor = HysteresisPredictor::new(theory.clone());
+    let mut predictor = HysteresisPredictor::new(theory);
     let mut rows = Vec::with_capacity(record.states.len());
     let mut predictions = Vec::with_capacity(record.states.len());
     for state in &record.states {
@@ -147,6 +149,11 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
         phase_mismatches: good.iter().filter(|r| r.phase != r.theory_phase).count(),
         plateau_tension_error: max_abs(&mut plateau.iter().map(|r| r.tension_error)),
         plateau_amplitude_error: max_abs(&mut plateau.iter().map(|r| r.amplitude_error)),
+        plateau_tension_error_median: {
+            let mut e: Vec<f64> = plateau.iter().map(|r| r.tension_error.abs()).collect();
+            e.sort_by(f64::total_cmp);
+            e.get(e.len() / 2).copied().unwrap_or(f64::NAN)
+        },
         plateau_commands: plateau.len(),
         homogeneous_tension_error: max_abs(&mut homogeneous.iter().map(|r| r.tension_error)),
         homogeneous_commands: homogeneous.len(),
@@ -234,6 +241,11 @@ pub fn from_bag(path: &Path) -> Result<RunRecord, ReportError> {
     })
 }
 
+/// A duration in s or ms, whichever reads better.
+fn seconds(t: f64) -> String {
+    if t >= 1.0 { format!("{t:.3} s") } else { format!("{:.3} ms", t * 1e3) }
+}
+
 /// The markdown report.
 pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> String {
     let mut md = String::new();
@@ -265,6 +277,7 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
             "plateau (both separated): max abs tension error vs T*",
             format!("{:.3e} over {} commands", summary.plateau_tension_error, summary.plateau_commands),
         ),
+        ("plateau: median abs tension error vs T*", format!("{:.3e}", summary.plateau_tension_error_median)),
         ("plateau: max abs amplitude error", format!("{:.3e} a", summary.plateau_amplitude_error)),
         (
             "homogeneous (both): max abs tension error",
@@ -276,13 +289,13 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
         (
             "solve time: total / median / max",
             format!(
-                "{:.3} s / {:.3} ms / {:.3} ms",
-                summary.solve_total_s,
-                summary.solve_median_s * 1e3,
-                summary.solve_max_s * 1e3
+                "{} / {} / {}",
+                seconds(summary.solve_total_s),
+                seconds(summary.solve_median_s),
+                seconds(summary.solve_max_s)
             ),
         ),
-        ("run wall time", record.wall_time_s.map_or("unknown".into(), |t| format!("{t:.3} s"))),
+        ("run wall time", record.wall_time_s.map_or("unknown".into(), seconds)),
     ];
     for (k, v) in rows_summary {
         let _ = writeln!(md, "| {k} | {v} |");
@@ -402,7 +415,11 @@ pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError
             x_label: "stretch λ".into(),
             y_label: "A [a]".into(),
             x_range,
-            y_range: range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).chain([0.0])),
+            // Headroom above the curves for the legend.
+            y_range: {
+                let (lo, hi) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).chain([0.0]));
+                (lo, hi + 0.3 * (hi - lo))
+            },
             log_x: false,
             log_y: false,
             series,
