@@ -450,3 +450,42 @@ fn a_short_fem_scene_runs_under_launch_with_the_launchers_recorder() {
         assert!(!Path::new(&format!("/proc/{pid}")).exists(), "pid {pid} is still running");
     }
 }
+
+#[test]
+fn launch_with_a_recorder_stops_cleanly_on_sigterm_and_closes_the_bag() {
+    if !common::isolated("launch_with_a_recorder_stops_cleanly_on_sigterm_and_closes_the_bag") {
+        return;
+    }
+    let temp = tempfile::tempdir().unwrap();
+    // A long hold, so the run is still going when it is stopped.
+    let text = "[scene]\nname = \"long_hold\"\n[cylinder]\ngamma = 10\n[protocol]\nspec = \"steps:1;hold:1000000\"\n\
+                [outputs]\nreport = \"report\"\n[ros]\nsettle_s = 0.3\n";
+    std::fs::write(temp.path().join("long_hold.toml"), text).unwrap();
+    let mut launch = cli(73, temp.path())
+        .args(["launch", "long_hold.toml"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = launch.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap());
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let status = Command::new("kill").args(["-TERM", &launch.id().to_string()]).status().unwrap();
+    assert!(status.success());
+    let status = launch.wait().unwrap();
+    let stderr = reader.join().unwrap();
+    assert_eq!(status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("interrupted") && !stderr.contains("panicked"), "{stderr}");
+    // The bag is closed (summary, footer): every message readable, the scene attached.
+    let bag = only_entry(&temp.path().join("bags"));
+    let contents = read_bag(&bag).unwrap();
+    let states = contents.info.topics.iter().find(|t| t.topic == "/rig/state").unwrap().count;
+    println!("{states} states recorded before the SIGTERM");
+    assert!(states > 10, "{:?}", contents.info.topics);
+    assert!(read_attachment(&bag, SCENE_ATTACHMENT).unwrap().is_some());
+    assert!(!temp.path().join("report").exists(), "an interrupted run writes no report");
+    let line = stderr.lines().find(|l| l.starts_with("launch: solver pid")).unwrap();
+    for pid in line.split(|c: char| !c.is_ascii_digit()).filter(|t| !t.is_empty()) {
+        assert!(!Path::new(&format!("/proc/{pid}")).exists(), "pid {pid} is still running");
+    }
+}
