@@ -327,8 +327,10 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
     md
 }
 
-/// The theory's loop along the run's protocol, refined between commands so the jumps sit where
-/// the theory puts them: `(stretch, tension, amplitude)`.
+/// The theory's loop along the run's protocol: a point per command, plus the two sides of each
+/// jump, found by ramping through 20 sub-steps per command, so the jumps sit where the theory puts
+/// them (and the steep homogeneous branches stay as command-long segments, which draw cleanly):
+/// `(stretch, tension, amplitude)`.
 fn theory_loop(gamma: f64, states: &[RigState]) -> Vec<(f64, f64, f64)> {
     let Ok(theory) = Theory::new(gamma) else { return Vec::new() };
     let mut predictor = HysteresisPredictor::new(theory);
@@ -337,12 +339,17 @@ fn theory_loop(gamma: f64, states: &[RigState]) -> Vec<(f64, f64, f64)> {
     for state in states.iter().filter(|s| !s.is_error()) {
         let to = state.stretch;
         let from = previous.unwrap_or(to);
+        let mut last = predictor.prediction();
         for k in 1..=20 {
             let s = from + (to - from) * k as f64 / 20.0;
-            if let Ok(p) = predictor.step(s) {
+            let Ok(p) = predictor.step(s) else { continue };
+            if p.phase != last.phase && k < 20 {
+                points.push((last.stretch, last.tension, last.amplitude));
                 points.push((p.stretch, p.tension, p.amplitude));
             }
+            last = p;
         }
+        points.push((last.stretch, last.tension, last.amplitude));
         previous = Some(to);
     }
     points
