@@ -465,9 +465,10 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
     }
     let model = scene.model.build(scene.gamma).map_err(CliError::Usage)?;
     let core = SolverCore::new(model, scene.max_jump_ratio)?.with_profile(scene.outputs.profile);
+    // The CSV file next (cheap, and it prints the header), the bag last.
+    let mut out = CsvOut::new(scene.outputs.csv.as_deref())?;
     let bag = if scene.outputs.record { Some(create_scene_bag(&scene, &recorder_identity)?) } else { None };
     let bag_dir = bag.as_ref().map(|b| b.dir().to_owned());
-    let mut out = CsvOut::new(scene.outputs.csv.as_deref())?;
     let started = std::time::Instant::now();
     let rt = runtime()?;
     let (answers, report, recorded) = rt.block_on(async {
