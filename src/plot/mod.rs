@@ -143,19 +143,38 @@ where
     let inside = |&(px, py): &(f64, f64)| {
         px.is_finite() && py.is_finite() && px >= xr.0 && px <= xr.1 && py >= yr.0 && py <= yr.1
     };
+    // Lines are 2 px wide, drawn as four 1-px copies offset by one pixel: plotters fills a wider
+    // stroke as a polygon whose vertices it rounds to whole pixels, which leaves steep segments
+    // dotted.
+    let (width_px, height_px) = chart.plotting_area().dim_in_pixel();
+    let pixel = ((xr.1 - xr.0) / f64::from(width_px.max(1)), (yr.1 - yr.0) / f64::from(height_px.max(1)));
+    let offsets = [(0.0, 0.0), (pixel.0, 0.0), (0.0, pixel.1), (pixel.0, pixel.1)];
     for series in &panel.series {
         let color = series.color;
-        let style = ShapeStyle::from(&color).stroke_width(2);
+        let style = ShapeStyle::from(&color).stroke_width(1);
         // Clip to the axes by splitting at points outside them, so lines never cross the frame.
         let runs: Vec<Vec<(f64, f64)>> =
             series.points.split(|p| !inside(p)).filter(|run| !run.is_empty()).map(<[_]>::to_vec).collect();
         for (i, run) in runs.into_iter().enumerate() {
+            let shifted = |(dx, dy): (f64, f64)| run.iter().map(move |&(x, y)| (x + dx, y + dy));
             let drawn = match series.stroke {
-                Stroke::Solid => chart.draw_series(LineSeries::new(run, style)),
-                Stroke::Dashed => chart.draw_series(DashedLineSeries::new(run, 8, 5, style)),
-                Stroke::Markers => {
-                    chart.draw_series(run.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+                Stroke::Solid => {
+                    for &offset in &offsets[1..] {
+                        chart
+                            .draw_series(LineSeries::new(shifted(offset), style))
+                            .map_err(|e| e.to_string())?;
+                    }
+                    chart.draw_series(LineSeries::new(shifted(offsets[0]), style))
                 }
+                Stroke::Dashed => {
+                    for &offset in &offsets[1..] {
+                        chart
+                            .draw_series(DashedLineSeries::new(shifted(offset), 8, 5, style))
+                            .map_err(|e| e.to_string())?;
+                    }
+                    chart.draw_series(DashedLineSeries::new(shifted(offsets[0]), 8, 5, style))
+                }
+                Stroke::Markers => chart.draw_series(run.iter().map(|&p| Circle::new(p, 3, color.filled()))),
             }
             .map_err(|e| e.to_string())?;
             if i == 0 && !series.label.is_empty() {
