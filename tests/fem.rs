@@ -250,110 +250,162 @@ fn stability_test_agrees_with_the_theory_on_homogeneous_states() {
     }
 }
 
-#[test]
-fn fem_model_cycle_at_gamma_10_shows_the_hysteresis_loop() {
+/// What a loading-unloading cycle of the FEM rig showed.
+struct Cycle {
+    /// First separated command on loading, first separated command on unloading.
+    jump_up: f64,
+    jump_down: f64,
+    /// First homogeneous command on loading after the separation (the finite wall's early drop).
+    drop_up: f64,
+    /// Mid-plateau tension on loading and unloading, in pi mu a^2.
+    plateau_up: f64,
+    plateau_down: f64,
+    commands: usize,
+    seconds: f64,
+}
+
+/// A cycle from `from` to `to` and back in commands of `step`, on the 2 x 40 mesh of a 40 a
+/// cylinder (the solver node's fidelity); prints every command.
+fn fem_cycle(gamma: f64, from: f64, to: f64, step: f64, plateau_at: f64) -> Cycle {
     use stretch_rig::physics::fem::rig::FemModel;
     use stretch_rig::physics::hysteresis::Phase;
     use stretch_rig::physics::model::RigModel;
-    use stretch_rig::physics::theory::Theory;
-    let gamma = 10.0;
-    let theory = Theory::new(gamma).unwrap();
-    let co = theory.coexistence().unwrap();
-    let sp = theory.spinodals().unwrap();
-    println!(
-        "theory: lambda1 {:.4}, lambda_- {:.4}, lambda_+ {:.4}, lambda2 {:.4}, T* {:.5} pi mu a^2, A {:.5} a",
-        co.lambda1, sp.lambda_minus, sp.lambda_plus, co.lambda2, co.tension, co.amplitude
-    );
     let mut model = FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
-    let t0 = std::time::Instant::now();
-    let mut up: Vec<f64> = (0..=24).map(|i| 0.3 + 0.2 * i as f64).collect();
-    up.retain(|&s| s <= 5.0);
+    let count = ((to - from) / step).round() as usize;
+    let up: Vec<f64> = (0..=count).map(|i| from + step * i as f64).collect();
     let down: Vec<f64> = up.iter().rev().skip(1).copied().collect();
-    let mut first_separated_up = None;
-    let mut first_homogeneous_down = None;
-    let mut plateau_tension = None;
-    let mut drop_up = None;
-    let mut jump_down = None;
-    let mut plateau_tension_down = None;
-    let mut loading = true;
-    println!("stretch  phase         tension [pi mu a^2]  amplitude [a]  jumps");
-    for &stretch in up.iter().chain(&down) {
-        if stretch == *up.last().unwrap() {
-            loading = false;
+    let (mut jump_up, mut jump_down, mut drop_up) = (None, None, None);
+    let (mut plateau_up, mut plateau_down) = (None, None);
+    println!("Gamma {gamma}: stretch  phase         tension [pi mu a^2]  amplitude [a]  jumps  Newton");
+    let t0 = std::time::Instant::now();
+    for (i, &stretch) in up.iter().chain(&down).enumerate() {
+        let loading = i < up.len();
+        let a = model.step(stretch).unwrap_or_else(|e| panic!("Gamma {gamma}, {stretch}: {e}"));
+        let report = model.last_report().unwrap();
+        println!(
+            "          {stretch:<8.3} {:<13} {:<20.6} {:<14.5} {:<6} {}",
+            a.phase.as_str(),
+            a.tension,
+            a.amplitude,
+            report.jumps,
+            report.newton_iterations
+        );
+        let separated = a.phase == Phase::Separated;
+        if loading && separated && jump_up.is_none() {
+            jump_up = Some(stretch);
         }
-        let a = model.step(stretch).unwrap_or_else(|e| panic!("{e}"));
-        let jumps = model.last_report().unwrap().jumps;
-        println!("{stretch:<8.2} {:<13} {:<20.6} {:<14.5} {jumps}", a.phase.as_str(), a.tension, a.amplitude);
-        if loading && a.phase == Phase::Separated && first_separated_up.is_none() {
-            first_separated_up = Some(stretch);
-        }
-        if !loading && a.phase == Phase::Separated {
-            first_homogeneous_down = None;
-        }
-        if !loading && a.phase == Phase::Homogeneous && first_homogeneous_down.is_none() && stretch < 2.0 {
-            first_homogeneous_down = Some(stretch);
-        }
-        if (stretch - 2.5).abs() < 1e-9 && a.phase == Phase::Separated {
-            if loading {
-                plateau_tension = Some(a.tension);
-            } else {
-                plateau_tension_down = Some(a.tension);
-            }
-        }
-        if loading && first_separated_up.is_some() && a.phase == Phase::Homogeneous && drop_up.is_none() {
+        if loading && jump_up.is_some() && !separated && drop_up.is_none() {
             drop_up = Some(stretch);
         }
-        if !loading && a.phase == Phase::Separated && jump_down.is_none() {
+        if !loading && separated && jump_down.is_none() {
             jump_down = Some(stretch);
         }
+        if (stretch - plateau_at).abs() < 1e-9 && separated {
+            if loading {
+                plateau_up = Some(a.tension);
+            } else {
+                plateau_down = Some(a.tension);
+            }
+        }
     }
-    println!(
-        "cycle: {:.2} s; separated on loading from {first_separated_up:?}, homogeneous again on unloading at {first_homogeneous_down:?}",
-        t0.elapsed().as_secs_f64()
-    );
-    let up_jump = first_separated_up.expect("separates on loading");
-    assert!(
-        up_jump > sp.lambda_minus - 1e-9 && up_jump < sp.lambda_minus + 0.25,
-        "loading jump at {up_jump}"
-    );
-    let tension = plateau_tension.expect("separated at 2.5");
-    assert!(rel(tension, co.tension) < 2e-3, "plateau tension {tension} vs {}", co.tension);
-    // The finite cylinder's early drop: homogeneous again before lambda2 on loading.
-    let drop = drop_up.expect("the string takes over on loading");
-    assert!(drop < co.lambda2, "drop at {drop}, lambda2 {}", co.lambda2);
-    // Unloading separates again just below lambda_+ (the first command past the spinodal).
-    let down = jump_down.expect("separates on unloading");
-    assert!(down <= sp.lambda_plus && down > sp.lambda_plus - 0.25, "unloading jump at {down}");
-    // The separated branch is the same state whichever way it is reached.
-    let tension_down = plateau_tension_down.expect("separated at 2.5 on unloading");
-    println!(
-        "early drop at {drop} (lambda2 {:.4}), unloading jump at {down} (lambda_+ {:.4}); T(2.5) loading \
-         {tension:.9}, unloading {tension_down:.9} pi mu a^2 (theory T* {:.6})",
-        co.lambda2, sp.lambda_plus, co.tension
-    );
-    assert!(rel(tension_down, tension) < 1e-8);
     // The state is kept across a bad command.
     let before = model.stretch();
     assert!(model.step(f64::NAN).is_err());
     assert_eq!(model.stretch(), before);
+    Cycle {
+        jump_up: jump_up.expect("separates on loading"),
+        jump_down: jump_down.expect("separates on unloading"),
+        drop_up: drop_up.expect("the string takes over on loading"),
+        plateau_up: plateau_up.expect("separated mid-plateau on loading"),
+        plateau_down: plateau_down.expect("separated mid-plateau on unloading"),
+        commands: up.len() + down.len(),
+        seconds: t0.elapsed().as_secs_f64(),
+    }
+}
+
+/// Acceptance (b), (c): the subcritical hysteresis loop at Gamma = 10 and 8.
+fn check_cycle(gamma: f64, step: f64) {
+    use stretch_rig::physics::theory::Theory;
+    let theory = Theory::new(gamma).unwrap();
+    let co = theory.coexistence().unwrap();
+    let sp = theory.spinodals().unwrap();
+    // The command nearest the middle of the plateau.
+    let mid = 0.3 + step * ((0.5 * (co.lambda1 + co.lambda2) - 0.3) / step).round();
+    let c = fem_cycle(gamma, 0.3, 5.0, step, mid);
+    let plateau_error = (c.plateau_up - co.tension) / co.tension;
+    println!(
+        "Gamma {gamma}: {} commands in {:.2} s ({:.0} ms per command); loading jump at {} (lambda_- {:.4}), \
+         early drop at {} (lambda2 {:.4}), unloading jump at {} (lambda_+ {:.4}); T({mid}) {:.6} \
+         pi mu a^2, vs T* {:+.2e}, loading vs unloading {:.1e}",
+        c.commands,
+        c.seconds,
+        1e3 * c.seconds / c.commands as f64,
+        c.jump_up,
+        sp.lambda_minus,
+        c.drop_up,
+        co.lambda2,
+        c.jump_down,
+        sp.lambda_plus,
+        c.plateau_up,
+        plateau_error,
+        rel(c.plateau_down, c.plateau_up)
+    );
+    // Loading stays homogeneous (metastable) up to the spinodal and separates at the first
+    // command past it; unloading likewise at lambda_+.
+    assert!(
+        c.jump_up > sp.lambda_minus && c.jump_up <= sp.lambda_minus + step + 1e-9,
+        "loading jump at {}",
+        c.jump_up
+    );
+    assert!(
+        c.jump_down < sp.lambda_plus && c.jump_down >= sp.lambda_plus - step - 1e-9,
+        "unloading jump at {}",
+        c.jump_down
+    );
+    // The finite cylinder's early drop: homogeneous again before lambda2 on loading.
+    assert!(c.drop_up < co.lambda2 && c.drop_up > sp.lambda_plus, "drop at {}", c.drop_up);
+    assert!(plateau_error.abs() < 1e-3, "plateau tension {} vs T* {}", c.plateau_up, co.tension);
+    // The separated branch is the same state whichever way it is reached.
+    assert!(rel(c.plateau_down, c.plateau_up) < 1e-8);
+}
+
+#[test]
+fn fem_model_cycle_at_gamma_10_shows_the_hysteresis_loop() {
+    check_cycle(10.0, 0.2);
+}
+
+#[test]
+fn fem_model_cycle_at_gamma_8_shows_the_hysteresis_loop() {
+    check_cycle(8.0, 0.2);
 }
 
 #[test]
 fn fem_model_below_the_critical_point_never_separates() {
+    // Acceptance (e): Gamma < sqrt(32) = 5.657 has a convex energy; 5.6 is just below the
+    // critical point (the softest case), 3 far below.
     use stretch_rig::physics::fem::rig::FemModel;
     use stretch_rig::physics::hysteresis::Phase;
     use stretch_rig::physics::model::RigModel;
-    let gamma = 3.0;
-    let mut model = FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
-    let mut worst: f64 = 0.0;
-    for stretch in [0.3, 0.6, 1.0, 1.5, 2.5, 4.0, 5.0, 2.0, 0.4] {
-        let a = model.step(stretch).unwrap();
-        assert_eq!(a.phase, Phase::Homogeneous, "Gamma 3 at {stretch}");
-        worst = worst.max(rel(a.tension, theory::tension(gamma, stretch)));
-        assert!(a.newton_iterations >= 1 && a.profile.as_ref().is_some_and(|p| p.z.len() == p.radius.len()));
+    for gamma in [3.0, 5.6] {
+        let mut model = FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+        let mut worst: f64 = 0.0;
+        let mut widest: f64 = 0.0;
+        for stretch in [0.3, 0.6, 1.0, 1.2, 1.5, 2.5, 4.0, 5.0, 2.0, 1.3, 0.4] {
+            let a = model.step(stretch).unwrap();
+            assert_eq!(a.phase, Phase::Homogeneous, "Gamma {gamma} at {stretch}");
+            worst = worst.max(rel(a.tension, theory::tension(gamma, stretch)));
+            let profile = a.profile.as_ref().unwrap();
+            let (lo, hi) =
+                profile.radius.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &r| (l.min(r), h.max(r)));
+            widest = widest.max(hi - lo);
+            assert!(a.newton_iterations >= 1 && profile.z.len() == profile.radius.len());
+        }
+        println!(
+            "Gamma {gamma} cycle: homogeneous throughout, worst |dT|/T = {worst:.2e} (T in pi mu a^2), \
+             largest radius variation {widest:.1e} a"
+        );
+        assert!(worst < 1e-8 && widest < 1e-8);
     }
-    println!("Gamma 3 cycle: homogeneous throughout, worst |dT|/T = {worst:.2e} (T in pi mu a^2)");
-    assert!(worst < 1e-8);
 }
 
 #[test]
@@ -389,4 +441,123 @@ fn plateau_amplitude_converges_to_the_theory_as_the_cylinder_grows() {
     }
     assert!(errors[0] > errors[1] && errors[1] > errors[2], "amplitude error must fall with L: {errors:?}");
     assert!(errors[1] < 1e-2 && errors[2] < 1e-3, "{errors:?}");
+}
+
+#[test]
+fn separated_state_is_independent_of_the_ansatz_width() {
+    // Two tanh starts of different widths (0.8 a and 1.0 a; the 1-D model's l_wall / 2 is
+    // 0.79 a) converge to the same stable state.
+    use stretch_rig::physics::theory::Theory;
+    let gamma = 10.0;
+    let co = Theory::new(gamma).unwrap().coexistence().unwrap();
+    let length = 40.0;
+    let mid = 0.5 * (co.lambda1 + co.lambda2);
+    let bead = (co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 0.5 * length;
+    let mut states = Vec::new();
+    for width in [0.8, 1.0] {
+        let mut cylinder = Cylinder::new(FemConfig::new(gamma, length, 2, 40)).unwrap();
+        let step = cylinder
+            .solve_from_ansatz(mid, |z: f64| {
+                co.lambda1 + (co.lambda2 - co.lambda1) * 0.5 * (1.0 + ((z - bead) / width).tanh())
+            })
+            .unwrap_or_else(|e| panic!("width {width}: {e}"));
+        assert!(cylinder.is_stable().unwrap());
+        println!(
+            "width {width} a: T {:.12} pi mu a^2, A {:.12} a, {} Newton ({} damped)",
+            step.tension,
+            step.radius_max - step.radius_min,
+            step.newton.iterations,
+            step.newton.damped_steps
+        );
+        states.push((cylinder.surface(), cylinder.axis_stretch(), step.tension));
+    }
+    let (a, b) = (&states[0], &states[1]);
+    let surface =
+        a.0.iter().zip(&b.0).map(|(p, q)| (p.0 - q.0).abs().max((p.1 - q.1).abs())).fold(0.0, f64::max);
+    let axis = a.1.iter().zip(&b.1).map(|(p, q)| (p.1 - q.1).abs()).fold(0.0, f64::max);
+    println!(
+        "max surface difference {surface:.1e} a, on-axis stretch {axis:.1e}, tension {:.1e} pi mu a^2",
+        (a.2 - b.2).abs()
+    );
+    assert!(surface < 1e-8 && axis < 1e-8 && (a.2 - b.2).abs() < 1e-8);
+}
+
+/// `l_wall` of an on-axis stretch profile `(Z, lambda)` the way `wall1d` measures it: the
+/// reference length over which `lambda` covers the central `tanh(1)` of its variation from the
+/// mirror plane (bead) to the grip (string).
+fn wall_length(axis: &[(f64, f64)]) -> f64 {
+    let (bead, string) = (axis[0].1, axis[axis.len() - 1].1);
+    let mid = 0.5 * (bead + string);
+    let half_span = 0.5 * 1f64.tanh() * (string - bead);
+    let crossing = |level: f64| {
+        axis.windows(2)
+            .find(|w| (w[0].1 - level) * (w[1].1 - level) <= 0.0)
+            .map(|w| w[0].0 + (level - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0))
+            .expect("the profile crosses the level")
+    };
+    crossing(mid + half_span) - crossing(mid - half_span)
+}
+
+#[test]
+fn domain_wall_profiles_match_the_1d_model_and_the_tanh_law() {
+    // Acceptance (d): the wall at mid-plateau, started from the exact continuum wall of the 1-D
+    // model; the cylinder is long enough for bead and string to reach their plateaus
+    // (L >= 12 l_wall) and the mesh puts about 8 elements across the wall.
+    use stretch_rig::physics::theory::{GradientCoefficient, Theory, near_critical};
+    use stretch_rig::physics::wall1d::{ContinuumWall, WallConfig, solve};
+    println!(
+        "Gamma  L [a]  mesh    l_wall FEM  1-D (same L)  continuum  tanh law  FEM/1-D - 1  FEM/cont - 1  \
+         FEM/tanh - 1  max|dlambda| FEM vs 1-D"
+    );
+    for gamma in [5.8, 6.0, 7.0, 8.0, 10.0] {
+        let theory = Theory::new(gamma).unwrap();
+        let co = theory.coexistence().unwrap();
+        let continuum = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).unwrap();
+        let tanh = near_critical::wall_length(theory.eps(), GradientCoefficient::NeoHookean);
+        let length = (12.0 * continuum.l_wall).max(40.0);
+        let nz = ((0.5 * length / continuum.l_wall * 8.0).ceil() as usize).max(40);
+        let mid = 0.5 * (co.lambda1 + co.lambda2);
+        let mut config = WallConfig::new(gamma);
+        config.length = Some(length);
+        config.mean_stretch = Some(mid);
+        let wall = solve(&config).unwrap();
+        let wall_state = wall.separated.wall.as_ref().expect("the 1-D model separates at mid-plateau");
+        let bead = wall_state.position;
+        let mut cylinder = Cylinder::new(FemConfig::new(gamma, length, 2, nz)).unwrap();
+        let step = cylinder
+            .solve_from_ansatz(mid, |z: f64| continuum.stretch_at(z - bead))
+            .unwrap_or_else(|e| panic!("Gamma {gamma}: {e}"));
+        assert!(cylinder.is_stable().unwrap(), "Gamma {gamma}: the separated state must be stable");
+        let axis = cylinder.axis_stretch();
+        let fem = wall_length(&axis);
+        // The FEM on-axis stretch against the 1-D model's profile on the same cylinder.
+        let profile = &wall.separated.profile;
+        let deviation = axis
+            .iter()
+            .map(|&(z, l)| {
+                let k = profile.z.partition_point(|&zk| zk <= z).clamp(1, profile.z.len() - 1);
+                let t = (z - profile.z[k - 1]) / (profile.z[k] - profile.z[k - 1]);
+                let l1 = profile.stretch[k - 1] + t * (profile.stretch[k] - profile.stretch[k - 1]);
+                (l - l1).abs()
+            })
+            .fold(0.0, f64::max);
+        println!(
+            "{gamma:<6} {length:<6.0} 2x{nz:<5} {fem:<11.4} {:<13.4} {:<10.4} {tanh:<9.4} {:<+12.2e} {:<+13.2e} \
+             {:<+13.2e} {deviation:.2e} (gap {:.3}; T {:+.1e} vs T*)",
+            wall_state.l_wall,
+            continuum.l_wall,
+            fem / wall_state.l_wall - 1.0,
+            fem / continuum.l_wall - 1.0,
+            fem / tanh - 1.0,
+            co.lambda2 - co.lambda1,
+            (step.tension - co.tension) / co.tension
+        );
+        // The 1-D model is the slowly-varying limit: it must agree best near the critical
+        // point, where the wall is long against the radius, and within 20% at Gamma = 10.
+        assert!(
+            (fem / wall_state.l_wall - 1.0).abs() < 0.2,
+            "Gamma {gamma}: l_wall {fem} vs 1-D {}",
+            wall_state.l_wall
+        );
+    }
 }
