@@ -55,6 +55,33 @@ pub enum BenchCommand {
         #[arg(long, value_name = "DIR", default_value = "target/bench-record")]
         dir: std::path::PathBuf,
     },
+    /// The axisymmetric FEM on a ladder of meshes: one phase-separated state at mid-plateau
+    /// and a full loading-unloading cycle, with errors against the theory and against the
+    /// Richardson-extrapolated FEM value, run times, max |J - 1|, volume change and memory;
+    /// targets for the Gamma = 10, L = 40 a cycle: < 20 ms per step, < 5 s per cycle with the
+    /// amplitude within 1% of the converged FEM value.
+    Fem {
+        #[arg(long, default_value_t = 10.0)]
+        gamma: f64,
+        /// Cylinder length L, in a.
+        #[arg(long, default_value_t = 40.0)]
+        length: f64,
+        /// Meshes RADIALxAXIAL, each refining the previous by 2 (the finest is the reference).
+        #[arg(long, value_delimiter = ',', default_values_t = ["1x20".to_string(), "2x40".into(), "4x80".into(), "8x160".into()])]
+        meshes: Vec<String>,
+        /// How many of the coarsest meshes also run the full cycle.
+        #[arg(long, default_value_t = 3)]
+        cycle_meshes: usize,
+        /// Command spacing of the cycle 0.3 -> 5 -> 0.3 (0.1: 95 commands).
+        #[arg(long, default_value_t = 0.1)]
+        step: f64,
+        /// Also solve the mid-plateau state on a cylinder of this length (0: skip), on
+        /// RADIALxAXIAL `--long-mesh`.
+        #[arg(long, default_value_t = 100.0)]
+        long: f64,
+        #[arg(long, default_value = "2x100")]
+        long_mesh: String,
+    },
 }
 
 pub fn run(command: &BenchCommand) -> Result<(), CliError> {
@@ -64,6 +91,9 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
         BenchCommand::Ros { count, window } => return super::ros::bench_ros(count.max(1), window.max(1)),
         BenchCommand::Record { steps, profile_points, ref dir } => {
             return super::bag::bench_record(steps.max(1), profile_points, dir);
+        }
+        BenchCommand::Fem { gamma, length, ref meshes, cycle_meshes, step, long, ref long_mesh } => {
+            return bench_fem(gamma, length, meshes, cycle_meshes, step, long, long_mesh);
         }
     }
     Ok(())
@@ -134,4 +164,273 @@ fn bench_theory(count: usize, repeats: usize) {
         println!("{:<32} {:>12.3} {:>12.3}", name, per_solve[0], per_solve[repeats / 2]);
     }
     println!("target: < 5 us per Gamma");
+}
+
+/// `RADIALxAXIAL` as element counts.
+fn parse_mesh(text: &str) -> Result<(usize, usize), CliError> {
+    let bad = || CliError::Usage(format!("mesh must be RADIALxAXIAL (e.g. 2x40), got {text:?}"));
+    let (r, z) = text.split_once('x').ok_or_else(bad)?;
+    Ok((r.trim().parse().map_err(|_| bad())?, z.trim().parse().map_err(|_| bad())?))
+}
+
+/// Peak resident memory of this process (`VmHWM`), in bytes; 0 where /proc is missing.
+fn peak_rss() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+        })
+        .map_or(0, |kb| kb * 1024)
+}
+
+/// The mid-plateau state on one mesh, started from the exact continuum wall placed where the
+/// 1-D model puts it (the start the FEM converges from robustly).
+struct SeparatedRun {
+    stable: bool,
+    dofs: usize,
+    newton: usize,
+    millis: f64,
+    tension: f64,
+    amplitude: f64,
+    max_j_error: f64,
+    volume_change: f64,
+}
+
+fn separated_run(gamma: f64, length: f64, mesh: (usize, usize), mid: f64) -> Result<SeparatedRun, CliError> {
+    use stretch_rig::physics::fem::{Cylinder, FemConfig};
+    use stretch_rig::physics::theory::GradientCoefficient;
+    use stretch_rig::physics::wall1d::{ContinuumWall, WallConfig, solve};
+    let solver = |e: &dyn std::fmt::Display| {
+        CliError::Solver(format!("Gamma {gamma}, L {length}, mesh {mesh:?}: {e}"))
+    };
+    let co = Theory::new(gamma).map_err(|e| solver(&e))?.coexistence().ok_or_else(|| {
+        CliError::Usage(format!("Gamma {gamma} <= sqrt(32) has no phase-separated state to benchmark"))
+    })?;
+    let continuum = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).map_err(|e| solver(&e))?;
+    let mut wall = WallConfig::new(gamma);
+    wall.length = Some(length);
+    wall.mean_stretch = Some(mid);
+    let position = solve(&wall)
+        .map_err(|e| solver(&e))?
+        .separated
+        .wall
+        .map_or((co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 0.5 * length, |w| w.position);
+    let mut cylinder =
+        Cylinder::new(FemConfig::new(gamma, length, mesh.0, mesh.1)).map_err(|e| solver(&e))?;
+    let start = Instant::now();
+    let step =
+        cylinder.solve_from_ansatz(mid, |z| continuum.stretch_at(z - position)).map_err(|e| solver(&e))?;
+    let millis = start.elapsed().as_secs_f64() * 1e3;
+    let stable = cylinder.is_stable().map_err(|e| solver(&e))?;
+    Ok(SeparatedRun {
+        stable,
+        dofs: cylinder.free_unknowns(),
+        newton: step.newton.iterations,
+        millis,
+        tension: step.tension,
+        amplitude: step.radius_max - step.radius_min,
+        max_j_error: step.volume.max_j_error,
+        volume_change: step.volume.total_change,
+    })
+}
+
+fn bench_fem(
+    gamma: f64,
+    length: f64,
+    meshes: &[String],
+    cycle_meshes: usize,
+    step: f64,
+    long: f64,
+    long_mesh: &str,
+) -> Result<(), CliError> {
+    use stretch_rig::physics::fem::FemConfig;
+    use stretch_rig::physics::fem::rig::FemModel;
+    use stretch_rig::physics::model::RigModel;
+    let meshes: Vec<(usize, usize)> = meshes.iter().map(|m| parse_mesh(m)).collect::<Result<_, _>>()?;
+    if meshes.is_empty() || !(step.is_finite() && step > 0.0 && step < 4.7) {
+        return Err(CliError::Usage(format!("need at least one mesh and a step in (0, 4.7), got {step}")));
+    }
+    let theory = Theory::new(gamma).map_err(|e| CliError::Usage(e.to_string()))?;
+    let co = theory
+        .coexistence()
+        .ok_or_else(|| CliError::Usage(format!("Gamma {gamma} has no phase separation")))?;
+    // The cycle's commands; the one nearest mid-plateau is where the amplitudes are compared.
+    let count = ((4.7 / step).round() as usize).max(1);
+    let up: Vec<f64> = (0..=count).map(|i| 0.3 + 4.7 * i as f64 / count as f64).collect();
+    let commands: Vec<f64> = up.iter().chain(up.iter().rev().skip(1)).copied().collect();
+    let mid = 0.5 * (co.lambda1 + co.lambda2);
+    let probe = up.iter().copied().min_by(|a, b| (a - mid).abs().total_cmp(&(b - mid).abs())).unwrap_or(mid);
+    let baseline = peak_rss();
+    println!(
+        "FEM bench: Gamma {gamma}, L = {length} a; theory T* {:.6} pi mu a^2, A {:.6} a (infinite cylinder)",
+        co.tension, co.amplitude
+    );
+    println!("1. phase-separated state at lambda {probe:.4} (mid-plateau {mid:.4}), from the continuum wall");
+    println!(
+        "{:>7} {:>7} {:>7} {:>9} {:>12} {:>12} {:>10} {:>10} {:>10} {:>10} {:>9} {:>9} {:>11} {:>7}",
+        "mesh",
+        "DOFs",
+        "Newton",
+        "time[ms]",
+        "T",
+        "A [a]",
+        "dT/T*",
+        "dA/A_th",
+        "dT/T_rich",
+        "dA/A_rich",
+        "max|J-1|",
+        "dV/V",
+        "peak RSS/DOF[B]",
+        "stable"
+    );
+    let mut runs = Vec::new();
+    for &mesh in &meshes {
+        // A coarse mesh may fail (an inverted element on the steep wall): reported, skipped.
+        match separated_run(gamma, length, mesh, probe) {
+            Ok(run) => runs.push((mesh, run, peak_rss())),
+            Err(e) => println!("{:>7} failed: {e}", format!("{}x{}", mesh.0, mesh.1)),
+        }
+    }
+    // Richardson from the two finest meshes with the order observed on the three finest
+    // (h halves from mesh to mesh); the order printed is that of each quantity.
+    if runs.is_empty() {
+        return Err(CliError::Solver("no mesh of the ladder solved the phase-separated state".into()));
+    }
+    let order = |f: &dyn Fn(&SeparatedRun) -> f64| -> Option<f64> {
+        let n = runs.len();
+        (n >= 3).then(|| {
+            let (a, b, c) = (f(&runs[n - 3].1), f(&runs[n - 2].1), f(&runs[n - 1].1));
+            ((a - b) / (b - c)).abs().log2()
+        })
+    };
+    let extrapolate = |f: &dyn Fn(&SeparatedRun) -> f64, p: Option<f64>| -> f64 {
+        let n = runs.len();
+        match (p, n) {
+            (Some(p), _) if p.is_finite() && p > 0.5 => {
+                let (b, c) = (f(&runs[n - 2].1), f(&runs[n - 1].1));
+                c + (c - b) / (2f64.powf(p) - 1.0)
+            }
+            _ => f(&runs[n - 1].1),
+        }
+    };
+    let tension_of = |r: &SeparatedRun| r.tension;
+    let amplitude_of = |r: &SeparatedRun| r.amplitude;
+    let j_of = |r: &SeparatedRun| r.max_j_error;
+    let (p_t, p_a) = (order(&tension_of), order(&amplitude_of));
+    let (t_rich, a_rich) = (extrapolate(&tension_of, p_t), extrapolate(&amplitude_of, p_a));
+    for (mesh, r, rss) in &runs {
+        println!(
+            "{:>7} {:>7} {:>7} {:>9.1} {:>12.8} {:>12.8} {:>+10.2e} {:>+10.2e} {:>+10.2e} {:>+10.2e} {:>9.1e} {:>9.1e} {:>11.0} {:>7}",
+            format!("{}x{}", mesh.0, mesh.1),
+            r.dofs,
+            r.newton,
+            r.millis,
+            r.tension,
+            r.amplitude,
+            (r.tension - co.tension) / co.tension,
+            (r.amplitude - co.amplitude) / co.amplitude,
+            (r.tension - t_rich) / t_rich,
+            (r.amplitude - a_rich) / a_rich,
+            r.max_j_error,
+            r.volume_change,
+            rss.saturating_sub(baseline) as f64 / r.dofs as f64,
+            r.stable
+        );
+    }
+    let show = |p: Option<f64>| p.map_or("n/a".to_string(), |p| format!("{p:.2}"));
+    println!(
+        "observed orders in h (three finest meshes): T {}, A {}, max|J-1| {}; Richardson T {t_rich:.9} pi mu a^2, \
+         A {a_rich:.9} a (finite L: A/A_th - 1 = {:+.2e})",
+        show(p_t),
+        show(p_a),
+        show(order(&j_of)),
+        (a_rich - co.amplitude) / co.amplitude
+    );
+
+    println!(
+        "2. cycle 0.3 -> 5 -> 0.3 in {} commands; amplitude at lambda {probe:.4} on loading vs the Richardson \
+         FEM value of part 1",
+        commands.len()
+    );
+    println!(
+        "{:>7} {:>7} {:>9} {:>12} {:>12} {:>10} {:>8} {:>12} {:>10} {:>12}",
+        "mesh",
+        "DOFs",
+        "cycle[s]",
+        "ms/command",
+        "max ms/cmd",
+        "sub-steps",
+        "Newton",
+        "ms/sub-step",
+        "jumps",
+        "dA/A_rich"
+    );
+    for &mesh in meshes.iter().take(cycle_meshes) {
+        let name = format!("{}x{}", mesh.0, mesh.1);
+        let mut model = FemModel::new(FemConfig::new(gamma, length, mesh.0, mesh.1))
+            .map_err(|e| CliError::Solver(format!("mesh {mesh:?}: {e}")))?;
+        let mut failed = None;
+        let (mut substeps, mut newton, mut jumps, mut worst, mut amplitude) = (0, 0, 0, 0.0f64, f64::NAN);
+        let start = Instant::now();
+        for (i, &stretch) in commands.iter().enumerate() {
+            let t0 = Instant::now();
+            let answer = match model.step(stretch) {
+                Ok(answer) => answer,
+                Err(e) => {
+                    failed = Some(e);
+                    break;
+                }
+            };
+            worst = worst.max(t0.elapsed().as_secs_f64() * 1e3);
+            let report = model.last_report().unwrap_or_else(|| unreachable!("a command succeeded"));
+            substeps += report.substeps;
+            newton += report.newton_iterations;
+            jumps += report.jumps;
+            if i < up.len() && stretch == probe {
+                amplitude = answer.amplitude;
+            }
+        }
+        let seconds = start.elapsed().as_secs_f64();
+        if let Some(e) = failed {
+            println!("{name:>7} failed after {seconds:.2} s: {e}");
+            continue;
+        }
+        println!(
+            "{:>7} {:>7} {:>9.2} {:>12.1} {:>12.1} {:>10} {:>8} {:>12.2} {:>10} {:>+12.2e}",
+            format!("{}x{}", mesh.0, mesh.1),
+            model.cylinder().free_unknowns(),
+            seconds,
+            seconds * 1e3 / commands.len() as f64,
+            worst,
+            substeps,
+            newton,
+            seconds * 1e3 / substeps as f64,
+            jumps,
+            (amplitude - a_rich) / a_rich
+        );
+    }
+    if long > 0.0 {
+        let mesh = parse_mesh(long_mesh)?;
+        let r = separated_run(gamma, long, mesh, probe)?;
+        println!(
+            "3. L = {long} a on {}x{}: {} DOFs, {} Newton, {:.0} ms, A {:.6} a (A/A_th - 1 = {:+.2e}), T/T* - 1 = {:+.2e}, \
+             max|J-1| {:.1e}, peak RSS {:.1} MB",
+            mesh.0,
+            mesh.1,
+            r.dofs,
+            r.newton,
+            r.millis,
+            r.amplitude,
+            (r.amplitude - co.amplitude) / co.amplitude,
+            (r.tension - co.tension) / co.tension,
+            r.max_j_error,
+            peak_rss() as f64 / 1e6
+        );
+    }
+    println!(
+        "targets (Gamma 10, L 40 a): < 20 ms per sub-step, < 5 s per ~100-command cycle, |dA/A_rich| < 1%"
+    );
+    Ok(())
 }
