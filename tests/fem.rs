@@ -398,6 +398,12 @@ fn fem_model_below_the_critical_point_never_separates() {
             let (lo, hi) =
                 profile.radius.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &r| (l.min(r), h.max(r)));
             widest = widest.max(hi - lo);
+            let p0 = stretch_rig::physics::fem::homogeneous_pressure(gamma, stretch);
+            let dp = profile.pressure.iter().map(|p| (p - p0).abs()).fold(0.0, f64::max);
+            assert!(
+                profile.pressure.len() == profile.z.len() && dp < 1e-9 * p0,
+                "axis pressure off by {dp:e} mu"
+            );
             assert!(a.newton_iterations >= 1 && profile.z.len() == profile.radius.len());
         }
         println!(
@@ -559,5 +565,107 @@ fn domain_wall_profiles_match_the_1d_model_and_the_tanh_law() {
             "Gamma {gamma}: l_wall {fem} vs 1-D {}",
             wall_state.l_wall
         );
+    }
+}
+
+/// Every number of an answer is finite (no NaN reaches the rig).
+fn finite(a: &stretch_rig::physics::model::StepAnswer) -> bool {
+    let p = a.profile.as_ref().expect("the FEM answers with a profile");
+    [a.stretch, a.tension, a.amplitude, a.bead_fraction, a.residual].iter().all(|v| v.is_finite())
+        && p.pressure.len() == p.z.len()
+        && p.z.iter().chain(&p.radius).chain(&p.stretch).chain(&p.pressure).all(|v| v.is_finite())
+}
+
+#[test]
+fn extreme_cases_converge_or_fail_precisely_and_keep_the_state() {
+    // Issue part 5. Each case either converges to the right answer or returns an error that
+    // names the cause, and the model continues from the previous state.
+    use stretch_rig::physics::fem::rig::FemModel;
+    use stretch_rig::physics::hysteresis::Phase;
+    use stretch_rig::physics::model::RigModel;
+    let precise = |e: &str| {
+        e.contains("inverted element at (R, Z)") || e.contains("stagnated") || e.contains("no stable state")
+    };
+    // Gamma 10 on the rig's 2 x 40 mesh of a 40 a cylinder.
+    let gamma = 10.0;
+    let mut model = FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+    model.step(0.3).unwrap();
+    // Far beyond lambda2 = 4.5: at lambda ~6.6 the stretched elements (aspect ratio ~17)
+    // make the discrete homogeneous state a saddle, so the 2 x 40 mesh cannot answer 40.
+    match model.step(40.0) {
+        Ok(a) => {
+            assert!(finite(&a) && rel(a.tension, theory::tension(gamma, 40.0)) < 1e-8);
+            println!("lambda 40: T {} (theory {})", a.tension, theory::tension(gamma, 40.0));
+            model.step(0.3).unwrap();
+        }
+        Err(e) => {
+            println!("lambda 40: {e}");
+            assert!(precise(&e.to_string()), "{e}");
+            assert_eq!(model.stretch(), 0.3, "the state is kept");
+        }
+    }
+    // Far below lambda1 = 0.35 (a short fat cylinder, elements of aspect ratio ~90).
+    let a = model.step(0.05).unwrap();
+    println!(
+        "lambda 0.05: T {} (theory {}), {} Newton",
+        a.tension,
+        theory::tension(gamma, 0.05),
+        a.newton_iterations
+    );
+    assert!(
+        finite(&a) && a.phase == Phase::Homogeneous && rel(a.tension, theory::tension(gamma, 0.05)) < 1e-8
+    );
+    // One command 0.3 -> 4 is sub-stepped: homogeneous until lambda_-, separated, then the
+    // early drop before lambda2 leaves the string alone at 4.
+    model.step(0.3).unwrap();
+    let a = model.step(4.0).unwrap();
+    let report = model.last_report().unwrap();
+    println!(
+        "0.3 -> 4 in one command: {} sub-steps, {} jumps, {} Newton; {} T {} (theory {})",
+        report.substeps,
+        report.jumps,
+        report.newton_iterations,
+        a.phase.as_str(),
+        a.tension,
+        theory::tension(gamma, 4.0)
+    );
+    assert!(report.substeps >= 50 && report.jumps >= 2, "the jump must be sub-stepped through the loop");
+    assert!(
+        finite(&a) && a.phase == Phase::Homogeneous && rel(a.tension, theory::tension(gamma, 4.0)) < 1e-8
+    );
+
+    // Gamma just above sqrt(32): the wall (l_wall > 23 a at 5.7) is longer than the 40 a
+    // cylinder can host, so it stays homogeneous, on the theory's T(lambda).
+    let gamma = 5.66;
+    let mut model = FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+    for stretch in [1.0, 1.26, 1.5, 1.26] {
+        let a = model.step(stretch).unwrap();
+        assert!(
+            finite(&a)
+                && a.phase == Phase::Homogeneous
+                && rel(a.tension, theory::tension(gamma, stretch)) < 1e-8
+        );
+    }
+
+    // Gamma 50 and 100 (lambda1 ~ 0.05-0.08, lambda2 ~ 19-32): the homogeneous states are
+    // right; the separated state needs a far finer mesh than 2 x 40 (the ansatz inverts
+    // elements), which is reported, and the model goes on from its last state.
+    for (gamma, low, high) in [(50.0, 0.1, 0.5), (100.0, 0.06, 0.5)] {
+        let mut model = FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+        let first = model.step(low).unwrap();
+        assert!(finite(&first) && rel(first.tension, theory::tension(gamma, low)) < 1e-8);
+        match model.step(high) {
+            Ok(a) => {
+                println!("Gamma {gamma}, lambda {high}: {} T {}", a.phase.as_str(), a.tension);
+                assert!(finite(&a));
+            }
+            Err(e) => {
+                println!("Gamma {gamma}, lambda {high}: {e}");
+                assert!(precise(&e.to_string()), "{e}");
+                assert_eq!(model.stretch(), low);
+                let again = model.step(low).unwrap();
+                assert!(rel(again.tension, first.tension) < 1e-10);
+            }
+        }
     }
 }

@@ -150,6 +150,11 @@ pub enum FemError {
     )]
     Stagnated { stretch: f64, iterations: usize, residual: f64, tolerance: f64 },
     #[error(
+        "no stable state found at stretch {stretch} (the branch followed there lost stability or \
+         ended, and no jump candidate converged to a stable equilibrium): {reason}"
+    )]
+    NoStableState { stretch: f64, reason: String },
+    #[error(
         "stretch step {from} -> {to} failed even after {halvings} halvings of the increment; last \
          error: {last}"
     )]
@@ -330,6 +335,9 @@ struct System {
     stiffness_symbolic: SymbolicSparseColMat<usize>,
     stiffness_argsort: faer::sparse::Argsort<usize>,
     llt_symbolic: SymbolicLlt<usize>,
+    /// Entries (with duplicates) of the two patterns: the capacity of their value vectors.
+    pairs: usize,
+    stiffness_pairs: usize,
 }
 
 /// A finite-element cylinder and its current state.
@@ -425,6 +433,7 @@ impl Cylinder {
                 }
             }
         }
+        let pair_count = pairs.len();
         let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(count, count, &pairs)
             .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
         let lu_symbolic = SymbolicLu::try_new(symbolic.as_ref())
@@ -442,6 +451,7 @@ impl Cylinder {
                 }
             }
         }
+        let stiffness_pair_count = stiffness_pairs.len();
         let (stiffness_symbolic, stiffness_argsort) =
             SymbolicSparseColMat::try_new_from_indices(displacements, displacements, &stiffness_pairs)
                 .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
@@ -468,6 +478,8 @@ impl Cylinder {
                 stiffness_symbolic,
                 stiffness_argsort,
                 llt_symbolic,
+                pairs: pair_count,
+                stiffness_pairs: stiffness_pair_count,
             },
             state,
             stretch: 1.0,
@@ -556,7 +568,7 @@ impl Cylinder {
     /// `k = 1e4 (1 + max |p|)` dominates the geometric (pressure) stiffness `-2 p J_vv` that
     /// is the only source of negative curvature off the constraint's tangent space.
     pub fn is_stable(&self) -> Result<bool, FemError> {
-        let mut values = Vec::new();
+        let mut values = Vec::with_capacity(self.system.stiffness_pairs);
         let np = 2 * self.mesh.nodes();
         let p_max = self.state[np..].iter().fold(0.0f64, |m, p| m.max(p.abs()));
         let k = 1e4 * (1.0 + p_max);
@@ -641,7 +653,8 @@ impl Cylinder {
         let n = state.len();
         let mut residual = vec![0.0; n];
         let mut scale = vec![0.0; n];
-        let mut values = with_tangent.then(Vec::new);
+        // Reserved in full: growing a vector of this size costs page faults and copies.
+        let mut values = with_tangent.then(|| Vec::with_capacity(self.system.pairs));
         let mut lagrangian = 0.0;
         let mut max_j_error: f64 = 0.0;
         let mut max_element_change: f64 = 0.0;
@@ -899,6 +912,31 @@ impl Cylinder {
         self.stretch = stretch;
         self.previous = None;
         self.report(newton, 1)
+    }
+
+    /// Pressure on the axis at the heights of the surface nodes (one per node row, ordered
+    /// along the axis), in `mu`: the linear element pressure of the axis elements at `R = 0`,
+    /// averaged over the two elements that share a row (it is discontinuous between them).
+    pub fn axis_pressure(&self) -> Vec<f64> {
+        let np = 2 * self.mesh.nodes();
+        let at = |ez: usize, eta: f64| {
+            let base = np + 3 * ez * self.mesh.nr;
+            let r0 = self.mesh.r_bounds[0];
+            // xi at R = 0 in the axis element [r0, r0 + hr].
+            let xi = -1.0 - 2.0 * r0 / (self.mesh.r_bounds[1] - r0);
+            self.state[base] + self.state[base + 1] * xi + self.state[base + 2] * eta
+        };
+        (0..2 * self.mesh.nz + 1)
+            .map(|j| {
+                let (ez, b) = (j / 2, j % 2);
+                match (b, ez) {
+                    (1, _) => at(ez, 0.0),
+                    (_, 0) => at(0, -1.0),
+                    (_, ez) if ez == self.mesh.nz => at(ez - 1, 1.0),
+                    _ => 0.5 * (at(ez - 1, 1.0) + at(ez, -1.0)),
+                }
+            })
+            .collect()
     }
 
     /// On-axis stretch `dz/dZ` at the axis nodes, with their reference `Z` (in `a`): the

@@ -151,11 +151,10 @@ impl FemModel {
                 self.cylinder.state = saddle.0;
                 self.cylinder.stretch = saddle.1;
                 self.cylinder.previous = None;
-                Err(FemError::Singular {
-                    reason: format!(
-                        "the state lost stability at stretch {stretch} and no stable candidate was found{}",
-                        last_error.map_or(String::new(), |e| format!(" (last error: {e})"))
-                    ),
+                Err(FemError::NoStableState {
+                    stretch,
+                    reason: last_error
+                        .map_or("no candidate applies".into(), |e| format!("last candidate: {e}")),
                 })
             }
         }
@@ -191,8 +190,10 @@ impl FemModel {
                 }
                 Err(branch_ended) => {
                     jumps += 1;
-                    self.jump(stretch, from_separated)
-                        .map_err(|e| FemError::Singular { reason: format!("{branch_ended}; then {e}") })?
+                    self.jump(stretch, from_separated).map_err(|e| FemError::NoStableState {
+                        stretch,
+                        reason: format!("the branch ended ({branch_ended}); then {e}"),
+                    })?
                 }
             };
             newton_iterations += step.newton.iterations;
@@ -248,7 +249,7 @@ impl FemModel {
                 z: surface.iter().map(|s| s.0).collect(),
                 radius: surface.iter().map(|s| s.1).collect(),
                 stretch,
-                pressure: Vec::new(),
+                pressure: self.cylinder.axis_pressure(),
             }),
         }
     }
