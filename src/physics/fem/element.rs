@@ -238,38 +238,47 @@ pub fn evaluate(
             out.scale[2 * NODES + m] += 2.0 * w * (j + 1.0) * qm.abs();
         }
         if let Some(t) = out.tangent.as_mut() {
-            // f_vv G (5 x 18), then G^T (f_vv G).
+            // G^T f_vv G by nodes: an r unknown feeds (a, b, h) = rows (0, 1, 4) of G, a z
+            // unknown (c, d) = rows (2, 3), so each 2 x 2 node block is a few short dot
+            // products of f_vv G's columns (no sparse 5 x 18 products).
             let mut fvv = [[0.0; 5]; 5];
             for k in 0..5 {
                 for l in 0..5 {
                     fvv[k][l] = -2.0 * p * d2j[k][l] + if k == l { 2.0 } else { 0.0 };
                 }
             }
-            let mut hg = [[0.0; 2 * NODES]; 5];
-            for k in 0..5 {
-                for l in 0..5 {
-                    if fvv[k][l] != 0.0 {
-                        for i in 0..2 * NODES {
-                            hg[k][i] += fvv[k][l] * g[l][i];
-                        }
-                    }
+            let mut gr = [[0.0; 3]; NODES];
+            let mut gz = [[0.0; 2]; NODES];
+            let mut hr = [[0.0; 5]; NODES];
+            let mut hz = [[0.0; 5]; NODES];
+            for n in 0..NODES {
+                gr[n] = [g[0][2 * n], g[1][2 * n], g[4][2 * n]];
+                gz[n] = [g[2][2 * n + 1], g[3][2 * n + 1]];
+                for k in 0..5 {
+                    hr[n][k] = fvv[k][0] * gr[n][0] + fvv[k][1] * gr[n][1] + fvv[k][4] * gr[n][2];
+                    hz[n][k] = fvv[k][2] * gz[n][0] + fvv[k][3] * gz[n][1];
                 }
             }
-            for i in 0..2 * NODES {
-                for k in 0..5 {
-                    let gki = w * g[k][i];
-                    if gki != 0.0 {
-                        for jj in 0..2 * NODES {
-                            t[i * LOCAL + jj] += gki * hg[k][jj];
-                        }
-                    }
+            for m in 0..NODES {
+                let (rm, zm) = (2 * m, 2 * m + 1);
+                let wr = [w * gr[m][0], w * gr[m][1], w * gr[m][2]];
+                let wz = [w * gz[m][0], w * gz[m][1]];
+                for n in 0..NODES {
+                    let (rn, zn) = (2 * n, 2 * n + 1);
+                    t[rm * LOCAL + rn] += wr[0] * hr[n][0] + wr[1] * hr[n][1] + wr[2] * hr[n][4];
+                    t[rm * LOCAL + zn] += wr[0] * hz[n][0] + wr[1] * hz[n][1] + wr[2] * hz[n][4];
+                    t[zm * LOCAL + rn] += wz[0] * hr[n][2] + wz[1] * hr[n][3];
+                    t[zm * LOCAL + zn] += wz[0] * hz[n][2] + wz[1] * hz[n][3];
                 }
                 // Pressure coupling f_vp = -2 J_v.
-                let gj: f64 = (0..5).map(|k| g[k][i] * dj[k]).sum();
-                for (m, qm) in pq.iter().enumerate() {
-                    let value = -2.0 * w * gj * qm;
-                    t[i * LOCAL + 2 * NODES + m] += value;
-                    t[(2 * NODES + m) * LOCAL + i] += value;
+                let gj_r = gr[m][0] * dj[0] + gr[m][1] * dj[1] + gr[m][2] * dj[4];
+                let gj_z = gz[m][0] * dj[2] + gz[m][1] * dj[3];
+                for (l, ql) in pq.iter().enumerate() {
+                    for (i, gj) in [(rm, gj_r), (zm, gj_z)] {
+                        let value = -2.0 * w * gj * ql;
+                        t[i * LOCAL + 2 * NODES + l] += value;
+                        t[(2 * NODES + l) * LOCAL + i] += value;
+                    }
                 }
             }
         }

@@ -175,6 +175,10 @@ pub struct NewtonReport {
     pub residual: f64,
     /// Line-search step lengths below 1 that were taken.
     pub damped_steps: usize,
+    /// Whether the penalty-condensed stiffness at the last factorised iterate was positive
+    /// definite (the stability verdict, see [`Cylinder::is_stable`], up to the last Newton
+    /// correction); `None` when no iteration was needed.
+    pub stable: Option<bool>,
 }
 
 /// Incompressibility diagnostics of a state.
@@ -322,7 +326,17 @@ struct Assembled {
     scale: Vec<f64>,
     /// Free-free tangent entries, in the order of the sparsity pattern's pairs.
     values: Option<Vec<f64>>,
+    /// With the tangent: the penalty-condensed stiffness `K + k B M^-1 B^T` (stiffness
+    /// pattern), and per element `B` (18 x 3) and `M^-1`, for the Uzawa solve.
+    condensed: Option<Condensed>,
     volume: VolumeReport,
+}
+
+struct Condensed {
+    penalty: f64,
+    values: Vec<f64>,
+    coupling: Vec<[[f64; 3]; 2 * NODES]>,
+    m_inv: Vec<[[f64; 3]; 3]>,
 }
 
 /// The sparsity structure of the free-free saddle-point matrix and its symbolic LU, built once.
@@ -569,9 +583,7 @@ impl Cylinder {
     /// is the only source of negative curvature off the constraint's tangent space.
     pub fn is_stable(&self) -> Result<bool, FemError> {
         let mut values = Vec::with_capacity(self.system.stiffness_pairs);
-        let np = 2 * self.mesh.nodes();
-        let p_max = self.state[np..].iter().fold(0.0f64, |m, p| m.max(p.abs()));
-        let k = 1e4 * (1.0 + p_max);
+        let k = self.penalty(&self.state);
         for e in 0..self.mesh.elements() {
             let dofs = self.mesh.element_dofs(e);
             let mut x = [0.0; LOCAL];
@@ -610,6 +622,12 @@ impl Cylinder {
             Err(faer::sparse::linalg::LltError::Numeric(_)) => Ok(false),
             Err(e) => Err(FemError::Singular { reason: format!("{e:?}") }),
         }
+    }
+
+    /// The penalty `k = 1e4 (1 + max |p|)` of the condensed stiffness.
+    fn penalty(&self, state: &[f64]) -> f64 {
+        let p_max = state[2 * self.mesh.nodes()..].iter().fold(0.0f64, |m, p| m.max(p.abs()));
+        1e4 * (1.0 + p_max)
     }
 
     /// The axial reaction at the grip, in `pi mu a^2`.
@@ -655,6 +673,13 @@ impl Cylinder {
         let mut scale = vec![0.0; n];
         // Reserved in full: growing a vector of this size costs page faults and copies.
         let mut values = with_tangent.then(|| Vec::with_capacity(self.system.pairs));
+        let penalty = self.penalty(state);
+        let mut condensed = with_tangent.then(|| Condensed {
+            penalty,
+            values: Vec::with_capacity(self.system.stiffness_pairs),
+            coupling: Vec::with_capacity(self.mesh.elements()),
+            m_inv: Vec::with_capacity(self.mesh.elements()),
+        });
         let mut lagrangian = 0.0;
         let mut max_j_error: f64 = 0.0;
         let mut max_element_change: f64 = 0.0;
@@ -687,6 +712,33 @@ impl Cylinder {
                     }
                 }
             }
+            if let (Some(c), Some(t)) = (condensed.as_mut(), out.tangent.as_ref()) {
+                let m_inv = invert3(&out.pressure_mass)
+                    .ok_or_else(|| FemError::Singular { reason: "singular pressure mass matrix".into() })?;
+                let mut b = [[0.0; 3]; 2 * NODES];
+                let mut bm = [[0.0; 3]; 2 * NODES];
+                for i in 0..2 * NODES {
+                    for l in 0..3 {
+                        b[i][l] = t[i * LOCAL + 2 * NODES + l];
+                    }
+                    for l in 0..3 {
+                        bm[i][l] = (0..3).map(|m| b[i][m] * m_inv[m][l]).sum();
+                    }
+                }
+                for i in 0..2 * NODES {
+                    if self.free[dofs[i]].is_none() {
+                        continue;
+                    }
+                    for j in 0..2 * NODES {
+                        if self.free[dofs[j]].is_some() {
+                            let penalty_term: f64 = (0..3).map(|l| bm[i][l] * b[j][l]).sum();
+                            c.values.push(t[i * LOCAL + j] + c.penalty * penalty_term);
+                        }
+                    }
+                }
+                c.coupling.push(b);
+                c.m_inv.push(m_inv);
+            }
         }
         if !lagrangian.is_finite() || residual.iter().any(|r| !r.is_finite()) {
             return Err(FemError::Singular { reason: "non-finite residual".into() });
@@ -697,7 +749,7 @@ impl Cylinder {
             max_element_change,
             max_j_error,
         };
-        Ok(Assembled { lagrangian, residual, scale, values, volume })
+        Ok(Assembled { lagrangian, residual, scale, values, condensed, volume })
     }
 
     fn volume_from(&self, state: &[f64]) -> f64 {
@@ -737,7 +789,7 @@ impl Cylinder {
         self.free.iter().zip(residual).filter(|(f, _)| f.is_some()).map(|(_, r)| r * r).sum::<f64>().sqrt()
     }
 
-    fn solve_linear(&self, values: &[f64], rhs: &[f64]) -> Result<Vec<f64>, FemError> {
+    fn solve_lu(&self, values: &[f64], rhs: &[f64]) -> Result<Vec<f64>, FemError> {
         let singular = |e: String| FemError::Singular { reason: e };
         let matrix =
             SparseColMat::new_from_argsort(self.system.symbolic.clone(), &self.system.argsort, values)
@@ -753,16 +805,112 @@ impl Cylinder {
         Ok(x)
     }
 
+    /// The Newton step of the saddle-point system `[K B; B^T 0] [dx; dp] = [f; g]`. Where the
+    /// penalty-condensed stiffness `H = K + k B M^-1 B^T` is positive definite (a stable
+    /// neighbourhood: most steps) by its sparse Cholesky and augmented-Lagrangian (Uzawa)
+    /// iterations `H dx = f + k B M^-1 g - B dp`, `dp += k M^-1 (B^T dx - g)`, exact at their
+    /// fixed point and contracting by about `1/k` per iteration; otherwise (or if they do not
+    /// converge) by the LU of the whole indefinite system. Also returns whether `H` factorised.
+    fn solve_linear(&self, a: &Assembled, rhs: &[f64]) -> Result<(Vec<f64>, bool), FemError> {
+        let c = a.condensed.as_ref().expect("tangent assembled");
+        let singular = |e: String| FemError::Singular { reason: e };
+        let matrix = SparseColMat::new_from_argsort(
+            self.system.stiffness_symbolic.clone(),
+            &self.system.stiffness_argsort,
+            &c.values,
+        )
+        .map_err(|e| singular(format!("{e:?}")))?;
+        let llt = match Llt::try_new_with_symbolic(
+            self.system.llt_symbolic.clone(),
+            matrix.as_ref(),
+            Side::Lower,
+        ) {
+            Ok(llt) => llt,
+            Err(faer::sparse::linalg::LltError::Numeric(_)) => {
+                return Ok((self.solve_lu(a.values.as_ref().expect("tangent assembled"), rhs)?, false));
+            }
+            Err(e) => return Err(singular(format!("{e:?}"))),
+        };
+        let nd = matrix.nrows();
+        let (f, g) = rhs.split_at(nd);
+        let elements = self.mesh.elements();
+        // Per element: B^T applied to the free displacements, and B applied to pressures.
+        let local = |e: usize| self.mesh.element_dofs(e);
+        let mut base = f.to_vec();
+        for e in 0..elements {
+            let dofs = local(e);
+            let mut mg = [0.0; 3];
+            for l in 0..3 {
+                mg[l] = (0..3).map(|m| c.m_inv[e][l][m] * g[3 * e + m]).sum();
+            }
+            for i in 0..2 * NODES {
+                if let Some(fi) = self.free[dofs[i]] {
+                    base[fi] += c.penalty * (0..3).map(|l| c.coupling[e][i][l] * mg[l]).sum::<f64>();
+                }
+            }
+        }
+        let g_scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut dp = vec![0.0; 3 * elements];
+        let mut dx = vec![0.0; nd];
+        let mut converged = false;
+        for _ in 0..12 {
+            let mut right = base.clone();
+            for e in 0..elements {
+                let dofs = local(e);
+                for i in 0..2 * NODES {
+                    if let Some(fi) = self.free[dofs[i]] {
+                        right[fi] -= (0..3).map(|l| c.coupling[e][i][l] * dp[3 * e + l]).sum::<f64>();
+                    }
+                }
+            }
+            let mut x = Mat::<f64>::from_fn(nd, 1, |i, _| right[i]);
+            llt.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
+            dx.iter_mut().enumerate().for_each(|(i, v)| *v = x[(i, 0)]);
+            // Constraint defect B^T dx - g, and the multiplier update.
+            let mut defect: f64 = 0.0;
+            for e in 0..elements {
+                let dofs = local(e);
+                let mut r = [0.0; 3];
+                for l in 0..3 {
+                    r[l] = -g[3 * e + l];
+                    for i in 0..2 * NODES {
+                        if let Some(fi) = self.free[dofs[i]] {
+                            r[l] += c.coupling[e][i][l] * dx[fi];
+                        }
+                    }
+                    defect = defect.max(r[l].abs());
+                }
+                for l in 0..3 {
+                    dp[3 * e + l] += c.penalty * (0..3).map(|m| c.m_inv[e][l][m] * r[m]).sum::<f64>();
+                }
+            }
+            let dx_scale = dx.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            if defect <= 1e-14 * (g_scale + dx_scale) {
+                converged = true;
+                break;
+            }
+        }
+        if !converged || dx.iter().chain(&dp).any(|v| !v.is_finite()) {
+            return Ok((self.solve_lu(a.values.as_ref().expect("tangent assembled"), rhs)?, true));
+        }
+        dx.extend_from_slice(&dp);
+        Ok((dx, true))
+    }
+
     /// Newton with backtracking on the residual norm from `state` (constrained unknowns already
     /// at their prescribed values). Returns the converged state.
     fn newton(&self, mut state: Vec<f64>, stretch: f64) -> Result<(Vec<f64>, NewtonReport), FemError> {
         let mut current = self.assemble(&state, true)?;
         let mut damped_steps = 0;
+        let mut stable = None;
         let mut history = Vec::with_capacity(MAX_ITERATIONS + 1);
         for iteration in 0..=MAX_ITERATIONS {
             let relative = self.relative_residual(&current);
             if relative <= TOLERANCE {
-                return Ok((state, NewtonReport { iterations: iteration, residual: relative, damped_steps }));
+                return Ok((
+                    state,
+                    NewtonReport { iterations: iteration, residual: relative, damped_steps, stable },
+                ));
             }
             history.push(relative);
             // Stagnation: not even halved over the last 4 iterations (a fold, or a start outside
@@ -777,7 +925,8 @@ impl Cylinder {
                 });
             }
             let rhs: Vec<f64> = self.restrict(&current.residual).iter().map(|r| -r).collect();
-            let step = self.solve_linear(current.values.as_ref().expect("tangent assembled"), &rhs)?;
+            let (step, factorised) = self.solve_linear(&current, &rhs)?;
+            stable = Some(factorised);
             let norm = self.free_norm(&current.residual);
             let mut alpha = 1.0;
             let mut last_error = None;
@@ -970,7 +1119,7 @@ impl Cylinder {
         let mut increment = (target / from).ln();
         let mut halvings = 0;
         let mut substeps = 0;
-        let mut total = NewtonReport { iterations: 0, residual: 0.0, damped_steps: 0 };
+        let mut total = NewtonReport { iterations: 0, residual: 0.0, damped_steps: 0, stable: None };
         let mut previous = self.previous.clone();
         while at != target {
             let remaining = (target / at).ln();
@@ -1005,6 +1154,7 @@ impl Cylinder {
                     total.iterations += newton.iterations;
                     total.residual = newton.residual;
                     total.damped_steps += newton.damped_steps;
+                    total.stable = newton.stable;
                 }
                 Err(e) => {
                     halvings += 1;

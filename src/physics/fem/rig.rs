@@ -180,8 +180,11 @@ impl FemModel {
                 hi - lo > self.coexistence.map_or(1e-6, |co| 1e-3 * co.amplitude)
             };
             // Sub-steps are already small: two halvings, then the branch is taken to have ended.
+            // The stability verdict of Newton's last factorisation (one correction before the
+            // converged state) saves a factorisation per sub-step; a fresh one when Newton
+            // did not need to iterate.
             let step = match self.cylinder.step_to_with(stretch, 2) {
-                Ok(step) if self.cylinder.is_stable()? => step,
+                Ok(step) if step.newton.stable.map_or_else(|| self.cylinder.is_stable(), Ok)? => step,
                 // Unstable, or the branch has ended (a fold: no equilibrium continues it, so
                 // Newton fails however small the step): jump.
                 Ok(_) => {
