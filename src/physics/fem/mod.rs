@@ -54,11 +54,13 @@
 //! equations exactly (the quadrature integrates them exactly), so homogeneous states are
 //! reproduced to rounding: the patch test of this problem.
 //!
-//! The pressure is not condensed: with `Pi` linear in `p`, the element pressure-pressure block is
-//! zero (condensation as in step-44 needs its three-field `(u, p, J~)` form). The whole
-//! symmetric-indefinite saddle-point system goes to faer's sparse LU (with pivoting), whose
-//! symbolic factorisation (fill-reducing ordering and elimination structure) is computed once per
-//! mesh and reused by every Newton iteration of every step.
+//! The pressure is not condensed exactly: with `Pi` linear in `p`, the element pressure-pressure
+//! block is zero (condensation as in step-44 needs its three-field `(u, p, J~)` form). The Newton
+//! system is solved through the penalty-condensed stiffness `H = K + k B M^-1 B^T` instead: its
+//! sparse Cholesky and Uzawa iterations on the pressure recover the exact saddle-point step (see
+//! `solve_linear`); where `H` is indefinite the whole symmetric-indefinite system goes to faer's
+//! sparse LU. Both symbolic factorisations are computed once per mesh and reused by every Newton
+//! iteration of every step. See docs/fem.md.
 //!
 //! # Solver
 //!
@@ -74,7 +76,8 @@
 //!
 //! Newton finds stationary points of either kind: the homogeneous state stays an equilibrium
 //! past its spinodal. [`Cylinder::is_stable`] tells a minimum from a saddle (sparse Cholesky of the
-//! penalty-condensed stiffness), and [`rig::FemModel`] uses it to follow the energy-minimising
+//! penalty-condensed stiffness; the last Newton iteration's factorisation gives the same verdict,
+//! [`NewtonReport::stable`]), and [`rig::FemModel`] uses it to follow the energy-minimising
 //! path: sub-stepped commands, a stability test after every sub-step, and a jump to the other
 //! phase (solved from the slowly-varying ansatz) when the branch loses stability or ends.
 //!
@@ -87,7 +90,8 @@
 //!   infinite-cylinder theory and `0.8%` above the 1-D wall model on the same cylinder, converged
 //!   to `1e-5` already on 2 x 40 elements; `max |J - 1|` 0.11, 0.025, 0.0047 on 2 x 40, 3 x 80,
 //!   4 x 160 (order about 2.2 in h); the total volume to `1e-15`;
-//! * the Gamma 10, L = 40 a cycle 0.3 -> 4.9 -> 0.3 (47 commands, 2 x 40 elements): 4.2 s.
+//! * the Gamma 10, L = 40 a cycle 0.3 -> 5 -> 0.3 (95 commands, 2 x 40 elements): 2.2-3.8 s
+//!   (13-23 ms per sub-step; `stretch-rig bench fem`, docs/fem.md).
 
 #![allow(clippy::needless_range_loop)]
 

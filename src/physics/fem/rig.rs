@@ -13,9 +13,9 @@
 //! 3. if it is unstable (the branch has passed its spinodal), or the branch has ended (a fold,
 //!    e.g. the finite-cylinder end of the separated branch near `lambda2`, where Newton fails
 //!    however small the sub-step), the state jumps: candidates are solved from the slowly-varying ansatz —
-//!    the phase-separated profile (bead at the mirror plane, string at the grip, a tanh wall
-//!    placed by the lever rule, at the target and, failing that, mid-plateau and continued to the
-//!    target) when a homogeneous state lost stability inside the binodals, the homogeneous state
+//!    the phase-separated profile (bead at the mirror plane, string at the grip, the exact
+//!    continuum wall of the 1-D model and then tanh walls of a few widths, placed by the lever
+//!    rule, at the target and, failing that, mid-plateau and continued to the target) when a homogeneous state lost stability inside the binodals, the homogeneous state
 //!    when a separated branch ended (or outside the binodals); the first stable one is taken.
 //!
 //! No imperfection is needed (the stability test, not a perturbation, detects the instability),
@@ -52,8 +52,10 @@ pub struct FemModel {
     cylinder: Cylinder,
     theory: Theory,
     coexistence: Option<Coexistence>,
-    /// Half-width of the tanh wall of the separated ansatz, in `a`.
+    /// Half-width of the tanh wall of the fallback ansatz, in `a`.
     wall_half_width: f64,
+    /// The exact continuum wall of the 1-D model: the first separated ansatz.
+    continuum: Option<std::sync::Arc<ContinuumWall>>,
     last_report: Option<FemCommandReport>,
 }
 
@@ -64,9 +66,16 @@ impl FemModel {
         let mut cylinder = Cylinder::new(config)?;
         cylinder.step_to(theory.lambda_min())?;
         // The exact continuum wall of the 1-D model (where there is phase separation).
-        let wall_half_width = ContinuumWall::new(config.gamma, GradientCoefficient::NeoHookean)
-            .map_or(1.0, |w| (0.5 * w.l_wall).clamp(0.2, 5.0));
-        Ok(Self { cylinder, coexistence: theory.coexistence(), theory, wall_half_width, last_report: None })
+        let continuum = ContinuumWall::new(config.gamma, GradientCoefficient::NeoHookean).ok();
+        let wall_half_width = continuum.as_ref().map_or(1.0, |w| (0.5 * w.l_wall).clamp(0.2, 5.0));
+        Ok(Self {
+            cylinder,
+            coexistence: theory.coexistence(),
+            theory,
+            wall_half_width,
+            continuum: continuum.map(std::sync::Arc::new),
+            last_report: None,
+        })
     }
 
     pub fn cylinder(&self) -> &Cylinder {
@@ -107,9 +116,17 @@ impl FemModel {
         {
             let half = 0.5 * self.cylinder.config.length;
             let mid = 0.5 * (co.lambda1 + co.lambda2);
-            // Newton from the ansatz is sensitive to its wall width (it converges from the 1-D
-            // model's width at Gamma = 10, L = 40 on the 2 x 40 mesh and stagnates from 1.2
-            // times it): a few widths are tried, first at the target, then mid-plateau.
+            // First the exact continuum wall of the 1-D model (no width to choose; Newton
+            // converges from it on every mesh of the bench but 1 x 20), at the target and
+            // mid-plateau. Newton from a tanh ansatz is sensitive to its width (at Gamma = 10,
+            // L = 40, 2 x 40 it converges from half-widths 0.8-1.0 a only): a few are tried after.
+            if let Some(wall) = &self.continuum {
+                for start in [stretch, mid] {
+                    let bead = (co.lambda2 - start) / (co.lambda2 - co.lambda1) * half;
+                    let wall = wall.clone();
+                    candidates.push((start, Box::new(move |z: f64| wall.stretch_at(z - bead))));
+                }
+            }
             for (start, factor) in [(stretch, 1.0), (mid, 1.0), (stretch, 1.25), (mid, 1.25), (mid, 0.8)] {
                 let w = factor * self.wall_half_width;
                 let bead = (co.lambda2 - start) / (co.lambda2 - co.lambda1) * half;
