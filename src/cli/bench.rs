@@ -170,7 +170,11 @@ fn bench_theory(count: usize, repeats: usize) {
 fn parse_mesh(text: &str) -> Result<(usize, usize), CliError> {
     let bad = || CliError::Usage(format!("mesh must be RADIALxAXIAL (e.g. 2x40), got {text:?}"));
     let (r, z) = text.split_once('x').ok_or_else(bad)?;
-    Ok((r.trim().parse().map_err(|_| bad())?, z.trim().parse().map_err(|_| bad())?))
+    let (r, z): (usize, usize) = (r.trim().parse().map_err(|_| bad())?, z.trim().parse().map_err(|_| bad())?);
+    if !(1..=100_000).contains(&r) || !(1..=100_000).contains(&z) {
+        return Err(CliError::Usage(format!("element counts must be between 1 and 100000, got {text:?}")));
+    }
+    Ok((r, z))
 }
 
 /// Peak resident memory of this process (`VmHWM`), in bytes; 0 where /proc is missing.
@@ -249,6 +253,11 @@ fn bench_fem(
     use stretch_rig::physics::fem::rig::FemModel;
     use stretch_rig::physics::model::RigModel;
     let meshes: Vec<(usize, usize)> = meshes.iter().map(|m| parse_mesh(m)).collect::<Result<_, _>>()?;
+    for (name, value) in [("length", length), ("long", long)] {
+        if !(value.is_finite() && value >= 0.0) || (name == "length" && value == 0.0) {
+            return Err(CliError::Usage(format!("--{name} must be a finite length > 0 (in a), got {value}")));
+        }
+    }
     if meshes.is_empty() || !(step.is_finite() && step > 0.0 && step < 4.7) {
         return Err(CliError::Usage(format!("need at least one mesh and a step in (0, 4.7), got {step}")));
     }
