@@ -451,8 +451,9 @@ fn plateau_amplitude_converges_to_the_theory_as_the_cylinder_grows() {
 
 #[test]
 fn separated_state_is_independent_of_the_ansatz_width() {
-    // Two tanh starts of different widths (0.8 a and 1.0 a; the 1-D model's l_wall / 2 is
-    // 0.79 a) converge to the same stable state.
+    // Tanh starts of different widths (0.8 a to 2 a; the 1-D model's l_wall / 2 is 0.79 a)
+    // converge to the same stable state: Newton directly from the narrow ones, the
+    // pseudo-transient continuation (then Newton) from the wide ones.
     use stretch_rig::physics::theory::Theory;
     let gamma = 10.0;
     let co = Theory::new(gamma).unwrap().coexistence().unwrap();
@@ -460,7 +461,7 @@ fn separated_state_is_independent_of_the_ansatz_width() {
     let mid = 0.5 * (co.lambda1 + co.lambda2);
     let bead = (co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 0.5 * length;
     let mut states = Vec::new();
-    for width in [0.8, 1.0] {
+    for width in [0.8, 1.0, 1.6, 2.0] {
         let mut cylinder = Cylinder::new(FemConfig::new(gamma, length, 2, 40)).unwrap();
         let step = cylinder
             .solve_from_ansatz(mid, |z: f64| {
@@ -477,15 +478,18 @@ fn separated_state_is_independent_of_the_ansatz_width() {
         );
         states.push((cylinder.surface(), cylinder.axis_stretch(), step.tension));
     }
-    let (a, b) = (&states[0], &states[1]);
-    let surface =
-        a.0.iter().zip(&b.0).map(|(p, q)| (p.0 - q.0).abs().max((p.1 - q.1).abs())).fold(0.0, f64::max);
-    let axis = a.1.iter().zip(&b.1).map(|(p, q)| (p.1 - q.1).abs()).fold(0.0, f64::max);
-    println!(
-        "max surface difference {surface:.1e} a, on-axis stretch {axis:.1e}, tension {:.1e} pi mu a^2",
-        (a.2 - b.2).abs()
-    );
-    assert!(surface < 1e-8 && axis < 1e-8 && (a.2 - b.2).abs() < 1e-8);
+    let a = &states[0];
+    for b in &states[1..] {
+        let surface =
+            a.0.iter().zip(&b.0).map(|(p, q)| (p.0 - q.0).abs().max((p.1 - q.1).abs())).fold(0.0, f64::max);
+        let axis = a.1.iter().zip(&b.1).map(|(p, q)| (p.1 - q.1).abs()).fold(0.0, f64::max);
+        println!(
+            "vs width 0.8 a: max surface difference {surface:.1e} a, on-axis stretch {axis:.1e}, tension \
+             {:.1e} pi mu a^2",
+            (a.2 - b.2).abs()
+        );
+        assert!(surface < 1e-8 && axis < 1e-8 && (a.2 - b.2).abs() < 1e-8);
+    }
 }
 
 /// `l_wall` of an on-axis stretch profile `(Z, lambda)` the way `wall1d` measures it: the

@@ -353,6 +353,9 @@ struct System {
     stiffness_symbolic: SymbolicSparseColMat<usize>,
     stiffness_argsort: faer::sparse::Argsort<usize>,
     llt_symbolic: SymbolicLlt<usize>,
+    /// Positions of the free displacements' diagonal entries in the saddle-point matrix's
+    /// values (the shifts of the pseudo-transient continuation).
+    kkt_diagonal: Vec<usize>,
     /// Entries (with duplicates) of the two patterns: the capacity of their value vectors.
     pairs: usize,
     stiffness_pairs: usize,
@@ -379,6 +382,8 @@ pub struct Cylinder {
 pub const TOLERANCE: f64 = 1e-12;
 const MAX_ITERATIONS: usize = 25;
 const MAX_HALVINGS: usize = 6;
+/// Steps of the pseudo-transient continuation before it gives up.
+const PSEUDO_TRANSIENT_ITERATIONS: usize = 200;
 
 /// The inverse of a symmetric positive 3 x 3 matrix by cofactors; `None` if singular.
 fn invert3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
@@ -475,6 +480,13 @@ impl Cylinder {
                 .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
         let llt_symbolic = SymbolicLlt::try_new(stiffness_symbolic.as_ref(), Side::Lower)
             .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
+        let kkt_diagonal: Vec<usize> = (0..displacements)
+            .map(|j| {
+                let start = symbolic.col_ptr()[j];
+                let rows = &symbolic.row_idx()[start..symbolic.col_ptr()[j + 1]];
+                start + rows.iter().position(|&i| i == j).expect("the pattern has its diagonal")
+            })
+            .collect();
         let mut state = vec![0.0; mesh.unknowns()];
         for k in 0..mesh.nodes() {
             state[2 * k] = mesh.node_r[k];
@@ -496,6 +508,7 @@ impl Cylinder {
                 stiffness_symbolic,
                 stiffness_argsort,
                 llt_symbolic,
+                kkt_diagonal,
                 pairs: pair_count,
                 stiffness_pairs: stiffness_pair_count,
             },
@@ -794,10 +807,21 @@ impl Cylinder {
     }
 
     fn solve_lu(&self, values: &[f64], rhs: &[f64]) -> Result<Vec<f64>, FemError> {
+        self.solve_lu_shifted(values, rhs, 0.0)
+    }
+
+    /// The saddle-point solve with the displacement diagonal scaled by `1 + shift` (Marquardt).
+    fn solve_lu_shifted(&self, values: &[f64], rhs: &[f64], shift: f64) -> Result<Vec<f64>, FemError> {
         let singular = |e: String| FemError::Singular { reason: e };
-        let matrix =
+        let mut matrix =
             SparseColMat::new_from_argsort(self.system.symbolic.clone(), &self.system.argsort, values)
                 .map_err(|e| singular(format!("{e:?}")))?;
+        if shift > 0.0 {
+            let v = matrix.val_mut();
+            for &d in &self.system.kkt_diagonal {
+                v[d] += shift * v[d].abs();
+            }
+        }
         let lu = Lu::try_new_with_symbolic(self.system.lu_symbolic.clone(), matrix.as_ref())
             .map_err(|e| singular(format!("{e:?}")))?;
         let mut x = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
@@ -1060,11 +1084,76 @@ impl Cylinder {
             state[base + 1] = 0.0;
             state[base + 2] = 0.0;
         }
-        let (state, newton) = self.newton(state, stretch)?;
+        let (state, newton) = match self.newton(state.clone(), stretch) {
+            Ok(solved) => solved,
+            Err(direct) => self.pseudo_transient(state, stretch).map_err(|e| match e {
+                FemError::Stagnated { .. } => direct,
+                other => other,
+            })?,
+        };
         self.state = state;
         self.stretch = stretch;
         self.previous = None;
         self.report(newton, 1)
+    }
+
+    /// Pseudo-transient continuation from a start Newton does not converge from: steps of the
+    /// saddle-point system with the displacement diagonal scaled by `1 + sigma` (a damped,
+    /// constraint-respecting gradient flow for large `sigma`, Newton for small), `sigma` updated
+    /// by the residual ratio (switched evolution relaxation) and raised tenfold on an inverted
+    /// trial; Newton finishes once the residual is small. The flow runs downhill into the basin
+    /// the start lies in, not wherever a long Newton step from it lands.
+    fn pseudo_transient(
+        &self,
+        mut state: Vec<f64>,
+        stretch: f64,
+    ) -> Result<(Vec<f64>, NewtonReport), FemError> {
+        let mut sigma = 1.0;
+        let mut current = self.assemble(&state, true)?;
+        let mut norm = self.free_norm(&current.residual);
+        let mut iterations = 0;
+        let mut last_error = None;
+        while iterations < PSEUDO_TRANSIENT_ITERATIONS {
+            iterations += 1;
+            let relative = self.relative_residual(&current);
+            if relative < 1e-6 || (sigma < 1e-6 && relative < 1e-3) {
+                if let Ok((solved, mut report)) = self.newton(state.clone(), stretch) {
+                    report.iterations += iterations;
+                    return Ok((solved, report));
+                }
+            }
+            let rhs: Vec<f64> = self.restrict(&current.residual).iter().map(|r| -r).collect();
+            let step =
+                self.solve_lu_shifted(current.values.as_ref().expect("tangent assembled"), &rhs, sigma)?;
+            let mut trial = state.clone();
+            for (k, f) in self.free.iter().enumerate() {
+                if let Some(f) = f {
+                    trial[k] += step[*f];
+                }
+            }
+            match self.assemble(&trial, true) {
+                Ok(a) => {
+                    let next = self.free_norm(&a.residual);
+                    sigma = (sigma * next / norm).clamp(1e-12, 1e8);
+                    state = trial;
+                    current = a;
+                    norm = next;
+                }
+                Err(e) => {
+                    sigma = (10.0 * sigma).min(1e8);
+                    last_error = Some(e);
+                }
+            }
+        }
+        Err(match last_error {
+            Some(e @ FemError::InvertedElement { .. }) => e,
+            _ => FemError::Stagnated {
+                stretch,
+                iterations,
+                residual: self.relative_residual(&current),
+                tolerance: TOLERANCE,
+            },
+        })
     }
 
     /// Pressure on the axis at the heights of the surface nodes (one per node row, ordered
