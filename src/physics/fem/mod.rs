@@ -1116,11 +1116,11 @@ impl Cylinder {
         while iterations < PSEUDO_TRANSIENT_ITERATIONS {
             iterations += 1;
             let relative = self.relative_residual(&current);
-            if relative < 1e-6 || (sigma < 1e-6 && relative < 1e-3) {
-                if let Ok((solved, mut report)) = self.newton(state.clone(), stretch) {
-                    report.iterations += iterations;
-                    return Ok((solved, report));
-                }
+            if (relative < 1e-6 || (sigma < 1e-6 && relative < 1e-3))
+                && let Ok((solved, mut report)) = self.newton(state.clone(), stretch)
+            {
+                report.iterations += iterations;
+                return Ok((solved, report));
             }
             let rhs: Vec<f64> = self.restrict(&current.residual).iter().map(|r| -r).collect();
             let step =
