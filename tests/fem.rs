@@ -638,6 +638,29 @@ fn extreme_cases_converge_or_fail_precisely_and_keep_the_state() {
         finite(&a) && a.phase == Phase::Homogeneous && rel(a.tension, theory::tension(gamma, 4.0)) < 1e-8
     );
 
+    // A very fine mesh (8 x 160, 14,399 unknowns): the separated state from the continuum wall.
+    {
+        use stretch_rig::physics::theory::{GradientCoefficient, Theory};
+        use stretch_rig::physics::wall1d::ContinuumWall;
+        let co = Theory::new(gamma).unwrap().coexistence().unwrap();
+        let wall = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).unwrap();
+        let mid = 0.5 * (co.lambda1 + co.lambda2);
+        let bead = (co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 20.0;
+        let mut fine = Cylinder::new(FemConfig::new(gamma, 40.0, 8, 160)).unwrap();
+        let step = fine.solve_from_ansatz(mid, |z| wall.stretch_at(z - bead)).unwrap();
+        println!(
+            "8 x 160 ({} unknowns): T/T* - 1 = {:+.2e}, A {:.6} a, max|J-1| {:.1e}, dV/V {:.1e}, {} Newton",
+            fine.free_unknowns(),
+            (step.tension - co.tension) / co.tension,
+            step.radius_max - step.radius_min,
+            step.volume.max_j_error,
+            step.volume.total_change,
+            step.newton.iterations
+        );
+        assert!(fine.is_stable().unwrap() && rel(step.tension, co.tension) < 1e-3);
+        assert!(step.volume.total_change.abs() < 1e-12 && step.volume.max_element_change < 1e-10);
+    }
+
     // Gamma just above sqrt(32): the wall (l_wall > 23 a at 5.7) is longer than the 40 a
     // cylinder can host, so it stays homogeneous, on the theory's T(lambda).
     let gamma = 5.66;
