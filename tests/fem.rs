@@ -451,8 +451,9 @@ fn plateau_amplitude_converges_to_the_theory_as_the_cylinder_grows() {
 
 #[test]
 fn separated_state_is_independent_of_the_ansatz_width() {
-    // Two tanh starts of different widths (0.8 a and 1.0 a; the 1-D model's l_wall / 2 is
-    // 0.79 a) converge to the same stable state.
+    // Tanh starts of different widths (0.8 a to 2 a; the 1-D model's l_wall / 2 is 0.79 a)
+    // converge to the same stable state: Newton directly from the narrow ones, the
+    // pseudo-transient continuation (then Newton) from the wide ones.
     use stretch_rig::physics::theory::Theory;
     let gamma = 10.0;
     let co = Theory::new(gamma).unwrap().coexistence().unwrap();
@@ -460,7 +461,7 @@ fn separated_state_is_independent_of_the_ansatz_width() {
     let mid = 0.5 * (co.lambda1 + co.lambda2);
     let bead = (co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 0.5 * length;
     let mut states = Vec::new();
-    for width in [0.8, 1.0] {
+    for width in [0.8, 1.0, 1.6, 2.0] {
         let mut cylinder = Cylinder::new(FemConfig::new(gamma, length, 2, 40)).unwrap();
         let step = cylinder
             .solve_from_ansatz(mid, |z: f64| {
@@ -477,15 +478,18 @@ fn separated_state_is_independent_of_the_ansatz_width() {
         );
         states.push((cylinder.surface(), cylinder.axis_stretch(), step.tension));
     }
-    let (a, b) = (&states[0], &states[1]);
-    let surface =
-        a.0.iter().zip(&b.0).map(|(p, q)| (p.0 - q.0).abs().max((p.1 - q.1).abs())).fold(0.0, f64::max);
-    let axis = a.1.iter().zip(&b.1).map(|(p, q)| (p.1 - q.1).abs()).fold(0.0, f64::max);
-    println!(
-        "max surface difference {surface:.1e} a, on-axis stretch {axis:.1e}, tension {:.1e} pi mu a^2",
-        (a.2 - b.2).abs()
-    );
-    assert!(surface < 1e-8 && axis < 1e-8 && (a.2 - b.2).abs() < 1e-8);
+    let a = &states[0];
+    for b in &states[1..] {
+        let surface =
+            a.0.iter().zip(&b.0).map(|(p, q)| (p.0 - q.0).abs().max((p.1 - q.1).abs())).fold(0.0, f64::max);
+        let axis = a.1.iter().zip(&b.1).map(|(p, q)| (p.1 - q.1).abs()).fold(0.0, f64::max);
+        println!(
+            "vs width 0.8 a: max surface difference {surface:.1e} a, on-axis stretch {axis:.1e}, tension \
+             {:.1e} pi mu a^2",
+            (a.2 - b.2).abs()
+        );
+        assert!(surface < 1e-8 && axis < 1e-8 && (a.2 - b.2).abs() < 1e-8);
+    }
 }
 
 /// `l_wall` of an on-axis stretch profile `(Z, lambda)` the way `wall1d` measures it: the
@@ -633,6 +637,29 @@ fn extreme_cases_converge_or_fail_precisely_and_keep_the_state() {
     assert!(
         finite(&a) && a.phase == Phase::Homogeneous && rel(a.tension, theory::tension(gamma, 4.0)) < 1e-8
     );
+
+    // A very fine mesh (8 x 160, 14,399 unknowns): the separated state from the continuum wall.
+    {
+        use stretch_rig::physics::theory::{GradientCoefficient, Theory};
+        use stretch_rig::physics::wall1d::ContinuumWall;
+        let co = Theory::new(gamma).unwrap().coexistence().unwrap();
+        let wall = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).unwrap();
+        let mid = 0.5 * (co.lambda1 + co.lambda2);
+        let bead = (co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 20.0;
+        let mut fine = Cylinder::new(FemConfig::new(gamma, 40.0, 8, 160)).unwrap();
+        let step = fine.solve_from_ansatz(mid, |z| wall.stretch_at(z - bead)).unwrap();
+        println!(
+            "8 x 160 ({} unknowns): T/T* - 1 = {:+.2e}, A {:.6} a, max|J-1| {:.1e}, dV/V {:.1e}, {} Newton",
+            fine.free_unknowns(),
+            (step.tension - co.tension) / co.tension,
+            step.radius_max - step.radius_min,
+            step.volume.max_j_error,
+            step.volume.total_change,
+            step.newton.iterations
+        );
+        assert!(fine.is_stable().unwrap() && rel(step.tension, co.tension) < 1e-3);
+        assert!(step.volume.total_change.abs() < 1e-12 && step.volume.max_element_change < 1e-10);
+    }
 
     // Gamma just above sqrt(32): the wall (l_wall > 23 a at 5.7) is longer than the 40 a
     // cylinder can host, so it stays homogeneous, on the theory's T(lambda).
