@@ -19,5 +19,7 @@
 pub mod physics;
 pub mod plot;
 pub mod record;
+pub mod report;
 pub mod ros;
+pub mod scene;
 pub mod viz;

@@ -159,6 +159,9 @@ fn print_info(info: &BagInfo) -> std::io::Result<()> {
             "  {:<28} {:<34} {:>8} msgs  ({}, {})",
             t.topic, t.type_name, t.count, t.message_encoding, t.schema_encoding
         )?;
+        if let Some(hash) = &t.type_hash {
+            writeln!(out, "  {:<28} type hash {hash}", "")?;
+        }
     }
     if let Some(config) = &info.run_config {
         writeln!(out, "run config: {config}")?;
@@ -169,6 +172,16 @@ fn print_info(info: &BagInfo) -> std::io::Result<()> {
 fn info(bag: &Path) -> Result<(), CliError> {
     let (contents, problem) = read_bag_recovering(bag).map_err(|e| CliError::Bag(e.to_string()))?;
     print_info(&contents.info)?;
+    // The scene the run came from (`run SCENE` attaches it): with the run config, how to rerun it.
+    if problem.is_none()
+        && let Ok(Some(scene)) =
+            stretch_rig::record::read::read_attachment(bag, stretch_rig::scene::SCENE_ATTACHMENT)
+    {
+        println!("scene ({}):", stretch_rig::scene::SCENE_ATTACHMENT);
+        for line in String::from_utf8_lossy(&scene).lines() {
+            println!("  | {line}");
+        }
+    }
     match problem {
         None => Ok(()),
         Some(detail) => {

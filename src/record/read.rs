@@ -17,6 +17,8 @@ pub struct TopicSummary {
     pub type_name: String,
     pub schema_encoding: String,
     pub message_encoding: String,
+    /// The `topic_type_hash` channel metadata (REP-2011 `RIHS01_...`), if the writer recorded it.
+    pub type_hash: Option<String>,
     pub count: u64,
 }
 
@@ -131,6 +133,7 @@ pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<String>),
                         .map(|s| s.encoding.clone())
                         .unwrap_or_default(),
                     message_encoding: m.channel.message_encoding.clone(),
+                    type_hash: m.channel.metadata.get("topic_type_hash").cloned(),
                     count: 0,
                 });
                 entry.count += 1;
@@ -181,6 +184,7 @@ pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<String>),
                             .map(|s| s.encoding.clone())
                             .unwrap_or_default(),
                         message_encoding: channel.message_encoding.clone(),
+                        type_hash: channel.metadata.get("topic_type_hash").cloned(),
                         count: 0,
                     });
                 }
@@ -214,6 +218,24 @@ pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<String>),
         return Err(BagError::Truncated { path: file, detail, recovered: 0 });
     }
     Ok((BagContents { info, messages }, problem))
+}
+
+/// The data of the attachment `name` of a bag (None if it has none of that name); needs the
+/// file's summary, so a truncated bag is an error.
+pub fn read_attachment(path: &Path, name: &str) -> Result<Option<Vec<u8>>, BagError> {
+    let file = mcap_file(path)?;
+    let bytes = fs::read(&file).map_err(|e| BagError::Open { path: file.clone(), detail: e.to_string() })?;
+    let corrupt = |detail: String| BagError::Corrupt { path: file.clone(), detail };
+    let summary = mcap::Summary::read(&bytes)
+        .map_err(|e| corrupt(describe(&e)))?
+        .ok_or_else(|| corrupt("the file has no summary section (the recorder did not finish)".into()))?;
+    match summary.attachment_indexes.iter().find(|a| a.name == name) {
+        None => Ok(None),
+        Some(index) => {
+            let attachment = mcap::read::attachment(&bytes, index).map_err(|e| corrupt(describe(&e)))?;
+            Ok(Some(attachment.data.into_owned()))
+        }
+    }
 }
 
 /// The profile of the MCAP header record (right after the magic), if it parses.

@@ -11,6 +11,8 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, Compression, WriteOptions};
 
+use crate::ros::type_hash::rihs01;
+
 use super::{BagError, CHUNK_SIZE, FLUSH_INTERVAL, MIN_FREE_BYTES, RUN_CONFIG_NAME, utc_stamp};
 
 /// The offered QoS of a topic, as rosbag2 records it (reliable or best effort, volatile or
@@ -75,6 +77,8 @@ pub struct BagOptions {
 struct TopicState {
     channel: u16,
     topic: BagTopic,
+    /// REP-2011 hash of the topic's type (`RIHS01_...`).
+    type_hash: String,
     count: u64,
 }
 
@@ -95,7 +99,8 @@ fn now_ns() -> u64 {
 }
 
 /// Fails unless `parent` can take a new bag: creatable, writable, and with
-/// [`MIN_FREE_BYTES`] free. Leaves nothing behind it did not find (a created `parent` is removed).
+/// [`MIN_FREE_BYTES`] free. Leaves nothing behind it did not find (a `parent` it created is
+/// removed again, whatever the verdict: a check that passes writes nothing either).
 pub fn check_writable(parent: &Path) -> Result<(), BagError> {
     let unwritable = |detail: String| BagError::Unwritable { path: parent.to_owned(), detail };
     let existed = parent.is_dir();
@@ -118,6 +123,9 @@ pub fn check_writable(parent: &Path) -> Result<(), BagError> {
             free as f64 / 1048576.0,
             MIN_FREE_BYTES / 1048576
         ))));
+    }
+    if !existed {
+        let _ = fs::remove_dir(parent);
     }
     Ok(())
 }
@@ -146,6 +154,10 @@ impl BagWriter {
             });
         }
         check_writable(&options.parent)?;
+        fs::create_dir_all(&options.parent).map_err(|e| BagError::Unwritable {
+            path: options.parent.clone(),
+            detail: format!("cannot create the folder: {e}"),
+        })?;
         let since_epoch = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
         let base = format!("{}-{}", options.scene, utc_stamp(since_epoch));
         let mut dir = options.parent.join(&base);
@@ -197,9 +209,14 @@ impl BagWriter {
             let schema = mcap
                 .add_schema(&topic.type_name, "ros2msg", topic.schema.as_bytes())
                 .map_err(|e| fail(&e))?;
-            let metadata = BTreeMap::from([("offered_qos_profiles".to_owned(), topic.qos.yaml(""))]);
+            let type_hash = rihs01(&topic.type_name, &topic.schema).map_err(|e| fail(&e))?;
+            // The channel metadata rosbag2's MCAP storage plugin writes (Jazzy and later).
+            let metadata = BTreeMap::from([
+                ("offered_qos_profiles".to_owned(), topic.qos.yaml("")),
+                ("topic_type_hash".to_owned(), type_hash.clone()),
+            ]);
             let channel = mcap.add_channel(schema, &topic.topic, "cdr", &metadata).map_err(|e| fail(&e))?;
-            states.push(TopicState { channel, topic: topic.clone(), count: 0 });
+            states.push(TopicState { channel, topic: topic.clone(), type_hash, count: 0 });
         }
         if let Some(config) = &options.run_config {
             let mut metadata = BTreeMap::from([("run_config_json".to_owned(), config.clone())]);
@@ -230,6 +247,34 @@ impl BagWriter {
         };
         writer.write_metadata_yaml()?;
         Ok(writer)
+    }
+
+    /// Stores a file in the bag as an MCAP attachment and, when `metadata` is given, a metadata
+    /// record `name` beside it (e.g. the scene a run came from), then flushes: call it before
+    /// the first message.
+    pub fn attach(
+        &mut self,
+        attachment_name: &str,
+        media_type: &str,
+        data: &[u8],
+        metadata: Option<(&str, BTreeMap<String, String>)>,
+    ) -> Result<(), BagError> {
+        let path = self.mcap_path();
+        let fail = |e: &dyn std::fmt::Display| BagError::Write { path: path.clone(), detail: e.to_string() };
+        let mcap = self.mcap.as_mut().ok_or_else(|| fail(&"the bag is closed"))?;
+        if let Some((name, metadata)) = metadata {
+            mcap.write_metadata(&Metadata { name: name.into(), metadata }).map_err(|e| fail(&e))?;
+        }
+        let now = now_ns();
+        mcap.attach(&Attachment {
+            log_time: now,
+            create_time: now,
+            name: attachment_name.into(),
+            media_type: media_type.into(),
+            data: Cow::Borrowed(data),
+        })
+        .map_err(|e| fail(&e))?;
+        mcap.flush().map_err(|e| fail(&e))
     }
 
     /// The bag folder.
@@ -336,7 +381,7 @@ impl BagWriter {
                 yaml_str(&t.topic.type_name),
             ));
             y.push_str(&t.topic.qos.yaml("          "));
-            y.push_str("        type_description_hash: \"\"\n");
+            y.push_str(&format!("        type_description_hash: {}\n", yaml_str(&t.type_hash)));
             y.push_str(&format!("      message_count: {}\n", t.count));
         }
         y.push_str("  compression_format: \"\"\n  compression_mode: \"\"\n");
