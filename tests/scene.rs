@@ -489,3 +489,94 @@ fn launch_with_a_recorder_stops_cleanly_on_sigterm_and_closes_the_bag() {
         assert!(!Path::new(&format!("/proc/{pid}")).exists(), "pid {pid} is still running");
     }
 }
+
+/// The bag venv's `rerun` (`$BAG_VENV` or `target/bag-venv`, built by
+/// `tools/bag-python-env.sh`; tests/rerun_bridge.rs builds it when missing).
+#[cfg(feature = "rerun")]
+fn venv_rerun() -> PathBuf {
+    let venv = std::env::var_os("BAG_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bag-venv"));
+    let rerun = venv.join("bin/rerun");
+    assert!(
+        rerun.is_file(),
+        "{} is missing: run `bash tools/bag-python-env.sh` (needs PyPI) or the rerun_bridge tests first",
+        rerun.display()
+    );
+    rerun
+}
+
+#[test]
+fn report_draws_fig1_the_fem_shapes_across_gamma() {
+    // The homogeneous cylinder's axis pressure in closed form: the surface's radial stress
+    // mu/lambda - p balances the Laplace pressure -gamma/r at r = a/sqrt(lambda), so
+    // p = mu (1/lambda + Gamma sqrt(lambda)) all along.
+    let homogeneous = stretch_rig::report::fig1::shape(5.0).unwrap();
+    let lambda = homogeneous.stretch;
+    let closed_form = 1.0 / lambda + 5.0 * lambda.sqrt();
+    let pressure_error =
+        homogeneous.pressure.iter().map(|p| (p - closed_form).abs()).fold(0.0, f64::max) / closed_form;
+    println!(
+        "fig1: Gamma = 5 at lambda = {lambda}: max |p - p_exact| / p_exact = {pressure_error:.3e} (p_exact = {closed_form:.6} mu)"
+    );
+    assert!(pressure_error < 1e-6, "{pressure_error:e}");
+
+    // A one-command theory run: the figure's FEM sweep is the cost.
+    let temp = tempfile::tempdir().unwrap();
+    let scene = temp.path().join("fig1_small.toml");
+    std::fs::write(
+        &scene,
+        "[cylinder]\ngamma = 10.0\n[model]\nkind = \"theory\"\n[protocol]\nspec = \"ramp:min:1:1\"\n\
+         [outputs]\nrecord = false\nfigures = [\"fig1\"]\n",
+    )
+    .unwrap();
+    let out = temp.path().join("report");
+    let output = cli_in(temp.path(), &["report", scene.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    let png = out.join("fig1_shapes.png");
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", png.display());
+    let be = |i: usize| u32::from_be_bytes(bytes[i..i + 4].try_into().unwrap());
+    assert_eq!((be(16), be(20)), (1600, 150 + 190 * 5));
+    // A blank (white) picture of that size deflates to a few kB; five filled shapes do not.
+    assert!(bytes.len() > 40_000, "{} is {} bytes: blank?", png.display(), bytes.len());
+
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let rows: Vec<Vec<&str>> = md
+        .lines()
+        .skip_while(|l| !l.starts_with("## Fig. 1"))
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| Gamma"))
+        .map(|l| l.split('|').map(str::trim).filter(|c| !c.is_empty()).collect())
+        .collect();
+    assert_eq!(rows.len(), 5, "{md}");
+    for row in &rows {
+        let (gamma, phase): (f64, &str) = (row[0].parse().unwrap(), row[2]);
+        let (amplitude, theory): (f64, f64) = (row[3].parse().unwrap(), row[4].parse().unwrap());
+        println!("fig1: Gamma = {gamma}: {phase}, A = {amplitude} a (theory {theory} a), {} s", row[7]);
+        if gamma < stretch_rig::physics::theory::GAMMA_CRITICAL {
+            assert_eq!((phase, amplitude), ("homogeneous", 0.0), "{row:?}");
+        } else {
+            // The finite (L = 40 a) cylinder's bead is a little smaller than the infinite one's.
+            assert_eq!(phase, "separated", "{row:?}");
+            assert!(amplitude < theory && amplitude > 0.85 * theory, "{row:?}");
+        }
+    }
+    let rrd = out.join("fig1_shapes.rrd");
+    #[cfg(feature = "rerun")]
+    {
+        let verify = Command::new(venv_rerun()).args(["rrd", "verify"]).arg(&rrd).output().unwrap();
+        assert!(
+            verify.status.success(),
+            "rerun rrd verify {}:\n{}{}",
+            rrd.display(),
+            String::from_utf8_lossy(&verify.stdout),
+            String::from_utf8_lossy(&verify.stderr)
+        );
+    }
+    #[cfg(not(feature = "rerun"))]
+    {
+        assert!(!rrd.exists());
+        assert!(stderr.contains("--features rerun") && md.contains("--features rerun"), "{stderr}\n{md}");
+    }
+}

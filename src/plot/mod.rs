@@ -77,7 +77,7 @@ pub const PALETTE: [RGBColor; 6] = [
     RGBColor(120, 94, 40),
 ];
 
-fn register_embedded_font() {
+pub(crate) fn register_embedded_font() {
     static FONT: Once = Once::new();
     FONT.call_once(|| {
         let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");

@@ -6,6 +6,8 @@
 //! in this process without ROS ([`run_in_process`]: the solver node's own command handling,
 //! [`SolverCore`], so the numbers are the ones a node would publish, minus the transport).
 
+pub mod fig1;
+
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -442,9 +444,15 @@ pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError
     if record.figures.contains(&PaperFigure::Fig4) {
         written.extend(crate::plot::walls::write_figures(dir)?);
     }
+    let mut md = markdown(record, &rows, &summary);
+    if record.figures.contains(&PaperFigure::Fig1) {
+        let fig1 = fig1::write_figures(dir)?;
+        written.extend(fig1.written);
+        md.push('\n');
+        md.push_str(&fig1.markdown);
+    }
     let md_path = dir.join("report.md");
-    std::fs::write(&md_path, markdown(record, &rows, &summary))
-        .map_err(|source| ReportError::Write { path: md_path.clone(), source })?;
+    std::fs::write(&md_path, md).map_err(|source| ReportError::Write { path: md_path.clone(), source })?;
     written.push(md_path);
     Ok(written)
 }

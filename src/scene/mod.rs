@@ -31,7 +31,7 @@
 //! profile = false                        # publish /rig/profile
 //! csv = "out/run.csv"                    # the answers as CSV
 //! report = "out/report"                  # figures + error table (stretch-rig report)
-//! figures = ["fig3"]                     # paper figures the report adds: fig2, fig3, fig4
+//! figures = ["fig3"]                     # paper figures the report adds: fig1, fig2, fig3, fig4
 //!
 //! [ros]
 //! domain_id = 0
@@ -343,6 +343,9 @@ impl RerunOutput {
 /// Paper figures the report draws from the theory and the wall model beside the run's own.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PaperFigure {
+    /// Fig. 1: FEM equilibrium shapes across Gamma, coloured by pressure (PNG, and an .rrd in a
+    /// build with the feature `rerun`).
+    Fig1,
     /// Fig. 2a-c (energy and tension at several Gamma) and Fig. 3a-b (amplitude vs Gamma).
     Fig2,
     Fig3,
@@ -353,6 +356,7 @@ pub enum PaperFigure {
 impl PaperFigure {
     pub fn name(self) -> &'static str {
         match self {
+            Self::Fig1 => "fig1",
             Self::Fig2 => "fig2",
             Self::Fig3 => "fig3",
             Self::Fig4 => "fig4",
@@ -965,13 +969,14 @@ impl Scene {
                 let mut figures = Vec::new();
                 for f in list.get_ref() {
                     figures.push(match f.as_str() {
+                        "fig1" => PaperFigure::Fig1,
                         "fig2" => PaperFigure::Fig2,
                         "fig3" => PaperFigure::Fig3,
                         "fig4" => PaperFigure::Fig4,
                         other => {
                             return check.invalid(
                                 Some(&list.span()),
-                                format!("[outputs] figures: '{other}' is not one of fig2, fig3, fig4"),
+                                format!("[outputs] figures: '{other}' is not one of fig1, fig2, fig3, fig4"),
                             );
                         }
                     });

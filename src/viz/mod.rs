@@ -21,10 +21,12 @@ mod blueprint;
 #[cfg(feature = "rerun")]
 mod bridge;
 #[cfg(feature = "rerun")]
+mod gallery;
+#[cfg(feature = "rerun")]
 mod sink;
 
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use tokio::sync::watch;
@@ -231,6 +233,40 @@ impl RerunArgs {
             recording_name: recording_name.to_owned(),
         };
         BridgeHandle::start(sink, &options).map(Some)
+    }
+}
+
+/// One shape of a gallery .rrd ([`write_gallery_rrd`]): a meridian `radius(z)` (in `a`, the
+/// whole cylinder) revolved about its axis, one colour per node, placed at `offset` (`x` along
+/// the axes, `y` across them, in `a`) and labelled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GalleryShape {
+    pub label: String,
+    pub z: Vec<f64>,
+    pub radius: Vec<f64>,
+    pub colors: Vec<[u8; 4]>,
+    pub offset: [f64; 2],
+}
+
+/// Whether this build can write .rrd files (the cargo feature `rerun`).
+pub const RERUN_BUILT: bool = cfg!(feature = "rerun");
+
+/// Writes `shapes` as one static 3-D picture, with `caption` (markdown) beside it, into the
+/// .rrd `path` (its folder created). Without the feature `rerun`: [`VizError::NotBuilt`].
+pub fn write_gallery_rrd(
+    path: &Path,
+    recording_name: &str,
+    shapes: &[GalleryShape],
+    caption: &str,
+) -> Result<(), VizError> {
+    #[cfg(feature = "rerun")]
+    {
+        gallery::write(path, recording_name, shapes, caption)
+    }
+    #[cfg(not(feature = "rerun"))]
+    {
+        let _ = (path, recording_name, shapes, caption);
+        Err(VizError::NotBuilt)
     }
 }
 
