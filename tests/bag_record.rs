@@ -5,7 +5,6 @@
 
 mod common;
 
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -41,45 +40,6 @@ fn recorded_wall1d_run(domain_id: u16, protocol: &str, bag_dir: &Path) -> std::p
         .unwrap()
 }
 
-/// `$BAG_VENV` or `target/bag-venv`: Python with mcap, mcap-ros2-support and rosbags, built by
-/// `tools/bag-python-env.sh` when missing or stale, under a lock on `VENV.lock` (call it before
-/// `common::isolated`: it needs PyPI).
-fn bag_venv_python() -> PathBuf {
-    let venv =
-        std::env::var_os("BAG_VENV").map(PathBuf::from).unwrap_or_else(|| repo().join("target/bag-venv"));
-    let python = venv.join("bin/python");
-    let script = repo().join("tools/bag-python-env.sh");
-    // The script leaves a copy of itself as the stamp of a finished venv.
-    let fresh = || {
-        python.exists()
-            && std::fs::read(venv.join(".stretch-rig-provisioned")).ok() == std::fs::read(&script).ok()
-    };
-    if fresh() {
-        return python;
-    }
-    assert!(
-        !common::in_loopback_only_namespace(),
-        "the bag venv {} is missing or stale, and this loopback-only namespace has no network to \
-         build it: run `bash tools/bag-python-env.sh` first",
-        venv.display()
-    );
-    std::fs::create_dir_all(venv.parent().unwrap()).unwrap();
-    let mut lock_path = venv.clone().into_os_string();
-    lock_path.push(".lock");
-    let lock = File::options().create(true).truncate(false).write(true).open(&lock_path).unwrap();
-    lock.lock().unwrap();
-    if !fresh() {
-        let output = Command::new("bash").arg(&script).arg(&venv).stdin(Stdio::null()).output().unwrap();
-        assert!(
-            output.status.success() && fresh(),
-            "building the bag venv with {} failed (it needs PyPI):\n{}",
-            script.display(),
-            String::from_utf8_lossy(&output.stderr)
-        );
-    }
-    python
-}
-
 fn cli(domain_id: u16) -> Command {
     common::require_loopback_only_network();
     let mut command = Command::new(BIN);
@@ -95,7 +55,7 @@ fn only_bag(parent: &Path) -> PathBuf {
 
 #[test]
 fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
-    let python = bag_venv_python();
+    let python = common::bag_venv_python();
     if !common::isolated("a_recorded_run_decodes_in_full_with_mcap_and_rosbags") {
         return;
     }

@@ -41,43 +41,6 @@ mod with_sdk {
         PathBuf::from(env!("CARGO_MANIFEST_DIR"))
     }
 
-    /// The bag venv's python (built when missing or stale, under its lock; call it before
-    /// `common::isolated`: building needs PyPI). Its `rerun` is the viewer.
-    fn bag_venv_python() -> PathBuf {
-        let venv =
-            std::env::var_os("BAG_VENV").map(PathBuf::from).unwrap_or_else(|| repo().join("target/bag-venv"));
-        let python = venv.join("bin/python");
-        let script = repo().join("tools/bag-python-env.sh");
-        let fresh = || {
-            python.exists()
-                && std::fs::read(venv.join(".stretch-rig-provisioned")).ok() == std::fs::read(&script).ok()
-        };
-        if fresh() {
-            return python;
-        }
-        assert!(
-            !common::in_loopback_only_namespace(),
-            "the bag venv {} is missing or stale, and this loopback-only namespace has no network to \
-             build it: run `bash tools/bag-python-env.sh` first",
-            venv.display()
-        );
-        std::fs::create_dir_all(venv.parent().unwrap()).unwrap();
-        let mut lock_path = venv.clone().into_os_string();
-        lock_path.push(".lock");
-        let lock = File::options().create(true).truncate(false).write(true).open(&lock_path).unwrap();
-        lock.lock().unwrap();
-        if !fresh() {
-            let output = Command::new("bash").arg(&script).arg(&venv).stdin(Stdio::null()).output().unwrap();
-            assert!(
-                output.status.success() && fresh(),
-                "building the bag venv with {} failed (it needs PyPI):\n{}",
-                script.display(),
-                String::from_utf8_lossy(&output.stderr)
-            );
-        }
-        python
-    }
-
     fn cli(domain_id: u16) -> Command {
         common::require_loopback_only_network();
         let mut command = Command::new(BIN);
@@ -147,7 +110,7 @@ mod with_sdk {
 
     #[test]
     fn a_live_run_saved_to_rrd_verifies_renders_and_replays_to_the_same_picture() {
-        let python = bag_venv_python();
+        let python = common::bag_venv_python();
         if !common::isolated(
             "with_sdk::a_live_run_saved_to_rrd_verifies_renders_and_replays_to_the_same_picture",
         ) {
@@ -213,7 +176,7 @@ mod with_sdk {
 
     #[test]
     fn streaming_to_a_running_viewer_delivers_every_state() {
-        let python = bag_venv_python();
+        let python = common::bag_venv_python();
         if !common::isolated("with_sdk::streaming_to_a_running_viewer_delivers_every_state") {
             return;
         }

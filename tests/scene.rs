@@ -490,20 +490,10 @@ fn launch_with_a_recorder_stops_cleanly_on_sigterm_and_closes_the_bag() {
     }
 }
 
-/// The bag venv's `rerun` (`$BAG_VENV` or `target/bag-venv`, built by
-/// `tools/bag-python-env.sh`; tests/rerun_bridge.rs builds it when missing).
+/// The bag venv's `rerun` viewer CLI (the venv is built when missing or stale).
 #[cfg(feature = "rerun")]
 fn venv_rerun() -> PathBuf {
-    let venv = std::env::var_os("BAG_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bag-venv"));
-    let rerun = venv.join("bin/rerun");
-    assert!(
-        rerun.is_file(),
-        "{} is missing: run `bash tools/bag-python-env.sh` (needs PyPI) or the rerun_bridge tests first",
-        rerun.display()
-    );
-    rerun
+    common::bag_venv_python().with_file_name("rerun")
 }
 
 #[test]

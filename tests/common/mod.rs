@@ -308,3 +308,44 @@ pub fn ros_venv_setup() -> PathBuf {
     drop(lock);
     setup
 }
+
+/// `$BAG_VENV` or `target/bag-venv`: Python with mcap, mcap-ros2-support, rosbags and rerun-sdk (the `rerun`
+/// viewer CLI), built by
+/// `tools/bag-python-env.sh` when missing or stale, under a lock on `VENV.lock` (call it before
+/// `common::isolated`: it needs PyPI).
+pub fn bag_venv_python() -> PathBuf {
+    let venv = std::env::var_os("BAG_VENV")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bag-venv"));
+    let python = venv.join("bin/python");
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tools/bag-python-env.sh");
+    // The script leaves a copy of itself as the stamp of a finished venv.
+    let fresh = || {
+        python.exists()
+            && std::fs::read(venv.join(".stretch-rig-provisioned")).ok() == std::fs::read(&script).ok()
+    };
+    if fresh() {
+        return python;
+    }
+    assert!(
+        !in_loopback_only_namespace(),
+        "the bag venv {} is missing or stale, and this loopback-only namespace has no network to \
+         build it: run `bash tools/bag-python-env.sh` first",
+        venv.display()
+    );
+    std::fs::create_dir_all(venv.parent().unwrap()).unwrap();
+    let mut lock_path = venv.clone().into_os_string();
+    lock_path.push(".lock");
+    let lock = File::options().create(true).truncate(false).write(true).open(&lock_path).unwrap();
+    lock.lock().unwrap();
+    if !fresh() {
+        let output = Command::new("bash").arg(&script).arg(&venv).stdin(Stdio::null()).output().unwrap();
+        assert!(
+            output.status.success() && fresh(),
+            "building the bag venv with {} failed (it needs PyPI):\n{}",
+            script.display(),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    python
+}
