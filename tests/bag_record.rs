@@ -21,7 +21,7 @@ fn repo() -> PathBuf {
 
 /// `stretch-rig run` with the wall1d model and `protocol`, recording into `bag_dir`.
 fn recorded_wall1d_run(domain_id: u16, protocol: &str, bag_dir: &Path) -> std::process::Output {
-    cli(domain_id)
+    common::cli(domain_id)
         .args([
             "run",
             "--scene",
@@ -40,19 +40,6 @@ fn recorded_wall1d_run(domain_id: u16, protocol: &str, bag_dir: &Path) -> std::p
         .unwrap()
 }
 
-fn cli(domain_id: u16) -> Command {
-    common::require_loopback_only_network();
-    let mut command = Command::new(BIN);
-    command.env("ROS_DOMAIN_ID", domain_id.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
-    command
-}
-
-fn only_bag(parent: &Path) -> PathBuf {
-    let bags: Vec<PathBuf> = std::fs::read_dir(parent).unwrap().map(|e| e.unwrap().path()).collect();
-    assert_eq!(bags.len(), 1, "{bags:?}");
-    bags.into_iter().next().unwrap()
-}
-
 #[test]
 fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
     let python = common::bag_venv_python();
@@ -67,7 +54,7 @@ fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
     let answers = String::from_utf8_lossy(&output.stdout).lines().count() - 1;
     assert_eq!(answers, 41);
     assert!(stderr.contains(&format!("recorder: {} messages", 5 * answers)), "{stderr}");
-    let bag = only_bag(&parent);
+    let bag = common::only_bag(&parent);
     assert!(bag.file_name().unwrap().to_string_lossy().starts_with("run-"));
     // Nothing lost: every command, state, profile, tension and amplitude is in the bag.
     let contents = read_bag(&bag).unwrap();
@@ -134,7 +121,7 @@ fn a_recorder_killed_mid_run_leaves_its_complete_chunks_readable() {
     let temp = tempfile::tempdir().unwrap();
     let parent = temp.path().join("bags");
     // A long wall1d run (profiles make ~16 KiB messages, so chunks close often).
-    let mut run = cli(62)
+    let mut run = common::cli(62)
         .args([
             "run",
             "--scene",
@@ -157,7 +144,7 @@ fn a_recorder_killed_mid_run_leaves_its_complete_chunks_readable() {
     assert!(run.try_wait().unwrap().is_none(), "the run (8000 commands) ended before the kill");
     run.kill().unwrap(); // SIGKILL: no destructor, no summary, no footer.
     run.wait().unwrap();
-    let bag = only_bag(&parent);
+    let bag = common::only_bag(&parent);
     let (contents, problem) = read_bag_recovering(&bag).unwrap();
     let problem = problem.expect("a killed recorder leaves no summary");
     let n = contents.messages.len();
@@ -194,14 +181,14 @@ fn an_unwritable_bag_folder_fails_before_any_node_starts() {
     let temp = tempfile::tempdir().unwrap();
     let blocker = temp.path().join("a-file");
     std::fs::write(&blocker, b"").unwrap();
-    let output = cli(63).args(["run", "--bag-dir"]).arg(blocker.join("bags")).output().unwrap();
+    let output = common::cli(63).args(["run", "--bag-dir"]).arg(blocker.join("bags")).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("cannot record into") && stderr.contains("a-file"), "{stderr}");
     assert!(output.stdout.is_empty(), "no CSV header: nothing ran");
     assert_eq!(std::fs::read_dir(temp.path()).unwrap().count(), 1);
     // --no-record runs without a bag folder at all.
-    let output = cli(63)
+    let output = common::cli(63)
         .args([
             "run",
             "--settle",
@@ -227,16 +214,16 @@ fn a_played_bag_records_back_identically() {
     let original = temp.path().join("original");
     let output = recorded_wall1d_run(64, "ramp:1:2:0.1", &original);
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
-    let original = only_bag(&original);
+    let original = common::only_bag(&original);
     let replay = temp.path().join("replay");
-    let recorder = cli(64)
+    let recorder = common::cli(64)
         .args(["record", "--scene", "replay", "--bag-dir"])
         .arg(&replay)
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     // Recorded timing at 4x: the bag lasts about 0.1 s, so this stays short.
-    let play = cli(64).args(["play", "--rate", "4", "--wait", "10"]).arg(&original).output().unwrap();
+    let play = common::cli(64).args(["play", "--rate", "4", "--wait", "10"]).arg(&original).output().unwrap();
     let play_err = String::from_utf8_lossy(&play.stderr);
     unsafe {
         libc::kill(recorder.id() as i32, libc::SIGTERM);
@@ -245,7 +232,7 @@ fn a_played_bag_records_back_identically() {
     assert!(play.status.success(), "{play_err}");
     assert!(play_err.contains("55 of 55 messages republished on 5 topics (5 had subscribers)"), "{play_err}");
     assert!(recorded.status.success(), "{}", String::from_utf8_lossy(&recorded.stderr));
-    let (a, b) = (read_bag(&original).unwrap(), read_bag(&only_bag(&replay)).unwrap());
+    let (a, b) = (read_bag(&original).unwrap(), read_bag(&common::only_bag(&replay)).unwrap());
     assert_eq!(a.info.topics, b.info.topics);
     for topic in a.info.topics.iter().map(|t| &t.topic) {
         let payloads = |c: &stretch_rig::record::BagContents| {
@@ -257,7 +244,7 @@ fn a_played_bag_records_back_identically() {
     let mcap = original.join("run_0.mcap");
     let bytes = std::fs::read(&mcap).unwrap();
     std::fs::write(&mcap, &bytes[..bytes.len() / 2]).unwrap();
-    let play = cli(64).args(["play", "--fast"]).arg(&original).output().unwrap();
+    let play = common::cli(64).args(["play", "--fast"]).arg(&original).output().unwrap();
     let stderr = String::from_utf8_lossy(&play.stderr);
     assert_eq!(play.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("truncated") && !stderr.contains("panicked"), "{stderr}");

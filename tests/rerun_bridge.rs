@@ -41,19 +41,6 @@ mod with_sdk {
         PathBuf::from(env!("CARGO_MANIFEST_DIR"))
     }
 
-    fn cli(domain_id: u16) -> Command {
-        common::require_loopback_only_network();
-        let mut command = Command::new(BIN);
-        command.env("ROS_DOMAIN_ID", domain_id.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
-        command
-    }
-
-    fn only_bag(parent: &Path) -> PathBuf {
-        let bags: Vec<PathBuf> = std::fs::read_dir(parent).unwrap().map(|e| e.unwrap().path()).collect();
-        assert_eq!(bags.len(), 1, "{bags:?}");
-        bags.into_iter().next().unwrap()
-    }
-
     /// The bridge's report line on stderr, without the sink.
     fn drawn_line(stderr: &str) -> String {
         let line = stderr.lines().find(|l| l.starts_with("rerun: ") && l.contains(" states ("));
@@ -123,7 +110,7 @@ mod with_sdk {
         // A wall1d cycle, then a ramp to mid-plateau (bead and string on screen), then a jump the
         // solver rejects (an error state, drawn as a TextLog).
         let protocol = "cycle:min:5:0.1;ramp:min:2.5:0.1;steps:40";
-        let output = cli(71)
+        let output = common::cli(71)
             .args(["run", "--settle", "0.3", "--model", "wall1d", "--protocol", protocol, "--bag-dir"])
             .arg(&bags)
             .arg("--rerun")
@@ -146,9 +133,9 @@ mod with_sdk {
 
         // The bag of the same run, replayed through the same bridge, draws the same.
         let replay = temp.path().join("replay.rrd");
-        let output = cli(71)
+        let output = common::cli(71)
             .args(["play", "--fast", "--wait", "10"])
-            .arg(only_bag(&bags))
+            .arg(common::only_bag(&bags))
             .arg("--rerun")
             .arg(format!("save={}", replay.display()))
             .output()
@@ -201,7 +188,7 @@ mod with_sdk {
             assert!(started.elapsed() < Duration::from_secs(60), "rerun --save did not listen within 60 s");
             std::thread::sleep(Duration::from_millis(100));
         }
-        let output = cli(74)
+        let output = common::cli(74)
             .args([
                 "run",
                 "--settle",
@@ -245,7 +232,7 @@ mod with_sdk {
         // Output into files: the test waits without reading, and a full pipe would stall the run.
         let temp = tempfile::tempdir().unwrap();
         let (out, err) = (temp.path().join("stdout.csv"), temp.path().join("stderr.txt"));
-        let mut child = cli(72)
+        let mut child = common::cli(72)
             .args(["run", "--settle", "0.3", "--no-record", "--protocol", "cycle:min:5:0.0005"])
             .args(["--rerun", "connect=rerun+http://127.0.0.1:9876/proxy"])
             .stdout(File::create(&out).unwrap())
@@ -281,12 +268,13 @@ mod with_sdk {
         }
         let temp = tempfile::tempdir().unwrap();
         let bags = temp.path().join("bags");
-        let output = cli(73).args(["run", "--rerun", "spawn", "--bag-dir"]).arg(&bags).output().unwrap();
+        let output =
+            common::cli(73).args(["run", "--rerun", "spawn", "--bag-dir"]).arg(&bags).output().unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert_eq!(output.status.code(), Some(2), "{stderr}");
         assert!(stderr.contains("not a Rerun sink"), "{stderr}");
         // An .rrd that cannot be created: exit 1 naming it, and no bag is left behind.
-        let output = cli(73)
+        let output = common::cli(73)
             .args(["run", "--rerun", "save=/proc/no/such/run.rrd", "--bag-dir"])
             .arg(&bags)
             .output()

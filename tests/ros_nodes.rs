@@ -16,7 +16,6 @@ use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, SolverCore, run_solver};
 use stretch_rig::ros::{NodeIdentity, ParticipantOptions, RosError, make_context, runtime};
 use tokio::sync::watch;
 
-const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
 
 fn loopback(domain_id: u16) -> ParticipantOptions {
     ParticipantOptions { domain_id, localhost_only: true }
@@ -124,19 +123,12 @@ fn the_rig_reports_a_missing_solver() {
     assert!(message.contains("stretch-rig solver"), "{message}");
 }
 
-fn cli(domain_id: u16) -> Command {
-    common::require_loopback_only_network();
-    let mut command = Command::new(BIN);
-    command.env("ROS_DOMAIN_ID", domain_id.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
-    command
-}
-
 #[test]
 fn cli_run_prints_the_default_cycle_as_csv() {
     if !common::isolated("cli_run_prints_the_default_cycle_as_csv") {
         return;
     }
-    let output = cli(24)
+    let output = common::cli(24)
         .args(["run", "--model", "theory", "--settle", "0.3", "--no-record", "--no-report"])
         .output()
         .unwrap();
@@ -157,12 +149,12 @@ fn cli_solver_and_rig_as_separate_processes() {
     }
     // The solver is put into /lab the ROS 2 way (`--ros-args -r __ns:=`), the rig by its option:
     // they meet only if the remapping took effect.
-    let solver = cli(25)
+    let solver = common::cli(25)
         .args(["solver", "--gamma", "8", "--ros-args", "-r", "__ns:=/lab", "-r", "__node:=solver8"])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let output = cli(25)
+    let output = common::cli(25)
         .args(["rig", "--namespace", "/lab", "--protocol", "steps:1,1.2", "--protocol", "hold:1"])
         .output()
         .unwrap();
@@ -187,7 +179,7 @@ fn cli_rig_without_solver_fails_clearly() {
     if !common::isolated("cli_rig_without_solver_fails_clearly") {
         return;
     }
-    let output = cli(26).args(["rig", "--discovery-timeout", "1"]).output().unwrap();
+    let output = common::cli(26).args(["rig", "--discovery-timeout", "1"]).output().unwrap();
     assert_eq!(output.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no solver on /rig/stretch_command within 1 s"), "{stderr}");
@@ -205,7 +197,7 @@ fn cli_bad_ros_input_exits_2_without_panicking() {
         (None, vec!["solver", "--max-jump-ratio", "0.5"], "jump ratio"),
         (None, vec!["launch", "--gamma", "nan"], "Gamma"),
     ] {
-        let mut command = cli(27);
+        let mut command = common::cli(27);
         if let Some(value) = env {
             command.env("ROS_DOMAIN_ID", value);
         }
@@ -222,7 +214,7 @@ fn cli_launch_runs_both_nodes_as_processes() {
     if !common::isolated("cli_launch_runs_both_nodes_as_processes") {
         return;
     }
-    let output = cli(28)
+    let output = common::cli(28)
         .args([
             "launch",
             "--model",
@@ -250,7 +242,7 @@ fn cli_launch_stops_both_children_on_sigterm() {
         return;
     }
     // A long hold, so the run is still going when it is stopped.
-    let mut launch = cli(29)
+    let mut launch = common::cli(29)
         .args([
             "launch",
             "--model",

@@ -323,6 +323,23 @@ fn write_scene_report(scene: &Scene, record: stretch_rig::report::RunRecord) -> 
     Ok(())
 }
 
+/// The recorder of a scene, when it records (`None` when it does not): runs until `stopped`,
+/// then drains what is still in flight and closes the bag.
+async fn record_if_asked(
+    bag: Option<BagWriter>,
+    context: Option<&ros2_client::Context>,
+    identity: &NodeIdentity,
+    ready: watch::Sender<bool>,
+    stopped: watch::Receiver<bool>,
+) -> Option<Result<RecordReport, RosError>> {
+    match (bag, context) {
+        (Some(bag), Some(context)) => {
+            Some(run_recorder(context, identity, bag, &RecorderOptions::default(), ready, stopped).await)
+        }
+        _ => None,
+    }
+}
+
 /// `stretch-rig record`: the recorder node alone, until Ctrl-C / SIGTERM.
 #[derive(Debug, clap::Args)]
 pub struct RecordCommandArgs {
@@ -519,22 +536,8 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
             let _ = interrupt.send(true);
             let _ = stop_on_signal.send(true);
         });
-        let recorder = async {
-            match (bag, &recorder_context) {
-                (Some(bag), Some(context)) => Some(
-                    run_recorder(
-                        context,
-                        &recorder_identity,
-                        bag,
-                        &RecorderOptions::default(),
-                        ready,
-                        recorder_stopped,
-                    )
-                    .await,
-                ),
-                _ => None,
-            }
-        };
+        let recorder =
+            record_if_asked(bag, recorder_context.as_ref(), &recorder_identity, ready, recorder_stopped);
         let gate = recorder_context.as_ref().map(|_| gate);
         let bridge_ready = bridge.as_ref().map(|b| b.ready());
         let solver = async {
@@ -812,22 +815,8 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
         };
         let (stop_recorder, recorder_stopped) = watch::channel(false);
         let (ready, _ready) = watch::channel(false);
-        let recorder = async {
-            match (bag, &recorder_context) {
-                (Some(bag), Some(context)) => Some(
-                    run_recorder(
-                        context,
-                        &recorder_identity,
-                        bag,
-                        &RecorderOptions::default(),
-                        ready,
-                        recorder_stopped,
-                    )
-                    .await,
-                ),
-                _ => None,
-            }
-        };
+        let recorder =
+            record_if_asked(bag, recorder_context.as_ref(), &recorder_identity, ready, recorder_stopped);
         let supervise = async {
             let wait_rig = async {
                 loop {

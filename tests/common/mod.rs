@@ -349,3 +349,19 @@ pub fn bag_venv_python() -> PathBuf {
     }
     python
 }
+
+/// `stretch-rig` on the test's DDS domain with loopback-only discovery (call it inside the test's
+/// namespace: it checks that the network is loopback-only).
+pub fn cli(domain_id: u16) -> Command {
+    require_loopback_only_network();
+    let mut command = Command::new(env!("CARGO_BIN_EXE_stretch-rig"));
+    command.env("ROS_DOMAIN_ID", domain_id.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+    command
+}
+
+/// The one bag folder under `parent`.
+pub fn only_bag(parent: &Path) -> PathBuf {
+    let bags: Vec<PathBuf> = std::fs::read_dir(parent).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(bags.len(), 1, "{bags:?}");
+    bags.into_iter().next().unwrap()
+}
