@@ -258,7 +258,7 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
     use stretch_rig::record::recorder::{RecorderOptions, rig_topics, run_recorder};
     use stretch_rig::record::{BagOptions, BagWriter};
     use stretch_rig::ros::rig::{RigOptions, run_rig_gated};
-    use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, SolverCore, run_solver};
+    use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore, run_solver};
     use stretch_rig::ros::{NodeIdentity, ParticipantOptions, make_context, runtime};
     use tokio::sync::watch;
 
@@ -279,8 +279,12 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
         let solver_context = make_context(participant).unwrap();
         let rig_context = make_context(participant).unwrap();
         let recorder_context = make_context(participant).unwrap();
-        let core =
-            SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        // The rig and the recorder read the states, the recorder the scalars: the first answer
+        // waits until the solver's writers have matched them (as `run` sets it up).
+        let readers = ExpectedReaders { state: 2, tension: 1, amplitude: 1, profile: 0 };
+        let core = SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO)
+            .unwrap()
+            .with_expected_readers(readers);
         let (stop, stopped) = watch::channel(false);
         let (stop_recorder, recorder_stopped) = watch::channel(false);
         let (ready, gate) = watch::channel(false);

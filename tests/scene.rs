@@ -363,7 +363,7 @@ fn a_theory_scene_runs_end_to_end_with_its_bag_and_report() {
     let text = "# a short theory cycle\n[scene]\nname = \"short_theory\"\n[cylinder]\ngamma = 10\n\
                 [model]\nkind = \"theory\"\n[protocol]\nsegments = [{ kind = \"cycle\", from = \"min\", to = 5.0, step = 0.5 }]\n\
                 [outputs]\ntopics = [\"stretch_command\", \"state\", \"tension\"]\nbag_dir = \"bags\"\n\
-                csv = \"out/run.csv\"\nreport = \"out/report\"\n[ros]\nsettle_s = 0.3\nlocalhost_only = true\n";
+                csv = \"out/run.csv\"\nreport = \"out/report\"\n[ros]\nsettle_s = 1.0\nlocalhost_only = true\n";
     let scene_path = temp.path().join("short_theory.toml");
     std::fs::write(&scene_path, text).unwrap();
     let scene = Scene::load(&scene_path, &Overrides::default()).unwrap();

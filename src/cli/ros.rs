@@ -16,10 +16,12 @@ use stretch_rig::record::write::check_writable;
 use stretch_rig::record::{BagOptions, BagWriter};
 use stretch_rig::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
 use stretch_rig::ros::rig::{Answer, RigOptions, run_rig, run_rig_gated};
-use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, SolverCore, SolverReport, run_solver};
+use stretch_rig::ros::solver::{
+    DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore, SolverReport, run_solver,
+};
 use stretch_rig::ros::{
     DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, ParticipantOptions, RosError,
-    make_context, runtime, termination_signal,
+    TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_TENSION, make_context, runtime, termination_signal,
 };
 use stretch_rig::scene::{
     DEFAULT_FEM_AXIAL, DEFAULT_FEM_RADIAL, DEFAULT_LENGTH, ModelSpec, Overrides, SCENE_ATTACHMENT,
@@ -175,6 +177,20 @@ impl SceneRunArgs {
     /// The Rerun bridge's sink: `--rerun`, else the scene's `[outputs] rerun`.
     fn rerun_sink(&self, scene: &Scene) -> Option<RerunSink> {
         self.rerun.rerun.clone().or_else(|| scene.outputs.rerun.sink())
+    }
+}
+
+/// The readers of the solver's topics in a one-process run: the rig (state), the recorder (the
+/// topics the scene records) and the Rerun bridge (state and profile).
+fn expected_readers(scene: &Scene, bridge: bool) -> ExpectedReaders {
+    let recorded =
+        |topic: &str| usize::from(scene.outputs.record && scene.outputs.topics.iter().any(|t| t == topic));
+    let profile_published = scene.outputs.profile || bridge;
+    ExpectedReaders {
+        state: 1 + recorded(TOPIC_STATE) + usize::from(bridge),
+        tension: recorded(TOPIC_TENSION),
+        amplitude: recorded(TOPIC_AMPLITUDE),
+        profile: if profile_published { recorded(TOPIC_PROFILE) + usize::from(bridge) } else { 0 },
     }
 }
 
@@ -506,8 +522,9 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
     }
     let model = scene.model.build(scene.gamma).map_err(CliError::Usage)?;
     // The bridge draws the shapes from /rig/profile.
-    let core =
-        SolverCore::new(model, scene.max_jump_ratio)?.with_profile(scene.outputs.profile || sink.is_some());
+    let core = SolverCore::new(model, scene.max_jump_ratio)?
+        .with_profile(scene.outputs.profile || sink.is_some())
+        .with_expected_readers(expected_readers(&scene, sink.is_some()));
     // The CSV file next (cheap, and it prints the header), the Rerun sink, the bag last.
     let mut out = CsvOut::new(scene.outputs.csv.as_deref())?;
     let bridge = start_bridge(sink.as_ref(), &scene, participant)?;

@@ -58,7 +58,10 @@ pub struct RecorderOptions {
 
 impl Default for RecorderOptions {
     fn default() -> Self {
-        Self { drain_idle: Duration::from_millis(300), drain_max: Duration::from_secs(3) }
+        // Longer than RustDDS's reliable-repair round (a sample lost on a loaded loopback comes
+        // back with the writer's next heartbeat, up to about a second later), so a quiet gap
+        // before a repaired tail does not end the recording early.
+        Self { drain_idle: Duration::from_millis(1200), drain_max: Duration::from_secs(5) }
     }
 }
 

@@ -34,7 +34,24 @@ pub struct SolverCore {
     max_jump_ratio: f64,
     /// Whether answers carry the shape for `/rig/profile` (off: no profile publisher at all).
     publish_profile: bool,
+    expected_readers: ExpectedReaders,
 }
+
+/// How many readers each output topic must have matched before the first answer goes out. A
+/// RustDDS writer matches a new reader up to about a second after the reader has seen the writer,
+/// and a reliable volatile writer does not deliver to a reader it has not matched: an in-process
+/// recorder or Rerun bridge that is "ready" (its readers see every writer) could still miss the
+/// first answers without this. Waited for at most [`READER_WAIT`], once.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ExpectedReaders {
+    pub state: usize,
+    pub tension: usize,
+    pub amplitude: usize,
+    pub profile: usize,
+}
+
+/// The longest the solver holds its first answer for [`ExpectedReaders`].
+pub const READER_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
 
 impl SolverCore {
     pub fn new(model: Box<dyn RigModel>, max_jump_ratio: f64) -> Result<Self, RosError> {
@@ -44,13 +61,25 @@ impl SolverCore {
             )));
         }
         let reference = TheoryModel::new(model.gamma()).map_err(|e| RosError::Config(e.to_string()))?;
-        Ok(Self { model, reference, max_jump_ratio, publish_profile: true })
+        Ok(Self {
+            model,
+            reference,
+            max_jump_ratio,
+            publish_profile: true,
+            expected_readers: ExpectedReaders::default(),
+        })
     }
 
     /// Turns `/rig/profile` on or off (on by default; a scene turns it off when nothing consumes
     /// it, and then the node creates no profile publisher).
     pub fn with_profile(mut self, publish: bool) -> Self {
         self.publish_profile = publish;
+        self
+    }
+
+    /// Readers to wait for before the first answer (see [`ExpectedReaders`]).
+    pub fn with_expected_readers(mut self, readers: ExpectedReaders) -> Self {
+        self.expected_readers = readers;
         self
     }
 
@@ -137,6 +166,8 @@ pub async fn run_solver(
         None
     };
     let mut report = SolverReport::default();
+    let expected = core.expected_readers;
+    let mut readers_checked = expected == ExpectedReaders::default();
     {
         let mut stream = Box::pin(commands.async_stream());
         loop {
@@ -151,6 +182,29 @@ pub async fn run_solver(
                     None => break,
                 },
             };
+            if !readers_checked {
+                readers_checked = true;
+                let all_matched = async {
+                    loop {
+                        let profile_readers =
+                            profiles.as_ref().map_or(usize::MAX, |p| p.get_subscription_count(&node.node));
+                        if states.get_subscription_count(&node.node) >= expected.state
+                            && tensions.get_subscription_count(&node.node) >= expected.tension
+                            && amplitudes.get_subscription_count(&node.node) >= expected.amplitude
+                            && profile_readers >= expected.profile
+                        {
+                            break;
+                        }
+                        tokio::time::sleep(std::time::Duration::from_millis(5)).await;
+                    }
+                };
+                if tokio::time::timeout(READER_WAIT, all_matched).await.is_err() {
+                    eprintln!(
+                        "solver: not every expected reader ({expected:?}) matched within {} s; answering anyway",
+                        READER_WAIT.as_secs()
+                    );
+                }
+            }
             let (state, profile) = core.answer(&command);
             if state.is_error() {
                 report.rejected += 1;
