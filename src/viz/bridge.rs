@@ -60,9 +60,10 @@ const THEORY_LOOP_POINTS: usize = 500;
 /// Profiles waiting for their state (they may arrive first); older ones are drawn without it.
 const PENDING_PROFILES: usize = 16;
 /// After the stop request the node keeps reading until no message came for this long, or for
-/// at most `DRAIN_MAX` (as the recorder drains).
-const DRAIN_IDLE: Duration = Duration::from_millis(300);
-const DRAIN_MAX: Duration = Duration::from_secs(3);
+/// at most `DRAIN_MAX`: the recorder's drain (longer than a reliable repair round, so a lost and
+/// repaired tail is still drawn).
+const DRAIN_IDLE: Duration = Duration::from_millis(1200);
+const DRAIN_MAX: Duration = Duration::from_secs(5);
 /// How long `finish` waits for the recording to be flushed and closed.
 const FINISH_TIMEOUT: Duration = Duration::from_secs(15);
 
