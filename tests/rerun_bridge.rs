@@ -35,8 +35,6 @@ mod with_sdk {
 
     use super::common;
 
-    const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
-
     fn repo() -> PathBuf {
         PathBuf::from(env!("CARGO_MANIFEST_DIR"))
     }

@@ -16,7 +16,6 @@ use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, SolverCore, run_solver};
 use stretch_rig::ros::{NodeIdentity, ParticipantOptions, RosError, make_context, runtime};
 use tokio::sync::watch;
 
-
 fn loopback(domain_id: u16) -> ParticipantOptions {
     ParticipantOptions { domain_id, localhost_only: true }
 }
