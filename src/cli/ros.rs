@@ -489,15 +489,30 @@ pub fn run_rig_command(args: &RigCommandArgs) -> Result<(), CliError> {
     summarize(&answers, None)
 }
 
-pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
+/// What `run` and `launch` do before starting anything: load and validate the scene (`--dry-run`
+/// prints it and stops: `None`), print its notes, resolve the Rerun sink (refused in a build
+/// without the feature) and check the bag folder.
+fn prepare_scene(args: &SceneRunArgs, launch: bool) -> Result<Option<(Scene, Option<RerunSink>)>, CliError> {
     let scene = load_scene(args.scene_file.as_deref(), &args.overrides.overrides())?;
     if args.dry_run {
-        print!("{}", scene.describe(false));
-        return Ok(());
+        print!("{}", scene.describe(launch));
+        return Ok(None);
     }
     for note in &scene.notes {
         eprintln!("scene: {note}");
     }
+    let sink = args.rerun_sink(&scene);
+    if sink.is_some() && !cfg!(feature = "rerun") {
+        return Err(stretch_rig::viz::VizError::NotBuilt.into());
+    }
+    if scene.outputs.record {
+        check_writable(&scene.outputs.bag_dir).map_err(bag_error)?;
+    }
+    Ok(Some((scene, sink)))
+}
+
+pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
+    let Some((scene, sink)) = prepare_scene(args, false)? else { return Ok(()) };
     let participant = scene_participant(&scene)?;
     let rig_identity = NodeIdentity::new(&scene.ros.namespace, &scene.ros.rig_name);
     let solver_identity = NodeIdentity::new(&scene.ros.namespace, &scene.ros.solver_name);
@@ -511,15 +526,8 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
         window: 1,
     };
     let stretches = scene.stretches.clone();
-    let sink = args.rerun_sink(&scene);
-    if sink.is_some() && !cfg!(feature = "rerun") {
-        return Err(stretch_rig::viz::VizError::NotBuilt.into());
-    }
-    // The bag folder is checked before the model is built, and the bag created before any node
+    // The bag folder was checked before the model is built; the bag is created before any node
     // starts.
-    if scene.outputs.record {
-        check_writable(&scene.outputs.bag_dir).map_err(bag_error)?;
-    }
     let model = scene.model.build(scene.gamma).map_err(CliError::Usage)?;
     // The bridge draws the shapes from /rig/profile.
     let core = SolverCore::new(model, scene.max_jump_ratio)?
@@ -724,24 +732,10 @@ fn summarize(answers: &[Answer], report: Option<SolverReport>) -> Result<(), Cli
 /// get SIGTERM if this process dies (PR_SET_PDEATHSIG), so none is left behind.
 pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
     // Everything is validated here, so a bad scene fails before any process starts.
-    let scene = load_scene(args.scene_file.as_deref(), &args.overrides.overrides())?;
-    if args.dry_run {
-        print!("{}", scene.describe(true));
-        return Ok(());
-    }
-    for note in &scene.notes {
-        eprintln!("scene: {note}");
-    }
+    let Some((scene, sink)) = prepare_scene(args, true)? else { return Ok(()) };
     let participant = scene_participant(&scene)?;
     let recorder_identity = NodeIdentity::new(&scene.ros.namespace, DEFAULT_RECORDER_NODE);
     // The Rerun bridge runs in the launcher, like the recorder (no extra process).
-    let sink = args.rerun_sink(&scene);
-    if sink.is_some() && !cfg!(feature = "rerun") {
-        return Err(stretch_rig::viz::VizError::NotBuilt.into());
-    }
-    if scene.outputs.record {
-        check_writable(&scene.outputs.bag_dir).map_err(bag_error)?;
-    }
     let bridge = start_bridge(sink.as_ref(), &scene, participant)?;
     let bag = if scene.outputs.record { Some(create_scene_bag(&scene, &recorder_identity)?) } else { None };
 
