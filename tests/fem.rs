@@ -262,6 +262,9 @@ struct Cycle {
     plateau_down: f64,
     commands: usize,
     seconds: f64,
+    /// Jumps over the cycle, and those the arc-length continuation could not make.
+    jumps: usize,
+    ansatz_jumps: usize,
 }
 
 /// A cycle from `from` to `to` and back in commands of `step`, on the 2 x 40 mesh of a 40 a
@@ -276,12 +279,15 @@ fn fem_cycle(gamma: f64, from: f64, to: f64, step: f64, plateau_at: f64) -> Cycl
     let down: Vec<f64> = up.iter().rev().skip(1).copied().collect();
     let (mut jump_up, mut jump_down, mut drop_up) = (None, None, None);
     let (mut plateau_up, mut plateau_down) = (None, None);
+    let (mut jumps, mut ansatz_jumps) = (0, 0);
     println!("Gamma {gamma}: stretch  phase         tension [pi mu a^2]  amplitude [a]  jumps  Newton");
     let t0 = std::time::Instant::now();
     for (i, &stretch) in up.iter().chain(&down).enumerate() {
         let loading = i < up.len();
         let a = model.step(stretch).unwrap_or_else(|e| panic!("Gamma {gamma}, {stretch}: {e}"));
         let report = model.last_report().unwrap();
+        jumps += report.jumps;
+        ansatz_jumps += report.ansatz_jumps;
         println!(
             "          {stretch:<8.3} {:<13} {:<20.6} {:<14.5} {:<6} {}",
             a.phase.as_str(),
@@ -320,6 +326,8 @@ fn fem_cycle(gamma: f64, from: f64, to: f64, step: f64, plateau_at: f64) -> Cycl
         plateau_down: plateau_down.expect("separated mid-plateau on unloading"),
         commands: up.len() + down.len(),
         seconds: t0.elapsed().as_secs_f64(),
+        jumps,
+        ansatz_jumps,
     }
 }
 
@@ -367,6 +375,10 @@ fn check_cycle(gamma: f64, step: f64) {
     assert!(plateau_error.abs() < 1e-3, "plateau tension {} vs T* {}", c.plateau_up, co.tension);
     // The separated branch is the same state whichever way it is reached.
     assert!(rel(c.plateau_down, c.plateau_up) < 1e-8);
+    // Every jump (the loading and unloading separations, the early drop, the bead vanishing on
+    // unloading) was made by following the equilibrium curve, none from the ansatz.
+    println!("Gamma {gamma}: {} jumps, {} from the ansatz", c.jumps, c.ansatz_jumps);
+    assert!(c.jumps >= 4 && c.ansatz_jumps == 0, "{} jumps, {} from the ansatz", c.jumps, c.ansatz_jumps);
 }
 
 #[test]
@@ -447,6 +459,56 @@ fn plateau_amplitude_converges_to_the_theory_as_the_cylinder_grows() {
     }
     assert!(errors[0] > errors[1] && errors[1] > errors[2], "amplitude error must fall with L: {errors:?}");
     assert!(errors[1] < 1e-2 && errors[2] < 1e-3, "{errors:?}");
+}
+
+#[test]
+fn path_following_through_the_loading_jump_does_not_depend_on_the_imperfection() {
+    // Issue part 2: the arc-length continuation follows the curve of the imperfect problem from
+    // the last stable homogeneous state, through the folds, to the first stable state beyond the
+    // target, and solves the perfect problem there: the same state for every imperfection size.
+    use stretch_rig::physics::fem::arclength::IMPERFECTION;
+    let gamma = 10.0;
+    let mut answers = Vec::new();
+    for epsilon in [0.3 * IMPERFECTION, IMPERFECTION, 3.0 * IMPERFECTION] {
+        let mut cylinder = Cylinder::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+        cylinder.step_to(0.6).unwrap();
+        assert!(cylinder.is_stable().unwrap(), "homogeneous at 0.6 is metastable");
+        // The homogeneous state at 0.7 is a saddle (past the finite cylinder's spinodal).
+        let mut saddle = Cylinder::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap();
+        saddle.step_to(0.7).unwrap();
+        assert!(!saddle.is_stable().unwrap());
+        let (step, arc) = cylinder.continue_to_stable(0.7, epsilon).unwrap();
+        let amplitude = step.radius_max - step.radius_min;
+        println!(
+            "epsilon {epsilon:.1e} mu: {} arc points ({} rejected, {} corrector iterations, {} folds, \
+             stretch {:.4}..{:.4}, natural continuation at the end: {}); T {:.12} pi mu a^2, A {:.12} a, \
+             stable {}",
+            arc.steps,
+            arc.rejected,
+            arc.iterations,
+            arc.folds,
+            arc.stretch_min,
+            arc.stretch_max,
+            arc.switched,
+            step.tension,
+            amplitude,
+            cylinder.is_stable().unwrap()
+        );
+        assert!(cylinder.is_stable().unwrap() && amplitude > 0.5, "a stable separated state");
+        assert!(arc.folds >= 2, "through the fold near c1 and the one near f1");
+        assert_eq!(cylinder.stretch(), 0.7);
+        answers.push((step.tension, amplitude, cylinder.surface()));
+    }
+    for (t, a, surface) in &answers[1..] {
+        let (t0, a0, s0) = &answers[0];
+        let surface_error = surface.iter().zip(s0).map(|(p, q)| (p.1 - q.1).abs()).fold(0.0f64, f64::max);
+        println!(
+            "vs the smallest epsilon: dT {:.1e} pi mu a^2, dA {:.1e} a, surface {surface_error:.1e} a",
+            t - t0,
+            a - a0
+        );
+        assert!((t - t0).abs() < 1e-10 && (a - a0).abs() < 1e-10 && surface_error < 1e-10);
+    }
 }
 
 #[test]

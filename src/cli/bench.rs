@@ -364,7 +364,7 @@ fn bench_fem(
         commands.len()
     );
     println!(
-        "{:>7} {:>7} {:>9} {:>12} {:>12} {:>10} {:>8} {:>12} {:>10} {:>12}",
+        "{:>7} {:>7} {:>9} {:>12} {:>12} {:>10} {:>8} {:>12} {:>6} {:>7} {:>7} {:>12}",
         "mesh",
         "DOFs",
         "cycle[s]",
@@ -374,6 +374,8 @@ fn bench_fem(
         "Newton",
         "ms/sub-step",
         "jumps",
+        "ansatz",
+        "arc pts",
         "dA/A_rich"
     );
     for &mesh in meshes.iter().take(cycle_meshes) {
@@ -382,6 +384,7 @@ fn bench_fem(
             .map_err(|e| CliError::Solver(format!("mesh {mesh:?}: {e}")))?;
         let mut failed = None;
         let (mut substeps, mut newton, mut jumps, mut worst, mut amplitude) = (0, 0, 0, 0.0f64, f64::NAN);
+        let (mut ansatz, mut arc_points) = (0, 0);
         let start = Instant::now();
         for (i, &stretch) in commands.iter().enumerate() {
             let t0 = Instant::now();
@@ -397,6 +400,8 @@ fn bench_fem(
             substeps += report.substeps;
             newton += report.newton_iterations;
             jumps += report.jumps;
+            ansatz += report.ansatz_jumps;
+            arc_points += report.arc_steps;
             if i < up.len() && stretch == probe {
                 amplitude = answer.amplitude;
             }
@@ -407,7 +412,7 @@ fn bench_fem(
             continue;
         }
         println!(
-            "{:>7} {:>7} {:>9.2} {:>12.1} {:>12.1} {:>10} {:>8} {:>12.2} {:>10} {:>+12.2e}",
+            "{:>7} {:>7} {:>9.2} {:>12.1} {:>12.1} {:>10} {:>8} {:>12.2} {:>6} {:>7} {:>7} {:>+12.2e}",
             format!("{}x{}", mesh.0, mesh.1),
             model.cylinder().free_unknowns(),
             seconds,
@@ -417,6 +422,8 @@ fn bench_fem(
             newton,
             seconds * 1e3 / substeps as f64,
             jumps,
+            ansatz,
+            arc_points,
             (amplitude - a_rich) / a_rich
         );
     }

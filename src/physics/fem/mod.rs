@@ -95,6 +95,7 @@
 
 #![allow(clippy::needless_range_loop)]
 
+pub mod arclength;
 pub mod element;
 pub mod rig;
 
@@ -158,6 +159,8 @@ pub enum FemError {
          ended, and no jump candidate converged to a stable equilibrium): {reason}"
     )]
     NoStableState { stretch: f64, reason: String },
+    #[error("arc-length continuation stopped at stretch {stretch} after {steps} steps: {reason}")]
+    ArcStalled { stretch: f64, steps: usize, reason: String },
     #[error(
         "stretch step {from} -> {to} failed even after {halvings} halvings of the increment; last \
          error: {last}"
@@ -333,6 +336,9 @@ struct Assembled {
     /// With the tangent: the penalty-condensed stiffness `K + k B M^-1 B^T` (stiffness
     /// pattern), and per element `B` (18 x 3) and `M^-1`, for the Uzawa solve.
     condensed: Option<Condensed>,
+    /// With the tangent: `dR/dlambda` of the free unknowns (the grip's `z = lambda L/2`
+    /// columns of the tangent times `L/2`), for the arc-length continuation.
+    stretch_column: Option<Vec<f64>>,
     volume: VolumeReport,
 }
 
@@ -376,6 +382,9 @@ pub struct Cylinder {
     /// The converged state before the current one on the same branch, with its stretch: the
     /// secant predictor's other point (cleared whenever the state is set by other means).
     previous: Option<(Vec<f64>, f64)>,
+    /// Amplitude `epsilon` of the imperfection load (0 but inside the arc-length continuation,
+    /// see [`arclength`]).
+    imperfection: f64,
 }
 
 /// Relative residual below which Newton has converged.
@@ -515,6 +524,7 @@ impl Cylinder {
             state,
             stretch: 1.0,
             previous: None,
+            imperfection: 0.0,
         })
     }
 
@@ -697,6 +707,11 @@ impl Cylinder {
             coupling: Vec::with_capacity(self.mesh.elements()),
             m_inv: Vec::with_capacity(self.mesh.elements()),
         });
+        let mut stretch_column = with_tangent.then(|| vec![0.0; self.free_count]);
+        let grip_row = 2 * self.mesh.nz;
+        let is_grip_z =
+            |d: usize| d < 2 * self.mesh.nodes() && d % 2 == 1 && (d / 2) / self.mesh.cols() == grip_row;
+        let half_length = self.mesh.half_length();
         let mut lagrangian = 0.0;
         let mut max_j_error: f64 = 0.0;
         let mut max_element_change: f64 = 0.0;
@@ -729,6 +744,19 @@ impl Cylinder {
                     }
                 }
             }
+            if let (Some(column), Some(t)) = (stretch_column.as_mut(), out.tangent.as_ref())
+                && self.geometry_touches_grip(e)
+            {
+                for (i, &di) in dofs.iter().enumerate() {
+                    if let Some(fi) = self.free[di] {
+                        for (j, &dj) in dofs.iter().enumerate() {
+                            if is_grip_z(dj) {
+                                column[fi] += t[i * LOCAL + j] * half_length;
+                            }
+                        }
+                    }
+                }
+            }
             if let (Some(c), Some(t)) = (condensed.as_mut(), out.tangent.as_ref()) {
                 let m_inv = invert3(&out.pressure_mass)
                     .ok_or_else(|| FemError::Singular { reason: "singular pressure mass matrix".into() })?;
@@ -757,6 +785,9 @@ impl Cylinder {
                 c.m_inv.push(m_inv);
             }
         }
+        if self.imperfection != 0.0 {
+            lagrangian += self.add_imperfection(state, &mut residual, &mut scale);
+        }
         if !lagrangian.is_finite() || residual.iter().any(|r| !r.is_finite()) {
             return Err(FemError::Singular { reason: "non-finite residual".into() });
         }
@@ -766,7 +797,7 @@ impl Cylinder {
             max_element_change,
             max_j_error,
         };
-        Ok(Assembled { lagrangian, residual, scale, values, condensed, volume })
+        Ok(Assembled { lagrangian, residual, scale, values, condensed, stretch_column, volume })
     }
 
     fn volume_from(&self, state: &[f64]) -> f64 {
@@ -808,6 +839,25 @@ impl Cylinder {
 
     fn solve_lu(&self, values: &[f64], rhs: &[f64]) -> Result<Vec<f64>, FemError> {
         self.solve_lu_shifted(values, rhs, 0.0)
+    }
+
+    /// Two saddle-point solves with one LU (the bordering of the arc-length corrector).
+    fn solve_lu_pair(&self, values: &[f64], f: &[f64], g: &[f64]) -> Result<[Vec<f64>; 2], FemError> {
+        let singular = |e: String| FemError::Singular { reason: e };
+        let matrix =
+            SparseColMat::new_from_argsort(self.system.symbolic.clone(), &self.system.argsort, values)
+                .map_err(|e| singular(format!("{e:?}")))?;
+        let lu = Lu::try_new_with_symbolic(self.system.lu_symbolic.clone(), matrix.as_ref())
+            .map_err(|e| singular(format!("{e:?}")))?;
+        let n = f.len();
+        let mut x = Mat::<f64>::from_fn(n, 2, |i, j| if j == 0 { f[i] } else { g[i] });
+        lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
+        let a: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+        let b: Vec<f64> = (0..n).map(|i| x[(i, 1)]).collect();
+        if a.iter().chain(&b).any(|v| !v.is_finite()) {
+            return Err(singular("non-finite arc-length step (singular tangent)".into()));
+        }
+        Ok([a, b])
     }
 
     /// The saddle-point solve with the displacement diagonal scaled by `1 + shift` (Marquardt).

@@ -28,6 +28,7 @@ use super::super::hysteresis::Phase;
 use super::super::model::{AxialProfile, ModelError, RigModel, StepAnswer};
 use super::super::theory::{Coexistence, GradientCoefficient, Theory, check_stretch};
 use super::super::wall1d::ContinuumWall;
+use super::arclength::IMPERFECTION;
 use super::{Cylinder, FemConfig, FemError, FemStep};
 
 /// A jump candidate: the stretch its ansatz is solved at, and its axial stretch field.
@@ -40,8 +41,12 @@ pub const MAX_LOG_STEP: f64 = 0.05;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FemCommandReport {
     pub substeps: usize,
-    /// Sub-steps at which the carried branch was unstable and the state jumped.
+    /// Sub-steps at which the carried branch was unstable or ended and the state jumped.
     pub jumps: usize,
+    /// Of those, jumps the arc-length continuation could not make, solved from the ansatz.
+    pub ansatz_jumps: usize,
+    /// Points of the equilibrium curve the arc-length continuation passed through.
+    pub arc_steps: usize,
     /// Newton iterations over all sub-steps (jump candidates included only when taken).
     pub newton_iterations: usize,
     pub last: FemStep,
@@ -182,6 +187,8 @@ impl FemModel {
         let from = self.cylinder.stretch;
         let count = (((target / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
         let mut jumps = 0;
+        let mut ansatz_jumps = 0;
+        let mut arc_steps = 0;
         let mut newton_iterations = 0;
         let mut last = None;
         for i in 1..=count {
@@ -200,20 +207,40 @@ impl FemModel {
             // The stability verdict of Newton's last factorisation (one correction before the
             // converged state) saves a factorisation per sub-step; a fresh one when Newton
             // did not need to iterate.
-            let step = match self.cylinder.step_to_with(stretch, 2) {
-                Ok(step) if step.newton.stable.map_or_else(|| self.cylinder.is_stable(), Ok)? => step,
+            let stable_before = (self.cylinder.state.clone(), self.cylinder.stretch);
+            let outcome = match self.cylinder.step_to_with(stretch, 2) {
+                Ok(step) if step.newton.stable.map_or_else(|| self.cylinder.is_stable(), Ok)? => Ok(step),
+                Ok(_) => Err(None),
+                Err(e) => Err(Some(e)),
+            };
+            let step = match outcome {
+                Ok(step) => step,
                 // Unstable, or the branch has ended (a fold: no equilibrium continues it, so
-                // Newton fails however small the step): jump.
-                Ok(_) => {
-                    jumps += 1;
-                    self.jump(stretch, from_separated)?
-                }
+                // Newton fails however small the step): follow the equilibrium curve from the
+                // last stable state to the next stable state at this stretch.
                 Err(branch_ended) => {
                     jumps += 1;
-                    self.jump(stretch, from_separated).map_err(|e| FemError::NoStableState {
-                        stretch,
-                        reason: format!("the branch ended ({branch_ended}); then {e}"),
-                    })?
+                    self.cylinder.state = stable_before.0;
+                    self.cylinder.stretch = stable_before.1;
+                    self.cylinder.previous = None;
+                    match self.cylinder.continue_to_stable(stretch, IMPERFECTION) {
+                        Ok((step, arc)) => {
+                            arc_steps += arc.steps;
+                            newton_iterations += arc.iterations;
+                            step
+                        }
+                        Err(arc_error) => {
+                            ansatz_jumps += 1;
+                            self.jump(stretch, from_separated).map_err(|e| FemError::NoStableState {
+                                stretch,
+                                reason: format!(
+                                    "{}the path could not be followed ({arc_error}); then {e}",
+                                    branch_ended
+                                        .map_or(String::new(), |b| format!("the branch ended ({b}); "))
+                                ),
+                            })?
+                        }
+                    }
                 }
             };
             newton_iterations += step.newton.iterations;
@@ -222,6 +249,8 @@ impl FemModel {
         Ok(FemCommandReport {
             substeps: count,
             jumps,
+            ansatz_jumps,
+            arc_steps,
             newton_iterations,
             last: last.expect("at least one sub-step"),
         })

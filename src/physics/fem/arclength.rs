@@ -1,0 +1,478 @@
+//! Pseudo-arclength continuation through folds and lost stability: how the path follower gets
+//! from a state that has stopped being a minimum to the stable state the cylinder snaps to,
+//! without guessing that state.
+//!
+//! # Why a path, and why an imperfection
+//!
+//! Under displacement control the perfect cylinder's equilibria at Gamma > sqrt(32) form a
+//! closed loop in the (stretch, amplitude) plane: the homogeneous line, stable below the
+//! finite cylinder's lower spinodal `c1` and above its upper one `c2`; the stable separated
+//! branch (bead at the mirror plane, string at the grip) between its folds `f1 < f2`; and two
+//! unstable separated branches joining `c1` to `f1` and `f2` to `c2`, which bifurcate
+//! subcritically from the homogeneous line (pitchforks: the longest mode `cos(pi Z/(L/2))` and its
+//! negative, the bead at the grip, are mirror images). At a pitchfork the loop is not a curve a
+//! continuation method can follow. A small radial surface load `epsilon cos(pi Z/(L/2))` (the
+//! *imperfection*, bead-at-the-centre sign) unfolds both pitchforks: the stable homogeneous
+//! states below `c1` then turn at a fold into the unstable branch, through `f1` onto the stable
+//! separated branch, through `f2` and the upper unstable branch and a fold near `c2` into the
+//! stable homogeneous states above `c2` — one smooth curve through every state the cylinder
+//! visits in a cycle. A pseudo-arclength method (Keller) follows it through every fold.
+//!
+//! # Independence of the imperfection
+//!
+//! The continuation only carries the state from the last stable state to a stable state of the
+//! *perfect* problem at the target: wherever the curve crosses the target stretch, the
+//! imperfection is removed, Newton solves the perfect problem from the crossing, and the perfect
+//! state's own stability verdict decides (an unstable crossing is passed by). So the answer is a
+//! stable equilibrium of the perfect problem and does not depend on `epsilon`; the test
+//! `path_following_through_the_loading_jump_does_not_depend_on_the_imperfection` finds the same
+//! state for `epsilon` = `3e-4`, `1e-3` and `3e-3` to `2e-14`.
+//!
+//! Finite-cylinder folds and bifurcations are not all unfolded by one mode (near `f2` the
+//! perfect separated branch loses stability before its fold), so the curve is a means, not the
+//! answer: stability is always judged on the perfect problem.
+//!
+//! # The method
+//!
+//! Unknowns `y` (free positions and pressures) and the stretch `lambda`; equations `R(y, lambda)
+//! = 0` and the arc-length condition `t . (y - y_pred, lambda - lambda_pred) = 0` (the hyperplane
+//! through the predicted point normal to the unit tangent `t`), in the metric `|(dy, dlambda)|^2 =
+//! mean(dx^2) + dlambda^2` over the displacements. Each corrector iteration factorises the
+//! saddle-point tangent `J` once (LU: the unstable branches are indefinite) and solves `J a = -R`,
+//! `J b = -dR/dlambda` (Keller's bordering), then `dlambda = -(n + t_y . a) / (t_y . b + t_lambda)`,
+//! `dy = a + dlambda b`; `dR/dlambda` is exact (the grip's columns of the tangent), and `b` at the
+//! converged point is the next tangent. The step `ds` grows 1.5x after an easy step and halves
+//! after a failed corrector, an inverted element, a turn of the tangent of more than ~37 degrees
+//! (so the sharp corner a small imperfection leaves at a pitchfork is followed, not cut), or a
+//! landing with the bead at the grip (a hop onto the mirror-image curve of the pitchfork).
+//!
+//! Where the curve, after a fold, heads for the target on a branch whose perfect state is stable,
+//! natural continuation in the stretch (sub-steps of 0.05 in `ln lambda`, each tested for
+//! stability) finishes the way: that is the branch the cylinder snaps onto.
+
+use super::{Cylinder, FemError, FemStep, NewtonReport};
+
+/// Default amplitude of the imperfection load `epsilon cos(pi Z / (L/2))`, per unit reference
+/// area of the lateral surface, in `mu` (against the surface tension's `Gamma / r`, here ~10).
+pub const IMPERFECTION: f64 = 1e-3;
+/// Arc-length steps before the continuation gives up.
+const MAX_ARC_STEPS: usize = 400;
+const MAX_CORRECTOR_ITERATIONS: usize = 10;
+/// Relative residual of the intermediate points of the curve (the end point is solved to
+/// [`TOLERANCE`](super::TOLERANCE) on the perfect problem).
+const ARC_TOLERANCE: f64 = 1e-9;
+/// Smallest cosine between consecutive secants of an accepted step.
+const MIN_TURN_COSINE: f64 = 0.8;
+
+/// What one continuation did.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ArcReport {
+    /// Accepted points of the curve.
+    pub steps: usize,
+    /// Rejected steps (corrector failed, inverted element, too sharp a turn).
+    pub rejected: usize,
+    /// Corrector iterations (each one LU of the saddle-point tangent).
+    pub iterations: usize,
+    /// Folds passed (sign changes of `dlambda`).
+    pub folds: usize,
+    /// Range of stretch the curve covered.
+    pub stretch_min: f64,
+    pub stretch_max: f64,
+    /// Crossings of the target stretch that were unstable (skipped).
+    pub unstable_crossings: usize,
+    /// Whether the last stretch of the way was natural continuation on the stable branch.
+    pub switched: bool,
+}
+
+/// A stretch of the curve between folds, and what natural continuation made of it.
+struct Segment {
+    /// No accepted point since the fold yet tried.
+    first: bool,
+    since_try: usize,
+    /// `Some(false)`: its start was unstable (stability changes only at folds and at the
+    /// bifurcations the imperfection does not break, so no retry) or natural continuation failed
+    /// twice; `Some(true)`: it failed once (near a fold or bifurcation of the perfect problem
+    /// that the imperfection smooths), to be retried 8 points further on.
+    stable: Option<bool>,
+}
+
+/// Outcome of natural continuation from a point of the curve.
+enum Natural {
+    Reached(Vec<f64>, NewtonReport),
+    Unstable,
+    Failed,
+}
+
+impl Cylinder {
+    /// Adds the imperfection load to an assembly: `-2 epsilon int cos(pi Z/(L/2)) r dZ` on the
+    /// surface `R = 1` (Simpson weights per quadratic edge), and returns its Lagrangian term.
+    pub(super) fn add_imperfection(&self, state: &[f64], residual: &mut [f64], scale: &mut [f64]) -> f64 {
+        let nodes = self.mesh.surface_nodes();
+        let half = self.mesh.half_length();
+        let mut lagrangian = 0.0;
+        for ez in 0..self.mesh.nz {
+            let hz = self.mesh.z_bounds[ez + 1] - self.mesh.z_bounds[ez];
+            for (b, w) in [1.0, 4.0, 1.0].into_iter().enumerate() {
+                let k = nodes[2 * ez + b];
+                let z = self.mesh.node_z[k];
+                let load = 2.0 * self.imperfection * w * hz / 6.0 * (std::f64::consts::PI * z / half).cos();
+                residual[2 * k] -= load;
+                scale[2 * k] += load.abs();
+                lagrangian -= load * state[2 * k];
+            }
+        }
+        lagrangian
+    }
+
+    /// Projection of the surface radius on the longest mode, `int cos(pi Z/(L/2)) r dZ` over the
+    /// surface (Simpson per edge; zero for a homogeneous state): positive with the bead at the
+    /// mirror plane, the sign the imperfection favours.
+    fn mode_amplitude(&self, state: &[f64]) -> f64 {
+        let nodes = self.mesh.surface_nodes();
+        let half = self.mesh.half_length();
+        let mut sum = 0.0;
+        for ez in 0..self.mesh.nz {
+            let hz = self.mesh.z_bounds[ez + 1] - self.mesh.z_bounds[ez];
+            for (b, w) in [1.0, 4.0, 1.0].into_iter().enumerate() {
+                let k = nodes[2 * ez + b];
+                sum +=
+                    w * hz / 6.0 * (std::f64::consts::PI * self.mesh.node_z[k] / half).cos() * state[2 * k];
+            }
+        }
+        sum
+    }
+
+    /// Whether element `e` has nodes on the grip (its tangent has columns of the grip's `z`).
+    pub(super) fn geometry_touches_grip(&self, e: usize) -> bool {
+        e / self.mesh.nr + 1 == self.mesh.nz
+    }
+
+    /// Weighted inner product of the arc metric: mean over the free displacements, plus the
+    /// stretch.
+    fn arc_dot(&self, a: &[f64], b: &[f64], la: f64, lb: f64) -> f64 {
+        let n = self.displacement_unknowns();
+        let sum: f64 = a[..n].iter().zip(&b[..n]).map(|(x, y)| x * y).sum();
+        sum / n as f64 + la * lb
+    }
+
+    fn displacement_unknowns(&self) -> usize {
+        self.free[..2 * self.mesh.nodes()].iter().flatten().count()
+    }
+
+    /// The global state with free unknowns `y` and the grip at `stretch`.
+    fn compose(&self, y: &[f64], stretch: f64) -> Vec<f64> {
+        let mut state = self.state.clone();
+        for (k, f) in self.free.iter().enumerate() {
+            if let Some(f) = f {
+                state[k] = y[*f];
+            }
+        }
+        for k in self.mesh.grip_nodes() {
+            state[2 * k + 1] = stretch * self.mesh.half_length();
+        }
+        state
+    }
+
+    /// One corrector step by bordering: `J a = -R`, `J b = -dR/dlambda` with one LU, then
+    /// `dlambda = -(n + t_y . a) / (t_y . b + t_lambda)`, `dy = a + dlambda b`. Returns the step
+    /// and the residual's relative size.
+    fn bordered_step(
+        &self,
+        state: &[f64],
+        ty: &[f64],
+        tl: f64,
+        n: f64,
+    ) -> Result<(Vec<f64>, f64, f64, Vec<f64>), FemError> {
+        let a = self.assemble(state, true)?;
+        let relative = self.relative_residual(&a);
+        let values = a.values.as_ref().expect("tangent assembled");
+        let column = a.stretch_column.as_ref().expect("tangent assembled");
+        let f: Vec<f64> = self.restrict(&a.residual).iter().map(|r| -r).collect();
+        let g: Vec<f64> = column.iter().map(|c| -c).collect();
+        let [da, db] = self.solve_lu_pair(values, &f, &g)?;
+        let dl = -(n + self.arc_dot(ty, &da, tl, 0.0)) / (self.arc_dot(ty, &db, 0.0, 0.0) + tl);
+        if !dl.is_finite() {
+            return Err(FemError::Singular { reason: "degenerate arc-length bordering".into() });
+        }
+        let step = da.iter().zip(&db).map(|(a, b)| a + dl * b).collect();
+        Ok((step, dl, relative, db))
+    }
+
+    /// The stretch derivative `dy/dlambda` of the curve at a converged point, unnormalised.
+    fn curve_tangent(&self, state: &[f64]) -> Result<Vec<f64>, FemError> {
+        let a = self.assemble(state, true)?;
+        let values = a.values.as_ref().expect("tangent assembled");
+        let g: Vec<f64> = a.stretch_column.as_ref().expect("tangent assembled").iter().map(|c| -c).collect();
+        self.solve_lu(values, &g)
+    }
+
+    /// Follows the imperfect equilibrium curve from the current state (a stable state of the
+    /// perfect problem) to the first stable state beyond `target`, and solves the perfect problem
+    /// there (see the module docs). On success the state is the perfect stable state at `target`;
+    /// on error it is unchanged.
+    pub fn continue_to_stable(
+        &mut self,
+        target: f64,
+        epsilon: f64,
+    ) -> Result<(FemStep, ArcReport), FemError> {
+        let saved = (self.state.clone(), self.stretch, self.previous.take());
+        self.imperfection = epsilon;
+        let outcome = self.follow_curve(target);
+        self.imperfection = 0.0;
+        match outcome {
+            Ok((state, newton, report)) => {
+                self.state = state;
+                self.stretch = target;
+                self.previous = None;
+                Ok((self.report(newton, report.steps)?, report))
+            }
+            Err(e) => {
+                self.state = saved.0;
+                self.stretch = saved.1;
+                self.previous = saved.2;
+                Err(e)
+            }
+        }
+    }
+
+    fn follow_curve(&mut self, target: f64) -> Result<(Vec<f64>, NewtonReport, ArcReport), FemError> {
+        let start = self.stretch;
+        let direction = if target >= start { 1.0 } else { -1.0 };
+        let (lo, hi) = (0.25 * start.min(target), 4.0 * start.max(target));
+        // The imperfect problem's state next to the (perfect) start.
+        let (state, _) = self.newton(self.state.clone(), start)?;
+        let mut y = self.restrict(&state);
+        let mut lambda = start;
+        let mut dy = self.curve_tangent(&state)?;
+        let mut dl = 1.0;
+        let norm = self.arc_dot(&dy, &dy, dl, dl).sqrt();
+        dy.iter_mut().for_each(|v| *v *= direction / norm);
+        dl = direction / norm;
+        // First step: half the distance to the target along the tangent.
+        let ds_max = 1.0;
+        let mut ds = (0.5 * (target - start).abs() * norm).clamp(1e-3, 0.05);
+        let ds_min = 1e-7;
+        let mut report = ArcReport {
+            steps: 0,
+            rejected: 0,
+            iterations: 0,
+            folds: 0,
+            stretch_min: start.min(target),
+            stretch_max: start.max(target),
+            unstable_crossings: 0,
+            switched: false,
+        };
+        let mut last_error: Option<FemError> = None;
+        let mut segment = Segment { first: false, since_try: 0, stable: None };
+        while report.steps < MAX_ARC_STEPS {
+            if ds < ds_min {
+                return Err(FemError::ArcStalled {
+                    stretch: lambda,
+                    steps: report.steps,
+                    reason: last_error.map_or("step size below 1e-7".into(), |e| e.to_string()),
+                });
+            }
+            let y_pred: Vec<f64> = y.iter().zip(&dy).map(|(y, t)| y + ds * t).collect();
+            let l_pred = lambda + ds * dl;
+            match self.correct(&y_pred, l_pred, &dy, dl, &mut report) {
+                Ok((y_new, l_new, iterations, db)) => {
+                    // The unit tangent at the new point, oriented along the secant.
+                    let (sy, sl) =
+                        (y_new.iter().zip(&y).map(|(a, b)| a - b).collect::<Vec<f64>>(), l_new - lambda);
+                    let length = self.arc_dot(&db, &db, 1.0, 1.0).sqrt();
+                    let sign = if self.arc_dot(&db, &sy, 1.0, sl) >= 0.0 { 1.0 } else { -1.0 };
+                    let (ty, tl): (Vec<f64>, f64) =
+                        (db.iter().map(|v| sign * v / length).collect(), sign / length);
+                    let cosine = self.arc_dot(&ty, &dy, tl, dl);
+                    // A step that lands with the bead at the grip has hopped, near a pitchfork, onto
+                    // the other (mirror-image) curve of the unfolded bifurcation.
+                    let hopped = self.mode_amplitude(&self.compose(&y_new, l_new)) <= 0.0;
+                    if !(length.is_finite() && cosine >= MIN_TURN_COSINE) || hopped {
+                        report.rejected += 1;
+                        ds *= 0.5;
+                        continue;
+                    }
+                    report.steps += 1;
+                    let fold = tl * dl < 0.0;
+                    if fold {
+                        report.folds += 1;
+                    }
+                    let (y_old, l_old) =
+                        (std::mem::replace(&mut y, y_new), std::mem::replace(&mut lambda, l_new));
+                    dy = ty;
+                    dl = tl;
+                    report.stretch_min = report.stretch_min.min(lambda);
+                    report.stretch_max = report.stretch_max.max(lambda);
+                    if (l_old - target) * (lambda - target) <= 0.0 && lambda != l_old {
+                        if let Some(found) = self.stable_crossing(&y_old, l_old, &y, lambda, target)? {
+                            return Ok((found.0, found.1, report));
+                        }
+                        report.unstable_crossings += 1;
+                    }
+                    // Stability changes only at folds (the imperfection has unfolded the
+                    // bifurcations): test each segment once, at its first point. A stable segment
+                    // heading for the target is the branch the cylinder snaps onto; natural
+                    // continuation in the stretch takes it there faster than arc length.
+                    if fold {
+                        segment = Segment { first: true, since_try: 0, stable: None };
+                    }
+                    segment.since_try += 1;
+                    let due = segment.first || (segment.stable == Some(true) && segment.since_try >= 8);
+                    if due && (target - lambda) * dl > 0.0 {
+                        segment.first = false;
+                        segment.since_try = 0;
+                        match self.natural_from(&y, lambda, target)? {
+                            Natural::Reached(state, newton) => {
+                                report.switched = true;
+                                return Ok((state, newton, report));
+                            }
+                            Natural::Unstable => segment.stable = Some(false),
+                            // Near a fold or bifurcation of the perfect problem that the
+                            // imperfection smooths: try again further along.
+                            // Once: a second failure gives the segment to the arc.
+                            Natural::Failed => {
+                                segment.stable = Some(segment.stable.is_none());
+                            }
+                        }
+                    }
+                    if !(lo..=hi).contains(&lambda) {
+                        return Err(FemError::ArcStalled {
+                            stretch: lambda,
+                            steps: report.steps,
+                            reason: format!(
+                                "the curve left the stretch range [{lo:.4}, {hi:.4}] without a stable \
+                                 state at {target}"
+                            ),
+                        });
+                    }
+                    if iterations <= 3 {
+                        ds = (1.5 * ds).min(ds_max);
+                    }
+                }
+                Err(e) => {
+                    report.rejected += 1;
+                    last_error = Some(e);
+                    ds *= 0.5;
+                }
+            }
+        }
+        Err(FemError::ArcStalled {
+            stretch: lambda,
+            steps: report.steps,
+            reason: format!("no stable state at {target} within {MAX_ARC_STEPS} steps"),
+        })
+    }
+
+    /// The corrector: Newton on `R = 0` and the hyperplane through the predicted point normal
+    /// to the secant `(ty, tl)`.
+    fn correct(
+        &self,
+        y_pred: &[f64],
+        l_pred: f64,
+        ty: &[f64],
+        tl: f64,
+        report: &mut ArcReport,
+    ) -> Result<(Vec<f64>, f64, usize, Vec<f64>), FemError> {
+        let (mut y, mut lambda) = (y_pred.to_vec(), l_pred);
+        let mut previous = f64::INFINITY;
+        for iteration in 0..=MAX_CORRECTOR_ITERATIONS {
+            let state = self.compose(&y, lambda);
+            let offset: Vec<f64> = y.iter().zip(y_pred).map(|(a, b)| a - b).collect();
+            let n = self.arc_dot(&offset, ty, lambda - l_pred, tl);
+            let (step, dl, relative, db) = self.bordered_step(&state, ty, tl, n)?;
+            report.iterations += 1;
+            if relative < ARC_TOLERANCE {
+                // `db = dy/dlambda` at the converged point: the curve's tangent there.
+                return Ok((y, lambda, iteration, db));
+            }
+            if iteration == MAX_CORRECTOR_ITERATIONS || (iteration >= 3 && relative > 0.5 * previous) {
+                return Err(FemError::Stagnated {
+                    stretch: lambda,
+                    iterations: iteration,
+                    residual: relative,
+                    tolerance: ARC_TOLERANCE,
+                });
+            }
+            previous = relative;
+            y.iter_mut().zip(&step).for_each(|(y, d)| *y += d);
+            lambda += dl;
+        }
+        unreachable!("the loop returns at MAX_CORRECTOR_ITERATIONS")
+    }
+
+    /// From a point of the imperfect curve: if the perfect problem's state there is stable, the
+    /// perfect branch continued naturally (in the stretch) to `target`, if that ends stable.
+    fn natural_from(&mut self, y: &[f64], lambda: f64, target: f64) -> Result<Natural, FemError> {
+        let epsilon = std::mem::replace(&mut self.imperfection, 0.0);
+        let kept = (self.state.clone(), self.stretch, self.previous.take());
+        let start = self.compose(y, lambda);
+        let outcome = self.newton(start, lambda).and_then(|(state, _)| {
+            self.state = state;
+            self.stretch = lambda;
+            if !self.is_stable()? {
+                return Ok(Natural::Unstable);
+            }
+            // Sub-steps of at most 0.05 in ln lambda, each tested: a branch that loses
+            // stability on the way is not the path.
+            let count = (((target / lambda).ln().abs() / 0.05).ceil() as usize).max(1);
+            let mut newton = None;
+            for i in 1..=count {
+                let at = lambda * ((target / lambda).ln() * i as f64 / count as f64).exp();
+                let at = if i == count { target } else { at };
+                let step = self.step_to_with(at, 1)?;
+                if !step.newton.stable.map_or_else(|| self.is_stable(), Ok)? {
+                    return Ok(Natural::Failed);
+                }
+                newton = Some(step.newton);
+            }
+            Ok(Natural::Reached(self.state.clone(), newton.expect("at least one sub-step")))
+        });
+        self.state = kept.0;
+        self.stretch = kept.1;
+        self.previous = kept.2;
+        self.imperfection = epsilon;
+        match outcome {
+            Ok(found) => Ok(found),
+            // The natural continuation failing is no verdict on the curve: go on along it.
+            Err(
+                FemError::Stagnated { .. } | FemError::InvertedElement { .. } | FemError::StepFailed { .. },
+            ) => Ok(Natural::Failed),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Between two points of the curve on either side of `target`: the perfect problem solved at
+    /// `target` from the interpolated point, if it converges to a stable state.
+    fn stable_crossing(
+        &mut self,
+        y0: &[f64],
+        l0: f64,
+        y1: &[f64],
+        l1: f64,
+        target: f64,
+    ) -> Result<Option<(Vec<f64>, NewtonReport)>, FemError> {
+        let t = (target - l0) / (l1 - l0);
+        let y: Vec<f64> = y0.iter().zip(y1).map(|(a, b)| a + t * (b - a)).collect();
+        let start = self.compose(&y, target);
+        let epsilon = std::mem::replace(&mut self.imperfection, 0.0);
+        let outcome = self.newton(start, target).and_then(|(state, newton)| {
+            let stable = match newton.stable {
+                Some(verdict) => verdict,
+                None => {
+                    let kept = std::mem::replace(&mut self.state, state.clone());
+                    let verdict = self.is_stable();
+                    self.state = kept;
+                    verdict?
+                }
+            };
+            Ok(stable.then_some((state, newton)))
+        });
+        self.imperfection = epsilon;
+        match outcome {
+            Ok(found) => Ok(found),
+            // A crossing the perfect problem does not converge from is not the answer: go on.
+            Err(FemError::Stagnated { .. } | FemError::InvertedElement { .. }) => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+}
