@@ -173,31 +173,6 @@ impl Cylinder {
         state
     }
 
-    /// One corrector step by bordering: `J a = -R`, `J b = -dR/dlambda` with one LU, then
-    /// `dlambda = -(n + t_y . a) / (t_y . b + t_lambda)`, `dy = a + dlambda b`. Returns the step
-    /// and the residual's relative size.
-    fn bordered_step(
-        &self,
-        state: &[f64],
-        ty: &[f64],
-        tl: f64,
-        n: f64,
-    ) -> Result<(Vec<f64>, f64, f64, Vec<f64>), FemError> {
-        let a = self.assemble(state, true)?;
-        let relative = self.relative_residual(&a);
-        let values = a.values.as_ref().expect("tangent assembled");
-        let column = a.stretch_column.as_ref().expect("tangent assembled");
-        let f: Vec<f64> = self.restrict(&a.residual).iter().map(|r| -r).collect();
-        let g: Vec<f64> = column.iter().map(|c| -c).collect();
-        let [da, db] = self.solve_lu_pair(values, &f, &g)?;
-        let dl = -(n + self.arc_dot(ty, &da, tl, 0.0)) / (self.arc_dot(ty, &db, 0.0, 0.0) + tl);
-        if !dl.is_finite() {
-            return Err(FemError::Singular { reason: "degenerate arc-length bordering".into() });
-        }
-        let step = da.iter().zip(&db).map(|(a, b)| a + dl * b).collect();
-        Ok((step, dl, relative, db))
-    }
-
     /// The stretch derivative `dy/dlambda` of the curve at a converged point, unnormalised.
     fn curve_tangent(&self, state: &[f64]) -> Result<Vec<f64>, FemError> {
         let a = self.assemble(state, true)?;
@@ -275,7 +250,7 @@ impl Cylinder {
             let y_pred: Vec<f64> = y.iter().zip(&dy).map(|(y, t)| y + ds * t).collect();
             let l_pred = lambda + ds * dl;
             match self.correct(&y_pred, l_pred, &dy, dl, &mut report) {
-                Ok((y_new, l_new, iterations, db)) => {
+                Ok((y_new, l_new, factorisations, db)) => {
                     // The unit tangent at the new point, oriented along the secant.
                     let (sy, sl) =
                         (y_new.iter().zip(&y).map(|(a, b)| a - b).collect::<Vec<f64>>(), l_new - lambda);
@@ -345,7 +320,7 @@ impl Cylinder {
                             ),
                         });
                     }
-                    if iterations <= 3 {
+                    if factorisations == 1 {
                         ds = (1.5 * ds).min(ds_max);
                     }
                 }
@@ -363,8 +338,14 @@ impl Cylinder {
         })
     }
 
-    /// The corrector: Newton on `R = 0` and the hyperplane through the predicted point normal
-    /// to the secant `(ty, tl)`.
+    /// The corrector: Newton-chord on `R = 0` and the hyperplane through the predicted point
+    /// normal to the tangent `(ty, tl)`, by bordering: with the LU of `J` and `b = -J^-1
+    /// dR/dlambda` (factorised at the predicted point and kept while the residual falls at least
+    /// fourfold per iteration; refactorised otherwise), each iteration solves `J a = -R` and takes
+    /// `dlambda = -(n + t_y . a) / (t_y . b + t_lambda)`, `dy = a + dlambda b`. Chord iterations
+    /// need only the residual, not the tangent: the arc's cost is mostly factorisations and
+    /// tangent assemblies. Returns the point, the iterations and `b` (the tangent `dy/dlambda`
+    /// where it was last factorised).
     fn correct(
         &self,
         y_pred: &[f64],
@@ -375,17 +356,32 @@ impl Cylinder {
     ) -> Result<(Vec<f64>, f64, usize, Vec<f64>), FemError> {
         let (mut y, mut lambda) = (y_pred.to_vec(), l_pred);
         let mut previous = f64::INFINITY;
-        for iteration in 0..=MAX_CORRECTOR_ITERATIONS {
+        let mut factorisation: Option<(faer::sparse::linalg::solvers::Lu<usize, f64>, Vec<f64>)> = None;
+        let mut fresh_iterations = 0;
+        let mut iteration = 0;
+        loop {
             let state = self.compose(&y, lambda);
-            let offset: Vec<f64> = y.iter().zip(y_pred).map(|(a, b)| a - b).collect();
-            let n = self.arc_dot(&offset, ty, lambda - l_pred, tl);
-            let (step, dl, relative, db) = self.bordered_step(&state, ty, tl, n)?;
+            let fresh = factorisation.is_none();
+            let a = self.assemble(&state, fresh)?;
+            let relative = self.relative_residual(&a);
             report.iterations += 1;
-            if relative < ARC_TOLERANCE {
-                // `db = dy/dlambda` at the converged point: the curve's tangent there.
-                return Ok((y, lambda, iteration, db));
+            if fresh {
+                let values = a.values.as_ref().expect("tangent assembled");
+                let lu = self.factor_lu(values)?;
+                let g: Vec<f64> =
+                    a.stretch_column.as_ref().expect("tangent assembled").iter().map(|c| -c).collect();
+                let db = Self::lu_solve(&lu, &g)?;
+                factorisation = Some((lu, db));
+                fresh_iterations += 1;
             }
-            if iteration == MAX_CORRECTOR_ITERATIONS || (iteration >= 3 && relative > 0.5 * previous) {
+            let (lu, db) = factorisation.as_ref().expect("factorised");
+            if relative < ARC_TOLERANCE {
+                return Ok((y, lambda, fresh_iterations, db.clone()));
+            }
+            if iteration >= 2 * MAX_CORRECTOR_ITERATIONS
+                || fresh_iterations > MAX_CORRECTOR_ITERATIONS
+                || (fresh && fresh_iterations >= 4 && relative > 0.5 * previous)
+            {
                 return Err(FemError::Stagnated {
                     stretch: lambda,
                     iterations: iteration,
@@ -393,11 +389,24 @@ impl Cylinder {
                     tolerance: ARC_TOLERANCE,
                 });
             }
+            if !fresh && relative > 0.25 * previous {
+                // The chord has slowed down: refactorise at this point.
+                factorisation = None;
+                continue;
+            }
             previous = relative;
-            y.iter_mut().zip(&step).for_each(|(y, d)| *y += d);
+            iteration += 1;
+            let f: Vec<f64> = self.restrict(&a.residual).iter().map(|r| -r).collect();
+            let da = Self::lu_solve(lu, &f)?;
+            let offset: Vec<f64> = y.iter().zip(y_pred).map(|(a, b)| a - b).collect();
+            let n = self.arc_dot(&offset, ty, lambda - l_pred, tl);
+            let dl = -(n + self.arc_dot(ty, &da, tl, 0.0)) / (self.arc_dot(ty, db, 0.0, 0.0) + tl);
+            if !dl.is_finite() {
+                return Err(FemError::Singular { reason: "degenerate arc-length bordering".into() });
+            }
+            y.iter_mut().zip(da.iter().zip(db)).for_each(|(y, (a, b))| *y += a + dl * b);
             lambda += dl;
         }
-        unreachable!("the loop returns at MAX_CORRECTOR_ITERATIONS")
     }
 
     /// From a point of the imperfect curve: if the perfect problem's state there is stable, the

@@ -154,10 +154,7 @@ pub enum FemError {
          {residual:e} (tolerance {tolerance:e}) in pi mu a^2"
     )]
     Stagnated { stretch: f64, iterations: usize, residual: f64, tolerance: f64 },
-    #[error(
-        "no stable state found at stretch {stretch} (the branch followed there lost stability or \
-         ended, and no jump candidate converged to a stable equilibrium): {reason}"
-    )]
+    #[error("no stable state found at stretch {stretch}: {reason}")]
     NoStableState { stretch: f64, reason: String },
     #[error("arc-length continuation stopped at stretch {stretch} after {steps} steps: {reason}")]
     ArcStalled { stretch: f64, steps: usize, reason: String },
@@ -841,23 +838,24 @@ impl Cylinder {
         self.solve_lu_shifted(values, rhs, 0.0)
     }
 
-    /// Two saddle-point solves with one LU (the bordering of the arc-length corrector).
-    fn solve_lu_pair(&self, values: &[f64], f: &[f64], g: &[f64]) -> Result<[Vec<f64>; 2], FemError> {
+    /// The LU of the saddle-point tangent (symbolic factorisation reused), for several solves.
+    fn factor_lu(&self, values: &[f64]) -> Result<Lu<usize, f64>, FemError> {
         let singular = |e: String| FemError::Singular { reason: e };
         let matrix =
             SparseColMat::new_from_argsort(self.system.symbolic.clone(), &self.system.argsort, values)
                 .map_err(|e| singular(format!("{e:?}")))?;
-        let lu = Lu::try_new_with_symbolic(self.system.lu_symbolic.clone(), matrix.as_ref())
-            .map_err(|e| singular(format!("{e:?}")))?;
-        let n = f.len();
-        let mut x = Mat::<f64>::from_fn(n, 2, |i, j| if j == 0 { f[i] } else { g[i] });
+        Lu::try_new_with_symbolic(self.system.lu_symbolic.clone(), matrix.as_ref())
+            .map_err(|e| singular(format!("{e:?}")))
+    }
+
+    fn lu_solve(lu: &Lu<usize, f64>, rhs: &[f64]) -> Result<Vec<f64>, FemError> {
+        let mut x = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
         lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
-        let a: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
-        let b: Vec<f64> = (0..n).map(|i| x[(i, 1)]).collect();
-        if a.iter().chain(&b).any(|v| !v.is_finite()) {
-            return Err(singular("non-finite arc-length step (singular tangent)".into()));
+        let x: Vec<f64> = (0..rhs.len()).map(|i| x[(i, 0)]).collect();
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(FemError::Singular { reason: "non-finite step (singular tangent)".into() });
         }
-        Ok([a, b])
+        Ok(x)
     }
 
     /// The saddle-point solve with the displacement diagonal scaled by `1 + shift` (Marquardt).

@@ -234,9 +234,14 @@ impl FemModel {
                             self.jump(stretch, from_separated).map_err(|e| FemError::NoStableState {
                                 stretch,
                                 reason: format!(
-                                    "{}the path could not be followed ({arc_error}); then {e}",
+                                    "{}the equilibrium path could not be followed ({arc_error}), and the \
+                                     ansatz fallback failed ({})",
                                     branch_ended
-                                        .map_or(String::new(), |b| format!("the branch ended ({b}); "))
+                                        .map_or(String::new(), |b| format!("the branch ended ({b}); ")),
+                                    match e {
+                                        FemError::NoStableState { reason, .. } => reason,
+                                        other => other.to_string(),
+                                    }
                                 ),
                             })?
                         }
