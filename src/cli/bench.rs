@@ -378,6 +378,8 @@ fn bench_fem(
         "arc pts",
         "dA/A_rich"
     );
+    // The jumps of the first mesh that completes the cycle, printed after the table.
+    let mut arc_lines: Option<(String, Vec<String>)> = None;
     for &mesh in meshes.iter().take(cycle_meshes) {
         let name = format!("{}x{}", mesh.0, mesh.1);
         let mut model = FemModel::new(FemConfig::new(gamma, length, mesh.0, mesh.1))
@@ -385,6 +387,7 @@ fn bench_fem(
         let mut failed = None;
         let (mut substeps, mut newton, mut jumps, mut worst, mut amplitude) = (0, 0, 0, 0.0f64, f64::NAN);
         let (mut ansatz, mut arc_points) = (0, 0);
+        let mut jump_lines = Vec::new();
         let start = Instant::now();
         for (i, &stretch) in commands.iter().enumerate() {
             let t0 = Instant::now();
@@ -395,8 +398,24 @@ fn bench_fem(
                     break;
                 }
             };
-            worst = worst.max(t0.elapsed().as_secs_f64() * 1e3);
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            worst = worst.max(ms);
             let report = model.last_report().unwrap_or_else(|| unreachable!("a command succeeded"));
+            for arc in &report.arcs {
+                jump_lines.push(format!(
+                    "   {:>4} {:>7.4} {:>9.1} {:>7} {:>8} {:>11} {:>6} {:>8.4}..{:<8.4} {:>8}",
+                    if i < up.len() { "up" } else { "down" },
+                    stretch,
+                    ms,
+                    arc.steps,
+                    arc.rejected,
+                    arc.iterations,
+                    arc.folds,
+                    arc.stretch_min,
+                    arc.stretch_max,
+                    arc.switched
+                ));
+            }
             substeps += report.substeps;
             newton += report.newton_iterations;
             jumps += report.jumps;
@@ -407,6 +426,9 @@ fn bench_fem(
             }
         }
         let seconds = start.elapsed().as_secs_f64();
+        if arc_lines.is_none() && failed.is_none() {
+            arc_lines = Some((format!("{}x{}", mesh.0, mesh.1), jump_lines));
+        }
         if let Some(e) = failed {
             println!("{name:>7} failed after {seconds:.2} s: {e}");
             continue;
@@ -426,6 +448,19 @@ fn bench_fem(
             arc_points,
             (amplitude - a_rich) / a_rich
         );
+    }
+    if let Some((mesh, lines)) = arc_lines {
+        println!(
+            "   jumps on {mesh} (pseudo-arclength continuation from the last stable state; natural = the last \
+             stretch of the way by natural continuation on the stable branch)"
+        );
+        println!(
+            "   {:>4} {:>7} {:>9} {:>7} {:>8} {:>11} {:>6} {:>18} {:>8}",
+            "ramp", "stretch", "ms", "points", "rejected", "corrector", "folds", "stretch range", "natural"
+        );
+        for line in lines {
+            println!("{line}");
+        }
     }
     if long > 0.0 {
         let mesh = parse_mesh(long_mesh)?;

@@ -78,8 +78,9 @@
 //! past its spinodal. [`Cylinder::is_stable`] tells a minimum from a saddle (sparse Cholesky of the
 //! penalty-condensed stiffness; the last Newton iteration's factorisation gives the same verdict,
 //! [`NewtonReport::stable`]), and [`rig::FemModel`] uses it to follow the energy-minimising
-//! path: sub-stepped commands, a stability test after every sub-step, and a jump to the other
-//! phase (solved from the slowly-varying ansatz) when the branch loses stability or ends.
+//! path: sub-stepped commands, a stability test after every sub-step, and, when the branch
+//! loses stability or ends, pseudo-arclength continuation of the slightly imperfect problem
+//! from the last stable state through the folds to the next stable state ([`arclength`]).
 //!
 //! # Measured (tests/fem.rs, 2-core machine)
 //!

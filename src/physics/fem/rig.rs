@@ -6,21 +6,25 @@
 //! A command is cut into sub-steps of at most `MAX_LOG_STEP` in `ln lambda` (the ramp is
 //! quasi-static, so a loss of stability inside a long command is not jumped over). Each sub-step:
 //!
-//! 1. continues the current branch ([`Cylinder::step_to`]: affine predictor, Newton, halving);
-//! 2. tests the converged state for stability ([`Cylinder::is_stable`]); a stable state is the
-//!    answer — this is what keeps a homogeneous cylinder homogeneous (metastable) past `lambda1`
-//!    on loading, the hysteresis;
-//! 3. if it is unstable (the branch has passed its spinodal), or the branch has ended (a fold,
-//!    e.g. the finite-cylinder end of the separated branch near `lambda2`, where Newton fails
-//!    however small the sub-step), the state jumps: candidates are solved from the slowly-varying ansatz —
-//!    the phase-separated profile (bead at the mirror plane, string at the grip, the exact
-//!    continuum wall of the 1-D model and then tanh walls of a few widths, placed by the lever
-//!    rule, at the target and, failing that, mid-plateau and continued to the target) when a homogeneous state lost stability inside the binodals, the homogeneous state
-//!    when a separated branch ended (or outside the binodals); the first stable one is taken.
+//! 1. continues the current branch ([`Cylinder::step_to`]: secant or affine predictor, Newton,
+//!    halving);
+//! 2. tests the converged state for stability ([`Cylinder::is_stable`], the sparse Cholesky of
+//!    the penalty-condensed stiffness); a stable state is the answer — this is what keeps a
+//!    homogeneous cylinder homogeneous (metastable) past `lambda1` on loading, the hysteresis;
+//! 3. if it is unstable (the branch has passed the finite cylinder's spinodal), or the branch has
+//!    ended (a fold, e.g. near `lambda2` where the finite wall no longer fits: Newton fails however
+//!    small the sub-step), the state goes back to the last stable state and follows the
+//!    equilibrium curve from there ([`Cylinder::continue_to_stable`]: pseudo-arclength
+//!    continuation of the problem with a tiny imperfection load, through its folds, to the first
+//!    stable state of the *perfect* problem at the sub-step's stretch — see [`super::arclength`]).
+//!    That is where the cylinder snaps to; no guess of the new state is involved, and the answer
+//!    does not depend on the imperfection's size.
+//! 4. only if the continuation fails, the old ansatz jump is tried: candidates solved from the
+//!    slowly-varying ansatz (the 1-D model's continuum wall, then tanh walls, placed by the lever
+//!    rule; or the homogeneous state when a separated branch ended), the first stable one taken.
+//!    [`FemCommandReport::ansatz_jumps`] counts these; the Gamma 8 and 10 cycles need none.
 //!
-//! No imperfection is needed (the stability test, not a perturbation, detects the instability),
-//! so the answer does not depend on an imperfection size; it does depend, to within one
-//! sub-step, on where along the ramp instability is detected.
+//! The answer depends, to within one sub-step, on where along the ramp instability is detected.
 
 use serde::Serialize;
 
@@ -28,7 +32,7 @@ use super::super::hysteresis::Phase;
 use super::super::model::{AxialProfile, ModelError, RigModel, StepAnswer};
 use super::super::theory::{Coexistence, GradientCoefficient, Theory, check_stretch};
 use super::super::wall1d::ContinuumWall;
-use super::arclength::IMPERFECTION;
+use super::arclength::{ArcReport, IMPERFECTION};
 use super::{Cylinder, FemConfig, FemError, FemStep};
 
 /// A jump candidate: the stretch its ansatz is solved at, and its axial stretch field.
@@ -47,6 +51,8 @@ pub struct FemCommandReport {
     pub ansatz_jumps: usize,
     /// Points of the equilibrium curve the arc-length continuation passed through.
     pub arc_steps: usize,
+    /// One record per jump made by the continuation.
+    pub arcs: Vec<ArcReport>,
     /// Newton iterations over all sub-steps (jump candidates included only when taken).
     pub newton_iterations: usize,
     pub last: FemStep,
@@ -189,6 +195,7 @@ impl FemModel {
         let mut jumps = 0;
         let mut ansatz_jumps = 0;
         let mut arc_steps = 0;
+        let mut arcs = Vec::new();
         let mut newton_iterations = 0;
         let mut last = None;
         for i in 1..=count {
@@ -226,6 +233,7 @@ impl FemModel {
                     match self.cylinder.continue_to_stable(stretch, IMPERFECTION) {
                         Ok((step, arc)) => {
                             arc_steps += arc.steps;
+                            arcs.push(arc);
                             newton_iterations += arc.iterations;
                             step
                         }
@@ -256,6 +264,7 @@ impl FemModel {
             jumps,
             ansatz_jumps,
             arc_steps,
+            arcs,
             newton_iterations,
             last: last.expect("at least one sub-step"),
         })
