@@ -364,11 +364,12 @@ fn bench_fem(
         commands.len()
     );
     println!(
-        "{:>7} {:>7} {:>9} {:>12} {:>12} {:>10} {:>8} {:>12} {:>6} {:>7} {:>7} {:>12}",
+        "{:>7} {:>7} {:>9} {:>12} {:>12} {:>12} {:>10} {:>8} {:>12} {:>6} {:>7} {:>7} {:>12}",
         "mesh",
         "DOFs",
         "cycle[s]",
         "ms/command",
+        "median ms",
         "max ms/cmd",
         "sub-steps",
         "Newton",
@@ -388,6 +389,7 @@ fn bench_fem(
         let (mut substeps, mut newton, mut jumps, mut worst, mut amplitude) = (0, 0, 0, 0.0f64, f64::NAN);
         let (mut ansatz, mut arc_points) = (0, 0);
         let mut jump_lines = Vec::new();
+        let mut command_ms = Vec::with_capacity(commands.len());
         let start = Instant::now();
         for (i, &stretch) in commands.iter().enumerate() {
             let t0 = Instant::now();
@@ -400,6 +402,7 @@ fn bench_fem(
             };
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             worst = worst.max(ms);
+            command_ms.push(ms);
             let report = model.last_report().unwrap_or_else(|| unreachable!("a command succeeded"));
             for arc in &report.arcs {
                 jump_lines.push(format!(
@@ -434,11 +437,15 @@ fn bench_fem(
             continue;
         }
         println!(
-            "{:>7} {:>7} {:>9.2} {:>12.1} {:>12.1} {:>10} {:>8} {:>12.2} {:>6} {:>7} {:>7} {:>+12.2e}",
+            "{:>7} {:>7} {:>9.2} {:>12.1} {:>12.1} {:>12.1} {:>10} {:>8} {:>12.2} {:>6} {:>7} {:>7} {:>+12.2e}",
             format!("{}x{}", mesh.0, mesh.1),
             model.cylinder().free_unknowns(),
             seconds,
             seconds * 1e3 / commands.len() as f64,
+            {
+                command_ms.sort_by(f64::total_cmp);
+                command_ms[command_ms.len() / 2]
+            },
             worst,
             substeps,
             newton,
