@@ -687,15 +687,17 @@ fn extreme_cases_converge_or_fail_precisely_and_keep_the_state() {
     let a = model.step(4.0).unwrap();
     let report = model.last_report().unwrap();
     println!(
-        "0.3 -> 4 in one command: {} sub-steps, {} jumps, {} Newton; {} T {} (theory {})",
+        "0.3 -> 4 in one command: {} sub-steps, {} jumps ({} from the ansatz), {} Newton; {} T {} (theory {})",
         report.substeps,
         report.jumps,
+        report.ansatz_jumps,
         report.newton_iterations,
         a.phase.as_str(),
         a.tension,
         theory::tension(gamma, 4.0)
     );
     assert!(report.substeps >= 50 && report.jumps >= 2, "the jump must be sub-stepped through the loop");
+    assert_eq!(report.ansatz_jumps, 0, "both jumps by following the equilibrium curve");
     assert!(
         finite(&a) && a.phase == Phase::Homogeneous && rel(a.tension, theory::tension(gamma, 4.0)) < 1e-8
     );

@@ -485,3 +485,58 @@ impl Cylinder {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Cylinder, FemConfig};
+
+    /// `dR/dlambda` from the tangent's grip columns against central differences of the residual
+    /// in the grip position, on a distorted state with the imperfection on.
+    #[test]
+    fn stretch_column_matches_central_differences() {
+        let mut cylinder = Cylinder::new(FemConfig::new(10.0, 8.0, 2, 4)).unwrap();
+        cylinder.step_to(1.3).unwrap();
+        cylinder.perturb(|r, z| (0.02 * r * (0.7 * z).sin(), 0.03 * (1.1 * z).sin() * (1.0 + r)));
+        cylinder.imperfection = 1e-2;
+        let y = cylinder.restrict(&cylinder.state);
+        let lambda = cylinder.stretch;
+        let column = cylinder.assemble(&cylinder.compose(&y, lambda), true).unwrap().stretch_column.unwrap();
+        let h = 1e-6;
+        let at =
+            |l: f64| cylinder.restrict(&cylinder.assemble(&cylinder.compose(&y, l), false).unwrap().residual);
+        let (plus, minus) = (at(lambda + h), at(lambda - h));
+        let mut worst: f64 = 0.0;
+        let mut largest: f64 = 0.0;
+        for i in 0..column.len() {
+            let fd = (plus[i] - minus[i]) / (2.0 * h);
+            worst = worst.max((fd - column[i]).abs());
+            largest = largest.max(column[i].abs());
+        }
+        println!("dR/dlambda: max |analytic - central difference| {worst:.1e} on entries up to {largest:.1}");
+        assert!(largest > 1.0 && worst < 1e-6 * largest, "{worst} vs {largest}");
+    }
+
+    /// The imperfection load's residual is the gradient of its Lagrangian term, and it pushes the
+    /// surface outwards at the mirror plane (positive `cos` mode).
+    #[test]
+    fn imperfection_is_a_conservative_load_favouring_the_bead_at_the_mirror_plane() {
+        // A stable homogeneous state (inside the convex region of e), where the response to a
+        // load has the load's sign.
+        let mut cylinder = Cylinder::new(FemConfig::new(10.0, 8.0, 1, 4)).unwrap();
+        cylinder.step_to(0.45).unwrap();
+        assert!(cylinder.is_stable().unwrap());
+        let perfect = cylinder.state.clone();
+        cylinder.imperfection = 1e-3;
+        let (solved, _) = cylinder.newton(perfect.clone(), 0.45).unwrap();
+        assert!(cylinder.mode_amplitude(&solved) > 0.0);
+        assert!(cylinder.mode_amplitude(&perfect).abs() < 1e-14);
+        let (mut residual, mut scale) = (vec![0.0; perfect.len()], vec![0.0; perfect.len()]);
+        let base = cylinder.add_imperfection(&perfect, &mut residual, &mut scale);
+        let k = cylinder.mesh.surface_nodes()[3];
+        let mut moved = perfect.clone();
+        moved[2 * k] += 1e-3;
+        let (mut r2, mut s2) = (vec![0.0; perfect.len()], vec![0.0; perfect.len()]);
+        let shifted = cylinder.add_imperfection(&moved, &mut r2, &mut s2);
+        assert!(((shifted - base) / 1e-3 - residual[2 * k]).abs() < 1e-12);
+    }
+}

@@ -91,8 +91,9 @@
 //!   infinite-cylinder theory and `0.8%` above the 1-D wall model on the same cylinder, converged
 //!   to `1e-5` already on 2 x 40 elements; `max |J - 1|` 0.11, 0.025, 0.0047 on 2 x 40, 3 x 80,
 //!   4 x 160 (order about 2.2 in h); the total volume to `1e-15`;
-//! * the Gamma 10, L = 40 a cycle 0.3 -> 5 -> 0.3 (95 commands, 2 x 40 elements): 2.2-3.8 s
-//!   (13-23 ms per sub-step; `stretch-rig bench fem`, docs/fem.md).
+//! * the Gamma 10, L = 40 a cycle 0.3 -> 5 -> 0.3 (95 commands, 2 x 40 elements, 4 jumps by
+//!   arc-length continuation): 3.0-3.7 s, median command 11 ms (`stretch-rig bench fem`,
+//!   docs/fem.md).
 
 #![allow(clippy::needless_range_loop)]
 
