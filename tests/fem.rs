@@ -480,18 +480,8 @@ fn path_following_through_the_loading_jump_does_not_depend_on_the_imperfection()
         let (step, arc) = cylinder.continue_to_stable(0.7, epsilon).unwrap();
         let amplitude = step.radius_max - step.radius_min;
         println!(
-            "epsilon {epsilon:.1e} mu: {} arc points ({} rejected, {} corrector iterations, {} folds, \
-             stretch {:.4}..{:.4}, natural continuation at the end: {}); T {:.12} pi mu a^2, A {:.12} a, \
-             stable {}",
-            arc.steps,
-            arc.rejected,
-            arc.iterations,
-            arc.folds,
-            arc.stretch_min,
-            arc.stretch_max,
-            arc.switched,
+            "epsilon {epsilon:.1e} mu: {arc}; T {:.12} pi mu a^2, A {amplitude:.12} a, stable {}",
             step.tension,
-            amplitude,
             cylinder.is_stable().unwrap()
         );
         assert!(cylinder.is_stable().unwrap() && amplitude > 0.5, "a stable separated state");

@@ -103,43 +103,57 @@ enum Natural {
     Failed,
 }
 
+impl std::fmt::Display for ArcReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} points of the curve ({} rejected, {} corrector iterations, {} folds, stretch {:.4}..{:.4}, \
+             natural continuation at the end: {})",
+            self.steps,
+            self.rejected,
+            self.iterations,
+            self.folds,
+            self.stretch_min,
+            self.stretch_max,
+            self.switched
+        )
+    }
+}
+
 impl Cylinder {
-    /// Adds the imperfection load to an assembly: `-2 epsilon int cos(pi Z/(L/2)) r dZ` on the
-    /// surface `R = 1` (Simpson weights per quadratic edge), and returns its Lagrangian term.
-    pub(super) fn add_imperfection(&self, state: &[f64], residual: &mut [f64], scale: &mut [f64]) -> f64 {
+    /// The longest mode's surface weights: `(node, w)` with `int cos(pi Z/(L/2)) f(Z) dZ =
+    /// sum w f(node)` for a piecewise-quadratic `f` on the surface `R = 1` (Simpson per edge; a
+    /// node shared by two edges appears twice).
+    fn mode_weights(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
         let nodes = self.mesh.surface_nodes();
         let half = self.mesh.half_length();
-        let mut lagrangian = 0.0;
-        for ez in 0..self.mesh.nz {
+        (0..self.mesh.nz).flat_map(move |ez| {
             let hz = self.mesh.z_bounds[ez + 1] - self.mesh.z_bounds[ez];
-            for (b, w) in [1.0, 4.0, 1.0].into_iter().enumerate() {
-                let k = nodes[2 * ez + b];
-                let z = self.mesh.node_z[k];
-                let load = 2.0 * self.imperfection * w * hz / 6.0 * (std::f64::consts::PI * z / half).cos();
-                residual[2 * k] -= load;
-                scale[2 * k] += load.abs();
-                lagrangian -= load * state[2 * k];
-            }
+            let k = [nodes[2 * ez], nodes[2 * ez + 1], nodes[2 * ez + 2]];
+            [1.0, 4.0, 1.0].into_iter().zip(k).map(move |(w, k)| {
+                (k, w * hz / 6.0 * (std::f64::consts::PI * self.mesh.node_z[k] / half).cos())
+            })
+        })
+    }
+
+    /// Adds the imperfection load to an assembly: `-2 epsilon int cos(pi Z/(L/2)) r dZ` on the
+    /// surface, and returns its Lagrangian term.
+    pub(super) fn add_imperfection(&self, state: &[f64], residual: &mut [f64], scale: &mut [f64]) -> f64 {
+        let mut lagrangian = 0.0;
+        for (k, w) in self.mode_weights() {
+            let load = 2.0 * self.imperfection * w;
+            residual[2 * k] -= load;
+            scale[2 * k] += load.abs();
+            lagrangian -= load * state[2 * k];
         }
         lagrangian
     }
 
-    /// Projection of the surface radius on the longest mode, `int cos(pi Z/(L/2)) r dZ` over the
-    /// surface (Simpson per edge; zero for a homogeneous state): positive with the bead at the
-    /// mirror plane, the sign the imperfection favours.
+    /// Projection of the surface radius on the longest mode, `int cos(pi Z/(L/2)) r dZ` (zero
+    /// for a homogeneous state): positive with the bead at the mirror plane, the sign the
+    /// imperfection favours.
     fn mode_amplitude(&self, state: &[f64]) -> f64 {
-        let nodes = self.mesh.surface_nodes();
-        let half = self.mesh.half_length();
-        let mut sum = 0.0;
-        for ez in 0..self.mesh.nz {
-            let hz = self.mesh.z_bounds[ez + 1] - self.mesh.z_bounds[ez];
-            for (b, w) in [1.0, 4.0, 1.0].into_iter().enumerate() {
-                let k = nodes[2 * ez + b];
-                sum +=
-                    w * hz / 6.0 * (std::f64::consts::PI * self.mesh.node_z[k] / half).cos() * state[2 * k];
-            }
-        }
-        sum
+        self.mode_weights().map(|(k, w)| w * state[2 * k]).sum()
     }
 
     /// Whether element `e` has nodes on the grip (its tangent has columns of the grip's `z`).
