@@ -17,7 +17,8 @@ use stretch_rig::record::{BagOptions, BagWriter};
 use stretch_rig::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
 use stretch_rig::ros::rig::{Answer, RigOptions, run_rig, run_rig_gated};
 use stretch_rig::ros::solver::{
-    DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore, SolverReport, run_solver,
+    DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, LINGER_MAX, SolverCore, SolverReport, run_solver,
+    run_solver_lingering,
 };
 use stretch_rig::ros::{
     DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, ParticipantOptions, RosError,
@@ -561,12 +562,22 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
             let _ = interrupt.send(true);
             let _ = stop_on_signal.send(true);
         });
-        let recorder =
-            record_if_asked(bag, recorder_context.as_ref(), &recorder_identity, ready, recorder_stopped);
+        // The solver keeps its writers until the recorder has drained (reliable repairs of the
+        // last answers need the writers' histories).
+        let (release, released) = watch::channel(false);
+        let recorder = async {
+            let recorded =
+                record_if_asked(bag, recorder_context.as_ref(), &recorder_identity, ready, recorder_stopped)
+                    .await;
+            let _ = release.send(true);
+            recorded
+        };
         let gate = recorder_context.as_ref().map(|_| gate);
         let bridge_ready = bridge.as_ref().map(|b| b.ready());
+        let stop_recorder = &stop_recorder;
         let solver = async {
-            let report = run_solver(&solver_context, &solver_identity, core, stopped).await;
+            let report =
+                run_solver_lingering(&solver_context, &solver_identity, core, stopped, Some(released)).await;
             let _ = stop_recorder.send(true);
             report
         };
@@ -579,6 +590,7 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
                 })
                 .await;
             let _ = stop.send(true);
+            let _ = stop_recorder.send(true);
             answers
         };
         let (answers, report, recorded) = tokio::join!(rig, solver, recorder);
@@ -826,8 +838,14 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
         };
         let (stop_recorder, recorder_stopped) = watch::channel(false);
         let (ready, _ready) = watch::channel(false);
-        let recorder =
-            record_if_asked(bag, recorder_context.as_ref(), &recorder_identity, ready, recorder_stopped);
+        let (recorder_done, mut recorder_finished) = watch::channel(false);
+        let recorder = async {
+            let recorded =
+                record_if_asked(bag, recorder_context.as_ref(), &recorder_identity, ready, recorder_stopped)
+                    .await;
+            let _ = recorder_done.send(true);
+            recorded
+        };
         let supervise = async {
             let wait_rig = async {
                 loop {
@@ -841,6 +859,12 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
                 _ = termination_signal() => true,
                 _ = wait_rig => false,
             };
+            if !interrupted {
+                // The rig is done: the recorder drains while the solver still runs (its writers
+                // can repair a lost last answer only while they exist), then the solver stops.
+                let _ = stop_recorder.send(true);
+                let _ = tokio::time::timeout(LINGER_MAX, recorder_finished.wait_for(|done| *done)).await;
+            }
             let statuses = stop_children(&mut [&mut rig, &mut solver]);
             let _ = stop_recorder.send(true);
             (interrupted, statuses)

@@ -151,8 +151,25 @@ pub struct SolverReport {
 pub async fn run_solver(
     context: &Context,
     identity: &NodeIdentity,
+    core: SolverCore,
+    shutdown: watch::Receiver<bool>,
+) -> Result<SolverReport, RosError> {
+    run_solver_lingering(context, identity, core, shutdown, None).await
+}
+
+/// The longest a stopped solver keeps its writers for [`run_solver_lingering`]'s `release`.
+pub const LINGER_MAX: std::time::Duration = std::time::Duration::from_secs(8);
+
+/// [`run_solver`] that, once shut down, keeps its writers (and so their histories) until
+/// `release` becomes true (or its sender is dropped; at most [`LINGER_MAX`]): a reliable writer
+/// repairs a lost sample only while it exists, so an in-process recorder that is still draining
+/// would otherwise lose a last answer whose first transmission was dropped.
+pub async fn run_solver_lingering(
+    context: &Context,
+    identity: &NodeIdentity,
     mut core: SolverCore,
     mut shutdown: watch::Receiver<bool>,
+    release: Option<watch::Receiver<bool>>,
 ) -> Result<SolverReport, RosError> {
     let mut node = SpinningNode::start(context, identity)?;
     let commands =
@@ -225,6 +242,9 @@ pub async fn run_solver(
                 let _ = profiles.async_publish(profile).await;
             }
         }
+    }
+    if let Some(mut release) = release {
+        let _ = tokio::time::timeout(LINGER_MAX, release.wait_for(|released| *released)).await;
     }
     node.stop(move || drop((commands, states, tensions, amplitudes, profiles))).await;
     Ok(report)
