@@ -84,17 +84,18 @@ pub struct ArcReport {
     pub switched: bool,
 }
 
-/// A stretch of the curve between folds, and what natural continuation made of it.
+/// What natural continuation has made of the current segment of the curve (between folds).
 struct Segment {
-    /// No accepted point since the fold yet tried.
-    first: bool,
-    since_try: usize,
-    /// `Some(false)`: its start was unstable (stability changes only at folds and at the
-    /// bifurcations the imperfection does not break, so no retry) or natural continuation failed
-    /// twice; `Some(true)`: it failed once (near a fold or bifurcation of the perfect problem
-    /// that the imperfection smooths), to be retried 8 points further on.
-    stable: Option<bool>,
+    /// Tried at the segment's first point heading for the target.
+    tried: bool,
+    /// Points until the one retry, after a first attempt that did not converge (near a fold or
+    /// bifurcation of the perfect problem that the imperfection smooths); `None`: no retry (the
+    /// perfect state was unstable there, or the retry has been made).
+    retry_in: Option<usize>,
 }
+
+/// Points of the curve between a failed natural continuation and its retry.
+const RETRY_AFTER: usize = 8;
 
 /// Outcome of natural continuation from a point of the curve.
 enum Natural {
@@ -252,7 +253,8 @@ impl Cylinder {
             switched: false,
         };
         let mut last_error: Option<FemError> = None;
-        let mut segment = Segment { first: false, since_try: 0, stable: None };
+        // The start's segment heads for the target and is stable: it is not the way.
+        let mut segment = Segment { tried: true, retry_in: None };
         while report.steps < MAX_ARC_STEPS {
             if ds < ds_min {
                 return Err(FemError::ArcStalled {
@@ -298,30 +300,30 @@ impl Cylinder {
                         }
                         report.unstable_crossings += 1;
                     }
-                    // Stability changes only at folds (the imperfection has unfolded the
-                    // bifurcations): test each segment once, at its first point. A stable segment
-                    // heading for the target is the branch the cylinder snaps onto; natural
-                    // continuation in the stretch takes it there faster than arc length.
+                    // After a fold, a segment heading for the target whose perfect state is
+                    // stable is the branch the cylinder snaps onto; natural continuation in the
+                    // stretch takes it there faster than arc length. Tried once per segment (and
+                    // retried once further on if it did not converge): the perfect problem's
+                    // stability is not that of the imperfect curve near bifurcations the
+                    // imperfection does not unfold, so a verdict is only ever taken from it.
                     if fold {
-                        segment = Segment { first: true, since_try: 0, stable: None };
+                        segment = Segment { tried: false, retry_in: None };
                     }
-                    segment.since_try += 1;
-                    let due = segment.first || (segment.stable == Some(true) && segment.since_try >= 8);
-                    if due && (target - lambda) * dl > 0.0 {
-                        segment.first = false;
-                        segment.since_try = 0;
+                    let heading = (target - lambda) * dl > 0.0;
+                    let retry_due = segment.retry_in.is_some_and(|n| n == 0);
+                    segment.retry_in = segment.retry_in.map(|n| n.saturating_sub(1));
+                    if heading && (!segment.tried || retry_due) {
+                        let first = !segment.tried;
+                        segment.tried = true;
+                        segment.retry_in = None;
                         match self.natural_from(&y, lambda, target)? {
                             Natural::Reached(state, newton) => {
                                 report.switched = true;
                                 return Ok((state, newton, report));
                             }
-                            Natural::Unstable => segment.stable = Some(false),
-                            // Near a fold or bifurcation of the perfect problem that the
-                            // imperfection smooths: try again further along.
-                            // Once: a second failure gives the segment to the arc.
-                            Natural::Failed => {
-                                segment.stable = Some(segment.stable.is_none());
-                            }
+                            Natural::Unstable => {}
+                            Natural::Failed if first => segment.retry_in = Some(RETRY_AFTER - 1),
+                            Natural::Failed => {}
                         }
                     }
                     if !(lo..=hi).contains(&lambda) {
