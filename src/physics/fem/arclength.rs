@@ -205,6 +205,10 @@ impl Cylinder {
         target: f64,
         epsilon: f64,
     ) -> Result<(FemStep, ArcReport), FemError> {
+        let target = super::check_stretch(target)?;
+        if !(epsilon.is_finite() && epsilon > 0.0) {
+            return Err(FemError::InvalidImperfection { value: epsilon });
+        }
         let saved = (self.state.clone(), self.stretch, self.previous.take());
         self.imperfection = epsilon;
         let outcome = self.follow_curve(target);
@@ -530,6 +534,19 @@ mod tests {
         }
         println!("dR/dlambda: max |analytic - central difference| {worst:.1e} on entries up to {largest:.1}");
         assert!(largest > 1.0 && worst < 1e-6 * largest, "{worst} vs {largest}");
+    }
+
+    #[test]
+    fn bad_input_to_the_continuation_is_a_clear_error_and_keeps_the_state() {
+        let mut cylinder = Cylinder::new(FemConfig::new(10.0, 8.0, 1, 4)).unwrap();
+        cylinder.step_to(0.45).unwrap();
+        let before = cylinder.state.clone();
+        for (target, epsilon) in [(f64::NAN, 1e-3), (-1.0, 1e-3), (0.5, f64::NAN), (0.5, 0.0), (0.5, -1e-3)] {
+            let e = cylinder.continue_to_stable(target, epsilon).unwrap_err().to_string();
+            assert!(e.contains("stretch") || e.contains("imperfection"), "{e}");
+        }
+        assert_eq!(cylinder.state, before);
+        assert_eq!(cylinder.stretch, 0.45);
     }
 
     /// The imperfection load's residual is the gradient of its Lagrangian term, and it pushes the

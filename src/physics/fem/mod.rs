@@ -158,6 +158,8 @@ pub enum FemError {
     Stagnated { stretch: f64, iterations: usize, residual: f64, tolerance: f64 },
     #[error("no stable state found at stretch {stretch}: {reason}")]
     NoStableState { stretch: f64, reason: String },
+    #[error("imperfection amplitude must be finite and > 0 (in mu), got {value}")]
+    InvalidImperfection { value: f64 },
     #[error("arc-length continuation stopped at stretch {stretch} after {steps} steps: {reason}")]
     ArcStalled { stretch: f64, steps: usize, reason: String },
     #[error(
