@@ -341,20 +341,24 @@ fn write_scene_report(scene: &Scene, record: stretch_rig::report::RunRecord) -> 
 }
 
 /// The recorder of a scene, when it records (`None` when it does not): runs until `stopped`,
-/// then drains what is still in flight and closes the bag.
+/// then drains what is still in flight and closes the bag; `done` becomes true when it has (at
+/// once when it does not record).
 async fn record_if_asked(
     bag: Option<BagWriter>,
     context: Option<&ros2_client::Context>,
     identity: &NodeIdentity,
     ready: watch::Sender<bool>,
     stopped: watch::Receiver<bool>,
+    done: watch::Sender<bool>,
 ) -> Option<Result<RecordReport, RosError>> {
-    match (bag, context) {
+    let recorded = match (bag, context) {
         (Some(bag), Some(context)) => {
             Some(run_recorder(context, identity, bag, &RecorderOptions::default(), ready, stopped).await)
         }
         _ => None,
-    }
+    };
+    let _ = done.send(true);
+    recorded
 }
 
 /// `stretch-rig record`: the recorder node alone, until Ctrl-C / SIGTERM.
@@ -565,13 +569,14 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
         // The solver keeps its writers until the recorder has drained (reliable repairs of the
         // last answers need the writers' histories).
         let (release, released) = watch::channel(false);
-        let recorder = async {
-            let recorded =
-                record_if_asked(bag, recorder_context.as_ref(), &recorder_identity, ready, recorder_stopped)
-                    .await;
-            let _ = release.send(true);
-            recorded
-        };
+        let recorder = record_if_asked(
+            bag,
+            recorder_context.as_ref(),
+            &recorder_identity,
+            ready,
+            recorder_stopped,
+            release,
+        );
         let gate = recorder_context.as_ref().map(|_| gate);
         let bridge_ready = bridge.as_ref().map(|b| b.ready());
         let stop_recorder = &stop_recorder;
@@ -839,13 +844,14 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
         let (stop_recorder, recorder_stopped) = watch::channel(false);
         let (ready, _ready) = watch::channel(false);
         let (recorder_done, mut recorder_finished) = watch::channel(false);
-        let recorder = async {
-            let recorded =
-                record_if_asked(bag, recorder_context.as_ref(), &recorder_identity, ready, recorder_stopped)
-                    .await;
-            let _ = recorder_done.send(true);
-            recorded
-        };
+        let recorder = record_if_asked(
+            bag,
+            recorder_context.as_ref(),
+            &recorder_identity,
+            ready,
+            recorder_stopped,
+            recorder_done,
+        );
         let supervise = async {
             let wait_rig = async {
                 loop {
