@@ -8,12 +8,13 @@
 
 use std::path::PathBuf;
 use std::pin::Pin;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use futures::{Stream, StreamExt};
 use ros2_client::{Context, MessageInfo, Subscription};
 use tokio::sync::watch;
 
+use crate::ros::drain::{Drain, Draining};
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, to_cdr};
 use crate::ros::{
     COMMAND_STATE_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
@@ -48,21 +49,10 @@ pub fn rig_topics(identity: &NodeIdentity) -> Vec<BagTopic> {
 }
 
 /// How the recorder stops.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct RecorderOptions {
-    /// After the stop request, keep recording until no message came for this long...
-    pub drain_idle: Duration,
-    /// ...or this long has passed.
-    pub drain_max: Duration,
-}
-
-impl Default for RecorderOptions {
-    fn default() -> Self {
-        // Longer than RustDDS's reliable-repair round (a sample lost on a loaded loopback comes
-        // back with the writer's next heartbeat, up to about a second later), so a quiet gap
-        // before a repaired tail does not end the recording early.
-        Self { drain_idle: Duration::from_millis(1200), drain_max: Duration::from_secs(5) }
-    }
+    /// After the stop request, keep recording while messages still come (see [`Drain`]).
+    pub drain: Drain,
 }
 
 /// What the recorder wrote.
@@ -167,22 +157,17 @@ pub async fn run_recorder(
         let mut matched = std::pin::pin!(matched);
         let mut is_ready = false;
         let mut ticker = tokio::time::interval(FLUSH_INTERVAL / 10);
-        let mut stopping: Option<Instant> = None;
-        let mut last_message = Instant::now();
+        let mut draining = Draining::new(options.drain);
         loop {
             tokio::select! {
                 _ = &mut matched, if !is_ready => {
                     is_ready = true;
                     let _ = ready.send(true);
                 }
-                _ = shutdown.wait_for(|stop| *stop), if stopping.is_none() => {
-                    stopping = Some(Instant::now());
-                }
+                _ = shutdown.wait_for(|stop| *stop), if !draining.is_stopping() => draining.stop(),
                 _ = ticker.tick() => {
                     bag.flush_if_due().map_err(record_error)?;
-                    if let Some(since) = stopping
-                        && (last_message.elapsed() >= options.drain_idle || since.elapsed() >= options.drain_max)
-                    {
+                    if draining.is_done() {
                         break;
                     }
                 }
@@ -195,7 +180,7 @@ pub async fn run_recorder(
                             .and_then(|t| u64::try_from(t).ok())
                             .unwrap_or(log);
                         bag.write(index, log, publish, &bytes).map_err(record_error)?;
-                        last_message = Instant::now();
+                        draining.message();
                     }
                     Some((index, Err(e))) => eprintln!("recorder: dropped an unreadable message on topic #{index}: {e}"),
                     None => break,

@@ -13,6 +13,7 @@
 //! | `amplitude`       | `std_msgs/Float64`           | solver ->      | reliable, KeepLast(100)   |
 
 pub mod context;
+pub mod drain;
 pub mod msgs;
 pub mod protocol;
 pub mod rig;

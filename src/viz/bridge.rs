@@ -11,12 +11,13 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use futures::{StreamExt, stream::LocalBoxStream};
 use tokio::sync::watch;
 
 use crate::record::recorder::RECORD_DEPTH;
+use crate::ros::drain::{Drain, Draining};
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
 use crate::ros::{
     NodeIdentity, RosError, SpinningNode, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND,
@@ -59,11 +60,6 @@ const SIMPLIFY_TOLERANCE: f64 = 2e-3;
 const THEORY_LOOP_POINTS: usize = 500;
 /// Profiles waiting for their state (they may arrive first); older ones are drawn without it.
 const PENDING_PROFILES: usize = 16;
-/// After the stop request the node keeps reading until no message came for this long, or for
-/// at most `DRAIN_MAX`: the recorder's drain (longer than a reliable repair round, so a lost and
-/// repaired tail is still drawn).
-const DRAIN_IDLE: Duration = Duration::from_millis(1200);
-const DRAIN_MAX: Duration = Duration::from_secs(5);
 /// How long `finish` waits for the recording to be flushed and closed.
 const FINISH_TIMEOUT: Duration = Duration::from_secs(15);
 
@@ -464,27 +460,23 @@ async fn run_node(
         let mut matched = std::pin::pin!(matched);
         let mut is_ready = false;
         let mut ticker = tokio::time::interval(Duration::from_millis(50));
-        let mut stopping: Option<Instant> = None;
-        let mut last_message = Instant::now();
+        // After the stop request: the recorder's drain, so a lost and repaired tail is drawn.
+        let mut draining = Draining::new(Drain::default());
         loop {
             tokio::select! {
                 _ = &mut matched, if !is_ready => {
                     is_ready = true;
                     let _ = ready.send(true);
                 }
-                _ = shutdown.wait_for(|stop| *stop), if stopping.is_none() => {
-                    stopping = Some(Instant::now());
-                }
+                _ = shutdown.wait_for(|stop| *stop), if !draining.is_stopping() => draining.stop(),
                 _ = ticker.tick() => {
-                    if let Some(since) = stopping
-                        && (last_message.elapsed() >= DRAIN_IDLE || since.elapsed() >= DRAIN_MAX)
-                    {
+                    if draining.is_done() {
                         break;
                     }
                 }
                 item = merged.next() => match item {
                     Some(Ok(input)) => {
-                        last_message = Instant::now();
+                        draining.message();
                         if out.send(input).is_err() {
                             break; // the drawing thread is gone
                         }
