@@ -19,25 +19,21 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// `stretch-rig run` with the wall1d model and `protocol`, recording into `bag_dir`.
-fn recorded_wall1d_run(domain_id: u16, protocol: &str, bag_dir: &Path) -> std::process::Output {
-    common::cli(domain_id)
-        .args([
-            "run",
-            "--scene",
-            "run",
-            "--no-report",
-            "--settle",
-            "0.3",
-            "--model",
-            "wall1d",
-            "--protocol",
-            protocol,
-        ])
+/// `stretch-rig run` with the wall1d model and `protocol` after `settle` seconds, recording into
+/// `bag_dir`.
+fn wall1d_run_command(domain_id: u16, settle: &str, protocol: &str, bag_dir: &Path) -> std::process::Command {
+    let mut command = common::cli(domain_id);
+    command
+        .args(["run", "--scene", "run", "--no-report", "--settle", settle, "--model", "wall1d", "--protocol"])
+        .arg(protocol)
         .arg("--bag-dir")
-        .arg(bag_dir)
-        .output()
-        .unwrap()
+        .arg(bag_dir);
+    command
+}
+
+/// [`wall1d_run_command`] with a 0.3 s settle, run to completion.
+fn recorded_wall1d_run(domain_id: u16, protocol: &str, bag_dir: &Path) -> std::process::Output {
+    wall1d_run_command(domain_id, "0.3", protocol, bag_dir).output().unwrap()
 }
 
 #[test]
@@ -121,21 +117,7 @@ fn a_recorder_killed_mid_run_leaves_its_complete_chunks_readable() {
     let temp = tempfile::tempdir().unwrap();
     let parent = temp.path().join("bags");
     // A long wall1d run (profiles make ~16 KiB messages, so chunks close often).
-    let mut run = common::cli(62)
-        .args([
-            "run",
-            "--scene",
-            "run",
-            "--no-report",
-            "--settle",
-            "0.2",
-            "--model",
-            "wall1d",
-            "--protocol",
-            "cycle:1:3:0.001;cycle:1:3:0.001",
-        ])
-        .arg("--bag-dir")
-        .arg(&parent)
+    let mut run = wall1d_run_command(62, "0.2", "cycle:1:3:0.001;cycle:1:3:0.001", &parent)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
