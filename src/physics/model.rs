@@ -25,6 +25,23 @@ pub struct StepAnswer {
     pub residual: f64,
     /// The deformed shape along the axis, for models that resolve it.
     pub profile: Option<AxialProfile>,
+    /// A posteriori estimate of the discretisation error of this answer; `None` for models that
+    /// give none. The closed-form theory has no discretisation: its estimate is exactly zero.
+    pub error_estimate: Option<ErrorEstimate>,
+}
+
+/// Estimated absolute discretisation errors of one answer: how far `tension` and `amplitude` are
+/// from the exact solution of the same model's continuum problem (same Gamma, length, grips).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ErrorEstimate {
+    /// In `pi mu a^2`.
+    pub tension: f64,
+    /// In `a`.
+    pub amplitude: f64,
+}
+
+impl ErrorEstimate {
+    pub const EXACT: ErrorEstimate = ErrorEstimate { tension: 0.0, amplitude: 0.0 };
 }
 
 /// The cylinder along its axis after a step (arrays of equal length, ordered along the axis).
@@ -101,6 +118,7 @@ impl RigModel for TheoryModel {
             newton_iterations: 0,
             residual: 0.0,
             profile: None,
+            error_estimate: Some(ErrorEstimate::EXACT),
         })
     }
 }

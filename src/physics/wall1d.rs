@@ -1006,6 +1006,7 @@ impl RigModel for Wall1dModel {
                 stretch: profile.stretch,
                 pressure: Vec::new(),
             }),
+            error_estimate: None,
         })
     }
 }

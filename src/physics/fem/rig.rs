@@ -314,6 +314,7 @@ impl FemModel {
                 stretch,
                 pressure: self.cylinder.axis_pressure(),
             }),
+            error_estimate: None,
         }
     }
 }
