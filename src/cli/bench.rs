@@ -82,6 +82,38 @@ pub enum BenchCommand {
         #[arg(long, default_value = "2x100")]
         long_mesh: String,
     },
+    /// Error against run time: the cycle lambda_min -> ... on fixed meshes and on the adaptive
+    /// mesh at each accuracy, every answer's true error (against a reference cycle at a much
+    /// finer accuracy) beside its estimate, and the theory and the 1-D model as points; prints a
+    /// table and writes a log-log PNG.
+    Accuracy {
+        #[arg(long, default_value_t = 10.0)]
+        gamma: f64,
+        /// Cylinder length L, in a.
+        #[arg(long, default_value_t = 40.0)]
+        length: f64,
+        /// Accuracies of the adaptive runs (relative error of tension and amplitude).
+        #[arg(long, value_delimiter = ',', default_values_t = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6])]
+        accuracies: Vec<f64>,
+        /// Fixed meshes RADIALxAXIAL (uniform).
+        #[arg(long, value_delimiter = ',', default_values_t = ["2x40".to_string(), "3x60".into(), "4x80".into()])]
+        meshes: Vec<String>,
+        /// Accuracy of the reference cycle the true errors are measured against.
+        #[arg(long, default_value_t = 1e-7)]
+        reference: f64,
+        /// Lowest stretch of the cycle (0: the theory's zero-tension stretch lambda_min).
+        #[arg(long, default_value_t = 0.3)]
+        from: f64,
+        /// Highest stretch of the cycle (0: 1.2 lambda2).
+        #[arg(long, default_value_t = 5.0)]
+        to: f64,
+        /// Command spacing of the cycle.
+        #[arg(long, default_value_t = 0.1)]
+        step: f64,
+        /// The figure (log-log: worst true error per cycle against cycle time).
+        #[arg(long, value_name = "PNG", default_value = "target/bench-accuracy.png")]
+        plot: std::path::PathBuf,
+    },
 }
 
 pub fn run(command: &BenchCommand) -> Result<(), CliError> {
@@ -94,6 +126,19 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
         }
         BenchCommand::Fem { gamma, length, ref meshes, cycle_meshes, step, long, ref long_mesh } => {
             return bench_fem(gamma, length, meshes, cycle_meshes, step, long, long_mesh);
+        }
+        BenchCommand::Accuracy { gamma, length, ref accuracies, ref meshes, reference, from, to, step, ref plot } => {
+            return super::bench_accuracy::run(&super::bench_accuracy::Settings {
+                gamma,
+                length,
+                accuracies: accuracies.clone(),
+                meshes: meshes.iter().map(|m| parse_mesh(m)).collect::<Result<_, _>>()?,
+                reference,
+                from,
+                to,
+                step,
+                plot: plot.clone(),
+            });
         }
     }
     Ok(())
@@ -167,7 +212,7 @@ fn bench_theory(count: usize, repeats: usize) {
 }
 
 /// `RADIALxAXIAL` as element counts.
-fn parse_mesh(text: &str) -> Result<(usize, usize), CliError> {
+pub(super) fn parse_mesh(text: &str) -> Result<(usize, usize), CliError> {
     let bad = || CliError::Usage(format!("mesh must be RADIALxAXIAL (e.g. 2x40), got {text:?}"));
     let (r, z) = text.split_once('x').ok_or_else(bad)?;
     let (r, z): (usize, usize) = (r.trim().parse().map_err(|_| bad())?, z.trim().parse().map_err(|_| bad())?);
@@ -178,7 +223,7 @@ fn parse_mesh(text: &str) -> Result<(usize, usize), CliError> {
 }
 
 /// Peak resident memory of this process (`VmHWM`), in bytes; 0 where /proc is missing.
-fn peak_rss() -> u64 {
+pub(super) fn peak_rss() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|s| {

@@ -2,6 +2,7 @@
 
 mod bag;
 mod bench;
+mod bench_accuracy;
 mod report;
 mod ros;
 pub mod ros_args;

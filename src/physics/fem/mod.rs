@@ -97,9 +97,14 @@
 
 #![allow(clippy::needless_range_loop)]
 
+pub mod adapt;
 pub mod arclength;
 pub mod element;
+pub mod estimate;
 pub mod rig;
+pub mod transfer;
+
+use std::sync::Arc;
 
 use faer::Side;
 use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
@@ -138,7 +143,7 @@ pub enum FemError {
     Invalid(#[from] TheoryError),
     #[error("cylinder length L must be finite and > 0 (in a), got {value}")]
     InvalidLength { value: f64 },
-    #[error("element counts must be between 1 and 100000 (radial {radial}, axial {axial})")]
+    #[error("element counts must be between 1 and {MAX_ELEMENTS} (radial {radial}, axial {axial})")]
     InvalidElements { radial: usize, axial: usize },
     #[error(
         "axial grading (ratio of consecutive element lengths) must be finite and in [0.5, 2], got {value}"
@@ -149,6 +154,10 @@ pub enum FemError {
          r/R = {hoop:e} at a quadrature point"
     )]
     InvertedElement { r: f64, z: f64, jacobian: f64, dr_dr: f64, hoop: f64 },
+    #[error("accuracy must be finite and in [{min:e}, {max:e}] (relative error of tension and amplitude), got {value}")]
+    InvalidAccuracy { value: f64, min: f64, max: f64 },
+    #[error("invalid mesh: {reason}")]
+    InvalidMesh { reason: String },
     #[error("the saddle-point matrix could not be factorised: {reason}")]
     Singular { reason: String },
     #[error(
@@ -234,6 +243,7 @@ struct Mesh {
 }
 
 impl Mesh {
+    /// The mesh of `config`: uniform in `R`, geometrically graded in `Z`.
     fn new(config: &FemConfig) -> Self {
         let (nr, nz) = (config.radial_elements, config.axial_elements);
         let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
@@ -247,6 +257,12 @@ impl Mesh {
             z_bounds.push(z_bounds.last().unwrap() + w);
         }
         z_bounds[nz] = half;
+        Self::from_bounds(r_bounds, z_bounds)
+    }
+
+    /// The tensor-product mesh with the given element boundaries (increasing, from 0).
+    fn from_bounds(r_bounds: Vec<f64>, z_bounds: Vec<f64>) -> Self {
+        let (nr, nz) = (r_bounds.len() - 1, z_bounds.len() - 1);
         let (cols, rows) = (2 * nr + 1, 2 * nz + 1);
         let mut node_r = vec![0.0; cols * rows];
         let mut node_z = vec![0.0; cols * rows];
@@ -352,6 +368,9 @@ struct Condensed {
 
 /// The sparsity structure of the free-free saddle-point matrix and its symbolic LU, built once.
 struct System {
+    /// The element counts the patterns were built for.
+    nr: usize,
+    nz: usize,
     symbolic: SymbolicSparseColMat<usize>,
     argsort: faer::sparse::Argsort<usize>,
     lu_symbolic: SymbolicLu<usize>,
@@ -368,7 +387,78 @@ struct System {
     stiffness_pairs: usize,
 }
 
+impl System {
+    /// The patterns and symbolic factorisations of a mesh with the given free unknowns.
+    fn new(mesh: &Mesh, free: &[Option<usize>], count: usize) -> Result<Self, FemError> {
+        let symbolic_error = |e: String| FemError::Singular { reason: e };
+        let mut pairs = Vec::new();
+        for e in 0..mesh.elements() {
+            let dofs = mesh.element_dofs(e);
+            for &i in &dofs {
+                for &j in &dofs {
+                    if let (Some(fi), Some(fj)) = (free[i], free[j]) {
+                        pairs.push(Pair::new(fi, fj));
+                    }
+                }
+            }
+        }
+        let pair_count = pairs.len();
+        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(count, count, &pairs)
+            .map_err(|e| symbolic_error(format!("{e:?}")))?;
+        let lu_symbolic =
+            SymbolicLu::try_new(symbolic.as_ref()).map_err(|e| symbolic_error(format!("{e:?}")))?;
+        // The free displacement unknowns come first in solver order: `0..displacements`.
+        let displacements = free[..2 * mesh.nodes()].iter().flatten().count();
+        let mut stiffness_pairs = Vec::new();
+        for e in 0..mesh.elements() {
+            let dofs = mesh.element_dofs(e);
+            for &i in &dofs[..2 * NODES] {
+                for &j in &dofs[..2 * NODES] {
+                    if let (Some(fi), Some(fj)) = (free[i], free[j]) {
+                        stiffness_pairs.push(Pair::new(fi, fj));
+                    }
+                }
+            }
+        }
+        let stiffness_pair_count = stiffness_pairs.len();
+        let (stiffness_symbolic, stiffness_argsort) =
+            SymbolicSparseColMat::try_new_from_indices(displacements, displacements, &stiffness_pairs)
+                .map_err(|e| symbolic_error(format!("{e:?}")))?;
+        let llt_symbolic = SymbolicLlt::try_new(stiffness_symbolic.as_ref(), Side::Lower)
+            .map_err(|e| symbolic_error(format!("{e:?}")))?;
+        let kkt_diagonal: Vec<usize> = (0..displacements)
+            .map(|j| {
+                let start = symbolic.col_ptr()[j];
+                let rows = &symbolic.row_idx()[start..symbolic.col_ptr()[j + 1]];
+                start + rows.iter().position(|&i| i == j).expect("the pattern has its diagonal")
+            })
+            .collect();
+        Ok(Self {
+            nr: mesh.nr,
+            nz: mesh.nz,
+            symbolic,
+            argsort,
+            lu_symbolic,
+            stiffness_symbolic,
+            stiffness_argsort,
+            llt_symbolic,
+            kkt_diagonal,
+            pairs: pair_count,
+            stiffness_pairs: stiffness_pair_count,
+        })
+    }
+}
+
+/// Element counts must lie in `1..=MAX_ELEMENTS`.
+pub const MAX_ELEMENTS: usize = 100_000;
+
+fn check_elements(radial: usize, axial: usize) -> Result<(), FemError> {
+    let ok = |n: usize| (1..=MAX_ELEMENTS).contains(&n);
+    if ok(radial) && ok(axial) { Ok(()) } else { Err(FemError::InvalidElements { radial, axial }) }
+}
+
 /// A finite-element cylinder and its current state.
+#[derive(Clone)]
 pub struct Cylinder {
     config: FemConfig,
     mesh: Mesh,
@@ -376,7 +466,7 @@ pub struct Cylinder {
     /// `free[global] = Some(index)` for unknowns that are solved for.
     free: Vec<Option<usize>>,
     free_count: usize,
-    system: System,
+    system: Arc<System>,
     /// Current global unknowns.
     state: Vec<f64>,
     stretch: f64,
@@ -428,17 +518,16 @@ impl Cylinder {
         if !(config.length.is_finite() && config.length > 0.0) {
             return Err(FemError::InvalidLength { value: config.length });
         }
-        let ok = |n: usize| (1..=100_000).contains(&n);
-        if !(ok(config.radial_elements) && ok(config.axial_elements)) {
-            return Err(FemError::InvalidElements {
-                radial: config.radial_elements,
-                axial: config.axial_elements,
-            });
-        }
+        check_elements(config.radial_elements, config.axial_elements)?;
         if !(config.axial_grading.is_finite() && (0.5..=2.0).contains(&config.axial_grading)) {
             return Err(FemError::InvalidGrading { value: config.axial_grading });
         }
-        let mesh = Mesh::new(&config);
+        Self::build(config, Mesh::new(&config), None)
+    }
+
+    /// A cylinder on `mesh` at rest; `system` is reused when given (it depends only on the
+    /// element counts, so a mesh whose nodes moved keeps its symbolic factorisations).
+    fn build(config: FemConfig, mesh: Mesh, system: Option<Arc<System>>) -> Result<Self, FemError> {
         let mut free = vec![None; mesh.unknowns()];
         let cols = mesh.cols();
         let mut count = 0;
@@ -455,48 +544,10 @@ impl Cylinder {
                 count += 1;
             }
         }
-        let mut pairs = Vec::new();
-        for e in 0..mesh.elements() {
-            let dofs = mesh.element_dofs(e);
-            for &i in &dofs {
-                for &j in &dofs {
-                    if let (Some(fi), Some(fj)) = (free[i], free[j]) {
-                        pairs.push(Pair::new(fi, fj));
-                    }
-                }
-            }
-        }
-        let pair_count = pairs.len();
-        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(count, count, &pairs)
-            .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
-        let lu_symbolic = SymbolicLu::try_new(symbolic.as_ref())
-            .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
-        // The free displacement unknowns come first in solver order: `0..displacements`.
-        let displacements = free[..2 * mesh.nodes()].iter().flatten().count();
-        let mut stiffness_pairs = Vec::new();
-        for e in 0..mesh.elements() {
-            let dofs = mesh.element_dofs(e);
-            for &i in &dofs[..2 * NODES] {
-                for &j in &dofs[..2 * NODES] {
-                    if let (Some(fi), Some(fj)) = (free[i], free[j]) {
-                        stiffness_pairs.push(Pair::new(fi, fj));
-                    }
-                }
-            }
-        }
-        let stiffness_pair_count = stiffness_pairs.len();
-        let (stiffness_symbolic, stiffness_argsort) =
-            SymbolicSparseColMat::try_new_from_indices(displacements, displacements, &stiffness_pairs)
-                .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
-        let llt_symbolic = SymbolicLlt::try_new(stiffness_symbolic.as_ref(), Side::Lower)
-            .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
-        let kkt_diagonal: Vec<usize> = (0..displacements)
-            .map(|j| {
-                let start = symbolic.col_ptr()[j];
-                let rows = &symbolic.row_idx()[start..symbolic.col_ptr()[j + 1]];
-                start + rows.iter().position(|&i| i == j).expect("the pattern has its diagonal")
-            })
-            .collect();
+        let system = match system {
+            Some(system) if system.nr == mesh.nr && system.nz == mesh.nz => system,
+            _ => Arc::new(System::new(&mesh, &free, count)?),
+        };
         let mut state = vec![0.0; mesh.unknowns()];
         for k in 0..mesh.nodes() {
             state[2 * k] = mesh.node_r[k];
@@ -511,17 +562,7 @@ impl Cylinder {
             reference: Reference::new(),
             free,
             free_count: count,
-            system: System {
-                symbolic,
-                argsort,
-                lu_symbolic,
-                stiffness_symbolic,
-                stiffness_argsort,
-                llt_symbolic,
-                kkt_diagonal,
-                pairs: pair_count,
-                stiffness_pairs: stiffness_pair_count,
-            },
+            system,
             state,
             stretch: 1.0,
             previous: None,
@@ -1073,6 +1114,33 @@ impl Cylinder {
             state[2 * k + 1] = to * self.mesh.half_length();
         }
         state
+    }
+
+    /// One full Newton step at the current stretch from the current state (no line search): from
+    /// a start within the quadratic basin, e.g. a coarse solution transferred to a refinement,
+    /// it removes all but the square of the start's error, which is what the error estimate
+    /// needs at a third of a converged solve's cost. Reports the residual reached.
+    pub fn newton_step(&mut self) -> Result<FemStep, FemError> {
+        let current = self.assemble(&self.state, true)?;
+        let relative = self.relative_residual(&current);
+        if relative <= TOLERANCE {
+            let newton = NewtonReport { iterations: 0, residual: relative, damped_steps: 0, stable: None };
+            return self.report(newton, 1);
+        }
+        let rhs: Vec<f64> = self.restrict(&current.residual).iter().map(|r| -r).collect();
+        let (step, factorised) = self.solve_linear(&current, &rhs)?;
+        let mut trial = self.state.clone();
+        for (k, f) in self.free.iter().enumerate() {
+            if let Some(f) = f {
+                trial[k] += step[*f];
+            }
+        }
+        let after = self.assemble(&trial, false)?;
+        self.state = trial;
+        self.previous = None;
+        let newton =
+            NewtonReport { iterations: 1, residual: self.relative_residual(&after), damped_steps: 0, stable: Some(factorised) };
+        self.report(newton, 1)
     }
 
     /// Solves at the current stretch from the current state (e.g. after [`Cylinder::perturb`]).

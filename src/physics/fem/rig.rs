@@ -29,10 +29,12 @@
 use serde::Serialize;
 
 use super::super::hysteresis::Phase;
-use super::super::model::{AxialProfile, ModelError, RigModel, StepAnswer};
+use super::super::model::{AxialProfile, ErrorEstimate, ModelError, RigModel, StepAnswer};
 use super::super::theory::{Coexistence, GradientCoefficient, Theory, check_stretch};
 use super::super::wall1d::ContinuumWall;
+use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, equidistributed_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
+use super::estimate::{Estimator, FemEstimate};
 use super::{Cylinder, FemConfig, FemError, FemStep};
 
 /// A jump candidate: the stretch its ansatz is solved at, and its axial stretch field.
@@ -68,7 +70,24 @@ pub struct FemModel {
     /// The exact continuum wall of the 1-D model: the first separated ansatz.
     continuum: Option<std::sync::Arc<ContinuumWall>>,
     last_report: Option<FemCommandReport>,
+    /// The accuracy-driven mesh; `None`: the fixed mesh of the configuration.
+    adaptive: Option<AdaptiveMesh>,
+    /// `None`: answers carry no error estimate (for benchmarks of the bare fixed mesh).
+    estimator: Option<Estimator>,
+    last_estimate: Option<FemEstimate>,
+    /// The stretch of the command being solved (the adaptive mesh's aspect floor looks ahead).
+    cylinder_target: f64,
 }
+
+fn mesh_counts(mesh: &AdaptiveMesh) -> (usize, usize) {
+    (mesh.radial, mesh.axial)
+}
+
+/// Rounds of refinement within one command before the best answer is given with its estimate.
+const MAX_ROUNDS: usize = 8;
+/// Axial boundaries that moved by less than this share of their neighbouring elements are left
+/// where they are (a transfer and a re-solve cost more than the monitor's small drift gains).
+const REMESH_THRESHOLD: f64 = 0.2;
 
 impl FemModel {
     /// A cylinder at rest (zero tension, homogeneous) on the given mesh.
@@ -86,7 +105,184 @@ impl FemModel {
             wall_half_width,
             continuum: continuum.map(std::sync::Arc::new),
             last_report: None,
+            adaptive: None,
+            estimator: Some(Estimator::default()),
+            last_estimate: None,
+            cylinder_target: 0.0,
         })
+    }
+
+    /// A cylinder at rest whose mesh the solver chooses and adapts command by command so that
+    /// every answer's estimated relative error in tension and amplitude is at most `accuracy`
+    /// (see [`super::adapt`]).
+    pub fn adaptive(gamma: f64, length: f64, accuracy: f64) -> Result<Self, FemError> {
+        if !(accuracy.is_finite() && (ACCURACY_RANGE.0..=ACCURACY_RANGE.1).contains(&accuracy)) {
+            return Err(FemError::InvalidAccuracy { value: accuracy, min: ACCURACY_RANGE.0, max: ACCURACY_RANGE.1 });
+        }
+        let l_wall = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).ok().map(|w| w.l_wall);
+        let mesh = AdaptiveMesh::new(accuracy, length, l_wall);
+        let mut model = Self::new(FemConfig::new(gamma, length, mesh.radial, mesh.axial))?;
+        model.adaptive = Some(mesh);
+        Ok(model)
+    }
+
+    /// Turns the per-command error estimate off (fixed meshes only: the adaptive mesh needs it).
+    pub fn with_estimates(mut self, on: bool) -> Self {
+        if self.adaptive.is_none() {
+            self.estimator = on.then(Estimator::default);
+        }
+        self
+    }
+
+    /// The estimate of the last successful command's answer.
+    pub fn last_estimate(&self) -> Option<&FemEstimate> {
+        self.last_estimate.as_ref()
+    }
+
+    /// The adaptive mesh's current counts and accuracy (`None` on a fixed mesh).
+    pub fn adaptive_mesh(&self) -> Option<&AdaptiveMesh> {
+        self.adaptive.as_ref()
+    }
+
+    /// Moves the cylinder onto an `nr` x `nz` mesh fitted to its current state (uniform in `R`,
+    /// axial boundaries from the monitor) and re-solves it there. `None` when the mesh already
+    /// fits (same counts, boundaries within [`REMESH_THRESHOLD`]).
+    fn fit_mesh(&mut self, nr: usize, nz: usize) -> Result<Option<FemStep>, FemError> {
+        let half = 0.5 * self.cylinder.config.length;
+        // The aspect bound looks ahead to the command's stretch (affinely: the state ahead is not
+        // known yet).
+        let ahead = (self.cylinder_target / self.cylinder.stretch).max(1.0);
+        let axis: Vec<(f64, f64)> = self.cylinder.axis_stretch().into_iter().map(|(z, l)| (z, l * ahead)).collect();
+        let z_bounds = equidistributed_bounds(&axis, half, nz, nr);
+        let nz = z_bounds.len() - 1;
+        if let Some(mesh) = self.adaptive.as_mut() {
+            mesh.set_counts((nr, nz));
+        }
+        let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
+        let (old_r, old_z) = self.cylinder.bounds();
+        if old_r.len() == r_bounds.len() && old_z.len() == z_bounds.len() {
+            let drift = (1..nz)
+                .map(|j| {
+                    let local = (old_z[j] - old_z[j - 1]).min(old_z[j + 1] - old_z[j]);
+                    (z_bounds[j] - old_z[j]).abs() / local
+                })
+                .fold(0.0, f64::max);
+            if drift < REMESH_THRESHOLD {
+                return Ok(None);
+            }
+        }
+        let mut moved = self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder))?;
+        let step = moved.relax()?;
+        self.cylinder = moved;
+        Ok(Some(step))
+    }
+
+    /// [`Self::fit_mesh`] for the adaptive mesh `mesh` (its counts may be raised to the aspect
+    /// floor).
+    fn fit_adaptive(&mut self, mesh: &mut AdaptiveMesh, nr: usize, nz: usize) -> Result<Option<FemStep>, FemError> {
+        self.adaptive = Some(*mesh);
+        let fitted = self.fit_mesh(nr, nz);
+        *mesh = self.adaptive.unwrap_or(*mesh);
+        fitted
+    }
+
+    /// One command and its estimate on the fixed mesh, or on the adaptive mesh refined until the
+    /// estimate meets the accuracy (or the largest mesh is reached: then the answer carries the
+    /// estimate it has). On error the caller restores the state.
+    fn solve_command(&mut self, target: f64) -> Result<(FemCommandReport, Option<FemEstimate>), FemError> {
+        self.cylinder_target = target;
+        let Some(mut mesh) = self.adaptive else {
+            let report = self.command(target)?;
+            let estimate = match self.estimator.as_mut() {
+                Some(estimator) => Some(estimator.estimate(&self.cylinder)?),
+                None => None,
+            };
+            return Ok((report, estimate));
+        };
+        let counts = (mesh.radial, mesh.axial);
+        self.fit_adaptive(&mut mesh, counts.0, counts.1)?;
+        let mut start = self.cylinder.clone();
+        let mut carried: Option<FemCommandReport> = None;
+        let mut last_error = None;
+        let mut refitted = false;
+        for _ in 0..MAX_ROUNDS {
+            let mut report = match carried.take() {
+                Some(report) => report,
+                None => match self.command(target) {
+                    Ok(report) => report,
+                    Err(e) => {
+                        let Some((nr, nz)) = mesh.after_failure() else { return Err(e) };
+                        last_error = Some(e);
+                        mesh.set_counts((nr, nz));
+                        self.cylinder = start.clone();
+                        self.fit_adaptive(&mut mesh, nr, nz)?;
+                        start = self.cylinder.clone();
+                        continue;
+                    }
+                },
+            };
+            let estimate = self.estimator.get_or_insert_with(Estimator::default).estimate(&self.cylinder)?;
+            let amplitude = self.answer(&report.last).amplitude;
+            match mesh.judge(&estimate, report.last.tension, amplitude) {
+                Verdict::Met { coarsen } => {
+                    if coarsen {
+                        mesh.set_counts(mesh.coarsened(!self.separated(&report.last)));
+                    }
+                    self.adaptive = Some(mesh);
+                    return Ok((report, Some(estimate)));
+                }
+                Verdict::Refine(None) => {
+                    self.adaptive = Some(mesh);
+                    return Ok((report, Some(estimate)));
+                }
+                Verdict::Refine(Some((nr, nz))) => {
+                    // First the same counts refitted to the state the command reached (its walls
+                    // moved), when that moves the mesh.
+                    let same = mesh_counts(&mesh);
+                    let (nr, nz) = if !refitted
+                        && let Ok(Some(step)) = self.fit_adaptive(&mut mesh, same.0, same.1)
+                        && step.newton.stable.map_or_else(|| self.cylinder.is_stable(), Ok)?
+                    {
+                        refitted = true;
+                        report.newton_iterations += step.newton.iterations;
+                        report.last = step;
+                        carried = Some(report);
+                        continue;
+                    } else {
+                        (nr, nz)
+                    };
+                    refitted = true;
+                    mesh.set_counts((nr, nz));
+                    // The converged state onto the finer mesh; if it is not a stable state there,
+                    // the coarse mesh misjudged the path: the command again on the finer mesh.
+                    let coarse = self.cylinder.clone();
+                    let refined = match self.fit_adaptive(&mut mesh, nr, nz) {
+                        Ok(Some(step)) if step.newton.stable.map_or_else(|| self.cylinder.is_stable(), Ok)? => {
+                            Some(step)
+                        }
+                        Ok(None) => Some(report.last.clone()),
+                        _ => None,
+                    };
+                    match refined {
+                        Some(step) => {
+                            report.newton_iterations += step.newton.iterations;
+                            report.last = step;
+                            carried = Some(report);
+                        }
+                        None => {
+                            drop(coarse);
+                            self.cylinder = start.clone();
+                            self.fit_adaptive(&mut mesh, nr, nz)?;
+                            start = self.cylinder.clone();
+                        }
+                    }
+                }
+            }
+        }
+        Err(last_error.unwrap_or(FemError::NoStableState {
+            stretch: target,
+            reason: format!("the adaptive mesh did not settle in {MAX_ROUNDS} rounds"),
+        }))
     }
 
     pub fn cylinder(&self) -> &Cylinder {
@@ -334,17 +530,22 @@ impl RigModel for FemModel {
 
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
         let stretch = check_stretch(stretch)?;
-        let saved = (self.cylinder.state.clone(), self.cylinder.stretch);
-        match self.command(stretch) {
-            Ok(report) => {
+        let saved = (self.cylinder.clone(), self.adaptive);
+        match self.solve_command(stretch) {
+            Ok((report, estimate)) => {
                 let mut answer = self.answer(&report.last);
                 answer.newton_iterations = report.newton_iterations as u32;
+                answer.error_estimate = estimate.map(|e| ErrorEstimate {
+                    tension: e.tension,
+                    // A homogeneous answer's amplitude is 0 by definition, exactly.
+                    amplitude: if answer.phase == Phase::Separated { e.amplitude } else { 0.0 },
+                });
                 self.last_report = Some(report);
+                self.last_estimate = estimate;
                 Ok(answer)
             }
             Err(e) => {
-                self.cylinder.state = saved.0;
-                self.cylinder.stretch = saved.1;
+                (self.cylinder, self.adaptive) = saved;
                 self.cylinder.previous = None;
                 Err(ModelError::SolverFailed { model: "fem", stretch, reason: e.to_string() })
             }

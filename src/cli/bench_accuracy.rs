@@ -1,0 +1,240 @@
+//! `stretch-rig bench accuracy`: what each digit costs. The same stretch cycle on fixed meshes and
+//! on the adaptive mesh at a ladder of accuracies; every answer's true error (against a reference
+//! cycle on the adaptive mesh at a much finer accuracy), its estimate and their ratio (the
+//! effectivity); the theory and the 1-D wall model as points; a table and a log-log figure.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use stretch_rig::physics::fem::FemConfig;
+use stretch_rig::physics::fem::rig::FemModel;
+use stretch_rig::physics::model::{RigModel, StepAnswer, TheoryModel};
+use stretch_rig::physics::theory::{GradientCoefficient, Theory};
+use stretch_rig::physics::wall1d::Wall1dModel;
+use stretch_rig::plot::{Legend, PALETTE, Panel, Series, Stroke, render_png};
+
+use super::CliError;
+
+pub struct Settings {
+    pub gamma: f64,
+    pub length: f64,
+    pub accuracies: Vec<f64>,
+    pub meshes: Vec<(usize, usize)>,
+    pub reference: f64,
+    pub from: f64,
+    pub to: f64,
+    pub step: f64,
+    pub plot: PathBuf,
+}
+
+/// Floors of the relative errors (as in the adaptive mesh's accuracy): tension in `pi mu a^2`,
+/// amplitude in `a`.
+const TENSION_FLOOR: f64 = 1.0;
+const AMPLITUDE_FLOOR: f64 = 1e-2;
+
+/// One model's cycle: answers (or the error message) and the time of each command.
+struct Cycle {
+    answers: Vec<Result<StepAnswer, String>>,
+    millis: Vec<f64>,
+    /// Largest mesh the adaptive solver used (`radial x axial`), when there is one.
+    largest_mesh: Option<(usize, usize)>,
+    peak_rss: u64,
+}
+
+impl Cycle {
+    fn seconds(&self) -> f64 {
+        self.millis.iter().sum::<f64>() / 1e3
+    }
+}
+
+fn run_cycle<M: RigModel>(mut model: M, commands: &[f64]) -> (Cycle, M) {
+    let mut answers = Vec::with_capacity(commands.len());
+    let mut millis = Vec::with_capacity(commands.len());
+    for &stretch in commands {
+        let t0 = Instant::now();
+        let answer = model.step(stretch).map_err(|e| e.to_string());
+        millis.push(t0.elapsed().as_secs_f64() * 1e3);
+        answers.push(answer);
+    }
+    (Cycle { answers, millis, largest_mesh: None, peak_rss: super::bench::peak_rss() }, model)
+}
+
+/// [`run_cycle`] of the FEM, with the largest mesh the adaptive solver used.
+fn run_fem(model: FemModel, commands: &[f64]) -> Cycle {
+    let (mut cycle, model) = run_cycle(model, commands);
+    cycle.largest_mesh = model.adaptive_mesh().map(|m| m.largest);
+    cycle
+}
+
+/// Errors of one cycle against the reference.
+#[derive(Default)]
+struct Errors {
+    /// Worst relative true error of T and of A over the commands both answered in the same phase.
+    tension: f64,
+    amplitude: f64,
+    /// Worst relative estimated error (FEM only).
+    estimated: f64,
+    /// Effectivities est/true of T and A where the true error is well above the reference's own.
+    effectivity: Vec<f64>,
+    phase_mismatches: usize,
+    failures: usize,
+    first_failure: Option<String>,
+}
+
+fn compare(cycle: &Cycle, reference: &Cycle) -> Errors {
+    let mut e = Errors::default();
+    for (a, r) in cycle.answers.iter().zip(&reference.answers) {
+        let (a, r) = match (a, r) {
+            (Ok(a), Ok(r)) => (a, r),
+            (Err(message), _) => {
+                e.failures += 1;
+                e.first_failure.get_or_insert_with(|| message.clone());
+                continue;
+            }
+            (Ok(_), Err(_)) => continue,
+        };
+        if a.phase != r.phase {
+            e.phase_mismatches += 1;
+            continue;
+        }
+        let t_scale = r.tension.abs().max(TENSION_FLOOR);
+        let a_scale = r.amplitude.abs().max(AMPLITUDE_FLOOR);
+        let (dt, da) = ((a.tension - r.tension).abs(), (a.amplitude - r.amplitude).abs());
+        e.tension = e.tension.max(dt / t_scale);
+        e.amplitude = e.amplitude.max(da / a_scale);
+        if let (Some(est), Some(rest)) = (a.error_estimate, r.error_estimate) {
+            e.estimated = e.estimated.max((est.tension / t_scale).max(est.amplitude / a_scale));
+            // Trust the true error only well above the reference's own error and rounding.
+            for (estimate, truth, floor) in [
+                (est.tension, dt, 10.0 * rest.tension + 1e-11 * t_scale),
+                (est.amplitude, da, 10.0 * rest.amplitude + 1e-11 * a_scale),
+            ] {
+                if truth > floor {
+                    e.effectivity.push(estimate / truth);
+                }
+            }
+        }
+    }
+    e
+}
+
+pub fn run(settings: &Settings) -> Result<(), CliError> {
+    let &Settings { gamma, length, reference, step, .. } = settings;
+    let usage = |m: String| CliError::Usage(m);
+    let theory = Theory::new(gamma).map_err(|e| usage(e.to_string()))?;
+    let co = theory.coexistence().ok_or_else(|| usage(format!("Gamma {gamma} has no phase separation")))?;
+    let from = if settings.from > 0.0 { settings.from } else { theory.lambda_min() };
+    let to = if settings.to > 0.0 { settings.to } else { 1.2 * co.lambda2 };
+    if !(from.is_finite() && to.is_finite() && from < to && step.is_finite() && step > 0.0) {
+        return Err(usage(format!("need 0 < --from < --to and --step > 0, got {from}, {to}, {step}")));
+    }
+    let count = (((to - from) / step).round() as usize).max(1);
+    let up: Vec<f64> = (0..=count).map(|i| from + (to - from) * i as f64 / count as f64).collect();
+    let commands: Vec<f64> = up.iter().chain(up.iter().rev().skip(1)).copied().collect();
+    println!(
+        "error against run time: Gamma {gamma}, L = {length} a, cycle {from:.4} -> {to:.4} -> {from:.4} in {} \
+         commands; true errors against the adaptive FEM at accuracy {reference:e}",
+        commands.len()
+    );
+    let fem_error = |e: stretch_rig::physics::fem::FemError| CliError::Solver(e.to_string());
+    let reference_cycle = run_fem(
+        FemModel::adaptive(gamma, length, reference).map_err(fem_error)?,
+        &commands,
+    );
+    let mut cycles = Vec::new();
+    for &(nr, nz) in &settings.meshes {
+        let model = FemModel::new(FemConfig::new(gamma, length, nr, nz)).map_err(fem_error)?;
+        cycles.push((format!("fixed {nr}x{nz}"), run_fem(model, &commands)));
+    }
+    for &accuracy in &settings.accuracies {
+        let model = FemModel::adaptive(gamma, length, accuracy).map_err(fem_error)?;
+        cycles.push((format!("adaptive {accuracy:e}"), run_fem(model, &commands)));
+    }
+    let (theory_cycle, _) =
+        run_cycle(TheoryModel::new(gamma).map_err(|e| usage(e.to_string()))?, &commands);
+    let wall = Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean)
+        .map_err(|e| CliError::Solver(e.to_string()))?;
+    let (wall_cycle, _) = run_cycle(wall, &commands);
+    println!(
+        "{:<18} {:>9} {:>10} {:>11} {:>11} {:>11} {:>22} {:>6} {:>6}",
+        "model", "cycle[s]", "max ms", "true dT/T", "true dA/A", "est. max", "effectivity min/med/max", "phase", "fail"
+    );
+    let mut points: Vec<(String, f64, f64)> = Vec::new();
+    let mut rows = vec![("reference".to_string(), &reference_cycle)];
+    rows.extend(cycles.iter().map(|(l, c)| (l.clone(), c)));
+    rows.push(("theory (L = inf)".into(), &theory_cycle));
+    rows.push(("wall1d".into(), &wall_cycle));
+    for (label, cycle) in rows {
+        let e = compare(cycle, &reference_cycle);
+        let mut eff = e.effectivity.clone();
+        eff.sort_by(f64::total_cmp);
+        let eff_text = if eff.is_empty() {
+            "-".to_string()
+        } else {
+            format!("{:.2}/{:.2}/{:.2}", eff[0], eff[eff.len() / 2], eff[eff.len() - 1])
+        };
+        let max_ms = cycle.millis.iter().copied().fold(0.0, f64::max);
+        println!(
+            "{:<18} {:>9.3} {:>10.1} {:>11.2e} {:>11.2e} {:>11.2e} {:>22} {:>6} {:>6}",
+            label,
+            cycle.seconds(),
+            max_ms,
+            e.tension,
+            e.amplitude,
+            e.estimated,
+            eff_text,
+            e.phase_mismatches,
+            e.failures
+        );
+        if let Some(message) = &e.first_failure {
+            println!("{:<18} first failure: {message}", "");
+        }
+        if let Some((nr, nz)) = cycle.largest_mesh {
+            println!("{:<18} largest mesh {nr}x{nz}, peak RSS {:.1} MB", "", cycle.peak_rss as f64 / 1e6);
+        }
+        if label != "reference" && e.failures == 0 {
+            points.push((label, cycle.seconds().max(1e-6), e.tension.max(e.amplitude).max(1e-16)));
+        }
+    }
+    println!(
+        "true dT/T, dA/A: worst over the commands answered in the reference's phase, relative to max(|T|, 1 pi mu a^2) \
+         and max(A, 0.01 a); phase: commands answered in another phase than the reference (hysteresis points a \
+         command apart); effectivity: estimate / true error where the true error exceeds 10x the reference's estimate"
+    );
+    plot(&settings.plot, gamma, length, &points)?;
+    println!("figure: {}", settings.plot.display());
+    Ok(())
+}
+
+fn plot(path: &std::path::Path, gamma: f64, length: f64, points: &[(String, f64, f64)]) -> Result<(), CliError> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)?;
+    }
+    let (t_lo, t_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    let (e_lo, e_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.2), hi.max(p.2)));
+    let mut series = Vec::new();
+    let fixed: Vec<(f64, f64)> = points.iter().filter(|p| p.0.starts_with("fixed")).map(|p| (p.1, p.2)).collect();
+    let adaptive: Vec<(f64, f64)> =
+        points.iter().filter(|p| p.0.starts_with("adaptive")).map(|p| (p.1, p.2)).collect();
+    series.push(Series::new("FEM, fixed uniform meshes", fixed.clone(), PALETTE[0], Stroke::Solid));
+    series.push(Series::new("", fixed, PALETTE[0], Stroke::Markers));
+    series.push(Series::new("FEM, adaptive (accuracy 1e-2 ... 1e-6)", adaptive.clone(), PALETTE[1], Stroke::Solid));
+    series.push(Series::new("", adaptive, PALETTE[1], Stroke::Markers));
+    for (i, name) in ["theory", "wall1d"].iter().enumerate() {
+        let p: Vec<(f64, f64)> = points.iter().filter(|p| p.0.starts_with(name)).map(|p| (p.1, p.2)).collect();
+        series.push(Series::new(format!("{name} (vs the FEM reference)"), p, PALETTE[2 + i], Stroke::Markers));
+    }
+    let panel = Panel {
+        title: format!("Gamma {gamma}, L = {length} a: worst true error per cycle against cycle time"),
+        x_label: "cycle time [s]".into(),
+        y_label: "worst relative error of T and A".into(),
+        x_range: (t_lo / 2.0, t_hi * 2.0),
+        y_range: (e_lo / 3.0, e_hi * 3.0),
+        log_x: true,
+        log_y: true,
+        series,
+        legend: Legend::UpperMiddle,
+    };
+    Ok(render_png(path, &[panel], 1, (1400, 900))?)
+}
+

@@ -1,0 +1,269 @@
+//! The adaptive mesh: a tolerance instead of a mesh.
+//!
+//! # Design
+//!
+//! The mesh stays a tensor product (`nr` uniform elements across the radius, `nz` along `L/2`),
+//! and adapts in two ways:
+//!
+//! * **moving nodes** (r-adaptivity): before every command the axial element boundaries are
+//!   placed by equidistributing a monitor of the current state's on-axis stretch `lambda(Z)`
+//!   ([`equidistributed_bounds`]), so the elements follow the walls as they move, through every
+//!   jump, and to the grip when the string nucleates there. Moving nodes keeps the sparsity
+//!   pattern, so the symbolic factorisations are reused; the state is transferred in the
+//!   reference configuration ([`super::transfer`]) and re-solved.
+//! * **element counts** (h-adaptivity): after every command the error estimate
+//!   ([`super::estimate`]) is compared with the accuracy; where it is not met, the direction whose
+//!   share dominates gets more elements (by the factor the estimate asks for, assuming order 4),
+//!   the converged state is transferred and re-solved, and the estimate repeated; where it is
+//!   met with a wide margin, the next command runs on fewer.
+//!
+//! Why not h-refinement with hanging nodes: the walls move with every command (by the lever
+//! rule, `L/2 dlambda / (lambda2 - lambda1)`), so a locally refined patch would be rebuilt at every
+//! command, with a new sparsity pattern and new symbolic factorisations each time; the moving
+//! tensor-product mesh keeps one pattern for as long as its counts stay, and resolves the only
+//! features this problem has (walls across the whole section, the bulk is homogeneous and exact
+//! on any mesh by the patch test).
+//!
+//! # The monitor
+//!
+//! Element density `rho(Z) = (1 - w) / (L/2) + w |lambda'|^q / int |lambda'|^q` with
+//! `w = WALL_SHARE` of the elements on the walls, `q = 1/2` (between `1`, which crowds the wall's
+//! centre, and the `1/3` of the Q2 interpolation bound, which spreads the elements over three
+//! wall lengths), then spread by an exponential envelope of one wall length
+//! (`rho(Z) >= rho(Z') exp(-|Z - Z'| / l)`), which bounds the size ratio of neighbouring
+//! elements and keeps a wall that moves within a command on refined elements.
+
+use serde::Serialize;
+
+use super::estimate::FemEstimate;
+
+/// The accuracy a command's answer meets when the scene sets none: relative error in tension
+/// and amplitude.
+pub const DEFAULT_ACCURACY: f64 = 1e-4;
+/// Accuracies the adaptive solver accepts (finer is below the Newton tolerance's reach).
+pub const ACCURACY_RANGE: (f64, f64) = (1e-8, 0.1);
+/// Share of the axial elements that the monitor puts on the walls.
+pub const WALL_SHARE: f64 = 0.6;
+/// Exponent of `|lambda'|` in the monitor.
+const MONITOR_EXPONENT: f64 = 0.5;
+/// Samples of the monitor along `L/2` for the equidistribution.
+const MONITOR_SAMPLES: usize = 4000;
+/// The convergence order assumed when the estimate sets the new element count (lower than
+/// the observed ones: a count that overshoots costs less than another round).
+const ASSUMED_ORDER: f64 = 4.0;
+/// Growth of an element count in one round: at least, at most.
+const GROWTH: (f64, f64) = (1.3, 3.0);
+/// An answer whose estimate is below `1 / COARSEN_MARGIN` of the accuracy lets the next command
+/// run on fewer axial elements.
+const COARSEN_MARGIN: f64 = 100.0;
+/// Largest element counts of the adaptive mesh.
+pub const MAX_RADIAL: usize = 12;
+pub const MAX_AXIAL: usize = 2000;
+/// Largest ratio of an element's current axial to radial size: long thin elements give the
+/// discrete homogeneous state spurious soft modes (a saddle where the continuum is stable; seen
+/// at aspect ratios of about 17, gone below 10).
+pub const MAX_ASPECT: f64 = 8.0;
+/// Floors of the error scales: tension in `pi mu a^2`, amplitude in `a` (near zero tension and
+/// for vanishing beads a relative accuracy means nothing).
+const TENSION_FLOOR: f64 = 1.0;
+const AMPLITUDE_FLOOR: f64 = 1e-2;
+
+/// Axial element boundaries `0 = Z_0 < ... < Z_n = half` that equidistribute the monitor of the
+/// on-axis stretch `axis` (pairs `(Z, lambda)` ordered along the axis, e.g.
+/// [`super::Cylinder::axis_stretch`]) over `nz` elements, uniform when `lambda` is constant, and
+/// keep every element within [`MAX_ASPECT`] of the radial size `1/nr` in the current
+/// configuration (`h_Z lambda <= MAX_ASPECT h_R / sqrt(lambda)`); where that needs more than
+/// `nz` elements, `n` is larger.
+pub fn equidistributed_bounds(axis: &[(f64, f64)], half: f64, nz: usize, nr: usize) -> Vec<f64> {
+    let m = MONITOR_SAMPLES;
+    let dz = half / m as f64;
+    let at = |z: f64, values: &[(f64, f64)]| -> f64 {
+        let i = values.partition_point(|s| s.0 < z);
+        match i {
+            0 => values[0].1,
+            i if i == values.len() => values[values.len() - 1].1,
+            i => {
+                let (a, b) = (values[i - 1], values[i]);
+                a.1 + (b.1 - a.1) * (z - a.0) / (b.0 - a.0)
+            }
+        }
+    };
+    let samples: Vec<f64> = (0..m).map(|i| (i as f64 + 0.5) * dz).collect();
+    // Elements per unit length the aspect bound asks for.
+    let floor: Vec<f64> = samples
+        .iter()
+        .map(|&z| {
+            let lambda = if axis.is_empty() { 1.0 } else { at(z, axis).max(1e-6) };
+            lambda.powf(1.5) * nr as f64 / MAX_ASPECT
+        })
+        .collect();
+    // The monitor density (integrating to 1 over L/2).
+    let variation: f64 = axis.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum();
+    let scale = axis.iter().map(|a| a.1.abs()).fold(0.0, f64::max);
+    let monitor: Vec<f64> = if axis.len() < 2 || !(variation > 1e-9 * scale.max(1.0)) {
+        vec![1.0 / half; m]
+    } else {
+        let slopes: Vec<(f64, f64)> = axis
+            .windows(2)
+            .map(|w| (0.5 * (w[0].0 + w[1].0), ((w[1].1 - w[0].1) / (w[1].0 - w[0].0)).abs()))
+            .collect();
+        let max_slope = slopes.iter().map(|s| s.1).fold(0.0, f64::max);
+        // Length of the steepest wall: the variation it makes over its steepest slope.
+        let wall_length = (variation / max_slope).clamp(1e-6 * half, half);
+        let mut wall: Vec<f64> = samples.iter().map(|&z| at(z, &slopes).powf(MONITOR_EXPONENT)).collect();
+        let decay = (-dz / wall_length).exp();
+        for i in 1..m {
+            wall[i] = wall[i].max(wall[i - 1] * decay);
+        }
+        for i in (0..m - 1).rev() {
+            wall[i] = wall[i].max(wall[i + 1] * decay);
+        }
+        let wall_total: f64 = wall.iter().sum::<f64>() * dz;
+        wall.iter().map(|w| (1.0 - WALL_SHARE) / half + WALL_SHARE * w / wall_total).collect()
+    };
+    // Elements per unit length max(c monitor, floor), c such that they add up to the count.
+    let count_for = |c: f64| -> f64 { monitor.iter().zip(&floor).map(|(d, f)| (c * d).max(*f)).sum::<f64>() * dz };
+    let floor_total = count_for(0.0);
+    let n = nz.max((floor_total.ceil() as usize) + 1);
+    let (mut lo, mut hi) = (0.0, n as f64);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if count_for(mid) < n as f64 { lo = mid } else { hi = mid }
+    }
+    let density: Vec<f64> = monitor.iter().zip(&floor).map(|(d, f)| (hi * d).max(*f)).collect();
+    let mut cumulative = Vec::with_capacity(m + 1);
+    cumulative.push(0.0);
+    for d in &density {
+        cumulative.push(cumulative.last().unwrap() + d * dz);
+    }
+    let total = cumulative[m];
+    let mut bounds = Vec::with_capacity(n + 1);
+    bounds.push(0.0);
+    let mut i = 0;
+    for j in 1..n {
+        let target = total * j as f64 / n as f64;
+        while i + 1 < m && cumulative[i + 1] < target {
+            i += 1;
+        }
+        let t = ((target - cumulative[i]) / (cumulative[i + 1] - cumulative[i])).clamp(0.0, 1.0);
+        bounds.push((i as f64 + t) * dz);
+    }
+    bounds.push(half);
+    bounds
+}
+
+/// The element counts of the adaptive mesh and the accuracy they serve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AdaptiveMesh {
+    /// Relative error target on tension and amplitude.
+    pub accuracy: f64,
+    pub radial: usize,
+    pub axial: usize,
+    pub min_radial: usize,
+    pub min_axial: usize,
+    /// The largest counts used so far (radial, axial).
+    pub largest: (usize, usize),
+}
+
+/// What the estimate says of an answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Verdict {
+    Met { coarsen: bool },
+    /// Not met: the counts to try next (`None` when already at the largest mesh).
+    Refine(Option<(usize, usize)>),
+}
+
+impl AdaptiveMesh {
+    /// The starting mesh of a cylinder of reference length `length` whose walls are `l_wall` long
+    /// (`None` without phase separation): axial elements no longer than a wall, so that a wall
+    /// the continuation forms is resolved at least coarsely before the estimate refines it.
+    pub fn new(accuracy: f64, length: f64, l_wall: Option<f64>) -> Self {
+        let half = 0.5 * length;
+        let (min_radial, min_axial) = match l_wall {
+            Some(l) => (2, ((half / l).ceil() as usize).clamp(4, MAX_AXIAL / 4)),
+            None => (1, 4),
+        };
+        Self {
+            accuracy,
+            radial: min_radial,
+            axial: min_axial,
+            min_radial,
+            min_axial,
+            largest: (min_radial, min_axial),
+        }
+    }
+
+    /// Switches to `nr` x `nz` elements.
+    pub fn set_counts(&mut self, (nr, nz): (usize, usize)) {
+        (self.radial, self.axial) = (nr, nz);
+        self.largest = (self.largest.0.max(nr), self.largest.1.max(nz));
+    }
+
+    /// The error each quantity may have at this answer.
+    pub fn allowed(&self, tension: f64, amplitude: f64) -> (f64, f64) {
+        (self.accuracy * tension.abs().max(TENSION_FLOOR), self.accuracy * amplitude.abs().max(AMPLITUDE_FLOOR))
+    }
+
+    /// The verdict on an answer with tension `tension`, amplitude `amplitude` and estimate `e`.
+    pub fn judge(&self, e: &FemEstimate, tension: f64, amplitude: f64) -> Verdict {
+        let (t_ok, a_ok) = self.allowed(tension, amplitude);
+        let ratio = (e.tension / t_ok).max(e.amplitude / a_ok);
+        if ratio <= 1.0 {
+            return Verdict::Met { coarsen: ratio < 1.0 / COARSEN_MARGIN };
+        }
+        let share = |s: &super::estimate::Share| (s.tension.abs() / t_ok).max(s.amplitude.abs() / a_ok);
+        let (radial, axial) = (share(&e.radial), share(&e.axial));
+        let factor = |r: f64| (1.2 * r.max(1.0)).powf(1.0 / ASSUMED_ORDER).clamp(GROWTH.0, GROWTH.1);
+        let grow = |n: usize, r: f64, max: usize| ((n as f64 * factor(r)).ceil() as usize).min(max);
+        // The direction whose share is at least a third of the other's is refined too.
+        let mut next = (self.radial, self.axial);
+        if radial > 1.0 && radial >= axial / 3.0 {
+            next.0 = grow(self.radial, radial, MAX_RADIAL).max(self.radial + 1).min(MAX_RADIAL);
+        }
+        if axial > 1.0 && axial >= radial / 3.0 {
+            next.1 = grow(self.axial, axial, MAX_AXIAL);
+        }
+        if next == (self.radial, self.axial) { Verdict::Refine(None) } else { Verdict::Refine(Some(next)) }
+    }
+
+    /// The counts after an answer that met the accuracy with a wide margin: the smallest for a
+    /// homogeneous state (exact on any mesh, and long thin elements give spurious soft modes),
+    /// otherwise 4/5 of the axial count.
+    pub fn coarsened(&self, homogeneous: bool) -> (usize, usize) {
+        if homogeneous {
+            (self.min_radial, self.min_axial)
+        } else {
+            (self.radial, ((self.axial as f64 * 0.8).floor() as usize).max(self.min_axial))
+        }
+    }
+
+    /// Counts for a retry after a failed command (a mesh too coarse for the jump it had to make).
+    pub fn after_failure(&self) -> Option<(usize, usize)> {
+        let next = ((self.radial + 1).min(MAX_RADIAL), (2 * self.axial).min(MAX_AXIAL));
+        (next != (self.radial, self.axial)).then_some(next)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equidistribution_is_uniform_for_a_homogeneous_state_and_crowds_a_wall() {
+        let flat: Vec<(f64, f64)> = (0..40).map(|i| (0.25 + 0.5 * i as f64, 2.0)).collect();
+        let b = equidistributed_bounds(&flat, 20.0, 10, 1);
+        assert!(b.iter().enumerate().all(|(j, z)| (z - 2.0 * j as f64).abs() < 1e-12), "{b:?}");
+        let wall: Vec<(f64, f64)> =
+            (0..400).map(|i| 0.025 + 0.05 * i as f64).map(|z| (z, 2.5 + 2.0 * ((z - 8.0) / 0.8).tanh())).collect();
+        let b = equidistributed_bounds(&wall, 20.0, 20, 1);
+        assert_eq!(b.len(), 21);
+        let stretched = equidistributed_bounds(&flat, 20.0, 10, 2);
+        assert_eq!(stretched.len(), 1 + 15, "aspect floor: 20 * 2^1.5 * 2 / 8 = 14.1 elements at least");
+        assert!(b.windows(2).all(|w| w[1] > w[0]));
+        let inside = b.iter().filter(|&&z| (z - 8.0).abs() < 1.6).count();
+        assert!(inside >= 6, "{inside} of 21 boundaries within two wall half-widths: {b:?}");
+        let widths: Vec<f64> = b.windows(2).map(|w| w[1] - w[0]).collect();
+        let ratio = widths.windows(2).map(|w| (w[1] / w[0]).max(w[0] / w[1])).fold(0.0, f64::max);
+        assert!(ratio < 2.0, "neighbouring elements differ by {ratio}");
+    }
+}

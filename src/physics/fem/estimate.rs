@@ -1,0 +1,107 @@
+//! The a posteriori estimate of an answer's discretisation error.
+//!
+//! # The estimator
+//!
+//! The error of a converged state on mesh `h` in a quantity `Q` (tension, amplitude) is
+//! `Q_h - Q`, `Q` the exact solution of the same continuum problem (same Gamma, `L`, grips).
+//! It is estimated by solving the problem once more on two nested refinements of the same
+//! mesh, one with every element halved along `R` and one with every element halved along `Z`,
+//! each started from the exact transfer of the coarse state ([`super::transfer`]: the coarse
+//! spaces are subspaces of the refined ones) and solved by Newton at the same stretch:
+//!
+//! ```text
+//! eta_Q = |Q_{h, R/2} - Q_h| + |Q_{h, Z/2} - Q_h|.
+//! ```
+//!
+//! If the error behaves as `C_R h_R^p + C_Z h_Z^q`, each difference is its direction's share of
+//! the error times `1 - 2^-p` (resp. `q`), so for the high observed orders of this element in
+//! `T` and `A` (docs/fem.md) `eta` is close to the true error, and never below about `3/4` of it
+//! for orders of at least 2 (the two shares can only cancel in the true error, which makes `eta`
+//! larger, not smaller). The split tells the adaptive mesh which direction to refine. Its
+//! effectivity (estimate over the error against a much finer solution) is measured in
+//! tests/fem.rs and docs/fem.md.
+//!
+//! Why not a residual or hierarchical indicator: both need constants (or a saturation
+//! assumption) that differ between the bulk and the surface term and across Gamma; the two
+//! extra solves answer the question the user asks — what a finer mesh would change — and they
+//! start from the answer itself, so Newton needs two or three iterations.
+
+use serde::Serialize;
+
+use super::{Cylinder, FemError};
+
+/// One direction's share of an estimate: the refined minus the coarse value.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Share {
+    /// In `pi mu a^2`.
+    pub tension: f64,
+    /// Of the surface radius spread (max minus min), in `a`.
+    pub amplitude: f64,
+    /// Stability verdict of the refined state (`None` when Newton did not need to iterate).
+    pub stable: Option<bool>,
+    pub newton_iterations: usize,
+}
+
+/// The estimated absolute errors of a state and their radial and axial shares.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FemEstimate {
+    /// `|dT_R| + |dT_Z|`, in `pi mu a^2`.
+    pub tension: f64,
+    /// `|dA_R| + |dA_Z|`, in `a`.
+    pub amplitude: f64,
+    pub radial: Share,
+    pub axial: Share,
+}
+
+impl FemEstimate {
+    /// Whether both refined states are stable where their verdict is known (a coarse stable
+    /// state whose refinements are unstable was judged by a mesh too coarse to judge it).
+    pub fn refinements_stable(&self) -> bool {
+        self.radial.stable != Some(false) && self.axial.stable != Some(false)
+    }
+}
+
+/// The refined cylinders of the last estimate, kept so that the next estimate on a mesh with
+/// the same element counts reuses their symbolic factorisations.
+#[derive(Default, Clone)]
+pub struct Estimator {
+    radial: Option<Cylinder>,
+    axial: Option<Cylinder>,
+}
+
+/// Surface radius spread (max minus min) of a cylinder's current state, in `a`.
+pub fn radius_spread(cylinder: &Cylinder) -> f64 {
+    let (lo, hi) =
+        cylinder.surface().iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| (lo.min(s.1), hi.max(s.1)));
+    hi - lo
+}
+
+impl Estimator {
+    /// Estimates the error of `coarse`'s current (converged) state.
+    pub fn estimate(&mut self, coarse: &Cylinder) -> Result<FemEstimate, FemError> {
+        let tension = coarse.tension()?;
+        let spread = radius_spread(coarse);
+        let share = |slot: &mut Option<Cylinder>, radial: bool| -> Result<Share, FemError> {
+            let mut fine = coarse.refined(radial, !radial, slot.as_ref())?;
+            // One Newton step from the exact transfer: the remaining error of the refined
+            // solution is of the order of the square of the estimate itself.
+            let step = fine.newton_step()?;
+            let result = Share {
+                tension: step.tension - tension,
+                amplitude: (step.radius_max - step.radius_min) - spread,
+                stable: step.newton.stable,
+                newton_iterations: step.newton.iterations,
+            };
+            *slot = Some(fine);
+            Ok(result)
+        };
+        let radial = share(&mut self.radial, true)?;
+        let axial = share(&mut self.axial, false)?;
+        Ok(FemEstimate {
+            tension: radial.tension.abs() + axial.tension.abs(),
+            amplitude: radial.amplitude.abs() + axial.amplitude.abs(),
+            radial,
+            axial,
+        })
+    }
+}

@@ -1,0 +1,174 @@
+//! Moving a state from one mesh to another of the same cylinder: the tool of the error estimate
+//! (a nested refinement, [`Cylinder::refined`]) and of the adaptive mesh (nodes moved to the
+//! walls, elements added or removed, [`Cylinder::on_mesh`]).
+//!
+//! Both meshes cover the same reference domain `[0, 1] x [0, L/2]`, so a state is transferred in
+//! the reference configuration: the current position `(r, z)` of every new node is the old
+//! biquadratic field evaluated at the node's `(R, Z)`, and each new element's linear pressure is
+//! the `L2` projection (on the element's reference square) of the old, element-wise linear one,
+//! sampled at the new element's 3 x 3 Gauss points. For a nested refinement both are exact: the
+//! old Q2 positions and P1 pressures are members of the finer spaces, so the refined cylinder
+//! starts from exactly the coarse solution and Newton measures only what the finer space changes.
+//! Homogeneous states (affine positions, constant pressure) are transferred exactly onto any
+//! mesh.
+
+use super::super::quadrature::{gauss_legendre, lagrange_values};
+use super::{Cylinder, FemConfig, FemError, Mesh, check_elements};
+
+/// The element of `bounds` that contains `x` and the local coordinate of `x` in it (`[-1, 1]`;
+/// points outside are clamped onto the first or last element).
+fn locate(bounds: &[f64], x: f64) -> (usize, f64) {
+    let n = bounds.len() - 1;
+    let e = bounds.partition_point(|&b| b <= x).saturating_sub(1).min(n - 1);
+    let (lo, hi) = (bounds[e], bounds[e + 1]);
+    (e, (2.0 * (x - lo) / (hi - lo) - 1.0).clamp(-1.0, 1.0))
+}
+
+impl Cylinder {
+    /// The current position `(r, z)` of the material point `(R, Z)` (biquadratic interpolation).
+    pub fn position_at(&self, r: f64, z: f64) -> (f64, f64) {
+        let (er, xi) = locate(&self.mesh.r_bounds, r);
+        let (ez, eta) = locate(&self.mesh.z_bounds, z);
+        let nodes = [-1.0, 0.0, 1.0];
+        let (lx, _) = lagrange_values(&nodes, xi);
+        let (ly, _) = lagrange_values(&nodes, eta);
+        let (mut pr, mut pz) = (0.0, 0.0);
+        for b in 0..3 {
+            for a in 0..3 {
+                let k = self.mesh.node(er, ez, 3 * b + a);
+                let w = lx[a] * ly[b];
+                pr += w * self.state[2 * k];
+                pz += w * self.state[2 * k + 1];
+            }
+        }
+        (pr, pz)
+    }
+
+    /// The pressure at the material point `(R, Z)`, in `mu` (discontinuous between elements:
+    /// the element that [`locate`] picks on a boundary).
+    pub fn pressure_at(&self, r: f64, z: f64) -> f64 {
+        let (er, xi) = locate(&self.mesh.r_bounds, r);
+        let (ez, eta) = locate(&self.mesh.z_bounds, z);
+        let base = 2 * self.mesh.nodes() + 3 * (ez * self.mesh.nr + er);
+        self.state[base] + self.state[base + 1] * xi + self.state[base + 2] * eta
+    }
+
+    /// The element boundaries of the mesh, along `R` and along `Z` (in `a`).
+    pub fn bounds(&self) -> (&[f64], &[f64]) {
+        (&self.mesh.r_bounds, &self.mesh.z_bounds)
+    }
+
+    /// This cylinder's state on the mesh with element boundaries `r_bounds` x `z_bounds`
+    /// (increasing from 0 to 1 and to `L/2`), at the same stretch. The symbolic factorisations
+    /// of `like` are reused when its element counts match (a mesh whose nodes moved).
+    pub fn on_mesh(
+        &self,
+        r_bounds: Vec<f64>,
+        z_bounds: Vec<f64>,
+        like: Option<&Cylinder>,
+    ) -> Result<Cylinder, FemError> {
+        let (nr, nz) = (r_bounds.len().saturating_sub(1), z_bounds.len().saturating_sub(1));
+        check_elements(nr, nz)?;
+        let half = self.mesh.half_length();
+        let increasing = |b: &[f64], end: f64| {
+            b[0] == 0.0 && (b[b.len() - 1] - end).abs() <= 1e-12 * end && b.windows(2).all(|w| w[1] > w[0])
+        };
+        if !increasing(&r_bounds, 1.0) || !increasing(&z_bounds, half) {
+            return Err(FemError::InvalidMesh {
+                reason: "element boundaries must increase from 0 to 1 (radius) and to L/2 (axis)".into(),
+            });
+        }
+        let config = FemConfig { radial_elements: nr, axial_elements: nz, axial_grading: 1.0, ..self.config };
+        let mut target = Cylinder::build(config, Mesh::from_bounds(r_bounds, z_bounds), like.map(|c| c.system.clone()))?;
+        target.transfer_from(self);
+        Ok(target)
+    }
+
+    /// The nested refinement: every element split in two along `R` (if `radial`) and along `Z`
+    /// (if `axial`), with this state transferred exactly.
+    pub fn refined(&self, radial: bool, axial: bool, like: Option<&Cylinder>) -> Result<Cylinder, FemError> {
+        let split = |b: &[f64], yes: bool| -> Vec<f64> {
+            if !yes {
+                return b.to_vec();
+            }
+            let mut out = Vec::with_capacity(2 * b.len());
+            for w in b.windows(2) {
+                out.push(w[0]);
+                out.push(0.5 * (w[0] + w[1]));
+            }
+            out.push(b[b.len() - 1]);
+            out
+        };
+        self.on_mesh(split(&self.mesh.r_bounds, radial), split(&self.mesh.z_bounds, axial), like)
+    }
+
+    /// Sets this cylinder's state (and stretch) from `source`'s, which covers the same domain.
+    fn transfer_from(&mut self, source: &Cylinder) {
+        let np = 2 * self.mesh.nodes();
+        for k in 0..self.mesh.nodes() {
+            let (r, z) = source.position_at(self.mesh.node_r[k], self.mesh.node_z[k]);
+            self.state[2 * k] = r;
+            self.state[2 * k + 1] = z;
+        }
+        // The constraints exactly: the axis, the mirror plane, the grip.
+        let half = self.mesh.half_length();
+        for (k, f) in self.free.iter().enumerate().take(np) {
+            if f.is_none() {
+                let node = k / 2;
+                self.state[k] = if k % 2 == 0 {
+                    0.0
+                } else if self.mesh.node_z[node] == 0.0 {
+                    0.0
+                } else {
+                    source.stretch * half
+                };
+            }
+        }
+        let (x, w) = gauss_legendre(3);
+        for e in 0..self.mesh.elements() {
+            let g = self.mesh.geometry(e);
+            let mut p = [0.0; 3];
+            for (j, &eta) in x.iter().enumerate() {
+                for (i, &xi) in x.iter().enumerate() {
+                    let value = source.pressure_at(g.r0 + 0.5 * g.hr * (xi + 1.0), g.z0 + 0.5 * g.hz * (eta + 1.0));
+                    let weight = w[i] * w[j];
+                    p[0] += 0.25 * weight * value;
+                    p[1] += 0.75 * weight * value * xi;
+                    p[2] += 0.75 * weight * value * eta;
+                }
+            }
+            self.state[np + 3 * e..np + 3 * e + 3].copy_from_slice(&p);
+        }
+        self.stretch = source.stretch;
+        self.previous = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_nested_refinement_carries_the_state_exactly() {
+        let mut coarse = Cylinder::new(FemConfig::new(10.0, 8.0, 1, 3)).unwrap();
+        coarse.step_to(1.3).unwrap();
+        coarse.perturb(|r, z| (0.01 * r * (z * 0.7).cos(), 0.02 * r * r * z.sin()));
+        let fine = coarse.refined(true, true, None).unwrap();
+        for (r, z) in [(0.3, 0.1), (0.9, 3.7), (1.0, 4.0), (0.55, 2.2)] {
+            let (a, b) = (coarse.position_at(r, z), fine.position_at(r, z));
+            assert!((a.0 - b.0).abs() < 1e-14 && (a.1 - b.1).abs() < 1e-14, "{a:?} vs {b:?}");
+            assert!((coarse.pressure_at(r, z) - fine.pressure_at(r, z)).abs() < 1e-12);
+        }
+        assert_eq!(fine.stretch(), 1.3);
+    }
+
+    #[test]
+    fn homogeneous_states_move_exactly_onto_any_mesh_and_stay_solved() {
+        let mut coarse = Cylinder::new(FemConfig::new(10.0, 8.0, 2, 4)).unwrap();
+        let step = coarse.step_to(2.0).unwrap();
+        let moved = coarse.on_mesh(vec![0.0, 0.3, 1.0], vec![0.0, 0.5, 1.7, 2.0, 4.0], None).unwrap();
+        let residual = moved.residual().unwrap();
+        assert!(residual.iter().all(|r| r.abs() < 1e-11), "{residual:?}");
+        assert!((moved.tension().unwrap() - step.tension).abs() < 1e-11);
+    }
+}
