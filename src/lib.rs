@@ -16,6 +16,7 @@
 //! # Ok::<(), stretch_rig::physics::theory::TheoryError>(())
 //! ```
 
+pub mod numfmt;
 pub mod physics;
 pub mod plot;
 pub mod record;

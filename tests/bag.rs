@@ -33,6 +33,7 @@ fn command(seq: u64) -> StretchCommand {
     StretchCommand {
         header: Header { stamp: Time::new(seq as i32, 7), frame_id: "rig".into() },
         seq,
+        rig_id: String::new(),
         stretch: 1.0 + seq as f64 * 1e-3,
         has_rate: false,
         rate: 0.0,

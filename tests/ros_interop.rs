@@ -84,6 +84,7 @@ fn an_rclpy_node_drives_the_rust_solver_and_receives_its_tension() {
     let mut theory = TheoryModel::new(10.0).unwrap();
     for (i, (line, stretch)) in lines.iter().zip(stretches).enumerate() {
         assert_eq!(field(line, "seq"), (i + 1).to_string());
+        assert_eq!(field(line, "rig_id"), "interop_peer", "the state echoes the command's rig_id");
         if stretch == "nan" {
             assert_eq!(field(line, "phase"), "255", "{line}");
             assert!(field(line, "error").contains("finite"), "{line}");
@@ -154,6 +155,7 @@ fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
     let command = StretchCommand {
         header: header(1_700_000_000, 123_456_789, "rig_frame"),
         seq: 42,
+        rig_id: "/rig/rig#00ff00ff00ff00ff".into(),
         stretch: 1.75,
         has_rate: true,
         rate: -0.125,
@@ -161,6 +163,7 @@ fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
     let mut l = Layout::default();
     l.header(&command.header);
     l.put(8, &command.seq.to_le_bytes());
+    l.string(&command.rig_id);
     l.put(8, &command.stretch.to_le_bytes());
     l.put(1, &[1]);
     l.put(8, &command.rate.to_le_bytes());
@@ -169,6 +172,7 @@ fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
     let state = RigState {
         header: header(-5, 7, ""),
         seq: (1 << 40) + 3,
+        rig_id: "odd".into(),
         stretch: 2.5,
         gamma: 10.0,
         tension: 9.25,
@@ -180,11 +184,14 @@ fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
         newton_iterations: 17,
         residual: 3e-14,
         error_vs_theory: -0.0,
+        tension_error_estimate: 2.5e-5,
+        amplitude_error_estimate: RigState::NO_ESTIMATE,
         error: "odd len".into(),
     };
     let mut l = Layout::default();
     l.header(&state.header);
     l.put(8, &state.seq.to_le_bytes());
+    l.string(&state.rig_id);
     for v in [state.stretch, state.gamma, state.tension, state.amplitude, state.bead_fraction] {
         l.put(8, &v.to_le_bytes());
     }
@@ -194,6 +201,8 @@ fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
     l.put(4, &state.newton_iterations.to_le_bytes());
     l.put(8, &state.residual.to_le_bytes());
     l.put(8, &state.error_vs_theory.to_le_bytes());
+    l.put(8, &state.tension_error_estimate.to_le_bytes());
+    l.put(8, &state.amplitude_error_estimate.to_le_bytes());
     l.string(&state.error);
     out.push(("RigState", to_cdr(&state).unwrap(), l));
 

@@ -119,14 +119,62 @@ fn bad_scenes() -> Vec<(&'static str, String, &'static str, Option<usize>)> {
         (
             "length.toml",
             format!("{g10}length = -1.0\n"),
-            "length (L/a) must be finite and > 0, got -1",
+            "length (L/a) must be a number from 0.1 to 10000 a, got -1",
             Some(3),
         ),
         (
             "length_zero.toml",
             format!("{g10}length = 0\n[model]\nkind = \"wall1d\"\n"),
-            "length (L/a) must be finite and > 0",
+            "length (L/a) must be a number from 0.1 to 10000 a, got 0",
             Some(3),
+        ),
+        // Issue 14 item 4: every command of this one was rejected at run time, and `report`
+        // exited 0 with NaN.
+        (
+            "length_tiny.toml",
+            format!("{g10}length = 1e-300\n[model]\nkind = \"wall1d\"\n"),
+            "length (L/a) must be a number from 0.1 to 10000 a, got 1e-300",
+            Some(3),
+        ),
+        (
+            "settle.toml",
+            format!("{g10}[ros]\nsettle_s = 1e300\n"),
+            "[ros] settle_s must be a number of seconds from 0 to 60, got 1e300",
+            Some(4),
+        ),
+        (
+            "answer_timeout.toml",
+            format!("{g10}[ros]\nanswer_timeout_s = 1e20\n"),
+            "[ros] answer_timeout_s must be a number of seconds from 0 to 86400, got 1e20",
+            Some(4),
+        ),
+        (
+            "discovery_timeout.toml",
+            format!("{g10}[ros]\ndiscovery_timeout_s = -1\n"),
+            "[ros] discovery_timeout_s must be a number of seconds from 0 to 86400, got -1",
+            Some(4),
+        ),
+        (
+            "ramp_step.toml",
+            format!(
+                "{g10}[protocol]\nsegments = [{{ kind = \"ramp\", from = 1.0, to = 2.0, step = 0.0 }}]\n"
+            ),
+            "ramp STEP must be finite and > 0, got 0",
+            Some(4),
+        ),
+        ("ramp_spec_step.toml", format!("{g10}[protocol]\nspec = \"ramp:1:2:-1\"\n"), "ramp STEP", Some(4)),
+        (
+            "stretch_tiny.toml",
+            format!("{g10}[protocol]\nspec = \"steps:1,1e-300\"\n"),
+            "outside [1e-100, 1e100]",
+            Some(4),
+        ),
+        ("gamma_huge.toml", "[cylinder]\ngamma = 1e300\n".into(), "above 100000000", Some(2)),
+        (
+            "jump_ratio.toml",
+            format!("{g10}[model]\nmax_jump_ratio = 1e300\n"),
+            "max_jump_ratio must be > 1 and at most 1e200",
+            Some(4),
         ),
         ("gamma_nan.toml", "[cylinder]\ngamma = nan\n".into(), "must be finite and > 0, got NaN", Some(2)),
         ("gamma_negative.toml", "[cylinder]\ngamma = -3\n".into(), "must be finite and > 0", Some(2)),
@@ -331,7 +379,7 @@ fn report_on_a_scene_runs_its_models_in_process() {
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     let commands = Scene::load(&scene, &Overrides::default()).unwrap().stretches.len();
     // The theory model against the theory: no error at all.
-    assert!(md.contains(&format!("| commands (rejected) | {commands} (0) |")), "{md}");
+    assert!(md.contains(&format!("| commands (failed) | {commands} (0 failed) |")), "{md}");
     assert!(md.contains("| phase differs from the theory | 0 commands |"), "{md}");
     assert!(md.contains("max abs tension error vs T* | 0.000e0"), "{md}");
     assert!(md.lines().any(|l| l.starts_with("| ") && l.contains(" | separated | separated | ")), "{md}");
@@ -396,7 +444,7 @@ fn a_theory_scene_runs_end_to_end_with_its_bag_and_report() {
     // The CSV and the report the scene asked for.
     assert_eq!(std::fs::read_to_string(temp.path().join("out/run.csv")).unwrap().lines().count(), n + 1);
     let md = std::fs::read_to_string(temp.path().join("out/report/report.md")).unwrap();
-    assert!(md.contains(&format!("| commands (rejected) | {n} (0) |")), "{md}");
+    assert!(md.contains(&format!("| commands (failed) | {n} (0 failed) |")), "{md}");
     assert!(temp.path().join("out/report/tension_amplitude.png").is_file());
     // `report BAG` gives the same table from the bag.
     let again = temp.path().join("from_bag");
@@ -443,7 +491,7 @@ fn a_short_fem_scene_runs_under_launch_with_the_launchers_recorder() {
     assert!(contents.info.topics.iter().all(|t| t.count == 3), "{:?}", contents.info.topics);
     assert_eq!(read_attachment(&bag, SCENE_ATTACHMENT).unwrap().unwrap(), text.as_bytes());
     let md = std::fs::read_to_string(temp.path().join("report/report.md")).unwrap();
-    assert!(md.contains("| commands (rejected) | 3 (0) |") && md.contains("model: `fem`"), "{md}");
+    assert!(md.contains("| commands (failed) | 3 (0 failed) |") && md.contains("model: `fem`"), "{md}");
     // No child left behind.
     let line = stderr.lines().find(|l| l.starts_with("launch: solver pid")).unwrap();
     for pid in line.split(|c: char| !c.is_ascii_digit()).filter(|t| !t.is_empty()) {

@@ -85,10 +85,8 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
             CliError::Usage(format!("--{name} must be a finite number of seconds >= 0, got {value}"))
         })
     };
-    if let Some(rate) = args.rate
-        && !(rate.is_finite() && rate > 0.0)
-    {
-        return Err(CliError::Usage(format!("--rate must be a finite number > 0, got {rate}")));
+    if let Some(rate) = args.rate {
+        stretch_rig::record::player::check_rate(rate).map_err(CliError::Usage)?;
     }
     let options = PlayOptions {
         rate: if args.fast { None } else { Some(args.rate.unwrap_or(1.0)) },
@@ -208,13 +206,14 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
         commanded.insert(command.seq, command.stretch);
     }
     let start = contents.info.start_ns.unwrap_or(0);
-    let mut text =
-        String::from("time_s,seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,error\n");
+    let mut text = String::from(
+        "time_s,seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,tension_error_estimate,amplitude_error_estimate,error\n",
+    );
     for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
         let s: RigState = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, &e))?;
         let commanded = commanded.get(&s.seq).map(|c| c.to_string()).unwrap_or_default();
         text.push_str(&format!(
-            "{:.9},{},{},{},{},{},{},{},{},{}\n",
+            "{:.9},{},{},{},{},{},{},{},{},{},{},{}\n",
             (m.log_time.saturating_sub(start)) as f64 * 1e-9,
             s.seq,
             commanded,
@@ -224,6 +223,8 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
             s.bead_fraction,
             s.phase_name(),
             s.model,
+            s.tension_error_estimate,
+            s.amplitude_error_estimate,
             super::ros::csv_field(&s.error)
         ));
     }

@@ -2,7 +2,8 @@
 
 use std::path::{Path, PathBuf};
 
-use stretch_rig::report::{RunRecord, from_bag, run_in_process, write};
+use stretch_rig::report::{RunRecord, from_bag, run_in_process_with_progress, write};
+use stretch_rig::ros::msgs::RigState;
 use stretch_rig::scene::Overrides;
 
 use super::CliError;
@@ -41,12 +42,30 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
             scene.stretches.len(),
             scene.model.kind()
         );
-        run_in_process(&scene).map_err(|e| CliError::Solver(e.to_string()))?
+        run_in_process_with_progress(&scene, |p| {
+            eprintln!(
+                "report: {} of {} commands ({} failed), {:.1} s",
+                p.done, p.total, p.failed, p.elapsed_s
+            )
+        })
+        .map_err(|e| CliError::Solver(e.to_string()))?
     };
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/report").join(&record.scene));
     let written = write(&record, &out).map_err(|e| CliError::Bag(e.to_string()))?;
-    for path in written {
+    for path in &written {
         println!("{}", path.display());
     }
-    Ok(())
+    // The report is written either way; a run with failed commands is not a clean result.
+    let failed: Vec<&RigState> = record.states.iter().filter(|s| s.is_error()).collect();
+    match failed.first() {
+        None => Ok(()),
+        Some(first) => Err(CliError::Solver(format!(
+            "{} of {} commands failed (listed in {}); first: seq {}: {}",
+            failed.len(),
+            record.states.len(),
+            out.join("report.md").display(),
+            first.seq,
+            first.error
+        ))),
+    }
 }

@@ -414,26 +414,39 @@ impl From<RosError> for CliError {
     }
 }
 
-fn seconds(name: &str, value: f64) -> Result<Duration, CliError> {
-    Duration::try_from_secs_f64(value).map_err(|_| {
-        CliError::Usage(format!("--{name} must be a finite number of seconds >= 0, got {value}"))
-    })
+/// The rig's waits of a scene (checked at load already; checked again so a scene built in code
+/// cannot bypass the limits).
+fn scene_rig_options(scene: &Scene) -> Result<RigOptions, CliError> {
+    RigOptions::from_seconds(
+        scene.ros.discovery_timeout_s,
+        scene.ros.answer_timeout_s,
+        scene.ros.settle_s,
+        ["[ros] discovery_timeout_s", "[ros] answer_timeout_s", "[ros] settle_s"],
+    )
+    .map_err(|e| CliError::Usage(e.to_string()))
+}
+
+/// The solver's command handling for `spec`: the first cylinder is built now (so a bad model is
+/// a usage error before any node starts), one more for each further rig (see `SolverCore`).
+fn model_core(spec: ModelSpec, gamma: f64, max_jump_ratio: f64) -> Result<SolverCore, CliError> {
+    let model = spec.build(gamma).map_err(CliError::Usage)?;
+    Ok(SolverCore::new(model, max_jump_ratio)?.with_factory(Box::new(move || spec.build(gamma))))
 }
 
 fn solver_core(args: &SolverArgs) -> Result<SolverCore, CliError> {
-    let model = args.model_spec().build(args.gamma).map_err(CliError::Usage)?;
-    Ok(SolverCore::new(model, args.max_jump_ratio)?.with_profile(!args.no_profile))
+    Ok(model_core(args.model_spec(), args.gamma, args.max_jump_ratio)?.with_profile(!args.no_profile))
 }
 
 fn rig_plan(args: &RigArgs, gamma: f64) -> Result<(Vec<f64>, RigOptions), CliError> {
     let text = if args.protocol.is_empty() { DEFAULT_PROTOCOL.to_owned() } else { args.protocol.join(";") };
     let stretches = parse_protocol(&text, gamma).map_err(|e| CliError::Usage(e.to_string()))?;
-    let options = RigOptions {
-        discovery_timeout: seconds("discovery-timeout", args.discovery_timeout)?,
-        answer_timeout: seconds("answer-timeout", args.answer_timeout)?,
-        settle: seconds("settle", args.settle)?,
-        window: 1,
-    };
+    let options = RigOptions::from_seconds(
+        args.discovery_timeout,
+        args.answer_timeout,
+        args.settle,
+        ["--discovery-timeout", "--answer-timeout", "--settle"],
+    )
+    .map_err(|e| CliError::Usage(e.to_string()))?;
     Ok((stretches, options))
 }
 
@@ -457,8 +470,8 @@ pub fn run_solver_command(args: &SolverCommandArgs) -> Result<(), CliError> {
         let context = make_context(participant)?;
         eprintln!(
             "solver: {} model, Gamma = {}, node {} on domain {}{}; Ctrl-C stops it",
-            core.model().name(),
-            core.model().gamma(),
+            core.model_name(),
+            core.gamma(),
             identity.topic_path(&identity.name),
             context.domain_id(),
             if participant.localhost_only { ", localhost only" } else { "" },
@@ -524,18 +537,12 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
     let recorder_identity = NodeIdentity::new(&scene.ros.namespace, DEFAULT_RECORDER_NODE);
     rig_identity.node_name()?;
     solver_identity.node_name()?;
-    let options = RigOptions {
-        discovery_timeout: seconds("discovery-timeout", scene.ros.discovery_timeout_s)?,
-        answer_timeout: seconds("answer-timeout", scene.ros.answer_timeout_s)?,
-        settle: seconds("settle", scene.ros.settle_s)?,
-        window: 1,
-    };
+    let options = scene_rig_options(&scene)?;
     let stretches = scene.stretches.clone();
     // The bag folder was checked before the model is built; the bag is created before any node
     // starts.
-    let model = scene.model.build(scene.gamma).map_err(CliError::Usage)?;
     // The bridge draws the shapes from /rig/profile.
-    let core = SolverCore::new(model, scene.max_jump_ratio)?
+    let core = model_core(scene.model, scene.gamma, scene.max_jump_ratio)?
         .with_profile(scene.outputs.profile || sink.is_some())
         .with_expected_readers(expected_readers(&scene, sink.is_some()));
     // The CSV file next (cheap, and it prints the header), the Rerun sink, the bag last.
@@ -648,8 +655,8 @@ struct CsvOut {
     failed: bool,
 }
 
-const CSV_HEADER: &str =
-    "seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,solve_time_us,round_trip_us,error";
+const CSV_HEADER: &str = "seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,solve_time_us,\
+                          round_trip_us,tension_error_estimate,amplitude_error_estimate,error";
 
 impl CsvOut {
     /// Creates the CSV file (and its folder) first: an unwritable path fails before any node.
@@ -677,7 +684,7 @@ impl CsvOut {
     fn row(&mut self, answer: &Answer) {
         let s = &answer.state;
         let row = format!(
-            "{},{},{},{},{},{},{},{},{:.3},{:.1},{}",
+            "{},{},{},{},{},{},{},{},{:.3},{:.1},{},{},{}",
             s.seq,
             answer.commanded,
             s.stretch,
@@ -688,6 +695,8 @@ impl CsvOut {
             s.model,
             s.solve_time * 1e6,
             answer.round_trip.as_secs_f64() * 1e6,
+            s.tension_error_estimate,
+            s.amplitude_error_estimate,
             csv_field(&s.error),
         );
         self.failed |= writeln!(self.out, "{row}").is_err();
@@ -751,6 +760,11 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
     // Everything is validated here, so a bad scene fails before any process starts.
     let Some((scene, sink)) = prepare_scene(args, true)? else { return Ok(()) };
     let participant = scene_participant(&scene)?;
+    // Everything a child would check is checked here, before any child, bag or bridge exists.
+    let rig_options = scene_rig_options(&scene)?;
+    NodeIdentity::new(&scene.ros.namespace, &scene.ros.rig_name).node_name()?;
+    NodeIdentity::new(&scene.ros.namespace, &scene.ros.solver_name).node_name()?;
+    model_core(scene.model, scene.gamma, scene.max_jump_ratio)?;
     let recorder_identity = NodeIdentity::new(&scene.ros.namespace, DEFAULT_RECORDER_NODE);
     // The Rerun bridge runs in the launcher, like the recorder (no extra process).
     let bridge = start_bridge(sink.as_ref(), &scene, participant)?;
@@ -817,8 +831,7 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
     let mut solver = spawn_child(&exe, &solver_args, &domain)?;
     // The bridge sees the solver's first answer: the rig starts once it has matched the solver.
     if let Some(bridge) = &bridge {
-        let timeout = seconds("discovery-timeout", scene.ros.discovery_timeout_s)?;
-        if !rt.block_on(wait_until_open(Some(bridge.ready()), timeout)) {
+        if !rt.block_on(wait_until_open(Some(bridge.ready()), rig_options.discovery_timeout)) {
             eprintln!("launch: the Rerun bridge has not seen the solver yet; starting the rig anyway");
         }
     }

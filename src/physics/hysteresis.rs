@@ -16,7 +16,9 @@
 
 use serde::Serialize;
 
-use super::theory::{Theory, TheoryError, check_stretch};
+use crate::numfmt::Short;
+
+use super::theory::{Theory, TheoryError, check_stretch, homogeneous_bead_fraction};
 
 /// Whether the cylinder is one homogeneous phase or a bead-and-string coexistence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -63,7 +65,8 @@ pub struct Prediction {
     pub tension: f64,
     /// Bead-minus-string radius in `a` (0 when homogeneous).
     pub amplitude: f64,
-    /// Reference-length fraction of the bead phase (1 or 0 when homogeneous, by side).
+    /// Reference-length fraction of the bead phase (homogeneous: 1 for a bead state, 0 for a
+    /// string state, see [`homogeneous_bead_fraction`]).
     pub bead_fraction: f64,
 }
 
@@ -129,17 +132,15 @@ impl HysteresisPredictor {
                 amplitude: c.amplitude,
                 bead_fraction: (c.lambda2 - stretch) / (c.lambda2 - c.lambda1),
             },
-            _ => {
-                let below_plateau = self.theory.coexistence().is_none_or(|c| stretch < c.lambda2);
-                Prediction {
-                    stretch,
-                    branch: self.branch,
-                    phase: Phase::Homogeneous,
-                    tension: self.theory.tension(stretch),
-                    amplitude: 0.0,
-                    bead_fraction: if below_plateau { 1.0 } else { 0.0 },
-                }
-            }
+            _ => Prediction {
+                stretch,
+                branch: self.branch,
+                phase: Phase::Homogeneous,
+                tension: self.theory.tension(stretch),
+                amplitude: 0.0,
+                // A metastable string on unloading (lambda_+ < stretch < lambda2) is a string.
+                bead_fraction: homogeneous_bead_fraction(self.theory.gamma(), stretch),
+            },
         }
     }
 }
@@ -168,12 +169,14 @@ pub fn cycle_protocol(from: f64, to: f64, step: f64) -> Result<Vec<f64>, CycleEr
     Ok(stretches)
 }
 
+/// Why a ramp or cycle cannot be made. The messages name the value, not the segment kind (a
+/// ramp is half a cycle): the caller says which segment it is about.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CycleError {
-    #[error("cycle {name} stretch must be finite and > 0, got {value}")]
+    #[error("{name} stretch must be finite and > 0, got {}", Short(*value))]
     Stretch { name: &'static str, value: f64 },
-    #[error("cycle STEP must be finite and > 0, got {value}")]
+    #[error("STEP must be finite and > 0, got {}", Short(*value))]
     Step { value: f64 },
-    #[error("cycle has {count} steps each way; at most 1e6 are allowed")]
+    #[error("{} steps each way (STEP too small for the span); at most 1e6 are allowed", Short(*count))]
     TooManySteps { count: f64 },
 }

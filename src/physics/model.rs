@@ -2,7 +2,11 @@
 //! quasi-static step to an imposed stretch. Node, recording and visualisation code talks to
 //! `dyn RigModel` only, so adding a model changes none of them.
 
+use std::any::Any;
+
 use serde::Serialize;
+
+use crate::numfmt::Short;
 
 use super::hysteresis::{HysteresisPredictor, Phase};
 use super::theory::{Theory, TheoryError};
@@ -64,11 +68,27 @@ pub enum ModelError {
     #[error(transparent)]
     Invalid(#[from] TheoryError),
     #[error(
-        "stretch jump {from} -> {to} is beyond what the {model} model can take in one step (at most x{max_ratio})"
+        "stretch jump {} -> {} is beyond what the {model} model can take in one step (at most x{})",
+        Short(*from), Short(*to), Short(*max_ratio)
     )]
     JumpTooLarge { model: &'static str, from: f64, to: f64, max_ratio: f64 },
-    #[error("{model} solver failed at stretch {stretch}: {reason}")]
+    #[error("{model} solver failed at stretch {}: {reason}", Short(*stretch))]
     SolverFailed { model: &'static str, stretch: f64, reason: String },
+}
+
+/// A model's stepping state, saved by [`RigModel::checkpoint`] and put back by
+/// [`RigModel::restore`]; opaque (only the model that saved it reads it).
+pub struct Checkpoint(Box<dyn Any + Send>);
+
+impl Checkpoint {
+    pub fn new<T: Any + Send>(state: T) -> Self {
+        Self(Box::new(state))
+    }
+
+    /// The saved state, if it is a `T`.
+    pub fn take<T: Any>(self) -> Option<T> {
+        self.0.downcast::<T>().ok().map(|b| *b)
+    }
 }
 
 /// A fidelity level the solver node can run.
@@ -80,6 +100,19 @@ pub trait RigModel: Send {
     fn stretch(&self) -> f64;
     /// One quasi-static step to `stretch`, carrying the state (this is what makes hysteresis).
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError>;
+
+    /// The state [`step`](Self::step) changes, so the solver can undo a step whose answer it
+    /// refuses (a non-finite value in an `Ok` answer); `None` (the default): the model cannot.
+    fn checkpoint(&self) -> Option<Checkpoint> {
+        None
+    }
+
+    /// Puts back a state from [`checkpoint`](Self::checkpoint); `false` if it is not this
+    /// model's (nothing changes then).
+    fn restore(&mut self, checkpoint: Checkpoint) -> bool {
+        let _ = checkpoint;
+        false
+    }
 }
 
 /// The closed-form theory with its hysteresis predictor, as a rig model.
@@ -120,6 +153,14 @@ impl RigModel for TheoryModel {
             profile: None,
             error_estimate: Some(ErrorEstimate::EXACT),
         })
+    }
+
+    fn checkpoint(&self) -> Option<Checkpoint> {
+        Some(Checkpoint::new(self.predictor.clone()))
+    }
+
+    fn restore(&mut self, checkpoint: Checkpoint) -> bool {
+        checkpoint.take::<HysteresisPredictor>().map(|p| self.predictor = p).is_some()
     }
 }
 

@@ -44,6 +44,7 @@
 use serde::Serialize;
 
 use super::roots::newton_bracketed;
+use crate::numfmt::Short;
 
 /// `sqrt(32)`: the critical elastocapillary number, below which the energy is convex.
 pub const GAMMA_CRITICAL: f64 = 5.656_854_249_492_381;
@@ -65,28 +66,79 @@ const EPS_SWITCH: f64 = 1.0;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TheoryError {
     #[error(
-        "elastocapillary number Gamma = gamma/(mu a) must be finite and > 0, got {value} \
-         (Gamma <= sqrt(32) = 5.657 is valid: it has no phase separation)"
+        "elastocapillary number Gamma = gamma/(mu a) must be finite and > 0, got {} \
+         (Gamma <= sqrt(32) = 5.657 is valid: it has no phase separation)",
+        Short(*value)
     )]
     InvalidGamma { value: f64 },
+    #[error(
+        "elastocapillary number Gamma = {} is above {}, the largest the theory solves to full \
+         precision",
+        Short(*value), Short(GAMMA_MAX)
+    )]
+    GammaTooLarge { value: f64 },
     #[error("distance above the critical point eps = Gamma - sqrt(32) must be finite and > 0, got {value}")]
     InvalidEps { value: f64 },
-    #[error("stretch lambda must be finite and > 0, got {value}")]
+    #[error("stretch lambda must be finite and > 0, got {}", Short(*value))]
     InvalidStretch { value: f64 },
+    #[error(
+        "stretch lambda = {} is outside [{}, {}], the stretches whose energy, tension and \
+         stiffness are finite and accurate in f64",
+        Short(*value), Short(STRETCH_MIN), Short(STRETCH_MAX)
+    )]
+    StretchOutOfRange { value: f64 },
 }
 
-/// Checks an elastocapillary number without solving anything: finite and positive.
+/// The smallest stretch the models take: `e`, `T` and `e''` are finite and keep full relative
+/// precision in f64 on `[STRETCH_MIN, STRETCH_MAX]` (`1/lambda^2` in `T` overflows below
+/// ~7e-155 and `2/lambda^3` in `e''` below ~2e-103; `lambda^2` in `e` overflows above ~1e154).
+/// A margin of three decades on the stiffness side keeps products of them (Newton updates,
+/// jump ratios, up to 1e200) finite too.
+pub const STRETCH_MIN: f64 = 1e-100;
+/// The largest stretch the models take (see [`STRETCH_MIN`]).
+pub const STRETCH_MAX: f64 = 1e100;
+
+/// The largest elastocapillary number: the far-field binodal solve is accurate up to about it
+/// (see the module docs), and the zero-tension stretch `~Gamma^(-2/3)` stays well inside
+/// [`STRETCH_MIN`, `STRETCH_MAX`].
+pub const GAMMA_MAX: f64 = 1e8;
+
+/// Checks an elastocapillary number without solving anything: finite, positive, at most
+/// [`GAMMA_MAX`].
 pub fn check_gamma(gamma: f64) -> Result<f64, TheoryError> {
-    if gamma.is_finite() && gamma > 0.0 { Ok(gamma) } else { Err(TheoryError::InvalidGamma { value: gamma }) }
+    if !(gamma.is_finite() && gamma > 0.0) {
+        Err(TheoryError::InvalidGamma { value: gamma })
+    } else if gamma > GAMMA_MAX {
+        Err(TheoryError::GammaTooLarge { value: gamma })
+    } else {
+        Ok(gamma)
+    }
 }
 
-/// Checks a stretch: finite and positive.
+/// Checks a stretch: finite, positive and within [`STRETCH_MIN`, `STRETCH_MAX`].
 pub fn check_stretch(stretch: f64) -> Result<f64, TheoryError> {
-    if stretch.is_finite() && stretch > 0.0 {
-        Ok(stretch)
-    } else {
+    if !(stretch.is_finite() && stretch > 0.0) {
         Err(TheoryError::InvalidStretch { value: stretch })
+    } else if !(STRETCH_MIN..=STRETCH_MAX).contains(&stretch) {
+        Err(TheoryError::StretchOutOfRange { value: stretch })
+    } else {
+        Ok(stretch)
     }
+}
+
+/// The stretch at the inflection of the homogeneous tension (the minimum of `e''`):
+/// `e''' = 0` at `lambda^(3/2) = 8 / Gamma`. It lies between the spinodals when they exist (at
+/// the critical point it is `2^(1/3)`), so it splits homogeneous states into bead-like (below)
+/// and string-like (above) for every Gamma.
+pub fn bead_string_divide(gamma: f64) -> f64 {
+    (8.0 / gamma).powf(2.0 / 3.0)
+}
+
+/// The `bead_fraction` of a homogeneous state, the same rule in every model: 1 for a bead
+/// state (stretch below [`bead_string_divide`]), 0 for a string state. A finite cylinder that
+/// drops to the string early (before `lambda2`) thus reports 0, not 1.
+pub fn homogeneous_bead_fraction(gamma: f64, stretch: f64) -> f64 {
+    if stretch < bead_string_divide(gamma) { 1.0 } else { 0.0 }
 }
 
 /// Energy per unit reference length of a homogeneously stretched cylinder, in `pi mu a^2`.

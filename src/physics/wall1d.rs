@@ -48,9 +48,12 @@ use faer::{Mat, linalg::solvers::SolveCore};
 use serde::Serialize;
 
 use super::hysteresis::Phase;
-use super::model::{AxialProfile, ModelError, RigModel, StepAnswer};
+use super::model::{AxialProfile, Checkpoint, ModelError, RigModel, StepAnswer};
 use super::quadrature::{LagrangeBasis, lagrange_values};
-use super::theory::{Coexistence, GradientCoefficient, Theory, TheoryError, check_stretch, near_critical};
+use super::theory::{
+    Coexistence, GradientCoefficient, Theory, TheoryError, check_stretch, homogeneous_bead_fraction,
+    near_critical,
+};
 
 /// Newton iterations before a solve is reported as stagnated.
 const MAX_NEWTON_ITERATIONS: usize = 1000;
@@ -985,10 +988,9 @@ impl RigModel for Wall1dModel {
                 let below = z / half_length;
                 if bead_at_centre { below } else { 1.0 - below }
             })
-        } else if stretch < co.lambda2 {
-            1.0
         } else {
-            0.0
+            // Not `stretch < lambda2`: after the early drop the homogeneous string sits below it.
+            homogeneous_bead_fraction(self.theory.gamma(), stretch)
         };
         self.lambda = lambda;
         self.stretch = stretch;
@@ -1008,6 +1010,17 @@ impl RigModel for Wall1dModel {
             }),
             error_estimate: None,
         })
+    }
+
+    fn checkpoint(&self) -> Option<Checkpoint> {
+        Some(Checkpoint::new((self.lambda.clone(), self.stretch)))
+    }
+
+    fn restore(&mut self, checkpoint: Checkpoint) -> bool {
+        checkpoint
+            .take::<(Vec<f64>, f64)>()
+            .map(|(lambda, stretch)| (self.lambda, self.stretch) = (lambda, stretch))
+            .is_some()
     }
 }
 

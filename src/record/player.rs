@@ -15,6 +15,27 @@ use super::recorder::RECORD_DEPTH;
 /// Default node name of the player.
 pub const DEFAULT_PLAYER_NODE: &str = "player";
 
+/// The slowest and fastest replay rates: a recording of a day stretched by `1 / MIN_RATE` still
+/// converts to a `Duration` (about 2.7e7 years), and beyond `MAX_RATE` the timing is "as fast as
+/// possible" anyway (`--fast`).
+pub const MIN_RATE: f64 = 1e-3;
+pub const MAX_RATE: f64 = 1e6;
+
+/// Checks a replay rate against [`MIN_RATE`] and [`MAX_RATE`], naming the limits.
+pub fn check_rate(rate: f64) -> Result<f64, String> {
+    if (MIN_RATE..=MAX_RATE).contains(&rate) {
+        Ok(rate)
+    } else {
+        Err(format!(
+            "--rate must be a number from {} to {} (times the recorded speed; --fast for as fast as \
+             possible), got {}",
+            crate::numfmt::Short(MIN_RATE),
+            crate::numfmt::Short(MAX_RATE),
+            crate::numfmt::Short(rate)
+        ))
+    }
+}
+
 /// How to replay.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlayOptions {
@@ -127,10 +148,8 @@ pub async fn play(
     options: &PlayOptions,
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<PlayReport, RosError> {
-    if let Some(rate) = options.rate
-        && !(rate.is_finite() && rate > 0.0)
-    {
-        return Err(RosError::Config(format!("the rate must be a finite number > 0, got {rate}")));
+    if let Some(rate) = options.rate {
+        check_rate(rate).map_err(RosError::Config)?;
     }
     let mut node = SpinningNode::start(context, identity)?;
     let mut publishers: Vec<(String, AnyPublisher)> = Vec::new();
@@ -163,10 +182,18 @@ pub async fn play(
         for i in order {
             let message = &bag.messages[i];
             if let Some(rate) = options.rate {
-                let offset = Duration::from_secs_f64((message.log_time - first) as f64 * 1e-9 / rate);
+                // Saturating: within the rate limits any real bag's offsets fit a Duration.
+                let offset =
+                    Duration::try_from_secs_f64((message.log_time - first) as f64 * 1e-9 / rate).unwrap_or(Duration::MAX);
+                let deadline = start.checked_add(offset);
                 tokio::select! {
                     _ = shutdown.wait_for(|s| *s) => break,
-                    _ = tokio::time::sleep_until(start + offset) => {}
+                    _ = async {
+                        match deadline {
+                            Some(deadline) => tokio::time::sleep_until(deadline).await,
+                            None => std::future::pending().await,
+                        }
+                    } => {}
                 }
             } else if *shutdown.borrow() {
                 break;

@@ -11,6 +11,7 @@ pub mod fig1;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::numfmt::Short;
 use crate::physics::hysteresis::{HysteresisPredictor, Phase};
 use crate::physics::theory::{GradientCoefficient, Theory};
 use crate::plot::{Legend, PALETTE, Panel, PlotError, Series, Stroke, render_png};
@@ -67,8 +68,15 @@ pub struct CommandRow {
     pub theory_amplitude: f64,
     /// `A - A_theory`, in `a`.
     pub amplitude_error: f64,
+    /// The model's own estimate of its discretisation error in `tension` (`pi mu a^2`) and in
+    /// `amplitude` (`a`); `None` when it gives none.
+    pub tension_error_estimate: Option<f64>,
+    pub amplitude_error_estimate: Option<f64>,
+    /// Time spent on the command, a failed one included.
     pub solve_time_s: f64,
     pub rejected: bool,
+    /// Why the command failed (empty when it did not).
+    pub error: String,
 }
 
 /// The summary rows.
@@ -129,8 +137,11 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
             amplitude: state.amplitude,
             theory_amplitude: p.amplitude,
             amplitude_error: state.amplitude - p.amplitude,
+            tension_error_estimate: estimate(state.tension_error_estimate),
+            amplitude_error_estimate: estimate(state.amplitude_error_estimate),
             solve_time_s: state.solve_time,
             rejected,
+            error: state.error.clone(),
         });
     }
     let good: Vec<&CommandRow> = rows.iter().filter(|r| !r.rejected).collect();
@@ -143,7 +154,8 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
         .iter()
         .filter(|r| r.phase == "homogeneous" && r.theory_phase == Phase::Homogeneous.as_str())
         .collect();
-    let mut solves: Vec<f64> = good.iter().map(|r| r.solve_time_s).collect();
+    // Failing costs time too (a FEM command can spend many seconds before it gives up).
+    let mut solves: Vec<f64> = rows.iter().map(|r| r.solve_time_s).collect();
     solves.sort_by(f64::total_cmp);
     let summary = Summary {
         commands: rows.len(),
@@ -167,20 +179,57 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
     Ok((rows, summary))
 }
 
+/// A `RigState` estimate field as an option ([`RigState::NO_ESTIMATE`] and anything negative or
+/// non-finite: none).
+fn estimate(value: f64) -> Option<f64> {
+    (value.is_finite() && value >= 0.0).then_some(value)
+}
+
+/// How far an in-process run is, for [`run_in_process_with_progress`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    pub done: usize,
+    pub total: usize,
+    pub failed: usize,
+    pub elapsed_s: f64,
+}
+
+/// How often [`run_in_process_with_progress`] reports, at most.
+pub const PROGRESS_INTERVAL: std::time::Duration = std::time::Duration::from_secs(2);
+
 /// Runs a scene's protocol through its model in this process (no DDS): the solver node's
 /// command handling, one command after the other, as the quasi-static rig would send them.
 pub fn run_in_process(scene: &Scene) -> Result<RunRecord, ReportError> {
+    run_in_process_with_progress(scene, |_| {})
+}
+
+/// [`run_in_process`] that calls `progress` every [`PROGRESS_INTERVAL`] (and after the last
+/// command if it called it before), so a long FEM run does not look hung.
+pub fn run_in_process_with_progress(
+    scene: &Scene,
+    mut progress: impl FnMut(Progress),
+) -> Result<RunRecord, ReportError> {
     let started = std::time::Instant::now();
     let model = scene.model.build(scene.gamma).map_err(ReportError::Input)?;
     let mut core = SolverCore::new(model, scene.max_jump_ratio)
         .map_err(|e| ReportError::Input(e.to_string()))?
         .with_profile(false);
-    let states = scene
-        .stretches
-        .iter()
-        .enumerate()
-        .map(|(i, &s)| core.answer(&StretchCommand::quasi_static(i as u64 + 1, s)).0)
-        .collect();
+    let total = scene.stretches.len();
+    let mut states: Vec<RigState> = Vec::with_capacity(total);
+    let mut failed = 0;
+    let mut last_report = started;
+    let mut reported = false;
+    for (i, &s) in scene.stretches.iter().enumerate() {
+        let state = core.answer(&StretchCommand::quasi_static(i as u64 + 1, s)).0;
+        failed += usize::from(state.is_error());
+        states.push(state);
+        let done = i + 1;
+        if last_report.elapsed() >= PROGRESS_INTERVAL || (reported && done == total) {
+            last_report = std::time::Instant::now();
+            reported = true;
+            progress(Progress { done, total, failed, elapsed_s: started.elapsed().as_secs_f64() });
+        }
+    }
     Ok(RunRecord {
         scene: scene.name.clone(),
         source: format!(
@@ -273,7 +322,7 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
     );
     let _ = writeln!(md, "## Summary\n\n| quantity | value |\n|---|---|");
     let rows_summary = [
-        ("commands (rejected)", format!("{} ({})", summary.commands, summary.rejected)),
+        ("commands (failed)", format!("{} ({} failed)", summary.commands, summary.rejected)),
         ("phase differs from the theory", format!("{} commands", summary.phase_mismatches)),
         (
             "plateau (both separated): max abs tension error vs T*",
@@ -289,7 +338,7 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
             ),
         ),
         (
-            "solve time: total / median / max",
+            "solve time (failed commands included): total / median / max",
             format!(
                 "{} / {} / {}",
                 seconds(summary.solve_total_s),
@@ -302,16 +351,49 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
     for (k, v) in rows_summary {
         let _ = writeln!(md, "| {k} | {v} |");
     }
+    let failures: Vec<&CommandRow> = rows.iter().filter(|r| r.rejected).collect();
+    if !failures.is_empty() {
+        let _ = writeln!(md, "\n## Failed commands ({} of {})\n", failures.len(), rows.len());
+        for r in &failures {
+            let _ = writeln!(
+                md,
+                "* seq {}, stretch {}, after {}: {}",
+                r.seq,
+                Short(r.stretch),
+                seconds(r.solve_time_s),
+                table_text(&r.error)
+            );
+        }
+    }
     let _ = writeln!(
         md,
-        "\n## Per command\n\n| seq | stretch | phase | theory phase | T [pi mu a^2] | T theory | T error | A [a] | A theory | A error [a] | solve [ms] | cumulative solve [s] |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "\n## Per command\n\nT error est. and A error est. are the model's own estimates of its discretisation \
+         error (absolute; `none`: the model gives none), beside the difference from the theory.\n\n\
+         | seq | stretch | phase | theory phase | T [pi mu a^2] | T theory | T error | T error est. [pi mu a^2] | A [a] | A theory | A error [a] | A error est. [a] | solve [ms] | cumulative solve [s] | error |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     let mut cumulative = 0.0;
     for r in rows {
-        cumulative += if r.rejected { 0.0 } else { r.solve_time_s };
+        cumulative += r.solve_time_s;
+        if r.rejected {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | – | {:.9} | – | – | – | {:.6} | – | – | {:.3} | {:.3} | {} |",
+                r.seq,
+                Short(r.stretch),
+                r.phase,
+                r.theory_phase,
+                r.theory_tension,
+                r.theory_amplitude,
+                r.solve_time_s * 1e3,
+                cumulative,
+                table_text(&r.error)
+            );
+            continue;
+        }
         let _ = writeln!(
             md,
-            "| {} | {:.6} | {} | {} | {:.9} | {:.9} | {:.3e} | {:.6} | {:.6} | {:.3e} | {:.3} | {:.3} |",
+            "| {} | {:.6} | {} | {} | {:.9} | {:.9} | {:.3e} | {} | {:.6} | {:.6} | {:.3e} | {} | {:.3} | {:.3} | |",
             r.seq,
             r.stretch,
             r.phase,
@@ -319,14 +401,26 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
             r.tension,
             r.theory_tension,
             r.tension_error,
+            estimate_text(r.tension_error_estimate),
             r.amplitude,
             r.theory_amplitude,
             r.amplitude_error,
+            estimate_text(r.amplitude_error_estimate),
             r.solve_time_s * 1e3,
             cumulative
         );
     }
     md
+}
+
+/// An error estimate in a table cell.
+fn estimate_text(estimate: Option<f64>) -> String {
+    estimate.map_or_else(|| "none".to_owned(), |e| format!("{e:.3e}"))
+}
+
+/// Text in a markdown table cell: `|` and line breaks would end the cell or the row.
+fn table_text(text: &str) -> String {
+    text.replace('|', "\\|").replace(['\n', '\r'], " ")
 }
 
 /// The theory's loop along the run's protocol: a point per command, plus the two sides of each

@@ -65,7 +65,10 @@ pub enum RosError {
          with the same ROS_DOMAIN_ID, namespace and discovery range"
     )]
     NoSolver { topic: String, seconds: f64, domain_id: u16 },
-    #[error("the solver did not answer command seq {seq} (stretch {stretch}) within {seconds} s")]
+    #[error(
+        "the solver did not answer command seq {seq} (stretch {}) within {} s",
+        crate::numfmt::Short(*stretch), crate::numfmt::Short(*seconds)
+    )]
     AnswerTimeout { seq: u64, stretch: f64, seconds: f64 },
     #[error("interrupted after {answered} of {total} commands")]
     Interrupted { answered: usize, total: usize },

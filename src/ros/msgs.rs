@@ -83,6 +83,7 @@ impl RosMessage for Float64 {
 pub struct StretchCommand {
     pub header: Header,
     pub seq: u64,
+    pub rig_id: String,
     pub stretch: f64,
     pub has_rate: bool,
     pub rate: f64,
@@ -95,9 +96,15 @@ impl RosMessage for StretchCommand {
 }
 
 impl StretchCommand {
-    /// A quasi-static command (no rate), stamped now.
+    /// A quasi-static command (no rate) from no particular rig (`rig_id` empty), stamped now.
     pub fn quasi_static(seq: u64, stretch: f64) -> Self {
-        Self { header: Header::now(), seq, stretch, has_rate: false, rate: 0.0 }
+        Self { header: Header::now(), seq, rig_id: String::new(), stretch, has_rate: false, rate: 0.0 }
+    }
+
+    /// The same command sent by the rig `rig_id` (see [`rig_id`](super::rig::rig_id)).
+    pub fn from_rig(mut self, rig_id: &str) -> Self {
+        rig_id.clone_into(&mut self.rig_id);
+        self
     }
 }
 
@@ -106,6 +113,7 @@ impl StretchCommand {
 pub struct RigState {
     pub header: Header,
     pub seq: u64,
+    pub rig_id: String,
     pub stretch: f64,
     pub gamma: f64,
     pub tension: f64,
@@ -117,6 +125,8 @@ pub struct RigState {
     pub newton_iterations: u32,
     pub residual: f64,
     pub error_vs_theory: f64,
+    pub tension_error_estimate: f64,
+    pub amplitude_error_estimate: f64,
     pub error: String,
 }
 
@@ -131,6 +141,9 @@ impl RigState {
     pub const PHASE_HOMOGENEOUS: u8 = 0;
     pub const PHASE_SEPARATED: u8 = 1;
     pub const PHASE_ERROR: u8 = 255;
+    /// `tension_error_estimate` / `amplitude_error_estimate` of a model that gives no estimate
+    /// (and of a rejected command).
+    pub const NO_ESTIMATE: f64 = -1.0;
 
     /// The state reporting a model's answer to command `seq`.
     pub fn from_answer(
@@ -144,6 +157,7 @@ impl RigState {
         Self {
             header: Header::now(),
             seq,
+            rig_id: String::new(),
             stretch: answer.stretch,
             gamma,
             tension: answer.tension,
@@ -155,16 +169,19 @@ impl RigState {
             newton_iterations: answer.newton_iterations,
             residual: answer.residual,
             error_vs_theory,
+            tension_error_estimate: answer.error_estimate.map_or(Self::NO_ESTIMATE, |e| e.tension),
+            amplitude_error_estimate: answer.error_estimate.map_or(Self::NO_ESTIMATE, |e| e.amplitude),
             error: String::new(),
         }
     }
 
     /// The report for a rejected command: measured quantities are NaN (nothing was measured),
-    /// `stretch` is the stretch that was asked for.
+    /// `stretch` is the stretch that was asked for, the estimates are [`Self::NO_ESTIMATE`].
     pub fn rejection(seq: u64, stretch: f64, gamma: f64, model: &str, error: String) -> Self {
         Self {
             header: Header::now(),
             seq,
+            rig_id: String::new(),
             stretch,
             gamma,
             tension: f64::NAN,
@@ -176,6 +193,8 @@ impl RigState {
             newton_iterations: 0,
             residual: f64::NAN,
             error_vs_theory: f64::NAN,
+            tension_error_estimate: Self::NO_ESTIMATE,
+            amplitude_error_estimate: Self::NO_ESTIMATE,
             error,
         }
     }
@@ -276,6 +295,7 @@ mod tests {
         StretchCommand {
             header: Header { stamp: Time::new(12, 34), frame_id: "rig".into() },
             seq: 7,
+            rig_id: "/rig/a#1".into(),
             stretch: 1.25,
             has_rate: true,
             rate: 0.5,
@@ -291,6 +311,9 @@ mod tests {
         expected.extend(4u32.to_le_bytes()); // frame_id length, including the NUL
         expected.extend(b"rig\0");
         expected.extend(7u64.to_le_bytes()); // seq, at offset 16 (8-aligned)
+        expected.extend(9u32.to_le_bytes()); // rig_id length, including the NUL
+        expected.extend(b"/rig/a#1\0");
+        expected.extend([0; 3]); // padding to the 8-aligned stretch
         expected.extend(1.25f64.to_le_bytes());
         expected.push(1); // has_rate
         expected.extend([0; 7]); // padding to the 8-aligned rate

@@ -11,7 +11,7 @@
 //! free cylinder rests. The default is `cycle:min:5:0.05`.
 
 use crate::physics::hysteresis::cycle_protocol;
-use crate::physics::theory::zero_tension_stretch;
+use crate::physics::theory::{check_stretch, zero_tension_stretch};
 
 /// The protocol `stretch-rig run` and `stretch-rig rig` use when none is given.
 pub const DEFAULT_PROTOCOL: &str = "cycle:min:5:0.05";
@@ -42,11 +42,8 @@ pub fn parse_protocol(text: &str, gamma: f64) -> Result<Vec<f64>, ProtocolError>
             } else {
                 text.trim().parse::<f64>().map_err(|_| fail(format!("'{text}' is not a number")))?
             };
-            if value.is_finite() && value > 0.0 {
-                Ok(value)
-            } else {
-                Err(fail(format!("stretch must be finite and > 0, got {value}")))
-            }
+            // The solver's own check (finite, > 0, within the models' range), here at load.
+            check_stretch(value).map_err(|e| fail(e.to_string()))
         };
         let range = |args: &str| -> Result<(f64, f64, f64), ProtocolError> {
             let parts: Vec<&str> = args.split(':').collect();
@@ -60,12 +57,12 @@ pub fn parse_protocol(text: &str, gamma: f64) -> Result<Vec<f64>, ProtocolError>
         match kind.trim() {
             "cycle" => {
                 let (from, to, step) = range(args)?;
-                let cycle = cycle_protocol(from, to, step).map_err(|e| fail(e.to_string()))?;
+                let cycle = cycle_protocol(from, to, step).map_err(|e| fail(format!("cycle {e}")))?;
                 stretches.extend(cycle);
             }
             "ramp" => {
                 let (from, to, step) = range(args)?;
-                let cycle = cycle_protocol(from, to, step).map_err(|e| fail(e.to_string()))?;
+                let cycle = cycle_protocol(from, to, step).map_err(|e| fail(format!("ramp {e}")))?;
                 // The loading half of the cycle is the ramp.
                 stretches.extend(&cycle[..cycle.len() / 2 + 1]);
             }
@@ -123,7 +120,9 @@ mod tests {
             ("steps:1,x", "not a number"),
             ("hold:3", "needs a stretch"),
             ("jump:1", "unknown kind"),
-            ("ramp:1:5:0", "STEP"),
+            ("ramp:1:5:0", "ramp STEP"),
+            ("cycle:1:5:0", "cycle STEP"),
+            ("steps:1,1e-300", "outside [1e-100, 1e100]"),
             ("ramp:1:5:1e-9", "at most"),
             ("cycle", "KIND:ARGS"),
         ] {

@@ -1,5 +1,9 @@
 //! The rig node: sends a protocol's stretch commands and collects the solver's answers.
 //! Quasi-static by default: each command waits for the `RigState` answering it.
+//!
+//! Every command carries the rig's identity for this run ([`rig_id`]), and the rig accepts a
+//! state only when it echoes that identity and a seq in flight: a second rig on the same solver
+//! (which gets a cylinder of its own) never mixes into this one's answers.
 
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -13,6 +17,45 @@ use super::{
     COMMAND_STATE_DEPTH, NodeIdentity, RosError, SpinningNode, TOPIC_STATE, TOPIC_STRETCH_COMMAND, publisher,
     subscription,
 };
+use crate::numfmt::Short;
+
+/// The `rig_id` of one rig run: `<namespace>/<node name>#<16 hex digits>`, the digits random
+/// per call (so two runs of one rig name, or a restarted rig, are told apart too).
+pub fn rig_id(identity: &NodeIdentity) -> String {
+    use std::hash::{BuildHasher, Hasher};
+    // RandomState is seeded from the OS per process and advanced per instance; mixing in the
+    // pid and the time keeps ids of concurrent processes apart even if seeds were to repeat.
+    let mut hasher = std::collections::hash_map::RandomState::new().build_hasher();
+    hasher.write_u32(std::process::id());
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    hasher.write_u128(nanos.as_nanos());
+    format!("{}#{:016x}", identity.topic_path(&identity.name), hasher.finish())
+}
+
+/// The longest settle the rig takes, in s: the settle covers RustDDS's late-joiner delay (about
+/// 1 s); a minute is generous, and `1e300` is a typo.
+pub const MAX_SETTLE_S: f64 = 60.0;
+/// The longest discovery or answer timeout, in s (a day: a slow FEM command fits, `1e20` does
+/// not, and every value converts to a `Duration`).
+pub const MAX_TIMEOUT_S: f64 = 86_400.0;
+
+/// A rig wait given in seconds that is not one.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{name} must be a number of seconds from 0 to {}, got {}", Short(*max), Short(*value))]
+pub struct WaitError {
+    pub name: &'static str,
+    pub value: f64,
+    pub max: f64,
+}
+
+/// `value` seconds as a `Duration`, if it is finite and within `[0, max]`.
+pub fn wait_seconds(name: &'static str, value: f64, max: f64) -> Result<Duration, WaitError> {
+    if value.is_finite() && (0.0..=max).contains(&value) {
+        Ok(Duration::from_secs_f64(value))
+    } else {
+        Err(WaitError { name, value, max })
+    }
+}
 
 /// How the rig waits.
 #[derive(Debug, Clone, PartialEq)]
@@ -27,6 +70,25 @@ pub struct RigOptions {
     /// Commands in flight: 1 is the quasi-static protocol; more pipelines (benchmarks). At most
     /// [`COMMAND_STATE_DEPTH`], so no reliable sample is overwritten before it is acknowledged.
     pub window: usize,
+}
+
+impl RigOptions {
+    /// The quasi-static options from seconds, each checked against [`MAX_TIMEOUT_S`] or
+    /// [`MAX_SETTLE_S`]; `names` are what the caller calls the three (flags or scene keys), in
+    /// the order discovery timeout, answer timeout, settle.
+    pub fn from_seconds(
+        discovery_timeout: f64,
+        answer_timeout: f64,
+        settle: f64,
+        names: [&'static str; 3],
+    ) -> Result<Self, WaitError> {
+        Ok(Self {
+            discovery_timeout: wait_seconds(names[0], discovery_timeout, MAX_TIMEOUT_S)?,
+            answer_timeout: wait_seconds(names[1], answer_timeout, MAX_TIMEOUT_S)?,
+            settle: wait_seconds(names[2], settle, MAX_SETTLE_S)?,
+            window: 1,
+        })
+    }
 }
 
 impl Default for RigOptions {
@@ -75,6 +137,7 @@ pub async fn run_rig_gated(
     mut on_answer: impl FnMut(&Answer),
 ) -> Result<Vec<Answer>, RosError> {
     let window = options.window.clamp(1, COMMAND_STATE_DEPTH);
+    let rig_id = rig_id(identity);
     let mut node = SpinningNode::start(context, identity)?;
     let commands: Publisher<StretchCommand> =
         publisher(&mut node.node, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH)?;
@@ -125,7 +188,7 @@ pub async fn run_rig_gated(
                 let stretch = stretches[next];
                 let sent = Instant::now();
                 commands
-                    .async_publish(StretchCommand::quasi_static(seq, stretch))
+                    .async_publish(StretchCommand::quasi_static(seq, stretch).from_rig(&rig_id))
                     .await
                     .map_err(|e| RosError::dds("publishing a stretch command", e))?;
                 in_flight.insert(seq, (stretch, sent));
@@ -154,6 +217,9 @@ pub async fn run_rig_gated(
             match item {
                 Some(Ok((state, _info))) => {
                     // States for other rigs' (or earlier runs') commands are not ours.
+                    if state.rig_id != rig_id {
+                        continue;
+                    }
                     if let Some((commanded, sent)) = in_flight.remove(&state.seq) {
                         let answer = Answer { commanded, state, round_trip: received - sent };
                         on_answer(&answer);

@@ -50,12 +50,16 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use toml::Spanned;
 
+use crate::numfmt::Short;
 use crate::physics::fem::{FemConfig, TOLERANCE as FEM_TOLERANCE};
 use crate::physics::model::{RigModel, TheoryModel};
-use crate::physics::theory::{GAMMA_CRITICAL, GradientCoefficient, Theory, check_gamma};
+use crate::physics::theory::{
+    GAMMA_CRITICAL, GradientCoefficient, STRETCH_MAX, STRETCH_MIN, Theory, check_gamma,
+};
 use crate::physics::wall1d::{ContinuumWall, Wall1dModel};
 use crate::ros::context::MAX_DOMAIN_ID;
 use crate::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
+use crate::ros::rig::{MAX_SETTLE_S, MAX_TIMEOUT_S, wait_seconds};
 use crate::ros::solver::DEFAULT_MAX_JUMP_RATIO;
 use crate::ros::{
     DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, TOPIC_AMPLITUDE, TOPIC_PROFILE,
@@ -72,6 +76,28 @@ pub const DEFAULT_LENGTH: f64 = 40.0;
 /// Default FEM mesh: elements across the radius and along `L/2`.
 pub const DEFAULT_FEM_RADIAL: usize = 2;
 pub const DEFAULT_FEM_AXIAL: usize = 40;
+/// The shortest cylinder of the wall1d and FEM models, in `a`: shorter ones have elements far
+/// below the wall and interface scales (at `1e-300` they underflow) and lie far outside the
+/// slender-cylinder models.
+pub const MIN_LENGTH: f64 = 0.1;
+/// The longest, in `a`: the 1-D model caps its mesh at 200000 elements (16 across a wall of
+/// ~1.6 a at Gamma = 10 covers 2e4 a), and a FEM mesh that long is beyond this machine.
+pub const MAX_LENGTH: f64 = 1e4;
+/// The largest `max_jump_ratio`: the ratio of the largest to the smallest stretch the models take.
+pub const MAX_JUMP_RATIO_LIMIT: f64 = STRETCH_MAX / STRETCH_MIN;
+
+/// A cylinder length that is not one the models take.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("length (L/a) must be a number from {} to {} a, got {}", Short(MIN_LENGTH), Short(MAX_LENGTH), Short(*value))]
+pub struct LengthError {
+    pub value: f64,
+}
+
+/// Checks a wall1d / FEM cylinder length against [`MIN_LENGTH`] and [`MAX_LENGTH`].
+pub fn check_length(length: f64) -> Result<f64, LengthError> {
+    if (MIN_LENGTH..=MAX_LENGTH).contains(&length) { Ok(length) } else { Err(LengthError { value: length }) }
+}
+
 /// Attachment names in the bag.
 pub const SCENE_ATTACHMENT: &str = "scene.toml";
 pub const SCENE_METADATA: &str = "stretch_rig/scene";
@@ -254,6 +280,9 @@ impl ModelSpec {
 
     /// Builds the model (for the FEM: the mesh and its factorisation).
     pub fn build(&self, gamma: f64) -> Result<Box<dyn RigModel>, String> {
+        if let Some(length) = self.length() {
+            check_length(length).map_err(|e| e.to_string())?;
+        }
         Ok(match *self {
             Self::Theory => Box::new(TheoryModel::new(gamma).map_err(|e| e.to_string())?),
             Self::Wall1d { length } => Box::new(
@@ -553,18 +582,25 @@ impl Checker<'_> {
         if v.is_finite() && v > 0.0 {
             Ok(v)
         } else {
-            self.invalid(Some(&value.span()), format!("{key} must be finite and > 0{unit}, got {v}"))
+            self.invalid(Some(&value.span()), format!("{key} must be finite and > 0{unit}, got {}", Short(v)))
         }
     }
 
-    fn seconds(&self, key: &str, value: Option<&Spanned<f64>>, default: f64) -> Result<f64, SceneError> {
+    /// A wait of the rig, in seconds from 0 to `max` (the rig's own limits, so a scene that
+    /// loads is one the rig takes).
+    fn seconds(
+        &self,
+        key: &'static str,
+        value: Option<&Spanned<f64>>,
+        default: f64,
+        max: f64,
+    ) -> Result<f64, SceneError> {
         match value {
             None => Ok(default),
-            Some(v) if v.get_ref().is_finite() && *v.get_ref() >= 0.0 => Ok(*v.get_ref()),
-            Some(v) => self.invalid(
-                Some(&v.span()),
-                format!("[ros] {key} must be a finite number of seconds >= 0, got {}", v.get_ref()),
-            ),
+            Some(v) => match wait_seconds(key, *v.get_ref(), max) {
+                Ok(_) => Ok(*v.get_ref()),
+                Err(e) => self.invalid(Some(&v.span()), e.to_string()),
+            },
         }
     }
 }
@@ -650,7 +686,10 @@ impl Scene {
                 let r_si = check.positive("[cylinder] radius", r, " m")?;
                 let gamma = g_si / (mu_si * r_si);
                 let gamma = check_gamma(gamma).or_else(|e| {
-                    check.invalid(Some(&g.span()), format!("[cylinder] gamma_si/(mu radius) = {gamma}: {e}"))
+                    check.invalid(
+                        Some(&g.span()),
+                        format!("[cylinder] gamma_si/(mu radius) = {}: {e}", Short(gamma)),
+                    )
                 })?;
                 notes.push(format!("Gamma = gamma/(mu a) = {g_si} N/m / ({mu_si} Pa x {r_si} m) = {gamma}"));
                 (gamma, Some((g_si, mu_si, r_si)))
@@ -678,11 +717,8 @@ impl Scene {
         let length = match &c.length {
             Some(l) => {
                 let v = *l.get_ref();
-                if !(v.is_finite() && v > 0.0) {
-                    return check.invalid(
-                        Some(&l.span()),
-                        format!("[cylinder] length (L/a) must be finite and > 0, got {v}"),
-                    );
+                if let Err(e) = check_length(v) {
+                    return check.invalid(Some(&l.span()), format!("[cylinder] {e}"));
                 }
                 Some((v, l.span()))
             }
@@ -747,7 +783,7 @@ impl Scene {
                     return check.invalid(
                         m.grading.as_ref().map(|s| s.span()).as_ref(),
                         format!(
-                            "[model] grading (ratio of consecutive axial element lengths) must be in [0.5, 2], got {grading}"
+                            "[model] grading (ratio of consecutive axial element lengths) must be in [0.5, 2], got {}", Short(grading)
                         ),
                     );
                 }
@@ -758,7 +794,7 @@ impl Scene {
                         if !(v.is_finite() && v > 0.0) {
                             return check.invalid(
                                 Some(&t.span()),
-                                format!("[model] tolerance must be finite and > 0, got {v}"),
+                                format!("[model] tolerance must be finite and > 0, got {}", Short(v)),
                             );
                         }
                         if v < FEM_TOLERANCE {
@@ -805,11 +841,16 @@ impl Scene {
         };
         let max_jump_ratio = match &m.max_jump_ratio {
             None => DEFAULT_MAX_JUMP_RATIO,
-            Some(r) if r.get_ref().is_finite() && *r.get_ref() > 1.0 => *r.get_ref(),
+            Some(r) if *r.get_ref() > 1.0 && *r.get_ref() <= MAX_JUMP_RATIO_LIMIT => *r.get_ref(),
             Some(r) => {
                 return check.invalid(
                     Some(&r.span()),
-                    format!("[model] max_jump_ratio must be finite and > 1, got {}", r.get_ref()),
+                    format!(
+                        "[model] max_jump_ratio must be > 1 and at most {} (the ratio of the largest to \
+                         the smallest stretch), got {}",
+                        Short(MAX_JUMP_RATIO_LIMIT),
+                        Short(*r.get_ref())
+                    ),
                 );
             }
         };
@@ -872,13 +913,19 @@ impl Scene {
             localhost_only: r.localhost_only.unwrap_or(false),
             rig_name: rig_name.0,
             solver_name: solver_name.0,
-            settle_s: check.seconds("settle_s", r.settle_s.as_ref(), 1.0)?,
+            settle_s: check.seconds("[ros] settle_s", r.settle_s.as_ref(), 1.0, MAX_SETTLE_S)?,
             discovery_timeout_s: check.seconds(
-                "discovery_timeout_s",
+                "[ros] discovery_timeout_s",
                 r.discovery_timeout_s.as_ref(),
                 15.0,
+                MAX_TIMEOUT_S,
             )?,
-            answer_timeout_s: check.seconds("answer_timeout_s", r.answer_timeout_s.as_ref(), 10.0)?,
+            answer_timeout_s: check.seconds(
+                "[ros] answer_timeout_s",
+                r.answer_timeout_s.as_ref(),
+                10.0,
+                MAX_TIMEOUT_S,
+            )?,
         };
 
         // [outputs]

@@ -7,8 +7,8 @@ use rerun::blueprint::{
 };
 
 use super::bridge::{
-    CYLINDER, ERRORS, LOOP_AMPLITUDE, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH, SERIES,
-    SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ,
+    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
+    SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ,
 };
 
 pub fn default_blueprint() -> Blueprint {
@@ -30,8 +30,12 @@ pub fn default_blueprint() -> Blueprint {
     ]);
     let series = Vertical::new([
         TimeSeriesView::new("tension, amplitude, bead fraction").with_origin(SERIES).into(),
+        TimeSeriesView::new("error estimate: tension [pi mu a^2], amplitude [a]")
+            .with_origin(ERROR_ESTIMATE)
+            .into(),
         diagnostics.into(),
-    ]);
+    ])
+    .with_row_shares([2.0f32, 1.0, 2.0]);
     Blueprint::new(
         Horizontal::new([shape.into(), loops.into(), series.into()]).with_column_shares([1.2f32, 1.0, 1.0]),
     )

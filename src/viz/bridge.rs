@@ -44,6 +44,8 @@ pub const SERIES: &str = "series";
 pub const SOLVER_ITERATIONS: &str = "solver/newton_iterations";
 pub const SOLVER_RESIDUAL: &str = "solver/residual";
 pub const SOLVER_TIME: &str = "solver/solve_time_ms";
+/// The answers' estimated discretisation errors (`tension`, `amplitude` below it; absolute).
+pub const ERROR_ESTIMATE: &str = "error_estimate";
 pub const ERRORS: &str = "log/errors";
 
 pub const TIMELINE_SEQ: &str = "seq";
@@ -180,6 +182,14 @@ impl Painter {
         self.scalar(SOLVER_ITERATIONS, f64::from(state.newton_iterations));
         self.scalar(SOLVER_RESIDUAL, state.residual);
         self.scalar(SOLVER_TIME, state.solve_time * 1e3);
+        // RigState::NO_ESTIMATE (-1) means "none": nothing is drawn rather than a fake -1.
+        for (name, estimate) in
+            [("tension", state.tension_error_estimate), ("amplitude", state.amplitude_error_estimate)]
+        {
+            if estimate >= 0.0 {
+                self.scalar(&format!("{ERROR_ESTIMATE}/{name}"), estimate);
+            }
+        }
         self.measured.push((state.stretch, state.tension, state.amplitude));
         self.draw_loops(state);
         // The closed-form theory resolves no shape: draw the sharp-walled one it implies.

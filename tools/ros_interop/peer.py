@@ -26,12 +26,15 @@ def samples():
     from std_msgs.msg import Float64, Header
     from stretch_rig.msg import CylinderProfile, RigState, StretchCommand
     header = Header(stamp=Time(sec=1700000000, nanosec=123456789), frame_id='rig_frame')
-    command = StretchCommand(header=header, seq=42, stretch=1.75, has_rate=True, rate=-0.125)
+    command = StretchCommand(header=header, seq=42, rig_id='/rig/rig#00ff00ff00ff00ff',
+                             stretch=1.75, has_rate=True, rate=-0.125)
     state = RigState(header=Header(stamp=Time(sec=-5, nanosec=7), frame_id=''), seq=2**40 + 3,
-                     stretch=2.5, gamma=10.0, tension=9.25, amplitude=1.2111097100082966,
-                     bead_fraction=0.25, phase=RigState.PHASE_SEPARATED, model='theory',
-                     solve_time=1.5e-7, newton_iterations=17, residual=3e-14,
-                     error_vs_theory=-0.0, error='odd len')
+                     rig_id='odd', stretch=2.5, gamma=10.0, tension=9.25,
+                     amplitude=1.2111097100082966, bead_fraction=0.25,
+                     phase=RigState.PHASE_SEPARATED, model='theory', solve_time=1.5e-7,
+                     newton_iterations=17, residual=3e-14, error_vs_theory=-0.0,
+                     tension_error_estimate=2.5e-5, amplitude_error_estimate=-1.0,
+                     error='odd len')
     profile = CylinderProfile(header=header, seq=9, z=[0.0, 0.5, 1.0], radius=[1.0, 0.9, 0.8],
                               stretch=[1.0, 1.5, 2.0], pressure=[])
     return {'Float64': Float64(data=-2.5), 'StretchCommand': command, 'RigState': state,
@@ -73,7 +76,7 @@ def drive(namespace, stretches):
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
     for seq, stretch in enumerate(stretches, start=1):
-        command = StretchCommand(seq=seq, stretch=stretch)
+        command = StretchCommand(seq=seq, rig_id='interop_peer', stretch=stretch)
         command.header.stamp = node.get_clock().now().to_msg()
         seen = len(tensions)
         commands.publish(command)
@@ -98,7 +101,8 @@ def drive(namespace, stretches):
             return None if math.isnan(x) else x
         print(json.dumps({'seq': state.seq, 'stretch': num(state.stretch), 'phase': state.phase,
                           'tension': num(state.tension), 'tension_topic': tension,
-                          'model': state.model, 'error': state.error}), flush=True)
+                          'model': state.model, 'rig_id': state.rig_id,
+                          'error': state.error}), flush=True)
     node.destroy_node()
     rclpy.shutdown()
     return 0

@@ -1,0 +1,73 @@
+//! Hostile command-line input (issue 14 items 4 and 5, issue 13 item 5): every case exits with 2
+//! naming the value and its limit before any node starts (none of these opens a DDS
+//! participant), and `report` on a run with failed commands writes its report, lists the
+//! failures and exits 1.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
+
+fn cli_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN).args(args).current_dir(dir).env("ROS_DOMAIN_ID", "0").output().unwrap()
+}
+
+#[test]
+fn absurd_flags_exit_2_naming_the_flag_and_the_limit() {
+    let temp = tempfile::tempdir().unwrap();
+    for (args, needle) in [
+        // Issue 14 item 5: this panicked ("cannot convert float seconds to Duration").
+        (
+            &["play", "--rate", "1e-300", "no-such-bag"][..],
+            "--rate must be a number from 0.001 to 1000000 (times the recorded speed",
+        ),
+        (&["play", "--rate", "1e300", "no-such-bag"], "got 1e300"),
+        (&["play", "--rate", "nan", "no-such-bag"], "got NaN"),
+        (&["rig", "--settle", "1e300"], "--settle must be a number of seconds from 0 to 60, got 1e300"),
+        (
+            &["rig", "--answer-timeout", "1e20"],
+            "--answer-timeout must be a number of seconds from 0 to 86400, got 1e20",
+        ),
+        (&["rig", "--protocol", "steps:1,1e-300"], "outside [1e-100, 1e100]"),
+        (&["rig", "--protocol", "ramp:1:2:0"], "ramp STEP must be finite and > 0"),
+        (
+            &["solver", "--model", "wall1d", "--length", "1e-300"],
+            "length (L/a) must be a number from 0.1 to 10000 a, got 1e-300",
+        ),
+        (&["solver", "--gamma", "1e300"], "above 100000000"),
+        (&["run", "--settle", "1e300", "--dry-run"], "settle_s must be a number of seconds from 0 to 60"),
+        (&["launch", "--answer-timeout", "1e20", "--no-record"], "answer_timeout_s must be a number"),
+    ] {
+        let output = cli_in(temp.path(), args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(needle), "{args:?}: expected '{needle}' in: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    assert_eq!(std::fs::read_dir(temp.path()).unwrap().count(), 0, "nothing written");
+}
+
+/// Issue 14 item 4 / issue 13 item 5: `report` exited 0 on a run whose commands all failed, and
+/// showed NaN and a solve time of 0 without the error messages.
+#[test]
+fn report_on_a_run_with_failed_commands_lists_them_and_exits_1() {
+    let temp = tempfile::tempdir().unwrap();
+    // 50 is a jump of more than x10 from 1.5; 1.6 is fine again.
+    let scene = "[scene]\nname = \"failing\"\n[cylinder]\ngamma = 10\n[model]\nkind = \"theory\"\n\
+                 [protocol]\nspec = \"steps:1.0,1.5,50,1.6\"\n[outputs]\nrecord = false\n";
+    std::fs::write(temp.path().join("failing.toml"), scene).unwrap();
+    let output = cli_in(temp.path(), &["report", "failing.toml", "--out", "report"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("1 of 4 commands failed"), "{stderr}");
+    assert!(stderr.contains("seq 3: stretch jump 1.5 -> 50"), "{stderr}");
+    let md = std::fs::read_to_string(temp.path().join("report/report.md")).unwrap();
+    assert!(md.contains("| commands (failed) | 4 (1 failed) |"), "{md}");
+    assert!(md.contains("## Failed commands (1 of 4)"), "{md}");
+    let row = md.lines().find(|l| l.starts_with("| 3 |")).expect("a row for the failed command");
+    assert!(row.contains("| error |") && row.contains("stretch jump 1.5 -> 50 is a factor"), "{row}");
+    assert!(!row.contains("NaN"), "{row}");
+    // The theory's estimate column: exact (0) for every answered command.
+    let ok = md.lines().find(|l| l.starts_with("| 2 |")).unwrap();
+    assert!(ok.contains("| 0.000e0 |"), "{ok}");
+}
