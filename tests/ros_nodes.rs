@@ -278,3 +278,48 @@ fn child_pids(stderr: &str) -> Vec<u32> {
     let line = stderr.lines().find(|l| l.starts_with("launch: solver pid")).unwrap_or("");
     line.split(|c: char| !c.is_ascii_digit()).filter_map(|t| t.parse().ok()).collect()
 }
+
+/// Issue 14 item 3: `stretch-rig solver` plus two `stretch-rig rig` processes (`ramp:1:2:0.01`
+/// and `ramp:3:4:0.01 --rig-name rig2`) both exited 0 with each other's answers in their CSVs
+/// (rows whose stretch differs from the commanded one). Now each rig gets a cylinder of its own
+/// (from rest, so the second ramp starts at 1.5: 3 would be a x14 jump from rest, refused as it
+/// would be on a solver of its own) and accepts only the states that echo its rig_id.
+#[test]
+fn two_rig_processes_on_one_solver_each_get_only_their_own_answers() {
+    if !common::isolated("two_rig_processes_on_one_solver_each_get_only_their_own_answers") {
+        return;
+    }
+    let solver = common::cli(30).args(["solver", "--gamma", "10"]).stderr(Stdio::piped()).spawn().unwrap();
+    let rig = |protocol: &str, name: &str| {
+        common::cli(30)
+            .args(["rig", "--protocol", protocol, "--rig-name", name, "--settle", "0.5"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let first = rig("ramp:1:2:0.01", "rig");
+    let second = rig("ramp:1.5:2.5:0.01", "rig2");
+    let (first, second) = (first.wait_with_output().unwrap(), second.wait_with_output().unwrap());
+    unsafe_sigterm(solver.id());
+    let solver_out = solver.wait_with_output().unwrap();
+    let solver_err = String::from_utf8_lossy(&solver_out.stderr);
+    for (output, from, to) in [(&first, 1.0, 2.0), (&second, 1.5, 2.5)] {
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "{stderr}\nsolver: {solver_err}");
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        let rows: Vec<Vec<&str>> = stdout.lines().skip(1).map(|l| l.split(',').collect()).collect();
+        assert_eq!(rows.len(), 101, "{stdout}");
+        let mut theory = TheoryModel::new(10.0).unwrap();
+        for (i, row) in rows.iter().enumerate() {
+            let (commanded, stretch): (f64, f64) = (row[1].parse().unwrap(), row[2].parse().unwrap());
+            assert_eq!(commanded, stretch, "an answer to another rig's command: {row:?}");
+            assert_eq!(row[0], (i + 1).to_string());
+            assert!((from..=to).contains(&stretch), "{row:?}");
+            // Its own cylinder: the theory fed this rig's commands alone, from rest.
+            let tension: f64 = row[3].parse().unwrap();
+            assert_eq!(tension, theory.step(stretch).unwrap().tension, "{row:?}");
+        }
+    }
+    assert!(solver_err.contains("stopped after 202 answers, 0 rejected"), "{solver_err}");
+}
