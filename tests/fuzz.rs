@@ -50,8 +50,9 @@ impl Rng {
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
         z ^ (z >> 31)
     }
+    /// Uniform in `0..n` (0 for an empty range).
     fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
+        (self.next() % n.max(1) as u64) as usize
     }
     fn unit(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
@@ -243,7 +244,27 @@ fn bin() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_stretch-rig")))
 }
 
-/// The base scene the mutations start from: small, theory (the report runs it in-process).
+/// The base scenes the mutations start from: small, theory and 1-D wall model (the report runs
+/// them in-process).
+const BASE_SCENES: [&str; 2] = [BASE_SCENE, WALL1D_SCENE];
+
+const WALL1D_SCENE: &str = r#"[cylinder]
+gamma = 10.0
+length = 20.0
+
+[model]
+kind = "wall1d"
+
+[protocol]
+spec = "ramp:0.5:1.5:0.25"
+
+[outputs]
+record = false
+
+[ros]
+settle_s = 0.5
+"#;
+
 const BASE_SCENE: &str = r#"[scene]
 name = "fuzz"
 description = "fuzzed"
@@ -301,7 +322,7 @@ const SCENE_VALUES: [&str; 24] = [
 /// One mutation of the base scene: a number replaced, a line dropped or duplicated, bytes
 /// flipped, or the text cut.
 fn mutate(rng: &mut Rng) -> String {
-    let mut text = BASE_SCENE.to_owned();
+    let mut text = (*rng.pick(&BASE_SCENES)).to_owned();
     for _ in 0..1 + rng.below(3) {
         text = match rng.below(6) {
             0..=2 => {
@@ -314,6 +335,7 @@ fn mutate(rng: &mut Rng) -> String {
                     format!("{}{}{}", &text[..start], rng.pick(&SCENE_VALUES), &text[end..])
                 }
             }
+            _ if text.is_empty() => text,
             3 => {
                 let mut lines: Vec<&str> = text.lines().collect();
                 let i = rng.below(lines.len());
@@ -407,6 +429,14 @@ fn fuzzed_scenes_exit_0_1_or_2_and_name_their_line() {
                     "case {case} {:?}: exit {:?}\n{}\n--- scene:\n{text}",
                     args[0], outcome.code, outcome.stderr
                 ));
+            } else if args[0] == "report" && outcome.code == Some(0) {
+                // A clean report holds no NaN passed off as a result.
+                let md = std::fs::read_to_string(dir.join("report/report.md")).unwrap_or_default();
+                if md.contains("NaN") || md.is_empty() {
+                    problems.push(format!(
+                        "case {case}: report exit 0 with NaN or no report.md\n--- scene:\n{text}"
+                    ));
+                }
             } else if outcome.code == Some(2) {
                 refused += 1;
                 // A refused scene says which file and (for the file's own values) which line.

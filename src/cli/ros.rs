@@ -627,7 +627,8 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
     }
     let report = report?;
     let answers = answers?;
-    summarize(&answers, Some(report))?;
+    // Rejected commands fail the run (exit 1), but only after the report that lists them.
+    let summary = summarize(&answers, Some(report));
     let record = stretch_rig::report::RunRecord {
         scene: scene.name.clone(),
         source: match &bag_dir {
@@ -645,7 +646,8 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
         figures: scene.outputs.figures.clone(),
         wall_time_s: Some(started.elapsed().as_secs_f64()),
     };
-    write_scene_report(&scene, record)
+    write_scene_report(&scene, record)?;
+    summary
 }
 
 /// CSV rows on stdout (and into the scene's CSV file), one per answer, written as they arrive.
@@ -906,25 +908,28 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
     if interrupted {
         return Err(CliError::Ros("interrupted; the solver and the rig were stopped".into()));
     }
-    match statuses[0] {
-        Some(status) if status.success() => {}
+    // A rig that ran but had commands rejected exits 1: its report (from the bag) still lists
+    // them, then the launch fails too.
+    let rig_outcome = match statuses[0] {
+        Some(status) if status.success() => Ok(()),
+        Some(status) if status.code() == Some(1) => Err(CliError::Ros(format!("the rig failed ({status})"))),
         Some(status) => return Err(CliError::Ros(format!("the rig failed ({status})"))),
         None => return Err(CliError::Ros("the rig's exit status is unknown".into())),
-    }
+    };
     // The rig's answers are in the bag (the children keep their own), so the report reads it.
     match (&scene.outputs.report, bag_dir) {
         (Some(_), Some(dir)) => {
             let record = stretch_rig::report::from_bag(&dir).map_err(|e| CliError::Bag(e.to_string()))?;
-            write_scene_report(&scene, record)
+            write_scene_report(&scene, record)?;
         }
         (Some(_), None) => {
             eprintln!(
                 "launch: no report: the scene does not record, and the answers stay in the rig process"
             );
-            Ok(())
         }
-        _ => Ok(()),
+        _ => {}
     }
+    rig_outcome
 }
 
 fn spawn_child(exe: &std::path::Path, args: &[String], domain_id: &str) -> Result<Child, CliError> {
