@@ -289,3 +289,24 @@ fn homogeneous_string_states_have_bead_fraction_0_and_bead_states_1_in_every_mod
     println!("wall1d L = 40: homogeneous string from stretch {dropped} (lambda2 = {})", co.lambda2);
     assert!(dropped < co.lambda2);
 }
+
+/// Issue 13 item 5: a long in-process `report` printed nothing for minutes. It reports progress
+/// (the CLI every 2 s; here after every command), counting failures, the last call at the end.
+#[test]
+fn an_in_process_run_reports_its_progress_and_failures() {
+    use stretch_rig::report::{Progress, run_in_process_with_progress};
+    use stretch_rig::scene::{Overrides, Scene};
+    let text =
+        "[cylinder]\ngamma = 10\n[protocol]\nspec = \"steps:1,1.5,50,1.6\"\n[outputs]\nrecord = false\n";
+    let scene = Scene::parse(text, "t.toml", "t", &Overrides::default()).unwrap();
+    let mut seen: Vec<Progress> = Vec::new();
+    let record = run_in_process_with_progress(&scene, Duration::ZERO, |p| seen.push(p)).unwrap();
+    assert_eq!(seen.len(), 4);
+    assert_eq!(
+        seen.iter().map(|p| (p.done, p.total, p.failed)).collect::<Vec<_>>(),
+        [(1, 4, 0), (2, 4, 0), (3, 4, 1), (4, 4, 1)]
+    );
+    assert!(seen.windows(2).all(|w| w[1].elapsed_s >= w[0].elapsed_s));
+    let failed = &record.states[2];
+    assert!(failed.is_error() && failed.error.contains("jump") && failed.solve_time > 0.0, "{failed:?}");
+}

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use stretch_rig::report::{RunRecord, from_bag, run_in_process_with_progress, write};
+use stretch_rig::report::{PROGRESS_INTERVAL, RunRecord, from_bag, run_in_process_with_progress, write};
 use stretch_rig::ros::msgs::RigState;
 use stretch_rig::scene::Overrides;
 
@@ -42,7 +42,7 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
             scene.stretches.len(),
             scene.model.kind()
         );
-        run_in_process_with_progress(&scene, |p| {
+        run_in_process_with_progress(&scene, PROGRESS_INTERVAL, |p| {
             eprintln!(
                 "report: {} of {} commands ({} failed), {:.1} s",
                 p.done, p.total, p.failed, p.elapsed_s

@@ -200,13 +200,15 @@ pub const PROGRESS_INTERVAL: std::time::Duration = std::time::Duration::from_sec
 /// Runs a scene's protocol through its model in this process (no DDS): the solver node's
 /// command handling, one command after the other, as the quasi-static rig would send them.
 pub fn run_in_process(scene: &Scene) -> Result<RunRecord, ReportError> {
-    run_in_process_with_progress(scene, |_| {})
+    run_in_process_with_progress(scene, PROGRESS_INTERVAL, |_| {})
 }
 
-/// [`run_in_process`] that calls `progress` every [`PROGRESS_INTERVAL`] (and after the last
-/// command if it called it before), so a long FEM run does not look hung.
+/// [`run_in_process`] that calls `progress` after a command once `every` has passed since the
+/// last call (the CLI: [`PROGRESS_INTERVAL`]), and after the last command if it called it
+/// before, so a long FEM run does not look hung.
 pub fn run_in_process_with_progress(
     scene: &Scene,
+    every: std::time::Duration,
     mut progress: impl FnMut(Progress),
 ) -> Result<RunRecord, ReportError> {
     let started = std::time::Instant::now();
@@ -224,7 +226,7 @@ pub fn run_in_process_with_progress(
         failed += usize::from(state.is_error());
         states.push(state);
         let done = i + 1;
-        if last_report.elapsed() >= PROGRESS_INTERVAL || (reported && done == total) {
+        if last_report.elapsed() >= every || (reported && done == total) {
             last_report = std::time::Instant::now();
             reported = true;
             progress(Progress { done, total, failed, elapsed_s: started.elapsed().as_secs_f64() });
