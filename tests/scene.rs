@@ -618,3 +618,26 @@ fn report_draws_fig1_the_fem_shapes_across_gamma() {
         assert!(stderr.contains("--features rerun") && md.contains("--features rerun"), "{stderr}\n{md}");
     }
 }
+
+/// Issue 14 item 4: a launch whose rig failed left an empty bag behind. A run that fails before
+/// any message (here: no solver within a discovery timeout of 0 s) removes its empty bag; under
+/// both `run` and `launch`.
+#[test]
+fn a_run_that_fails_before_any_message_leaves_no_bag() {
+    if !common::isolated("a_run_that_fails_before_any_message_leaves_no_bag") {
+        return;
+    }
+    let temp = tempfile::tempdir().unwrap();
+    let text = "[scene]\nname = \"no_solver\"\n[cylinder]\ngamma = 10\n[protocol]\nspec = \"steps:1\"\n\
+                [ros]\ndiscovery_timeout_s = 0\nsettle_s = 0\n";
+    std::fs::write(temp.path().join("no_solver.toml"), text).unwrap();
+    for (domain, command) in [(77, "run"), (78, "launch")] {
+        let output = cli(domain, temp.path()).args([command, "no_solver.toml"]).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{command}: {stderr}");
+        assert!(stderr.contains("removed the empty bag"), "{command}: {stderr}");
+        let left: Vec<_> =
+            std::fs::read_dir(temp.path().join("bags")).map(|d| d.count()).into_iter().collect();
+        assert!(left.is_empty() || left == [0], "{command} left {left:?} entries in bags/: {stderr}");
+    }
+}

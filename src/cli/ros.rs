@@ -400,6 +400,14 @@ pub fn run_record_command(args: &RecordCommandArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// Removes the bag of a failed run when it holds no message at all (a run that failed before its
+/// first command leaves nothing behind; a bag with messages is kept: it shows what happened).
+fn discard_empty_bag(report: &RecordReport) {
+    if report.total() == 0 && std::fs::remove_dir_all(&report.bag).is_ok() {
+        eprintln!("recorder: removed the empty bag {} of the failed run", report.bag.display());
+    }
+}
+
 fn print_record_report(report: &RecordReport) {
     let counts: Vec<String> = report.counts.iter().map(|(topic, n)| format!("{topic} {n}")).collect();
     eprintln!("recorder: {} messages in {} ({})", report.total(), report.bag.display(), counts.join(", "));
@@ -618,7 +626,12 @@ pub fn run_scene_command(args: &SceneRunArgs) -> Result<(), CliError> {
     drawn.transpose()?;
     if let Some(recorded) = recorded {
         match recorded {
-            Ok(report) => print_record_report(&report),
+            Ok(record) => {
+                print_record_report(&record);
+                if answers.is_err() || report.is_err() {
+                    discard_empty_bag(&record);
+                }
+            }
             Err(e) => {
                 answers?;
                 return Err(e.into());
@@ -897,9 +910,13 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
     let drawn = bridge.map(BridgeHandle::finish);
     let (interrupted, statuses, recorded) = outcome?;
     drawn.transpose()?;
+    let rig_succeeded = statuses[0].is_some_and(|status| status.success());
     let bag_dir = match recorded {
         Some(Ok(report)) => {
             print_record_report(&report);
+            if !rig_succeeded && !interrupted {
+                discard_empty_bag(&report);
+            }
             Some(report.bag)
         }
         Some(Err(e)) => return Err(e.into()),
