@@ -216,9 +216,21 @@ fn bad_scenes() -> Vec<(&'static str, String, &'static str, Option<usize>)> {
             Some(4),
         ),
         (
+            "accuracy.toml",
+            format!("{g10}[model]\nkind = \"fem\"\naccuracy = 1e-15\n"),
+            "accuracy (relative error of tension and amplitude) must be in [1e-8, 0.1], got 1e-15",
+            Some(5),
+        ),
+        (
+            "accuracy_and_mesh.toml",
+            format!("{g10}[model]\nkind = \"fem\"\naxial = 60\naccuracy = 1e-4\n"),
+            "give either accuracy or axial",
+            Some(6),
+        ),
+        (
             "tolerance.toml",
-            format!("{g10}[model]\nkind = \"fem\"\ntolerance = 1e-15\n"),
-            "tighter than the FEM",
+            format!("{g10}[model]\nkind = \"fem\"\ntolerance = 1e-10\n"),
+            "tolerance",
             Some(5),
         ),
         (

@@ -92,6 +92,10 @@ pub struct SolverArgs {
     /// FEM axial grading (ratio of consecutive element lengths from the bead centre out).
     #[arg(long, value_name = "G", default_value_t = 1.0)]
     pub grading: f64,
+    /// FEM: relative error target of tension and amplitude; the solver chooses and adapts the
+    /// mesh (--radial, --axial and --grading are then unused).
+    #[arg(long, value_name = "A", conflicts_with_all = ["radial", "axial", "grading"])]
+    pub accuracy: Option<f64>,
     /// Publish no /rig/profile (and create no profile publisher).
     #[arg(long)]
     pub no_profile: bool,
@@ -105,7 +109,7 @@ impl SolverArgs {
             ModelKind::Fem => {
                 let mut config = FemConfig::new(self.gamma, self.length, self.radial, self.axial);
                 config.axial_grading = self.grading;
-                ModelSpec::Fem { config, tolerance: None }
+                ModelSpec::Fem { config, accuracy: self.accuracy }
             }
         }
     }
@@ -806,7 +810,13 @@ pub fn run_launch_command(args: &SceneRunArgs) -> Result<(), CliError> {
     match scene.model {
         ModelSpec::Theory => {}
         ModelSpec::Wall1d { length } => solver_args.extend(["--length".into(), length.to_string()]),
-        ModelSpec::Fem { config, .. } => solver_args.extend([
+        ModelSpec::Fem { config, accuracy: Some(accuracy) } => solver_args.extend([
+            "--length".into(),
+            config.length.to_string(),
+            "--accuracy".into(),
+            accuracy.to_string(),
+        ]),
+        ModelSpec::Fem { config, accuracy: None } => solver_args.extend([
             "--length".into(),
             config.length.to_string(),
             "--radial".into(),

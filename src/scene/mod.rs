@@ -16,7 +16,8 @@
 //! radial = 2                             # fem: elements across the radius
 //! axial = 40                             # fem: elements along L/2
 //! grading = 1.0                          # fem: ratio of consecutive axial element lengths
-//! tolerance = 1e-10                      # fem: bound on Newton's relative residual
+//! accuracy = 1e-4                        # fem: relative error target of T and A; the solver
+//!                                        # chooses and adapts the mesh (instead of radial/axial/grading)
 //! max_jump_ratio = 10.0                  # larger one-command stretch changes are rejected
 //!
 //! [protocol]
@@ -51,6 +52,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use crate::numfmt::Short;
+use crate::physics::fem::adapt::ACCURACY_RANGE;
 use crate::physics::fem::{FemConfig, TOLERANCE as FEM_TOLERANCE};
 use crate::physics::model::{RigModel, TheoryModel};
 use crate::physics::theory::{
@@ -176,7 +178,7 @@ struct ModelSection {
     radial: Option<Spanned<usize>>,
     axial: Option<Spanned<usize>>,
     grading: Option<Spanned<f64>>,
-    tolerance: Option<Spanned<f64>>,
+    accuracy: Option<Spanned<f64>>,
     max_jump_ratio: Option<Spanned<f64>>,
 }
 
@@ -252,7 +254,9 @@ pub enum ModelSpec {
     /// The 1-D wall model on a cylinder of `length` a (its mesh follows the exact wall width).
     Wall1d { length: f64 },
     /// The axisymmetric FEM.
-    Fem { config: FemConfig, tolerance: Option<f64> },
+    /// The axisymmetric FEM: on the fixed mesh of `config`, or, with `accuracy`, on the adaptive
+    /// mesh that meets it (`config` then gives Gamma and the length only).
+    Fem { config: FemConfig, accuracy: Option<f64> },
 }
 
 impl ModelSpec {
@@ -289,8 +293,12 @@ impl ModelSpec {
                 Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean)
                     .map_err(|e| e.to_string())?,
             ),
-            Self::Fem { config, .. } => Box::new(
+            Self::Fem { config, accuracy: None } => Box::new(
                 crate::physics::fem::rig::FemModel::new(FemConfig { gamma, ..config })
+                    .map_err(|e| e.to_string())?,
+            ),
+            Self::Fem { config, accuracy: Some(accuracy) } => Box::new(
+                crate::physics::fem::rig::FemModel::adaptive(gamma, config.length, accuracy)
                     .map_err(|e| e.to_string())?,
             ),
         })
@@ -301,15 +309,19 @@ impl ModelSpec {
         match self {
             Self::Theory => "theory (closed form, infinite cylinder; no mesh)".into(),
             Self::Wall1d { length } => format!("wall1d (1-D wall model, L = {length} a, degree-4 elements)"),
-            Self::Fem { config, tolerance } => format!(
-                "fem (axisymmetric Q2/P1-disc, L = {} a, {} x {} elements, axial grading {}, Newton \
-                 tolerance {:e}{})",
+            Self::Fem { config, accuracy: None } => format!(
+                "fem (axisymmetric Q2/P1-disc, L = {} a, fixed mesh {} x {} elements, axial grading {}, Newton \
+                 tolerance {:e}; every answer with its error estimate)",
                 config.length,
                 config.radial_elements,
                 config.axial_elements,
                 config.axial_grading,
                 FEM_TOLERANCE,
-                tolerance.map(|t| format!(" (scene asks <= {t:e})")).unwrap_or_default()
+            ),
+            Self::Fem { config, accuracy: Some(accuracy) } => format!(
+                "fem (axisymmetric Q2/P1-disc, L = {} a, adaptive mesh to accuracy {accuracy:e} in T and A, \
+                 Newton tolerance {:e}; every answer with its error estimate)",
+                config.length, FEM_TOLERANCE,
             ),
         }
     }
@@ -492,7 +504,7 @@ impl Overrides {
                 file.model.radial = None;
                 file.model.axial = None;
                 file.model.grading = None;
-                file.model.tolerance = None;
+                file.model.accuracy = None;
             }
             file.model.kind = Some(over(kind.clone()));
             applied.push(format!("model={kind}"));
@@ -734,7 +746,7 @@ impl Scene {
             ("radial", m.radial.as_ref().map(|s| s.span())),
             ("axial", m.axial.as_ref().map(|s| s.span())),
             ("grading", m.grading.as_ref().map(|s| s.span())),
-            ("tolerance", m.tolerance.as_ref().map(|s| s.span())),
+            ("accuracy", m.accuracy.as_ref().map(|s| s.span())),
         ]
         .into_iter()
         .filter_map(|(k, s)| s.map(|s| (k, s)))
@@ -787,22 +799,32 @@ impl Scene {
                         ),
                     );
                 }
-                let tolerance = match &m.tolerance {
+                let accuracy = match &m.accuracy {
                     None => None,
                     Some(t) => {
                         let v = *t.get_ref();
-                        if !(v.is_finite() && v > 0.0) {
-                            return check.invalid(
-                                Some(&t.span()),
-                                format!("[model] tolerance must be finite and > 0, got {}", Short(v)),
-                            );
-                        }
-                        if v < FEM_TOLERANCE {
+                        let (lo, hi) = ACCURACY_RANGE;
+                        if !(v.is_finite() && (lo..=hi).contains(&v)) {
                             return check.invalid(
                                 Some(&t.span()),
                                 format!(
-                                    "[model] tolerance = {v:e} is tighter than the FEM's Newton converges to \
-                                     ({FEM_TOLERANCE:e} of the residual's rounding scale)"
+                                    "[model] accuracy (relative error of tension and amplitude) must be in \
+                                     [{}, {}], got {}",
+                                    Short(lo),
+                                    Short(hi),
+                                    Short(v)
+                                ),
+                            );
+                        }
+                        if let Some(key) = [("radial", &m.radial.as_ref().map(|s| s.span())), ("axial", &m.axial.as_ref().map(|s| s.span())), ("grading", &m.grading.as_ref().map(|s| s.span()))]
+                            .into_iter()
+                            .find_map(|(k, s)| s.as_ref().map(|_| k))
+                        {
+                            return check.invalid(
+                                Some(&t.span()),
+                                format!(
+                                    "[model] accuracy chooses the mesh: give either accuracy or {key} (the fixed \
+                                     mesh), not both"
                                 ),
                             );
                         }
@@ -812,8 +834,11 @@ impl Scene {
                 let mut config =
                     FemConfig::new(gamma, length.as_ref().map_or(DEFAULT_LENGTH, |l| l.0), radial, axial);
                 config.axial_grading = grading;
-                // A wall must span at least two axial elements, or the mesh cannot represent it.
-                if let Ok(wall) = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean) {
+                // A wall must span at least two axial elements, or the mesh cannot represent it
+                // (the adaptive mesh puts its elements on the walls itself).
+                if accuracy.is_none()
+                    && let Ok(wall) = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean)
+                {
                     let h = largest_axial_element(&config);
                     if h > 0.5 * wall.l_wall {
                         let needed = (config.length / wall.l_wall).ceil() as usize;
@@ -830,7 +855,7 @@ impl Scene {
                         );
                     }
                 }
-                ModelSpec::Fem { config, tolerance }
+                ModelSpec::Fem { config, accuracy }
             }
             other => {
                 return check.invalid(
@@ -1065,13 +1090,18 @@ impl Scene {
         let model = match &self.model {
             ModelSpec::Theory => serde_json::json!({ "kind": "theory" }),
             ModelSpec::Wall1d { length } => serde_json::json!({ "kind": "wall1d", "length": length }),
-            ModelSpec::Fem { config, tolerance } => serde_json::json!({
+            ModelSpec::Fem { config, accuracy: None } => serde_json::json!({
                 "kind": "fem",
                 "length": config.length,
                 "radial": config.radial_elements,
                 "axial": config.axial_elements,
                 "grading": config.axial_grading,
-                "tolerance": tolerance,
+                "newton_tolerance": FEM_TOLERANCE,
+            }),
+            ModelSpec::Fem { config, accuracy: Some(accuracy) } => serde_json::json!({
+                "kind": "fem",
+                "length": config.length,
+                "accuracy": accuracy,
                 "newton_tolerance": FEM_TOLERANCE,
             }),
         };

@@ -258,7 +258,11 @@ mod tests {
         let b = equidistributed_bounds(&wall, 20.0, 20, 1);
         assert_eq!(b.len(), 21);
         let stretched = equidistributed_bounds(&flat, 20.0, 10, 2);
-        assert_eq!(stretched.len(), 1 + 15, "aspect floor: 20 * 2^1.5 * 2 / 8 = 14.1 elements at least");
+        let longest = stretched.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+        assert!(
+            stretched.len() > 15 && longest <= MAX_ASPECT / (2f64.powf(1.5) * 2.0),
+            "aspect floor at stretch 2 on 2 radial elements: {stretched:?}"
+        );
         assert!(b.windows(2).all(|w| w[1] > w[0]));
         let inside = b.iter().filter(|&&z| (z - 8.0).abs() < 1.6).count();
         assert!(inside >= 6, "{inside} of 21 boundaries within two wall half-widths: {b:?}");

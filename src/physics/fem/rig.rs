@@ -29,8 +29,8 @@
 use serde::Serialize;
 
 use super::super::hysteresis::Phase;
-use super::super::model::{AxialProfile, ErrorEstimate, ModelError, RigModel, StepAnswer};
-use super::super::theory::{Coexistence, GradientCoefficient, Theory, check_stretch};
+use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, RigModel, StepAnswer};
+use super::super::theory::{Coexistence, GradientCoefficient, Theory, check_stretch, homogeneous_bead_fraction};
 use super::super::wall1d::ContinuumWall;
 use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, equidistributed_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
@@ -223,6 +223,13 @@ impl FemModel {
             };
             let estimate = self.estimator.get_or_insert_with(Estimator::default).estimate(&self.cylinder)?;
             let amplitude = self.answer(&report.last).amplitude;
+            if std::env::var_os("ADAPT_DEBUG").is_some() {
+                eprintln!(
+                    "  [adapt] {target:.3} mesh {}x{} T {:.8} estT {:.2e} (R {:+.1e} Z {:+.1e}) estA {:.2e} -> {:?}",
+                    mesh.radial, mesh.axial, report.last.tension, estimate.tension, estimate.radial.tension,
+                    estimate.axial.tension, estimate.amplitude, mesh.judge(&estimate, report.last.tension, amplitude)
+                );
+            }
             match mesh.judge(&estimate, report.last.tension, amplitude) {
                 Verdict::Met { coarsen } => {
                     if coarsen {
@@ -270,6 +277,9 @@ impl FemModel {
                             carried = Some(report);
                         }
                         None => {
+                            if std::env::var_os("ADAPT_DEBUG").is_some() {
+                                eprintln!("  [adapt] redo the command on {nr}x{nz}");
+                            }
                             drop(coarse);
                             self.cylinder = start.clone();
                             self.fit_adaptive(&mut mesh, nr, nz)?;
@@ -477,10 +487,8 @@ impl FemModel {
                 let t = (mid - w[0].1) / (w[1].1 - w[0].1);
                 (w[0].0 + t * (w[1].0 - w[0].0)) / half
             })
-        } else if self.coexistence.is_some_and(|co| step.stretch >= co.lambda2) {
-            0.0
         } else {
-            1.0
+            homogeneous_bead_fraction(self.theory.gamma(), step.stretch)
         };
         let surface = self.cylinder.surface();
         // On-axis stretch at the surface nodes' heights (the axis difference quotients sit at
@@ -526,6 +534,20 @@ impl RigModel for FemModel {
 
     fn stretch(&self) -> f64 {
         self.cylinder.stretch
+    }
+
+    fn checkpoint(&self) -> Option<Checkpoint> {
+        Some(Checkpoint::new((self.cylinder.clone(), self.adaptive)))
+    }
+
+    fn restore(&mut self, checkpoint: Checkpoint) -> bool {
+        checkpoint
+            .take::<(Cylinder, Option<AdaptiveMesh>)>()
+            .map(|(cylinder, adaptive)| {
+                self.cylinder = cylinder;
+                self.adaptive = adaptive;
+            })
+            .is_some()
     }
 
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
