@@ -1,6 +1,7 @@
 //! Bags without DDS: write known messages, read them back, cut the file and recover.
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use stretch_rig::record::read::read_bag_recovering;
 use stretch_rig::record::{BagError, BagOptions, BagTopic, BagWriter, QosRecord, read_bag, read_info};
@@ -142,7 +143,11 @@ fn a_cut_bag_recovers_every_complete_chunk() {
             .max();
         let expected =
             last_complete.map_or(0, |end| full.messages.iter().filter(|m| m.log_time <= end).count());
-        assert!(n >= expected, "cut {cut}: {n} recovered, {expected} in complete chunks");
+        assert_eq!(n, expected, "cut {cut}: {n} recovered, {expected} in complete chunks");
+        // `bag info` counts the chunks it recovered (the first holds the schemas and channels).
+        let complete =
+            summary.chunk_indexes.iter().filter(|c| c.chunk_start_offset + c.chunk_length <= cut as u64);
+        assert_eq!(recovered.info.chunks, complete.count(), "cut {cut}");
         assert!(n < total || cut > bytes.len() - 100, "cut {cut}");
     }
     std::fs::write(&file, &bytes[..4]).unwrap();
@@ -284,4 +289,311 @@ fn a_full_disk_is_refused_at_start_and_a_disk_filling_mid_run_keeps_what_was_wri
         );
     }
     assert!(recovered >= 200, "the 200 messages flushed before the disk filled up are lost");
+}
+
+const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
+
+/// The top-level records of an MCAP file: (offset, opcode, body length).
+fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut out = Vec::new();
+    let mut pos = 8;
+    while pos + 9 <= bytes.len() - 8 {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        out.push((pos, bytes[pos], len));
+        pos += 9 + len;
+    }
+    out
+}
+
+/// The offset of the first record with `opcode` after `after`.
+fn find_record(bytes: &[u8], opcode: u8, after: usize) -> (usize, usize) {
+    records(bytes)
+        .into_iter()
+        .find(|&(offset, op, _)| op == opcode && offset > after)
+        .map(|(offset, _, len)| (offset, len))
+        .unwrap_or_else(|| panic!("no record {opcode:#x} after {after}"))
+}
+
+const CHUNK: u8 = 0x06;
+const METADATA: u8 = 0x0C;
+const DATA_END: u8 = 0x0F;
+const STATISTICS: u8 = 0x0B;
+const CHUNK_INDEX: u8 = 0x08;
+const FOOTER: u8 = 0x02;
+
+fn put_u64(bytes: &mut [u8], at: usize, value: u64) {
+    bytes[at..at + 8].copy_from_slice(&value.to_le_bytes());
+}
+
+/// Sets the Footer's summary CRC to 0 ("not computed"), so that the summary's own cross-checks
+/// are what must catch a change in it.
+fn without_summary_crc(bytes: &mut [u8]) {
+    let (footer, _) = find_record(bytes, FOOTER, 0);
+    bytes[footer + 9 + 16..footer + 9 + 20].fill(0);
+}
+
+/// `bag info` and `bag export` on a damaged file: exit 1 naming the damage and where, no panic.
+fn assert_cli_refuses(file: &Path, expected: &[&str]) {
+    for args in [&["bag", "info"][..], &["bag", "export", "--csv"][..]] {
+        let output = Command::new(BIN).args(args).arg(file).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        for text in expected {
+            assert!(stderr.contains(text), "{args:?}: {text:?} not in {stderr}");
+        }
+    }
+}
+
+/// Issue 14: a bit flip in a chunk's declared size made the mcap crate allocate 2^57 bytes and
+/// abort (exit 134), or overflow a capacity and panic (exit 101).
+#[test]
+fn a_chunk_declaring_an_absurd_size_is_refused_before_any_allocation() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = write_bag(&temp.path().join("bags"), 500);
+    let file = dir.join("unit_0.mcap");
+    let good = std::fs::read(&file).unwrap();
+    let (first, _) = find_record(&good, CHUNK, 0);
+    let (chunk, _) = find_record(&good, CHUNK, first);
+    // uncompressed_size (after the two times), then the records' length (after the CRC and the
+    // compression string "zstd").
+    let cases: [(usize, u64, &[&str]); 3] = [
+        (chunk + 9 + 16, 144_115_188_075_855_881, &["Chunk record at byte", "uncompressed bytes, more than"]),
+        (chunk + 9 + 16, 1 << 40, &["Chunk record at byte", "uncompressed bytes, more than"]),
+        (chunk + 9 + 36, u64::MAX - 3, &["Chunk record at byte", "`records` needs"]),
+    ];
+    for (at, value, expected) in cases {
+        let mut bytes = good.clone();
+        put_u64(&mut bytes, at, value);
+        std::fs::write(&file, &bytes).unwrap();
+        let error = read_bag(&dir).unwrap_err();
+        let text = error.to_string();
+        assert!(matches!(error, BagError::Damaged { .. }), "{text}");
+        assert!(text.contains(&format!("at byte {chunk}")), "{text}");
+        for e in expected {
+            assert!(text.contains(e), "{e:?} not in {text}");
+        }
+        assert_cli_refuses(&file, expected);
+    }
+}
+
+/// Issue 14: about one flip in ten made `bag export` exit 0 with changed values, although the
+/// bag carries chunk CRCs. Every bit flip in a chunk's compressed data is refused, by the data
+/// section CRC and, with that CRC left out, by the chunk's own.
+#[test]
+fn no_bit_flip_in_a_chunk_passes_as_good() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = write_bag(&temp.path().join("bags"), 500);
+    let file = dir.join("unit_0.mcap");
+    let good = std::fs::read(&file).unwrap();
+    let original = read_bag(&dir).unwrap();
+    let (first, _) = find_record(&good, CHUNK, 0);
+    let (chunk, len) = find_record(&good, CHUNK, first);
+    let (data_end, _) = find_record(&good, DATA_END, 0);
+    for without_data_crc in [false, true] {
+        let mut base = good.clone();
+        if without_data_crc {
+            base[data_end + 9..data_end + 13].fill(0);
+            std::fs::write(&file, &base).unwrap();
+            assert_eq!(read_bag(&dir).unwrap().messages, original.messages, "a zero CRC is \"not computed\"");
+        }
+        let mut refused = 0;
+        let mut harmless = Vec::new();
+        // Every byte of the chunk's header fields (times, sizes, CRC, compression, records
+        // length: 44 bytes), then every 5th byte of its zstd data (a flip each: ~5000 reads).
+        let positions: Vec<usize> =
+            (chunk + 9..chunk + 9 + 44).chain((chunk + 9 + 44..chunk + 9 + len).step_by(5)).collect();
+        for &pos in &positions {
+            let mut bytes = base.clone();
+            bytes[pos] ^= 1 << (pos % 8);
+            std::fs::write(&file, &bytes).unwrap();
+            match read_bag(&dir) {
+                Ok(contents) => {
+                    assert_eq!(
+                        contents.messages, original.messages,
+                        "flip at {pos} read as good, but changed"
+                    );
+                    harmless.push((pos - (chunk + 9 + 44), pos % 8));
+                }
+                Err(e) => {
+                    assert!(e.to_string().contains(" at byte "), "{e}");
+                    refused += 1;
+                }
+            }
+            // What a damaged bag yields is an exact prefix.
+            if pos % 10 == 0
+                && let Ok((part, _)) = read_bag_recovering(&dir)
+            {
+                assert_eq!(part.messages[..], original.messages[..part.messages.len()], "flip at {pos}");
+            }
+        }
+        // With the data-section CRC, every flip is refused. Without it, the chunk CRC covers
+        // the decompressed records: a flip zstd decodes to the same bytes (a few header bits of
+        // the compressed frame) reads exactly, which is right, not a silent change.
+        let n = positions.len();
+        println!(
+            "data CRC {}: {refused} of {n} flips refused; exact despite the flip: {harmless:?} (offset in the zstd data, bit)",
+            !without_data_crc
+        );
+        if without_data_crc {
+            assert!(refused + harmless.len() == n && harmless.len() <= 8, "{harmless:?}");
+        } else {
+            assert_eq!(refused, n, "every flip in the chunk is refused");
+        }
+    }
+    let mut bytes = good.clone();
+    bytes[chunk + 9 + 40] ^= 0x10;
+    std::fs::write(&file, &bytes).unwrap();
+    assert_cli_refuses(&file, &["damaged", "at byte"]);
+}
+
+/// Issue 14: a flip inside the summary made `bag info` list a phantom topic (`/rig/teNsion`).
+/// The summary CRC refuses it; with that CRC left out, the check of the summary's channels
+/// against the data section does.
+#[test]
+fn a_changed_summary_is_refused_by_its_crc_and_by_the_cross_check() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = write_bag(&temp.path().join("bags"), 50);
+    let file = dir.join("unit_0.mcap");
+    let good = std::fs::read(&file).unwrap();
+    let (data_end, _) = find_record(&good, DATA_END, 0);
+    let needle = b"/rig/tension";
+    let at = data_end + good[data_end..].windows(needle.len()).position(|w| w == needle).unwrap() + 7;
+    assert_eq!(good[at], b'n');
+    let mut bytes = good.clone();
+    bytes[at] ^= 0x20; // "/rig/teNsion"
+    std::fs::write(&file, &bytes).unwrap();
+    let text = read_info(&dir).unwrap_err().to_string();
+    assert!(text.contains("Footer record at byte") && text.contains("summary CRC"), "{text}");
+    assert_cli_refuses(&file, &["summary CRC"]);
+    without_summary_crc(&mut bytes);
+    std::fs::write(&file, &bytes).unwrap();
+    let text = read_info(&dir).unwrap_err().to_string();
+    assert!(text.contains("Channel record at byte") && text.contains("teNsion"), "{text}");
+    // The statistics and the chunk indexes are checked the same way.
+    let mut bytes = good.clone();
+    without_summary_crc(&mut bytes);
+    let (stats, _) = find_record(&bytes, STATISTICS, data_end);
+    put_u64(&mut bytes, stats + 9, 149);
+    std::fs::write(&file, &bytes).unwrap();
+    let text = read_info(&dir).unwrap_err().to_string();
+    assert!(text.contains("Statistics record at byte") && text.contains("message_count is 149"), "{text}");
+    let mut bytes = good.clone();
+    without_summary_crc(&mut bytes);
+    let (index, _) = find_record(&bytes, CHUNK_INDEX, data_end);
+    bytes[index + 9 + 16] ^= 1; // chunk_start_offset
+    std::fs::write(&file, &bytes).unwrap();
+    let text = read_info(&dir).unwrap_err().to_string();
+    assert!(text.contains("Chunk Index record at byte"), "{text}");
+}
+
+/// A metadata record (the run configuration) has no CRC of its own: the data-section CRC covers
+/// it, so a changed run configuration is refused rather than printed.
+#[test]
+fn a_changed_run_config_is_refused() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = write_bag(&temp.path().join("bags"), 50);
+    let file = dir.join("unit_0.mcap");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let (metadata, len) = find_record(&bytes, METADATA, 0);
+    let at =
+        metadata + 9 + bytes[metadata + 9..metadata + 9 + len].windows(4).position(|w| w == b"10.0").unwrap();
+    bytes[at] = b'9';
+    std::fs::write(&file, &bytes).unwrap();
+    let text = read_info(&dir).unwrap_err().to_string();
+    assert!(text.contains("Data End record at byte") && text.contains("data section CRC"), "{text}");
+}
+
+/// Issue 14: a bag with a second copy of itself appended passed as good.
+#[test]
+fn bytes_after_the_closing_magic_are_refused() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = write_bag(&temp.path().join("bags"), 50);
+    let file = dir.join("unit_0.mcap");
+    let good = std::fs::read(&file).unwrap();
+    let original = read_bag(&dir).unwrap();
+    for extra in [good.clone(), vec![0u8], b"\n".to_vec()] {
+        let mut bytes = good.clone();
+        bytes.extend_from_slice(&extra);
+        std::fs::write(&file, &bytes).unwrap();
+        let text = read_bag(&dir).unwrap_err().to_string();
+        assert!(
+            text.contains(&format!(
+                "magic at byte {}: {} bytes follow the closing magic",
+                good.len(),
+                extra.len()
+            )),
+            "{text}"
+        );
+        let (part, damage) = read_bag_recovering(&dir).unwrap();
+        assert!(damage.is_some());
+        assert_eq!(part.messages, original.messages, "everything before the extra bytes is readable");
+        assert_cli_refuses(&file, &["follow the closing magic"]);
+    }
+}
+
+/// Issue 14, item 6: `bag recover` turns the readable part of a cut bag into a complete bag that
+/// every reader accepts (ours here; Python `mcap` with CRC validation and `rosbags` in
+/// tests/bag_record.rs, on a SIGKILLed recording).
+#[test]
+fn bag_recover_writes_a_complete_bag_from_a_cut_one() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = write_bag(&temp.path().join("bags"), 20_000);
+    let file = dir.join("unit_0.mcap");
+    let bytes = std::fs::read(&file).unwrap();
+    let full = read_bag(&dir).unwrap();
+    std::fs::write(&file, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let (part, damage) = read_bag_recovering(&dir).unwrap();
+    assert!(damage.unwrap().is_truncation());
+    let n = part.messages.len();
+    assert!(n > 0 && n < full.messages.len());
+    let out = temp.path().join("recovered");
+    let output =
+        Command::new(BIN).args(["bag", "recover"]).arg(&dir).arg("--out").arg(&out).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr));
+    assert!(output.status.success(), "{stdout}{stderr}");
+    assert!(
+        stdout.contains(&format!("recovered {n} messages ({} complete chunks)", part.info.chunks)),
+        "{stdout}"
+    );
+    assert!(stderr.contains("truncated") || stderr.contains("ends"), "{stderr}");
+    let new = read_bag(&out).unwrap();
+    assert_eq!(new.messages, part.messages, "exactly the recovered messages");
+    assert_eq!(new.messages[..], full.messages[..n]);
+    assert_eq!(
+        new.info.topics.iter().map(|t| &t.topic).collect::<Vec<_>>(),
+        full.info.topics.iter().map(|t| &t.topic).collect::<Vec<_>>()
+    );
+    assert_eq!(new.info.run_config, full.info.run_config);
+    assert_eq!(new.info.attachments, full.info.attachments);
+    assert!(new.info.chunks >= 1);
+    // metadata.yaml as the writer writes it, with the recovered counts and the same QoS.
+    let yaml = std::fs::read_to_string(out.join("metadata.yaml")).unwrap();
+    let original_yaml = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
+    assert!(yaml.contains(&format!("message_count: {n}")) && yaml.contains("unit_0.mcap"), "{yaml}");
+    let qos = |y: &str| {
+        y.lines()
+            .filter(|l| l.contains("reliability") || l.contains("depth") || l.contains("hash"))
+            .map(str::to_owned)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(qos(&yaml), qos(&original_yaml));
+    // Our other readers accept it.
+    for args in [&["bag", "info"][..], &["bag", "export", "--csv"][..]] {
+        let output = Command::new(BIN).args(args).arg(&out).output().unwrap();
+        assert!(output.status.success(), "{args:?}: {}", String::from_utf8_lossy(&output.stderr));
+    }
+    // Never over an existing bag.
+    let again = Command::new(BIN).args(["bag", "recover"]).arg(&dir).arg("--out").arg(&out).output().unwrap();
+    assert_eq!(again.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("not empty"));
+    // The default folder is BAG-recovered; a complete bag recovers into a copy.
+    std::fs::write(&file, &bytes).unwrap();
+    let copy = stretch_rig::record::recover::recover(&dir, None).unwrap();
+    assert!(copy.damage.is_none());
+    assert_eq!(
+        copy.dir.file_name().unwrap().to_string_lossy(),
+        format!("{}-recovered", dir.file_name().unwrap().to_string_lossy())
+    );
+    assert_eq!(read_bag(&copy.dir).unwrap().messages, full.messages);
 }

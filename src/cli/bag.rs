@@ -1,4 +1,4 @@
-//! `stretch-rig bag info | export`: reading recorded bags.
+//! `stretch-rig bag info | export | recover`: reading recorded bags.
 
 use std::collections::HashMap;
 use std::io::Write;
@@ -15,7 +15,7 @@ use super::CliError;
 #[derive(Debug, Subcommand)]
 pub enum BagCommand {
     /// Summary of a bag: topics, types, message counts, duration. A truncated or damaged bag
-    /// prints what is recoverable and exits 1.
+    /// prints what is recoverable, names the damage (record and byte offset) and exits 1.
     Info {
         /// The bag folder or its .mcap file.
         bag: PathBuf,
@@ -29,6 +29,15 @@ pub enum BagCommand {
         csv: bool,
         /// Output file (default: stdout).
         #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
+    /// Write the readable part of a truncated or damaged bag (every complete chunk whose CRC
+    /// matches, before the damage) into a new, complete bag with indexes and metadata.yaml.
+    Recover {
+        /// The bag folder or its .mcap file.
+        bag: PathBuf,
+        /// The new bag folder (must not exist, or be empty; default: BAG-recovered beside BAG).
+        #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
     },
 }
@@ -132,6 +141,7 @@ pub fn run(command: &BagCommand) -> Result<(), CliError> {
     match command {
         BagCommand::Info { bag } => info(bag),
         BagCommand::Export { bag, out, .. } => export(bag, out.as_deref()),
+        BagCommand::Recover { bag, out } => recover(bag, out.as_deref()),
     }
 }
 
@@ -184,17 +194,36 @@ fn info(bag: &Path) -> Result<(), CliError> {
     }
     match problem {
         None => Ok(()),
-        Some(detail) => {
+        Some(damage) => {
             println!(
-                "recovered:  the {} messages above (everything before the damage)",
-                contents.messages.len()
+                "recovered:  the {} messages above, in {} complete chunks (everything before the damage)",
+                contents.messages.len(),
+                contents.info.chunks
             );
             Err(CliError::Bag(
-                BagError::Truncated { path: contents.info.path, detail, recovered: contents.messages.len() }
-                    .to_string(),
+                BagError::damaged(contents.info.path, damage, contents.messages.len()).to_string(),
             ))
         }
     }
+}
+
+/// `bag recover`: exit 0 when the new bag is written (the source's damage is named on stderr).
+fn recover(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
+    let recovery =
+        stretch_rig::record::recover::recover(bag, out).map_err(|e| CliError::Bag(e.to_string()))?;
+    match &recovery.damage {
+        Some(damage) => eprintln!("recover: the source bag is damaged: {damage}"),
+        None => eprintln!("recover: the source bag is complete; the new bag is a copy of it"),
+    }
+    println!(
+        "recovered {} messages ({} complete chunks), {} attachments and {} metadata records into {}",
+        recovery.messages,
+        recovery.chunks,
+        recovery.attachments,
+        recovery.metadata,
+        recovery.file.display()
+    );
+    Ok(())
 }
 
 fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {

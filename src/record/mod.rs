@@ -6,11 +6,14 @@
 //! definitions, message encoding `cdr` (payloads with their 4-byte encapsulation header),
 //! `offered_qos_profiles` in each channel's metadata, zstd chunks, summary and indexes. Chunks
 //! close at [`CHUNK_SIZE`] and at least every [`FLUSH_INTERVAL`], so a killed recorder leaves a
-//! file whose complete chunks are all readable ([`read`] recovers them).
+//! file whose complete chunks are all readable ([`read`] recovers them, [`recover`] writes them
+//! into a complete bag). Every read goes through [`mcap_parse`], which checks every byte.
 
+pub mod mcap_parse;
 pub mod player;
 pub mod read;
 pub mod recorder;
+pub mod recover;
 pub mod write;
 
 pub use read::{BagContents, BagInfo, RawMessage, TopicSummary, read_bag, read_info};
@@ -18,6 +21,8 @@ pub use write::{BagOptions, BagTopic, BagWriter, QosRecord};
 
 use std::path::PathBuf;
 use std::time::Duration;
+
+use mcap_parse::Damage;
 
 /// Uncompressed chunk size target (a chunk is closed once it holds this much).
 pub const CHUNK_SIZE: u64 = 256 * 1024;
@@ -38,15 +43,32 @@ pub enum BagError {
     Write { path: PathBuf, detail: String },
     #[error("cannot read {path}: {detail}")]
     Open { path: PathBuf, detail: String },
-    /// Not an MCAP file, or damaged where nothing can be recovered.
-    #[error("{path} is not a readable MCAP bag: {detail}")]
-    Corrupt { path: PathBuf, detail: String },
-    /// The file ends early or is damaged after some complete chunks.
+    /// Not an MCAP file, or damaged before its first record (nothing is readable).
+    #[error("{path} is not a readable MCAP bag: {damage}")]
+    Corrupt { path: PathBuf, damage: Damage },
+    /// The file ends early: cut short, e.g. the recorder was killed.
     #[error(
-        "{path} is truncated or damaged ({detail}); {recovered} messages before the damage are \
-         readable (everything up to the last complete chunk)"
+        "{path} is truncated: {damage}; {recovered} messages before the cut are readable (every \
+         complete chunk; `stretch-rig bag recover` writes them into a complete bag)"
     )]
-    Truncated { path: PathBuf, detail: String, recovered: usize },
+    Truncated { path: PathBuf, damage: Damage, recovered: usize },
+    /// Bytes of the file are wrong (a CRC, a length, a field, the summary against the data...).
+    #[error(
+        "{path} is damaged: {damage}; {recovered} messages before the damage are readable (every \
+         complete chunk whose CRC matches; `stretch-rig bag recover` writes them into a complete bag)"
+    )]
+    Damaged { path: PathBuf, damage: Damage, recovered: usize },
+}
+
+impl BagError {
+    /// [`BagError::Truncated`] or [`BagError::Damaged`], as the damage is.
+    pub fn damaged(path: PathBuf, damage: Damage, recovered: usize) -> Self {
+        if damage.is_truncation() {
+            Self::Truncated { path, damage, recovered }
+        } else {
+            Self::Damaged { path, damage, recovered }
+        }
+    }
 }
 
 /// `YYYYMMDDTHHMMSSZ` of a time since the Unix epoch, in UTC (bag folder names).

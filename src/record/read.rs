@@ -1,14 +1,14 @@
-//! Reading bags back: the summary behind `bag info`, every message for `bag export` and
-//! `play`, and recovery of the complete chunks of a truncated file.
+//! Reading bags back: the summary behind `bag info`, every message for `bag export`, `report`
+//! and `play`, and the complete chunks of a truncated or damaged file (for `bag info` and
+//! `bag recover`). All of it goes through the validating parser [`super::mcap_parse`]: a bag
+//! is read exactly or refused, naming the damage.
 
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 
+use super::mcap_parse::{Channel, Damage, McapFile, parse};
 use super::{BagError, RUN_CONFIG_NAME};
-
-/// The MCAP magic at both ends of a file.
-const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
 /// One topic of a bag as read back.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -32,6 +32,7 @@ pub struct BagInfo {
     /// Earliest and latest log time, ns since the epoch (None without messages).
     pub start_ns: Option<u64>,
     pub end_ns: Option<u64>,
+    /// Complete chunks read (of a damaged file: those before the damage).
     pub chunks: usize,
     pub attachments: Vec<String>,
     pub metadata: Vec<String>,
@@ -85,181 +86,109 @@ pub fn mcap_file(path: &Path) -> Result<PathBuf, BagError> {
     }
 }
 
-/// The summary of a bag; a truncated or corrupt one is an error ([`BagError::Truncated`] says
-/// how many messages are recoverable).
+/// The summary of a bag; a truncated or damaged one is an error ([`BagError::Truncated`] and
+/// [`BagError::Damaged`] say what and where, and how many messages are recoverable).
 pub fn read_info(path: &Path) -> Result<BagInfo, BagError> {
     read_bag(path).map(|contents| contents.info)
 }
 
-/// Every message of a bag, checked end to end (magic, chunk CRCs, summary, footer).
+/// Every message of a bag, checked end to end ([`mcap_parse`]: magic, every record's bounds,
+/// chunk, data-section and summary CRCs, the summary against the data, nothing after the end).
 pub fn read_bag(path: &Path) -> Result<BagContents, BagError> {
     match read_bag_recovering(path)? {
         (contents, None) => Ok(contents),
-        (contents, Some(detail)) => {
-            Err(BagError::Truncated { path: contents.info.path, detail, recovered: contents.messages.len() })
+        (contents, Some(damage)) => {
+            Err(BagError::damaged(contents.info.path, damage, contents.messages.len()))
         }
     }
 }
 
-/// Like [`read_bag`], but a truncated or damaged file gives what precedes the damage (all
-/// complete chunks) and the problem, instead of an error. Errors only when nothing is readable.
-pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<String>), BagError> {
+/// Like [`read_bag`], but a truncated or damaged file gives what precedes the damage (the
+/// messages of every complete, CRC-checked chunk before it) and the damage, instead of an error.
+/// Errors when the file cannot be read, is no MCAP file, or holds nothing readable.
+pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<Damage>), BagError> {
+    let (file, bytes) = read_mcap_bytes(path)?;
+    let parsed = parse(&bytes);
+    let contents = contents(&file, bytes.len() as u64, &parsed);
+    match parsed.damage {
+        Some(damage) if parsed.header.is_none() => Err(BagError::Corrupt { path: file, damage }),
+        Some(damage) if contents.messages.is_empty() && contents.info.topics.is_empty() => {
+            Err(BagError::damaged(file, damage, 0))
+        }
+        damage => Ok((contents, damage)),
+    }
+}
+
+/// The MCAP file of a bag and all its bytes (a bag is read whole: every check needs them, and
+/// nothing is allocated beyond the file's size save decompressed chunks, which are bounded).
+pub(crate) fn read_mcap_bytes(path: &Path) -> Result<(PathBuf, Vec<u8>), BagError> {
     let file = mcap_file(path)?;
     let bytes = fs::read(&file).map_err(|e| BagError::Open { path: file.clone(), detail: e.to_string() })?;
-    let corrupt = |detail: String| BagError::Corrupt { path: file.clone(), detail };
-    if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-        return Err(corrupt(if bytes.is_empty() {
-            "the file is empty".into()
-        } else {
-            "it does not start with the MCAP magic".into()
-        }));
-    }
-    let mut problem: Option<String> = None;
+    Ok((file, bytes))
+}
+
+/// The messages and summary of a parsed file (all of it, or what precedes its damage).
+fn contents(file: &Path, file_bytes: u64, parsed: &McapFile) -> BagContents {
     let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
-    let mut messages = Vec::new();
-    let (mut start, mut end) = (None::<u64>, None::<u64>);
-    let stream = mcap::MessageStream::new(&bytes).map_err(|e| corrupt(e.to_string()))?;
-    for item in stream {
-        match item {
-            Ok(m) => {
-                let type_name = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
-                let entry = topics.entry(m.channel.topic.clone()).or_insert_with(|| TopicSummary {
-                    topic: m.channel.topic.clone(),
-                    type_name: type_name.clone(),
-                    schema_encoding: m
-                        .channel
-                        .schema
-                        .as_ref()
-                        .map(|s| s.encoding.clone())
-                        .unwrap_or_default(),
-                    message_encoding: m.channel.message_encoding.clone(),
-                    type_hash: m.channel.metadata.get("topic_type_hash").cloned(),
-                    count: 0,
-                });
-                entry.count += 1;
-                start = Some(start.map_or(m.log_time, |t| t.min(m.log_time)));
-                end = Some(end.map_or(m.log_time, |t| t.max(m.log_time)));
-                messages.push(RawMessage {
-                    topic: m.channel.topic.clone(),
-                    type_name,
-                    log_time: m.log_time,
-                    publish_time: m.publish_time,
-                    data: m.data.into_owned(),
-                });
-            }
-            Err(e) => {
-                problem = Some(describe(&e));
-                break;
-            }
-        }
+    let schema_of = |channel: &Channel| parsed.schemas.get(&channel.schema_id);
+    for channel in parsed.channels.values() {
+        let schema = schema_of(channel);
+        topics.entry(channel.topic.clone()).or_insert_with(|| TopicSummary {
+            topic: channel.topic.clone(),
+            type_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
+            schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
+            message_encoding: channel.message_encoding.clone(),
+            type_hash: channel.metadata.get("topic_type_hash").cloned(),
+            count: 0,
+        });
     }
-    let mut info = BagInfo {
-        path: file.clone(),
-        profile: None,
-        topics: Vec::new(),
+    let mut messages = Vec::with_capacity(parsed.messages.len());
+    let (mut start, mut end) = (None::<u64>, None::<u64>);
+    for m in &parsed.messages {
+        // The parser keeps only messages of channels it has read.
+        let Some(channel) = parsed.channels.get(&m.channel_id) else { continue };
+        if let Some(topic) = topics.get_mut(&channel.topic) {
+            topic.count += 1;
+        }
+        start = Some(start.map_or(m.log_time, |t| t.min(m.log_time)));
+        end = Some(end.map_or(m.log_time, |t| t.max(m.log_time)));
+        messages.push(RawMessage {
+            topic: channel.topic.clone(),
+            type_name: schema_of(channel).map(|s| s.name.clone()).unwrap_or_default(),
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            data: m.data.clone(),
+        });
+    }
+    let run_config = parsed
+        .metadata
+        .iter()
+        .find(|m| m.name == RUN_CONFIG_NAME)
+        .and_then(|m| m.metadata.get("run_config_json").cloned());
+    let info = BagInfo {
+        path: file.to_owned(),
+        profile: parsed.header.as_ref().map(|h| h.profile.clone()),
+        topics: topics.into_values().collect(),
         message_count: messages.len() as u64,
         start_ns: start,
         end_ns: end,
-        chunks: 0,
-        attachments: Vec::new(),
-        metadata: Vec::new(),
-        run_config: None,
-        file_bytes: bytes.len() as u64,
+        chunks: parsed.chunks,
+        attachments: parsed.attachments.iter().map(|a| a.name.clone()).collect(),
+        metadata: parsed.metadata.iter().map(|m| m.name.clone()).collect(),
+        run_config,
+        file_bytes,
     };
-    if let Some(header) = read_header_profile(&bytes) {
-        info.profile = Some(header);
-    }
-    if problem.is_none() {
-        match mcap::Summary::read(&bytes) {
-            Ok(Some(summary)) => {
-                info.chunks = summary.chunk_indexes.len();
-                // Channels without messages are topics too.
-                for channel in summary.channels.values() {
-                    topics.entry(channel.topic.clone()).or_insert_with(|| TopicSummary {
-                        topic: channel.topic.clone(),
-                        type_name: channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default(),
-                        schema_encoding: channel
-                            .schema
-                            .as_ref()
-                            .map(|s| s.encoding.clone())
-                            .unwrap_or_default(),
-                        message_encoding: channel.message_encoding.clone(),
-                        type_hash: channel.metadata.get("topic_type_hash").cloned(),
-                        count: 0,
-                    });
-                }
-                if let Some(stats) = &summary.stats
-                    && stats.message_count != info.message_count
-                {
-                    problem = Some(format!(
-                        "the summary counts {} messages, the data holds {}",
-                        stats.message_count, info.message_count
-                    ));
-                }
-                info.attachments = summary.attachment_indexes.iter().map(|a| a.name.clone()).collect();
-                for index in &summary.metadata_indexes {
-                    info.metadata.push(index.name.clone());
-                    if index.name == RUN_CONFIG_NAME
-                        && let Ok(record) = mcap::read::metadata(&bytes, index)
-                    {
-                        info.run_config = record.metadata.get("run_config_json").cloned();
-                    }
-                }
-            }
-            Ok(None) => {
-                problem = Some("the file has no summary section (the recorder did not finish)".into())
-            }
-            Err(e) => problem = Some(describe(&e)),
-        }
-    }
-    info.topics = topics.into_values().collect();
-    if messages.is_empty() && problem.is_some() && info.topics.is_empty() {
-        let detail = problem.take().unwrap_or_default();
-        return Err(BagError::Truncated { path: file, detail, recovered: 0 });
-    }
-    Ok((BagContents { info, messages }, problem))
+    BagContents { info, messages }
 }
 
-/// The data of the attachment `name` of a bag (None if it has none of that name); needs the
-/// file's summary, so a truncated bag is an error.
+/// The data of the attachment `name` of a bag (None if it has none of that name); the whole
+/// file is checked first, so a truncated or damaged bag is an error.
 pub fn read_attachment(path: &Path, name: &str) -> Result<Option<Vec<u8>>, BagError> {
-    let file = mcap_file(path)?;
-    let bytes = fs::read(&file).map_err(|e| BagError::Open { path: file.clone(), detail: e.to_string() })?;
-    let corrupt = |detail: String| BagError::Corrupt { path: file.clone(), detail };
-    let summary = mcap::Summary::read(&bytes)
-        .map_err(|e| corrupt(describe(&e)))?
-        .ok_or_else(|| corrupt("the file has no summary section (the recorder did not finish)".into()))?;
-    match summary.attachment_indexes.iter().find(|a| a.name == name) {
-        None => Ok(None),
-        Some(index) => {
-            let attachment = mcap::read::attachment(&bytes, index).map_err(|e| corrupt(describe(&e)))?;
-            Ok(Some(attachment.data.into_owned()))
-        }
+    let (file, bytes) = read_mcap_bytes(path)?;
+    let parsed = parse(&bytes);
+    if let Some(damage) = parsed.damage {
+        let recovered = parsed.messages.len();
+        return Err(BagError::damaged(file, damage, recovered));
     }
-}
-
-/// The profile of the MCAP header record (right after the magic), if it parses.
-fn read_header_profile(bytes: &[u8]) -> Option<String> {
-    let rest = bytes.get(MAGIC.len()..)?;
-    if *rest.first()? != 0x01 {
-        return None;
-    }
-    let len = u64::from_le_bytes(rest.get(1..9)?.try_into().ok()?) as usize;
-    let body = rest.get(9..9 + len)?;
-    let profile_len = u32::from_le_bytes(body.get(..4)?.try_into().ok()?) as usize;
-    String::from_utf8(body.get(4..4 + profile_len)?.to_vec()).ok()
-}
-
-/// A reader error in words that say what happened to the file.
-fn describe(error: &mcap::McapError) -> String {
-    match error {
-        mcap::McapError::UnexpectedEof => {
-            "the file ends in the middle of a record: it was cut short, e.g. the recorder was killed".into()
-        }
-        mcap::McapError::BadMagic => {
-            "the end magic is missing: the file was cut short or not finished".into()
-        }
-        mcap::McapError::BadFooter => "no footer before the end magic: the file is damaged".into(),
-        other => format!("{other}"),
-    }
+    Ok(parsed.attachments.into_iter().find(|a| a.name == name).map(|a| a.data))
 }

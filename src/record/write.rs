@@ -76,10 +76,28 @@ pub struct BagOptions {
 
 struct TopicState {
     channel: u16,
-    topic: BagTopic,
+    /// Absolute topic name.
+    topic: String,
+    /// `pkg/msg/Type`.
+    type_name: String,
+    /// The offered QoS profiles as YAML (the `offered_qos_profiles` channel metadata, unindented).
+    qos_yaml: String,
     /// REP-2011 hash of the topic's type (`RIHS01_...`).
     type_hash: String,
     count: u64,
+}
+
+/// A channel copied from another bag as recorded there (`bag recover`): schema and channel
+/// metadata are written back unchanged.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CopiedChannel {
+    pub topic: String,
+    /// The schema's name (`pkg/msg/Type`), encoding and data.
+    pub type_name: String,
+    pub schema_encoding: String,
+    pub schema: Vec<u8>,
+    pub message_encoding: String,
+    pub metadata: BTreeMap<String, String>,
 }
 
 /// An open bag. Call [`BagWriter::finish`]; dropped unfinished, it still closes the MCAP.
@@ -195,15 +213,7 @@ impl BagWriter {
     ) -> Result<Self, BagError> {
         let path = dir.join(file_name);
         let fail = |e: &dyn std::fmt::Display| BagError::Write { path: path.clone(), detail: e.to_string() };
-        let file = File::create(&path).map_err(|e| fail(&e))?;
-        let mut mcap = WriteOptions::new()
-            .profile("ros2")
-            .library(format!("stretch-rig {} (mcap-rs)", env!("CARGO_PKG_VERSION")))
-            .compression(Some(Compression::Zstd))
-            .chunk_size(Some(CHUNK_SIZE))
-            .compression_threads(0)
-            .create(BufWriter::new(file))
-            .map_err(|e| fail(&e))?;
+        let mut mcap = Self::create_mcap(&path)?;
         let mut states = Vec::with_capacity(topics.len());
         for topic in topics {
             let schema = mcap
@@ -216,7 +226,14 @@ impl BagWriter {
                 ("topic_type_hash".to_owned(), type_hash.clone()),
             ]);
             let channel = mcap.add_channel(schema, &topic.topic, "cdr", &metadata).map_err(|e| fail(&e))?;
-            states.push(TopicState { channel, topic: topic.clone(), type_hash, count: 0 });
+            states.push(TopicState {
+                channel,
+                topic: topic.topic.clone(),
+                type_name: topic.type_name.clone(),
+                qos_yaml: topic.qos.yaml(""),
+                type_hash,
+                count: 0,
+            });
         }
         if let Some(config) = &options.run_config {
             let mut metadata = BTreeMap::from([("run_config_json".to_owned(), config.clone())]);
@@ -235,11 +252,35 @@ impl BagWriter {
             .map_err(|e| fail(&e))?;
         }
         mcap.flush().map_err(|e| fail(&e))?;
+        Self::opened(dir, file_name, mcap, states)
+    }
+
+    /// The MCAP file every bag of ours is: profile `ros2`, zstd chunks of [`CHUNK_SIZE`].
+    fn create_mcap(path: &Path) -> Result<mcap::Writer<BufWriter<File>>, BagError> {
+        let fail =
+            |e: &dyn std::fmt::Display| BagError::Write { path: path.to_owned(), detail: e.to_string() };
+        let file = File::create(path).map_err(|e| fail(&e))?;
+        WriteOptions::new()
+            .profile("ros2")
+            .library(format!("stretch-rig {} (mcap-rs)", env!("CARGO_PKG_VERSION")))
+            .compression(Some(Compression::Zstd))
+            .chunk_size(Some(CHUNK_SIZE))
+            .compression_threads(0)
+            .create(BufWriter::new(file))
+            .map_err(|e| fail(&e))
+    }
+
+    fn opened(
+        dir: &Path,
+        file_name: &str,
+        mcap: mcap::Writer<BufWriter<File>>,
+        topics: Vec<TopicState>,
+    ) -> Result<Self, BagError> {
         let writer = Self {
             dir: dir.to_owned(),
             file_name: file_name.to_owned(),
             mcap: Some(mcap),
-            topics: states,
+            topics,
             first_ns: None,
             last_ns: 0,
             unflushed: false,
@@ -247,6 +288,51 @@ impl BagWriter {
         };
         writer.write_metadata_yaml()?;
         Ok(writer)
+    }
+
+    /// A bag in the existing, empty folder `dir` (file `file_name`) with `channels` copied as
+    /// they are (`bag recover`); topic `i` of [`BagWriter::write`] is `channels[i]`. Nothing is
+    /// cleaned up on failure: the folder is the caller's.
+    pub fn create_copy(dir: &Path, file_name: &str, channels: &[CopiedChannel]) -> Result<Self, BagError> {
+        let path = dir.join(file_name);
+        let fail = |e: &dyn std::fmt::Display| BagError::Write { path: path.clone(), detail: e.to_string() };
+        let mut mcap = Self::create_mcap(&path)?;
+        let mut states = Vec::with_capacity(channels.len());
+        for c in channels {
+            let schema =
+                mcap.add_schema(&c.type_name, &c.schema_encoding, &c.schema).map_err(|e| fail(&e))?;
+            let channel =
+                mcap.add_channel(schema, &c.topic, &c.message_encoding, &c.metadata).map_err(|e| fail(&e))?;
+            states.push(TopicState {
+                channel,
+                topic: c.topic.clone(),
+                type_name: c.type_name.clone(),
+                qos_yaml: c.metadata.get("offered_qos_profiles").cloned().unwrap_or_default(),
+                type_hash: c.metadata.get("topic_type_hash").cloned().unwrap_or_default(),
+                count: 0,
+            });
+        }
+        mcap.flush().map_err(|e| fail(&e))?;
+        Self::opened(dir, file_name, mcap, states)
+    }
+
+    /// Writes a metadata record and an attachment exactly as given (`bag recover`).
+    pub fn copy_records(
+        &mut self,
+        metadata: &[(String, BTreeMap<String, String>)],
+        attachments: &[Attachment<'_>],
+    ) -> Result<(), BagError> {
+        let path = self.mcap_path();
+        let fail = |e: &dyn std::fmt::Display| BagError::Write { path: path.clone(), detail: e.to_string() };
+        let mcap = self.mcap.as_mut().ok_or_else(|| fail(&"the bag is closed"))?;
+        for (name, metadata) in metadata {
+            mcap.write_metadata(&Metadata { name: name.clone(), metadata: metadata.clone() })
+                .map_err(|e| fail(&e))?;
+        }
+        for attachment in attachments {
+            mcap.attach(attachment).map_err(|e| fail(&e))?;
+        }
+        mcap.flush().map_err(|e| fail(&e))
     }
 
     /// Stores a file in the bag as an MCAP attachment and, when `metadata` is given, a metadata
@@ -289,12 +375,12 @@ impl BagWriter {
 
     /// The index (into the `topics` given to [`BagWriter::create`]) of a topic name.
     pub fn topic_index(&self, topic: &str) -> Option<usize> {
-        self.topics.iter().position(|t| t.topic.topic == topic)
+        self.topics.iter().position(|t| t.topic == topic)
     }
 
     /// Messages written so far, per topic (in the order given at creation).
     pub fn counts(&self) -> Vec<(String, u64)> {
-        self.topics.iter().map(|t| (t.topic.topic.clone(), t.count)).collect()
+        self.topics.iter().map(|t| (t.topic.clone(), t.count)).collect()
     }
 
     /// Writes one serialized message (CDR with its encapsulation header) of topic `index`;
@@ -377,10 +463,13 @@ impl BagWriter {
         for t in &self.topics {
             y.push_str(&format!(
                 "    - topic_metadata:\n        name: {}\n        type: {}\n        serialization_format: cdr\n        offered_qos_profiles:\n",
-                yaml_str(&t.topic.topic),
-                yaml_str(&t.topic.type_name),
+                yaml_str(&t.topic),
+                yaml_str(&t.type_name),
             ));
-            y.push_str(&t.topic.qos.yaml("          "));
+            // The channel's QoS YAML, indented into the list (what `QosRecord::yaml` gives).
+            for line in t.qos_yaml.lines() {
+                y.push_str(&format!("          {line}\n"));
+            }
             y.push_str(&format!("        type_description_hash: {}\n", yaml_str(&t.type_hash)));
             y.push_str(&format!("      message_count: {}\n", t.count));
         }
