@@ -111,6 +111,7 @@ fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
 
 #[test]
 fn a_recorder_killed_mid_run_leaves_its_complete_chunks_readable() {
+    let python = common::bag_venv_python();
     if !common::isolated("a_recorder_killed_mid_run_leaves_its_complete_chunks_readable") {
         return;
     }
@@ -150,9 +151,38 @@ fn a_recorder_killed_mid_run_leaves_its_complete_chunks_readable() {
         "{stderr}"
     );
     assert!(stdout.contains("/rig/state") && stdout.contains("recovered:"), "{stdout}");
+    // ... and counts the complete chunks it recovered (issue 14: it said `chunks: 0`).
+    assert!(stdout.contains(&format!("chunks:     {}", contents.info.chunks)), "{stdout}");
+    assert!(contents.info.chunks >= 2, "{} chunks", contents.info.chunks);
     let export = Command::new(BIN).args(["bag", "export", "--csv"]).arg(&bag).output().unwrap();
     assert_eq!(export.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&export.stderr).contains("truncated"));
+
+    // `bag recover` makes a complete bag of the readable part (issue 14, item 6) that every
+    // reader takes: ours (info, export, report), Python `mcap` with its CRC checks and
+    // `rosbags` (tools/bag_check.py), decoding every message.
+    let recovered = temp.path().join("recovered");
+    let output =
+        Command::new(BIN).args(["bag", "recover"]).arg(&bag).arg("--out").arg(&recovered).output().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}{}", String::from_utf8_lossy(&output.stderr));
+    assert!(stdout.contains(&format!("recovered {n} messages")), "{stdout}");
+    let new = read_bag(&recovered).unwrap();
+    assert_eq!(new.messages, contents.messages);
+    for args in [&["bag", "info"][..], &["bag", "export", "--csv"][..], &["report", "--out"][..]] {
+        let mut command = Command::new(BIN);
+        command.args(args);
+        if args[0] == "report" {
+            command.arg(temp.path().join("report"));
+        }
+        let output = command.arg(&recovered).output().unwrap();
+        assert!(output.status.success(), "{args:?}: {}", String::from_utf8_lossy(&output.stderr));
+    }
+    let check =
+        Command::new(&python).arg(repo().join("tools/bag_check.py")).arg(&recovered).output().unwrap();
+    let report = String::from_utf8_lossy(&check.stdout);
+    assert!(check.status.success(), "{report}\n{}", String::from_utf8_lossy(&check.stderr));
+    assert!(report.contains(&format!("ok {n}")), "{report}");
 }
 
 #[test]

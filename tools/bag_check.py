@@ -25,7 +25,7 @@ def check_mcap(bag: Path) -> Counter:
     counts: Counter = Counter()
     (path,) = sorted(bag.glob("*.mcap"))
     with path.open("rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        reader = make_reader(f, decoder_factories=[DecoderFactory()], validate_crcs=True)
         header = reader.get_header()
         assert header.profile == "ros2", header.profile
         summary = reader.get_summary()

@@ -132,6 +132,12 @@ pub enum Problem {
          short (e.g. the recorder was killed) or a length is damaged"
     )]
     EndsInside { needed: u64, left: u64 },
+    /// The record's length is still the placeholder (all ones) a writer puts there until it
+    /// closes the record: it stopped mid-chunk.
+    #[error(
+        "the writer never finished it (its length is still the placeholder): it stopped mid-record, e.g. it was killed"
+    )]
+    Unfinished,
     /// The file ends cleanly between records, before the footer.
     #[error("the file ends before its footer: the recorder did not finish (e.g. it was killed)")]
     EndsBeforeFooter,
@@ -188,7 +194,7 @@ impl Problem {
     /// True when the file simply ends early (what a killed recorder leaves), as opposed to bytes
     /// that are there but wrong.
     pub fn is_truncation(&self) -> bool {
-        matches!(self, Self::EndsInside { .. } | Self::EndsBeforeFooter)
+        matches!(self, Self::EndsInside { .. } | Self::EndsBeforeFooter | Self::Unfinished)
     }
 
     fn disagrees(what: impl Into<String>, stated: impl fmt::Debug, actual: impl fmt::Debug) -> Self {
@@ -469,6 +475,9 @@ fn next_record(bytes: &[u8], pos: usize) -> Result<(u8, &[u8], usize), Problem> 
     let opcode = bytes[pos];
     let length = u64::from_le_bytes(bytes[pos + 1..pos + RECORD_PREFIX].try_into().expect("8 bytes"));
     let body_left = left - RECORD_PREFIX as u64;
+    if length == u64::MAX {
+        return Err(Problem::Unfinished);
+    }
     if length > body_left {
         return Err(Problem::EndsInside { needed: length, left: body_left });
     }
