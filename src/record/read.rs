@@ -108,10 +108,11 @@ pub fn read_bag(path: &Path) -> Result<BagContents, BagError> {
 /// Errors when the file cannot be read, is no MCAP file, or holds nothing readable.
 pub fn read_bag_recovering(path: &Path) -> Result<(BagContents, Option<Damage>), BagError> {
     let (file, bytes) = read_mcap_bytes(path)?;
-    let parsed = parse(&bytes);
-    let contents = contents(&file, bytes.len() as u64, &parsed);
-    match parsed.damage {
-        Some(damage) if parsed.header.is_none() => Err(BagError::Corrupt { path: file, damage }),
+    let mut parsed = parse(&bytes);
+    let (damage, has_header) = (parsed.damage.take(), parsed.header.is_some());
+    let contents = contents(&file, bytes.len() as u64, parsed);
+    match damage {
+        Some(damage) if !has_header => Err(BagError::Corrupt { path: file, damage }),
         Some(damage) if contents.messages.is_empty() && contents.info.topics.is_empty() => {
             Err(BagError::damaged(file, damage, 0))
         }
@@ -127,8 +128,10 @@ pub(crate) fn read_mcap_bytes(path: &Path) -> Result<(PathBuf, Vec<u8>), BagErro
     Ok((file, bytes))
 }
 
-/// The messages and summary of a parsed file (all of it, or what precedes its damage).
-fn contents(file: &Path, file_bytes: u64, parsed: &McapFile) -> BagContents {
+/// The messages and summary of a parsed file (all of it, or what precedes its damage); the
+/// message data moves over, uncopied.
+fn contents(file: &Path, file_bytes: u64, mut parsed: McapFile) -> BagContents {
+    let parsed_messages = std::mem::take(&mut parsed.messages);
     let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
     let schema_of = |channel: &Channel| parsed.schemas.get(&channel.schema_id);
     for channel in parsed.channels.values() {
@@ -142,9 +145,9 @@ fn contents(file: &Path, file_bytes: u64, parsed: &McapFile) -> BagContents {
             count: 0,
         });
     }
-    let mut messages = Vec::with_capacity(parsed.messages.len());
+    let mut messages = Vec::with_capacity(parsed_messages.len());
     let (mut start, mut end) = (None::<u64>, None::<u64>);
-    for m in &parsed.messages {
+    for m in parsed_messages {
         // The parser keeps only messages of channels it has read.
         let Some(channel) = parsed.channels.get(&m.channel_id) else { continue };
         if let Some(topic) = topics.get_mut(&channel.topic) {
@@ -157,7 +160,7 @@ fn contents(file: &Path, file_bytes: u64, parsed: &McapFile) -> BagContents {
             type_name: schema_of(channel).map(|s| s.name.clone()).unwrap_or_default(),
             log_time: m.log_time,
             publish_time: m.publish_time,
-            data: m.data.clone(),
+            data: m.data,
         });
     }
     let run_config = parsed
