@@ -319,7 +319,7 @@ pub fn parse(bytes: &[u8]) -> McapFile {
 #[derive(Debug, Default)]
 struct DataFacts {
     chunks: Vec<ChunkFacts>,
-    /// (offset, full record length, header fields, data size) of each attachment.
+    /// What an Attachment Index must state of each attachment.
     attachments: Vec<AttachmentFacts>,
     /// (offset, full record length, name) of each metadata record.
     metadata: Vec<(u64, u64, String)>,
