@@ -91,6 +91,7 @@ fn write_fixture(parent: &Path) -> PathBuf {
         let command = StretchCommand {
             header: Header { stamp: Time::new(1_800_000_000, seq as u32), frame_id: "rig".into() },
             seq,
+            rig_id: String::new(),
             stretch,
             has_rate: false,
             rate: 0.0,
