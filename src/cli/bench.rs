@@ -428,8 +428,10 @@ fn bench_fem(
     let mut arc_lines: Option<(String, Vec<String>)> = None;
     for &mesh in meshes.iter().take(cycle_meshes) {
         let name = format!("{}x{}", mesh.0, mesh.1);
+        // The bare mesh (no per-command error estimate): `bench accuracy` measures the estimate.
         let mut model = FemModel::new(FemConfig::new(gamma, length, mesh.0, mesh.1))
-            .map_err(|e| CliError::Solver(format!("mesh {mesh:?}: {e}")))?;
+            .map_err(|e| CliError::Solver(format!("mesh {mesh:?}: {e}")))?
+            .with_estimates(false);
         let mut failed = None;
         let (mut substeps, mut newton, mut jumps, mut worst, mut amplitude) = (0, 0, 0, 0.0f64, f64::NAN);
         let (mut ansatz, mut arc_points) = (0, 0);

@@ -53,9 +53,12 @@ const MONITOR_SAMPLES: usize = 4000;
 const ASSUMED_ORDER: f64 = 4.0;
 /// Growth of an element count in one round: at least, at most.
 const GROWTH: (f64, f64) = (1.3, 3.0);
-/// An answer whose estimate is below `1 / COARSEN_MARGIN` of the accuracy lets the next command
-/// run on fewer axial elements.
-const COARSEN_MARGIN: f64 = 100.0;
+/// An answer whose axial share of the estimate is below `1 / COARSEN_MARGIN` of the accuracy
+/// lets the next command run on 4/5 of the axial elements (which raises it by about `(5/4)^4`,
+/// 2.4, at order 4: no oscillation); one whose radial share is below `1 / RADIAL_COARSEN_MARGIN`
+/// on one radial element fewer (3 -> 2 raises it about 5-fold).
+const COARSEN_MARGIN: f64 = 10.0;
+const RADIAL_COARSEN_MARGIN: f64 = 30.0;
 /// Largest element counts of the adaptive mesh.
 pub const MAX_RADIAL: usize = 12;
 pub const MAX_AXIAL: usize = 2000;
@@ -168,19 +171,21 @@ pub struct AdaptiveMesh {
 /// What the estimate says of an answer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Verdict {
-    Met { coarsen: bool },
+    /// Met; whether the next command may run on fewer radial and on fewer axial elements.
+    Met { coarsen_radial: bool, coarsen_axial: bool },
     /// Not met: the counts to try next (`None` when already at the largest mesh).
     Refine(Option<(usize, usize)>),
 }
 
 impl AdaptiveMesh {
     /// The starting mesh of a cylinder of reference length `length` whose walls are `l_wall` long
-    /// (`None` without phase separation): axial elements no longer than a wall, so that a wall
-    /// the continuation forms is resolved at least coarsely before the estimate refines it.
+    /// (`None` without phase separation): axial elements no longer than half a wall, so that a
+    /// wall the continuation forms is resolved at least coarsely before the estimate refines it
+    /// (on longer ones the continuation through the jump fails: 2 x 13 at Gamma 10, L 40 a).
     pub fn new(accuracy: f64, length: f64, l_wall: Option<f64>) -> Self {
         let half = 0.5 * length;
         let (min_radial, min_axial) = match l_wall {
-            Some(l) => (2, ((half / l).ceil() as usize).clamp(4, MAX_AXIAL / 4)),
+            Some(l) => (2, ((2.0 * half / l).ceil() as usize).clamp(4, MAX_AXIAL / 4)),
             None => (1, 4),
         };
         Self {
@@ -208,19 +213,23 @@ impl AdaptiveMesh {
     pub fn judge(&self, e: &FemEstimate, tension: f64, amplitude: f64) -> Verdict {
         let (t_ok, a_ok) = self.allowed(tension, amplitude);
         let ratio = (e.tension / t_ok).max(e.amplitude / a_ok);
-        if ratio <= 1.0 {
-            return Verdict::Met { coarsen: ratio < 1.0 / COARSEN_MARGIN };
-        }
         let share = |s: &super::estimate::Share| (s.tension.abs() / t_ok).max(s.amplitude.abs() / a_ok);
         let (radial, axial) = (share(&e.radial), share(&e.axial));
+        if ratio <= 1.0 {
+            return Verdict::Met {
+                coarsen_radial: self.radial > self.min_radial && radial < 1.0 / RADIAL_COARSEN_MARGIN,
+                coarsen_axial: self.axial > self.min_axial && axial < 1.0 / COARSEN_MARGIN,
+            };
+        }
         let factor = |r: f64| (1.2 * r.max(1.0)).powf(1.0 / ASSUMED_ORDER).clamp(GROWTH.0, GROWTH.1);
         let grow = |n: usize, r: f64, max: usize| ((n as f64 * factor(r)).ceil() as usize).min(max);
-        // The direction whose share is at least a third of the other's is refined too.
         let mut next = (self.radial, self.axial);
-        if radial > 1.0 && radial >= axial / 3.0 {
+        // The dominant direction is refined, and the other one too if its share alone is over
+        // the accuracy and at least a third of the dominant one.
+        if radial >= axial || (radial > 1.0 && radial >= axial / 3.0) {
             next.0 = grow(self.radial, radial, MAX_RADIAL).max(self.radial + 1).min(MAX_RADIAL);
         }
-        if axial > 1.0 && axial >= radial / 3.0 {
+        if axial >= radial || (axial > 1.0 && axial >= radial / 3.0) {
             next.1 = grow(self.axial, axial, MAX_AXIAL);
         }
         if next == (self.radial, self.axial) { Verdict::Refine(None) } else { Verdict::Refine(Some(next)) }
@@ -228,18 +237,19 @@ impl AdaptiveMesh {
 
     /// The counts after an answer that met the accuracy with a wide margin: the smallest for a
     /// homogeneous state (exact on any mesh, and long thin elements give spurious soft modes),
-    /// otherwise 4/5 of the axial count.
-    pub fn coarsened(&self, homogeneous: bool) -> (usize, usize) {
+    /// otherwise one radial element fewer and 4/5 of the axial count, as the verdict says.
+    pub fn coarsened(&self, homogeneous: bool, radial: bool, axial: bool) -> (usize, usize) {
         if homogeneous {
-            (self.min_radial, self.min_axial)
-        } else {
-            (self.radial, ((self.axial as f64 * 0.8).floor() as usize).max(self.min_axial))
+            return (self.min_radial, self.min_axial);
         }
+        let nr = if radial { (self.radial - 1).max(self.min_radial) } else { self.radial };
+        let nz = if axial { ((self.axial as f64 * 0.8).floor() as usize).max(self.min_axial) } else { self.axial };
+        (nr, nz)
     }
 
     /// Counts for a retry after a failed command (a mesh too coarse for the jump it had to make).
     pub fn after_failure(&self) -> Option<(usize, usize)> {
-        let next = ((self.radial + 1).min(MAX_RADIAL), (2 * self.axial).min(MAX_AXIAL));
+        let next = (self.radial, (2 * self.axial).min(MAX_AXIAL));
         (next != (self.radial, self.axial)).then_some(next)
     }
 }

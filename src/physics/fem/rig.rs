@@ -199,8 +199,9 @@ impl FemModel {
             };
             return Ok((report, estimate));
         };
+        // A refit whose re-solve fails (the moved mesh is a worse start) keeps the mesh it has.
         let counts = (mesh.radial, mesh.axial);
-        self.fit_adaptive(&mut mesh, counts.0, counts.1)?;
+        let _ = self.fit_adaptive(&mut mesh, counts.0, counts.1);
         let mut start = self.cylinder.clone();
         let mut carried: Option<FemCommandReport> = None;
         let mut last_error = None;
@@ -223,17 +224,11 @@ impl FemModel {
             };
             let estimate = self.estimator.get_or_insert_with(Estimator::default).estimate(&self.cylinder)?;
             let amplitude = self.answer(&report.last).amplitude;
-            if std::env::var_os("ADAPT_DEBUG").is_some() {
-                eprintln!(
-                    "  [adapt] {target:.3} mesh {}x{} T {:.8} estT {:.2e} (R {:+.1e} Z {:+.1e}) estA {:.2e} -> {:?}",
-                    mesh.radial, mesh.axial, report.last.tension, estimate.tension, estimate.radial.tension,
-                    estimate.axial.tension, estimate.amplitude, mesh.judge(&estimate, report.last.tension, amplitude)
-                );
-            }
             match mesh.judge(&estimate, report.last.tension, amplitude) {
-                Verdict::Met { coarsen } => {
-                    if coarsen {
-                        mesh.set_counts(mesh.coarsened(!self.separated(&report.last)));
+                Verdict::Met { coarsen_radial, coarsen_axial } => {
+                    let homogeneous = !self.separated(&report.last);
+                    if homogeneous || coarsen_radial || coarsen_axial {
+                        mesh.set_counts(mesh.coarsened(homogeneous, coarsen_radial, coarsen_axial));
                     }
                     self.adaptive = Some(mesh);
                     return Ok((report, Some(estimate)));
@@ -277,9 +272,6 @@ impl FemModel {
                             carried = Some(report);
                         }
                         None => {
-                            if std::env::var_os("ADAPT_DEBUG").is_some() {
-                                eprintln!("  [adapt] redo the command on {nr}x{nz}");
-                            }
                             drop(coarse);
                             self.cylinder = start.clone();
                             self.fit_adaptive(&mut mesh, nr, nz)?;
