@@ -264,7 +264,7 @@ mod tests {
         let b = equidistributed_bounds(&flat, 20.0, 10, 1);
         assert!(b.iter().enumerate().all(|(j, z)| (z - 2.0 * j as f64).abs() < 1e-12), "{b:?}");
         let wall: Vec<(f64, f64)> =
-            (0..400).map(|i| 0.025 + 0.05 * i as f64).map(|z| (z, 2.5 + 2.0 * ((z - 8.0) / 0.8).tanh())).collect();
+            (0..400).map(|i| 0.025 + 0.05 * i as f64).map(|z| (z, 1.0 + 0.5 * ((z - 8.0) / 0.8).tanh())).collect();
         let b = equidistributed_bounds(&wall, 20.0, 20, 1);
         assert_eq!(b.len(), 21);
         let stretched = equidistributed_bounds(&flat, 20.0, 10, 2);
