@@ -102,7 +102,10 @@ fn compare(cycle: &Cycle, reference: &Cycle) -> Errors {
         let (dt, da) = ((a.tension - r.tension).abs(), (a.amplitude - r.amplitude).abs());
         e.tension = e.tension.max(dt / t_scale);
         e.amplitude = e.amplitude.max(da / a_scale);
-        if let (Some(est), Some(rest)) = (a.error_estimate, r.error_estimate) {
+        // A model without discretisation (the theory: estimate exactly 0) differs from the FEM by
+        // modelling, not by error: no effectivity for it.
+        let discretised = a.error_estimate.filter(|e| e.tension > 0.0 || e.amplitude > 0.0);
+        if let (Some(est), Some(rest)) = (discretised, r.error_estimate) {
             e.estimated = e.estimated.max((est.tension / t_scale).max(est.amplitude / a_scale));
             // Trust the true error only well above the reference's own error and rounding.
             for (estimate, truth, floor) in [
