@@ -270,7 +270,7 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
     use stretch_rig::record::recorder::{RecorderOptions, rig_topics, run_recorder};
     use stretch_rig::record::{BagOptions, BagWriter};
     use stretch_rig::ros::rig::{RigOptions, run_rig_gated};
-    use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore, run_solver};
+    use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore, run_solver_lingering};
     use stretch_rig::ros::{NodeIdentity, ParticipantOptions, make_context, runtime};
     use tokio::sync::watch;
 
@@ -307,20 +307,30 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
             window: 100,
             ..RigOptions::default()
         };
-        let solver = async {
-            let report =
-                run_solver(&solver_context, &NodeIdentity::new("/rig", "solver"), core, stopped).await;
-            stop_recorder.send(true).unwrap();
-            report
-        };
-        let recorder = run_recorder(
-            &recorder_context,
-            &recorder_identity,
-            bag,
-            &recorder_options,
-            ready,
-            recorder_stopped,
+        // As `run` does: the solver keeps its writers until the recorder has drained (a reliable
+        // writer repairs a lost last sample only while it exists).
+        let (release, released) = watch::channel(false);
+        let solver_identity = NodeIdentity::new("/rig", "solver");
+        let solver = run_solver_lingering(
+            &solver_context,
+            &solver_identity,
+            core,
+            stopped,
+            Some(released),
         );
+        let recorder = async {
+            let recorded = run_recorder(
+                &recorder_context,
+                &recorder_identity,
+                bag,
+                &recorder_options,
+                ready,
+                recorder_stopped,
+            )
+            .await;
+            let _ = release.send(true);
+            recorded
+        };
         let rig = async {
             let start = std::time::Instant::now();
             let answers = run_rig_gated(
@@ -335,6 +345,7 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
             .await;
             let elapsed = start.elapsed();
             stop.send(true).unwrap();
+            stop_recorder.send(true).unwrap();
             (answers, elapsed)
         };
         let ((answers, elapsed), report, recorded) = tokio::join!(rig, solver, recorder);
