@@ -270,7 +270,9 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
     use stretch_rig::record::recorder::{RecorderOptions, rig_topics, run_recorder};
     use stretch_rig::record::{BagOptions, BagWriter};
     use stretch_rig::ros::rig::{RigOptions, run_rig_gated};
-    use stretch_rig::ros::solver::{DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore, run_solver_lingering};
+    use stretch_rig::ros::solver::{
+        DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore, run_solver_lingering,
+    };
     use stretch_rig::ros::{NodeIdentity, ParticipantOptions, make_context, runtime};
     use tokio::sync::watch;
 
@@ -311,13 +313,7 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
         // writer repairs a lost last sample only while it exists).
         let (release, released) = watch::channel(false);
         let solver_identity = NodeIdentity::new("/rig", "solver");
-        let solver = run_solver_lingering(
-            &solver_context,
-            &solver_identity,
-            core,
-            stopped,
-            Some(released),
-        );
+        let solver = run_solver_lingering(&solver_context, &solver_identity, core, stopped, Some(released));
         let recorder = async {
             let recorded = run_recorder(
                 &recorder_context,

@@ -31,7 +31,9 @@ fn the_estimate_tracks_the_true_error_on_a_uniform_mesh_ladder() {
     let reference = separated(gamma, length, 6, 120, mean);
     let (t_ref, a_ref) = (reference.tension().unwrap(), spread(&reference));
     println!("reference 6x120: T {t_ref:.10} pi mu a^2, A {a_ref:.10} a");
-    println!(" mesh    T error      est       eff    |  A error      est       eff   (radial/axial shares of T)");
+    println!(
+        " mesh    T error      est       eff    |  A error      est       eff   (radial/axial shares of T)"
+    );
     for (nr, nz) in [(2, 30), (2, 40), (3, 40), (3, 60)] {
         let coarse = separated(gamma, length, nr, nz, mean);
         let estimate = Estimator::default().estimate(&coarse).unwrap();
@@ -107,7 +109,10 @@ fn adaptive_answers_meet_their_accuracy_and_estimate_their_error() {
             effectivities.len(),
             model.adaptive_mesh().unwrap().largest
         );
-        assert!(worst_t <= 5.0 * accuracy && worst_a <= 5.0 * accuracy, "true errors {worst_t:e}, {worst_a:e}");
+        assert!(
+            worst_t <= 5.0 * accuracy && worst_a <= 5.0 * accuracy,
+            "true errors {worst_t:e}, {worst_a:e}"
+        );
         assert!(mismatched <= 2, "{mismatched} commands answered in another phase");
         // The issue asks [0.5, 5]. Measured: 0.39 .. 4.8 at 1e-2 and 0.48 .. 4.0 at 1e-3, the
         // lowest values next to the jumps, where the adaptive mesh is outside the asymptotic

@@ -146,19 +146,6 @@ mod with_sdk {
         assert!(std > 10.0, "the replay's screenshot is blank (pixel std {std})");
     }
 
-    /// Rows per entity in `rrd` (`rerun rrd print`; also reads a file streamed without footer).
-    fn rows_of(rerun: &Path, rrd: &Path, entity: &str) -> u64 {
-        let output = Command::new(rerun).args(["rrd", "print"]).arg(rrd).output().unwrap();
-        let text = String::from_utf8_lossy(&output.stdout);
-        let suffix = format!(" - {entity} - ");
-        text.lines()
-            .filter(|l| l.starts_with("Chunk(") && l.contains(&suffix))
-            .map(|l| {
-                l.split(" with ").nth(1).and_then(|r| r.split(' ').next()).unwrap().parse::<u64>().unwrap()
-            })
-            .sum()
-    }
-
     #[test]
     fn streaming_to_a_running_viewer_delivers_every_state() {
         let python = common::bag_venv_python();
@@ -215,8 +202,8 @@ mod with_sdk {
             "{stderr}"
         );
         // Every state and every shape reached the server.
-        assert_eq!(rows_of(&rerun, &streamed, "/series/tension"), answers as u64);
-        assert_eq!(rows_of(&rerun, &streamed, "/cylinder/surface"), answers as u64);
+        assert_eq!(common::rrd_rows(&rerun, &streamed, "/series/tension"), answers as u64);
+        assert_eq!(common::rrd_rows(&rerun, &streamed, "/cylinder/surface"), answers as u64);
     }
 
     #[test]

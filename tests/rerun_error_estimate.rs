@@ -12,19 +12,6 @@ mod with_sdk {
 
     use super::common;
 
-    /// Rows logged to `entity` in an .rrd (`rerun rrd print`: one line per chunk, "with N rows").
-    fn rows_of(rerun: &Path, rrd: &Path, entity: &str) -> u64 {
-        let output = Command::new(rerun).args(["rrd", "print"]).arg(rrd).output().unwrap();
-        let text = String::from_utf8_lossy(&output.stdout);
-        let suffix = format!(" - {entity} - ");
-        text.lines()
-            .filter(|l| l.starts_with("Chunk(") && l.contains(&suffix))
-            .map(|l| {
-                l.split(" with ").nth(1).and_then(|r| r.split(' ').next()).unwrap().parse::<u64>().unwrap()
-            })
-            .sum()
-    }
-
     #[test]
     fn error_estimates_are_a_series_of_their_own_and_absent_without_an_estimate() {
         let python = common::bag_venv_python();
@@ -47,9 +34,9 @@ mod with_sdk {
             assert!(output.status.success(), "{model}: {stderr}");
             let answers = String::from_utf8_lossy(&output.stdout).lines().count() as u64 - 1;
             assert_eq!(answers, 5);
-            assert_eq!(rows_of(&rerun, &rrd, "/series/tension"), answers, "{model}");
+            assert_eq!(common::rrd_rows(&rerun, &rrd, "/series/tension"), answers, "{model}");
             for entity in ["/error_estimate/tension", "/error_estimate/amplitude"] {
-                let rows = rows_of(&rerun, &rrd, entity);
+                let rows = common::rrd_rows(&rerun, &rrd, entity);
                 assert_eq!(rows, if expected_rows { answers } else { 0 }, "{model}: {entity}");
             }
         }

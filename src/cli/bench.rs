@@ -127,7 +127,17 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
         BenchCommand::Fem { gamma, length, ref meshes, cycle_meshes, step, long, ref long_mesh } => {
             return bench_fem(gamma, length, meshes, cycle_meshes, step, long, long_mesh);
         }
-        BenchCommand::Accuracy { gamma, length, ref accuracies, ref meshes, reference, from, to, step, ref plot } => {
+        BenchCommand::Accuracy {
+            gamma,
+            length,
+            ref accuracies,
+            ref meshes,
+            reference,
+            from,
+            to,
+            step,
+            ref plot,
+        } => {
             return super::bench_accuracy::run(&super::bench_accuracy::Settings {
                 gamma,
                 length,

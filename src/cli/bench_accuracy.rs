@@ -27,10 +27,8 @@ pub struct Settings {
     pub plot: PathBuf,
 }
 
-/// Floors of the relative errors (as in the adaptive mesh's accuracy): tension in `pi mu a^2`,
-/// amplitude in `a`.
-const TENSION_FLOOR: f64 = 1.0;
-const AMPLITUDE_FLOOR: f64 = 1e-2;
+// The floors of the relative errors are the adaptive mesh's own.
+use stretch_rig::physics::fem::adapt::{AMPLITUDE_FLOOR, TENSION_FLOOR};
 
 /// One model's cycle: answers (or the error message) and the time of each command.
 struct Cycle {
@@ -140,10 +138,8 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         commands.len()
     );
     let fem_error = |e: stretch_rig::physics::fem::FemError| CliError::Solver(e.to_string());
-    let reference_cycle = run_fem(
-        FemModel::adaptive(gamma, length, reference).map_err(fem_error)?,
-        &commands,
-    );
+    let reference_cycle =
+        run_fem(FemModel::adaptive(gamma, length, reference).map_err(fem_error)?, &commands);
     let mut cycles = Vec::new();
     for &(nr, nz) in &settings.meshes {
         let model = FemModel::new(FemConfig::new(gamma, length, nr, nz)).map_err(fem_error)?;
@@ -153,14 +149,21 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         let model = FemModel::adaptive(gamma, length, accuracy).map_err(fem_error)?;
         cycles.push((format!("adaptive {accuracy:e}"), run_fem(model, &commands)));
     }
-    let (theory_cycle, _) =
-        run_cycle(TheoryModel::new(gamma).map_err(|e| usage(e.to_string()))?, &commands);
+    let (theory_cycle, _) = run_cycle(TheoryModel::new(gamma).map_err(|e| usage(e.to_string()))?, &commands);
     let wall = Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean)
         .map_err(|e| CliError::Solver(e.to_string()))?;
     let (wall_cycle, _) = run_cycle(wall, &commands);
     println!(
         "{:<18} {:>9} {:>10} {:>11} {:>11} {:>11} {:>22} {:>6} {:>6}",
-        "model", "cycle[s]", "max ms", "true dT/T", "true dA/A", "est. max", "effectivity min/med/max", "phase", "fail"
+        "model",
+        "cycle[s]",
+        "max ms",
+        "true dT/T",
+        "true dA/A",
+        "est. max",
+        "effectivity min/med/max",
+        "phase",
+        "fail"
     );
     let mut points: Vec<(String, f64, f64)> = Vec::new();
     let mut rows = vec![("reference".to_string(), &reference_cycle)];
@@ -209,23 +212,40 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     Ok(())
 }
 
-fn plot(path: &std::path::Path, gamma: f64, length: f64, points: &[(String, f64, f64)]) -> Result<(), CliError> {
+fn plot(
+    path: &std::path::Path,
+    gamma: f64,
+    length: f64,
+    points: &[(String, f64, f64)],
+) -> Result<(), CliError> {
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)?;
     }
     let (t_lo, t_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
     let (e_lo, e_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.2), hi.max(p.2)));
     let mut series = Vec::new();
-    let fixed: Vec<(f64, f64)> = points.iter().filter(|p| p.0.starts_with("fixed")).map(|p| (p.1, p.2)).collect();
+    let fixed: Vec<(f64, f64)> =
+        points.iter().filter(|p| p.0.starts_with("fixed")).map(|p| (p.1, p.2)).collect();
     let adaptive: Vec<(f64, f64)> =
         points.iter().filter(|p| p.0.starts_with("adaptive")).map(|p| (p.1, p.2)).collect();
     series.push(Series::new("FEM, fixed uniform meshes", fixed.clone(), PALETTE[0], Stroke::Solid));
     series.push(Series::new("", fixed, PALETTE[0], Stroke::Markers));
-    series.push(Series::new("FEM, adaptive (accuracy 1e-2 ... 1e-6)", adaptive.clone(), PALETTE[1], Stroke::Solid));
+    series.push(Series::new(
+        "FEM, adaptive (accuracy 1e-2 ... 1e-6)",
+        adaptive.clone(),
+        PALETTE[1],
+        Stroke::Solid,
+    ));
     series.push(Series::new("", adaptive, PALETTE[1], Stroke::Markers));
     for (i, name) in ["theory", "wall1d"].iter().enumerate() {
-        let p: Vec<(f64, f64)> = points.iter().filter(|p| p.0.starts_with(name)).map(|p| (p.1, p.2)).collect();
-        series.push(Series::new(format!("{name} (vs the FEM reference)"), p, PALETTE[2 + i], Stroke::Markers));
+        let p: Vec<(f64, f64)> =
+            points.iter().filter(|p| p.0.starts_with(name)).map(|p| (p.1, p.2)).collect();
+        series.push(Series::new(
+            format!("{name} (vs the FEM reference)"),
+            p,
+            PALETTE[2 + i],
+            Stroke::Markers,
+        ));
     }
     let panel = Panel {
         title: format!("Gamma {gamma}, L = {length} a: worst true error per cycle against cycle time"),
@@ -240,4 +260,3 @@ fn plot(path: &std::path::Path, gamma: f64, length: f64, points: &[(String, f64,
     };
     Ok(render_png(path, &[panel], 1, (1400, 900))?)
 }
-

@@ -816,9 +816,13 @@ impl Scene {
                                 ),
                             );
                         }
-                        if let Some(key) = [("radial", &m.radial.as_ref().map(|s| s.span())), ("axial", &m.axial.as_ref().map(|s| s.span())), ("grading", &m.grading.as_ref().map(|s| s.span()))]
-                            .into_iter()
-                            .find_map(|(k, s)| s.as_ref().map(|_| k))
+                        if let Some(key) = [
+                            ("radial", &m.radial.as_ref().map(|s| s.span())),
+                            ("axial", &m.axial.as_ref().map(|s| s.span())),
+                            ("grading", &m.grading.as_ref().map(|s| s.span())),
+                        ]
+                        .into_iter()
+                        .find_map(|(k, s)| s.as_ref().map(|_| k))
                         {
                             return check.invalid(
                                 Some(&t.span()),

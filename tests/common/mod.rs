@@ -365,3 +365,15 @@ pub fn only_bag(parent: &Path) -> PathBuf {
     assert_eq!(bags.len(), 1, "{bags:?}");
     bags.into_iter().next().unwrap()
 }
+
+/// Rows logged to `entity` in the Rerun recording `rrd` (`rerun rrd print`: one line per chunk,
+/// "with N rows"; also reads a file streamed without footer).
+pub fn rrd_rows(rerun: &Path, rrd: &Path, entity: &str) -> u64 {
+    let output = Command::new(rerun).args(["rrd", "print"]).arg(rrd).output().unwrap();
+    let text = String::from_utf8_lossy(&output.stdout);
+    let suffix = format!(" - {entity} - ");
+    text.lines()
+        .filter(|l| l.starts_with("Chunk(") && l.contains(&suffix))
+        .map(|l| l.split(" with ").nth(1).and_then(|r| r.split(' ').next()).unwrap().parse::<u64>().unwrap())
+        .sum()
+}

@@ -68,8 +68,8 @@ pub const MAX_AXIAL: usize = 2000;
 pub const MAX_ASPECT: f64 = 8.0;
 /// Floors of the error scales: tension in `pi mu a^2`, amplitude in `a` (near zero tension and
 /// for vanishing beads a relative accuracy means nothing).
-const TENSION_FLOOR: f64 = 1.0;
-const AMPLITUDE_FLOOR: f64 = 1e-2;
+pub const TENSION_FLOOR: f64 = 1.0;
+pub const AMPLITUDE_FLOOR: f64 = 1e-2;
 
 /// Axial element boundaries `0 = Z_0 < ... < Z_n = half` that equidistribute the monitor of the
 /// on-axis stretch `axis` (pairs `(Z, lambda)` ordered along the axis, e.g.
@@ -125,7 +125,8 @@ pub fn equidistributed_bounds(axis: &[(f64, f64)], half: f64, nz: usize, nr: usi
         wall.iter().map(|w| (1.0 - WALL_SHARE) / half + WALL_SHARE * w / wall_total).collect()
     };
     // Elements per unit length max(c monitor, floor), c such that they add up to the count.
-    let count_for = |c: f64| -> f64 { monitor.iter().zip(&floor).map(|(d, f)| (c * d).max(*f)).sum::<f64>() * dz };
+    let count_for =
+        |c: f64| -> f64 { monitor.iter().zip(&floor).map(|(d, f)| (c * d).max(*f)).sum::<f64>() * dz };
     let floor_total = count_for(0.0);
     let n = nz.max((floor_total.ceil() as usize) + 1);
     let (mut lo, mut hi) = (0.0, n as f64);
@@ -206,7 +207,10 @@ impl AdaptiveMesh {
 
     /// The error each quantity may have at this answer.
     pub fn allowed(&self, tension: f64, amplitude: f64) -> (f64, f64) {
-        (self.accuracy * tension.abs().max(TENSION_FLOOR), self.accuracy * amplitude.abs().max(AMPLITUDE_FLOOR))
+        (
+            self.accuracy * tension.abs().max(TENSION_FLOOR),
+            self.accuracy * amplitude.abs().max(AMPLITUDE_FLOOR),
+        )
     }
 
     /// The verdict on an answer with tension `tension`, amplitude `amplitude` and estimate `e`.
@@ -243,7 +247,8 @@ impl AdaptiveMesh {
             return (self.min_radial, self.min_axial);
         }
         let nr = if radial { (self.radial - 1).max(self.min_radial) } else { self.radial };
-        let nz = if axial { ((self.axial as f64 * 0.8).floor() as usize).max(self.min_axial) } else { self.axial };
+        let nz =
+            if axial { ((self.axial as f64 * 0.8).floor() as usize).max(self.min_axial) } else { self.axial };
         (nr, nz)
     }
 
@@ -263,8 +268,10 @@ mod tests {
         let flat: Vec<(f64, f64)> = (0..40).map(|i| (0.25 + 0.5 * i as f64, 2.0)).collect();
         let b = equidistributed_bounds(&flat, 20.0, 10, 1);
         assert!(b.iter().enumerate().all(|(j, z)| (z - 2.0 * j as f64).abs() < 1e-12), "{b:?}");
-        let wall: Vec<(f64, f64)> =
-            (0..400).map(|i| 0.025 + 0.05 * i as f64).map(|z| (z, 1.0 + 0.5 * ((z - 8.0) / 0.8).tanh())).collect();
+        let wall: Vec<(f64, f64)> = (0..400)
+            .map(|i| 0.025 + 0.05 * i as f64)
+            .map(|z| (z, 1.0 + 0.5 * ((z - 8.0) / 0.8).tanh()))
+            .collect();
         let b = equidistributed_bounds(&wall, 20.0, 20, 1);
         assert_eq!(b.len(), 21);
         let stretched = equidistributed_bounds(&flat, 20.0, 10, 2);

@@ -449,7 +449,7 @@ impl Cylinder {
                 let at = lambda * ((target / lambda).ln() * i as f64 / count as f64).exp();
                 let at = if i == count { target } else { at };
                 let step = self.step_to_with(at, 1)?;
-                if !step.newton.stable.map_or_else(|| self.is_stable(), Ok)? {
+                if !self.verdict(&step.newton)? {
                     return Ok(Natural::Failed);
                 }
                 newton = Some(step.newton);

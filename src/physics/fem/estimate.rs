@@ -53,14 +53,6 @@ pub struct FemEstimate {
     pub axial: Share,
 }
 
-impl FemEstimate {
-    /// Whether both refined states are stable where their verdict is known (a coarse stable
-    /// state whose refinements are unstable was judged by a mesh too coarse to judge it).
-    pub fn refinements_stable(&self) -> bool {
-        self.radial.stable != Some(false) && self.axial.stable != Some(false)
-    }
-}
-
 /// The refined cylinders of the last estimate, kept so that the next estimate on a mesh with
 /// the same element counts reuses their symbolic factorisations.
 #[derive(Default, Clone)]
@@ -71,8 +63,10 @@ pub struct Estimator {
 
 /// Surface radius spread (max minus min) of a cylinder's current state, in `a`.
 pub fn radius_spread(cylinder: &Cylinder) -> f64 {
-    let (lo, hi) =
-        cylinder.surface().iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| (lo.min(s.1), hi.max(s.1)));
+    let (lo, hi) = cylinder
+        .surface()
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| (lo.min(s.1), hi.max(s.1)));
     hi - lo
 }
 

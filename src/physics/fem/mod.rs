@@ -154,7 +154,9 @@ pub enum FemError {
          r/R = {hoop:e} at a quadrature point"
     )]
     InvertedElement { r: f64, z: f64, jacobian: f64, dr_dr: f64, hoop: f64 },
-    #[error("accuracy must be finite and in [{min:e}, {max:e}] (relative error of tension and amplitude), got {value}")]
+    #[error(
+        "accuracy must be finite and in [{min:e}, {max:e}] (relative error of tension and amplitude), got {value}"
+    )]
     InvalidAccuracy { value: f64, min: f64, max: f64 },
     #[error("invalid mesh: {reason}")]
     InvalidMesh { reason: String },
@@ -693,6 +695,13 @@ impl Cylinder {
         }
     }
 
+    /// The stability verdict of the current state after a solve that reported `newton`: Newton's
+    /// last factorisation when it iterated (one correction before the converged state), a fresh
+    /// test when it did not.
+    pub fn verdict(&self, newton: &NewtonReport) -> Result<bool, FemError> {
+        newton.stable.map_or_else(|| self.is_stable(), Ok)
+    }
+
     /// The penalty `k = 1e4 (1 + max |p|)` of the condensed stiffness.
     fn penalty(&self, state: &[f64]) -> f64 {
         let p_max = state[2 * self.mesh.nodes()..].iter().fold(0.0f64, |m, p| m.max(p.abs()));
@@ -1138,8 +1147,12 @@ impl Cylinder {
         let after = self.assemble(&trial, false)?;
         self.state = trial;
         self.previous = None;
-        let newton =
-            NewtonReport { iterations: 1, residual: self.relative_residual(&after), damped_steps: 0, stable: Some(factorised) };
+        let newton = NewtonReport {
+            iterations: 1,
+            residual: self.relative_residual(&after),
+            damped_steps: 0,
+            stable: Some(factorised),
+        };
         self.report(newton, 1)
     }
 

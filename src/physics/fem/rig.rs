@@ -30,7 +30,9 @@ use serde::Serialize;
 
 use super::super::hysteresis::Phase;
 use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, RigModel, StepAnswer};
-use super::super::theory::{Coexistence, GradientCoefficient, Theory, check_stretch, homogeneous_bead_fraction};
+use super::super::theory::{
+    Coexistence, GradientCoefficient, Theory, check_stretch, homogeneous_bead_fraction,
+};
 use super::super::wall1d::ContinuumWall;
 use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, equidistributed_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
@@ -75,12 +77,6 @@ pub struct FemModel {
     /// `None`: answers carry no error estimate (for benchmarks of the bare fixed mesh).
     estimator: Option<Estimator>,
     last_estimate: Option<FemEstimate>,
-    /// The stretch of the command being solved (the adaptive mesh's aspect floor looks ahead).
-    cylinder_target: f64,
-}
-
-fn mesh_counts(mesh: &AdaptiveMesh) -> (usize, usize) {
-    (mesh.radial, mesh.axial)
 }
 
 /// Rounds of refinement within one command before the best answer is given with its estimate.
@@ -108,7 +104,6 @@ impl FemModel {
             adaptive: None,
             estimator: Some(Estimator::default()),
             last_estimate: None,
-            cylinder_target: 0.0,
         })
     }
 
@@ -117,7 +112,11 @@ impl FemModel {
     /// (see [`super::adapt`]).
     pub fn adaptive(gamma: f64, length: f64, accuracy: f64) -> Result<Self, FemError> {
         if !(accuracy.is_finite() && (ACCURACY_RANGE.0..=ACCURACY_RANGE.1).contains(&accuracy)) {
-            return Err(FemError::InvalidAccuracy { value: accuracy, min: ACCURACY_RANGE.0, max: ACCURACY_RANGE.1 });
+            return Err(FemError::InvalidAccuracy {
+                value: accuracy,
+                min: ACCURACY_RANGE.0,
+                max: ACCURACY_RANGE.1,
+            });
         }
         let l_wall = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).ok().map(|w| w.l_wall);
         let mesh = AdaptiveMesh::new(accuracy, length, l_wall);
@@ -145,19 +144,25 @@ impl FemModel {
     }
 
     /// Moves the cylinder onto an `nr` x `nz` mesh fitted to its current state (uniform in `R`,
-    /// axial boundaries from the monitor) and re-solves it there. `None` when the mesh already
-    /// fits (same counts, boundaries within [`REMESH_THRESHOLD`]).
-    fn fit_mesh(&mut self, nr: usize, nz: usize) -> Result<Option<FemStep>, FemError> {
+    /// axial boundaries from the monitor, more of them where the aspect bound at the command's
+    /// `target` stretch asks) and re-solves it there; `mesh` takes the counts used. `None` when the
+    /// mesh already fits (same counts, boundaries within [`REMESH_THRESHOLD`]).
+    fn fit_mesh(
+        &mut self,
+        mesh: &mut AdaptiveMesh,
+        nr: usize,
+        nz: usize,
+        target: f64,
+    ) -> Result<Option<FemStep>, FemError> {
         let half = 0.5 * self.cylinder.config.length;
         // The aspect bound looks ahead to the command's stretch (affinely: the state ahead is not
         // known yet).
-        let ahead = (self.cylinder_target / self.cylinder.stretch).max(1.0);
-        let axis: Vec<(f64, f64)> = self.cylinder.axis_stretch().into_iter().map(|(z, l)| (z, l * ahead)).collect();
+        let ahead = (target / self.cylinder.stretch).max(1.0);
+        let axis: Vec<(f64, f64)> =
+            self.cylinder.axis_stretch().into_iter().map(|(z, l)| (z, l * ahead)).collect();
         let z_bounds = equidistributed_bounds(&axis, half, nz, nr);
         let nz = z_bounds.len() - 1;
-        if let Some(mesh) = self.adaptive.as_mut() {
-            mesh.set_counts((nr, nz));
-        }
+        mesh.set_counts((nr, nz));
         let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
         let (old_r, old_z) = self.cylinder.bounds();
         if old_r.len() == r_bounds.len() && old_z.len() == z_bounds.len() {
@@ -177,20 +182,10 @@ impl FemModel {
         Ok(Some(step))
     }
 
-    /// [`Self::fit_mesh`] for the adaptive mesh `mesh` (its counts may be raised to the aspect
-    /// floor).
-    fn fit_adaptive(&mut self, mesh: &mut AdaptiveMesh, nr: usize, nz: usize) -> Result<Option<FemStep>, FemError> {
-        self.adaptive = Some(*mesh);
-        let fitted = self.fit_mesh(nr, nz);
-        *mesh = self.adaptive.unwrap_or(*mesh);
-        fitted
-    }
-
     /// One command and its estimate on the fixed mesh, or on the adaptive mesh refined until the
     /// estimate meets the accuracy (or the largest mesh is reached: then the answer carries the
     /// estimate it has). On error the caller restores the state.
     fn solve_command(&mut self, target: f64) -> Result<(FemCommandReport, Option<FemEstimate>), FemError> {
-        self.cylinder_target = target;
         let Some(mut mesh) = self.adaptive else {
             let report = self.command(target)?;
             let estimate = match self.estimator.as_mut() {
@@ -200,8 +195,8 @@ impl FemModel {
             return Ok((report, estimate));
         };
         // A refit whose re-solve fails (the moved mesh is a worse start) keeps the mesh it has.
-        let counts = (mesh.radial, mesh.axial);
-        let _ = self.fit_adaptive(&mut mesh, counts.0, counts.1);
+        let (nr, nz) = (mesh.radial, mesh.axial);
+        let _ = self.fit_mesh(&mut mesh, nr, nz, target);
         let mut start = self.cylinder.clone();
         let mut carried: Option<FemCommandReport> = None;
         let mut last_error = None;
@@ -216,7 +211,7 @@ impl FemModel {
                         last_error = Some(e);
                         mesh.set_counts((nr, nz));
                         self.cylinder = start.clone();
-                        self.fit_adaptive(&mut mesh, nr, nz)?;
+                        self.fit_mesh(&mut mesh, nr, nz, target)?;
                         start = self.cylinder.clone();
                         continue;
                     }
@@ -240,10 +235,10 @@ impl FemModel {
                 Verdict::Refine(Some((nr, nz))) => {
                     // First the same counts refitted to the state the command reached (its walls
                     // moved), when that moves the mesh.
-                    let same = mesh_counts(&mesh);
+                    let same = (mesh.radial, mesh.axial);
                     let (nr, nz) = if !refitted
-                        && let Ok(Some(step)) = self.fit_adaptive(&mut mesh, same.0, same.1)
-                        && step.newton.stable.map_or_else(|| self.cylinder.is_stable(), Ok)?
+                        && let Ok(Some(step)) = self.fit_mesh(&mut mesh, same.0, same.1, target)
+                        && self.cylinder.verdict(&step.newton)?
                     {
                         refitted = true;
                         report.newton_iterations += step.newton.iterations;
@@ -257,11 +252,8 @@ impl FemModel {
                     mesh.set_counts((nr, nz));
                     // The converged state onto the finer mesh; if it is not a stable state there,
                     // the coarse mesh misjudged the path: the command again on the finer mesh.
-                    let coarse = self.cylinder.clone();
-                    let refined = match self.fit_adaptive(&mut mesh, nr, nz) {
-                        Ok(Some(step)) if step.newton.stable.map_or_else(|| self.cylinder.is_stable(), Ok)? => {
-                            Some(step)
-                        }
+                    let refined = match self.fit_mesh(&mut mesh, nr, nz, target) {
+                        Ok(Some(step)) if self.cylinder.verdict(&step.newton)? => Some(step),
                         Ok(None) => Some(report.last.clone()),
                         _ => None,
                     };
@@ -272,9 +264,8 @@ impl FemModel {
                             carried = Some(report);
                         }
                         None => {
-                            drop(coarse);
                             self.cylinder = start.clone();
-                            self.fit_adaptive(&mut mesh, nr, nz)?;
+                            self.fit_mesh(&mut mesh, nr, nz, target)?;
                             start = self.cylinder.clone();
                         }
                     }
@@ -414,7 +405,7 @@ impl FemModel {
             // did not need to iterate.
             let stable_before = (self.cylinder.state.clone(), self.cylinder.stretch);
             let outcome = match self.cylinder.step_to_with(stretch, 2) {
-                Ok(step) if step.newton.stable.map_or_else(|| self.cylinder.is_stable(), Ok)? => Ok(step),
+                Ok(step) if self.cylinder.verdict(&step.newton)? => Ok(step),
                 Ok(_) => Err(None),
                 Err(e) => Err(Some(e)),
             };

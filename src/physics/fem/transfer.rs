@@ -79,7 +79,8 @@ impl Cylinder {
             });
         }
         let config = FemConfig { radial_elements: nr, axial_elements: nz, axial_grading: 1.0, ..self.config };
-        let mut target = Cylinder::build(config, Mesh::from_bounds(r_bounds, z_bounds), like.map(|c| c.system.clone()))?;
+        let mut target =
+            Cylinder::build(config, Mesh::from_bounds(r_bounds, z_bounds), like.map(|c| c.system.clone()))?;
         target.transfer_from(self);
         Ok(target)
     }
@@ -130,7 +131,8 @@ impl Cylinder {
             let mut p = [0.0; 3];
             for (j, &eta) in x.iter().enumerate() {
                 for (i, &xi) in x.iter().enumerate() {
-                    let value = source.pressure_at(g.r0 + 0.5 * g.hr * (xi + 1.0), g.z0 + 0.5 * g.hz * (eta + 1.0));
+                    let value =
+                        source.pressure_at(g.r0 + 0.5 * g.hr * (xi + 1.0), g.z0 + 0.5 * g.hz * (eta + 1.0));
                     let weight = w[i] * w[j];
                     p[0] += 0.25 * weight * value;
                     p[1] += 0.75 * weight * value * xi;
