@@ -37,9 +37,6 @@ use serde::Serialize;
 
 use super::estimate::FemEstimate;
 
-/// The accuracy a command's answer meets when the scene sets none: relative error in tension
-/// and amplitude.
-pub const DEFAULT_ACCURACY: f64 = 1e-4;
 /// Accuracies the adaptive solver accepts (finer is below the Newton tolerance's reach).
 pub const ACCURACY_RANGE: (f64, f64) = (1e-8, 0.1);
 /// Share of the axial elements that the monitor puts on the walls.
