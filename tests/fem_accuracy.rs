@@ -158,6 +158,53 @@ fn trace() {
             }
             Err(e) => println!("{s:.3} ERROR {e} ({ms:.0} ms)"),
         }
+        if ms > 100.0
+            && let Some(r) = model.last_report()
+        {
+            println!(
+                "    substeps {} jumps {} ansatz {} newton {} arcs: {}",
+                r.substeps,
+                r.jumps,
+                r.ansatz_jumps,
+                r.newton_iterations,
+                r.arcs.iter().map(|a| a.to_string()).collect::<Vec<_>>().join("; ")
+            );
+        }
     }
     println!("total {:.2} s", t_all.elapsed().as_secs_f64());
+}
+
+/// Costs of the FEM's primitives on a phase-separated state (`cargo test --release --test
+/// fem_accuracy primitives -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn primitives() {
+    for (nr, nz) in [(2, 26), (2, 52), (4, 80)] {
+        let cylinder = separated(10.0, 40.0, nr, nz, 1.5);
+        let time = |f: &mut dyn FnMut()| {
+            let runs = 50;
+            let t0 = std::time::Instant::now();
+            for _ in 0..runs {
+                f();
+            }
+            t0.elapsed().as_secs_f64() * 1e3 / runs as f64
+        };
+        let residual = time(&mut || {
+            cylinder.residual().unwrap();
+        });
+        let stable = time(&mut || {
+            assert!(cylinder.is_stable().unwrap());
+        });
+        let step = time(&mut || {
+            cylinder.clone().newton_step().unwrap();
+        });
+        let build = time(&mut || {
+            Cylinder::new(FemConfig::new(10.0, 40.0, nr, nz)).unwrap();
+        });
+        println!(
+            "{nr}x{nz} ({} unknowns): residual {residual:.3} ms, tangent+Cholesky {stable:.3} ms, Newton step \
+             {step:.3} ms, new mesh {build:.3} ms",
+            cylinder.free_unknowns()
+        );
+    }
 }

@@ -38,7 +38,8 @@
 //! = 0` and the arc-length condition `t . (y - y_pred, lambda - lambda_pred) = 0` (the hyperplane
 //! through the predicted point normal to the unit tangent `t`), in the metric `|(dy, dlambda)|^2 =
 //! mean(dx^2) + dlambda^2` over the displacements. Each corrector iteration factorises the
-//! saddle-point tangent `J` once (LU: the unstable branches are indefinite) and solves `J a = -R`,
+//! saddle-point tangent `J` once (through `L D L^T` of its condensed stiffness where the branch is
+//! unstable, see [`super::linear`]) and solves `J a = -R`,
 //! `J b = -dR/dlambda` (Keller's bordering), then `dlambda = -(n + t_y . a) / (t_y . b + t_lambda)`,
 //! `dy = a + dlambda b`; `dR/dlambda` is exact (the grip's columns of the tangent), and `b` at the
 //! converged point is the next tangent. The step `ds` grows 1.5x after an easy step and halves
@@ -191,9 +192,9 @@ impl Cylinder {
     /// The stretch derivative `dy/dlambda` of the curve at a converged point, unnormalised.
     fn curve_tangent(&self, state: &[f64]) -> Result<Vec<f64>, FemError> {
         let a = self.assemble(state, true)?;
-        let values = a.values.as_ref().expect("tangent assembled");
+        let c = a.condensed.as_ref().expect("tangent assembled");
         let g: Vec<f64> = a.stretch_column.as_ref().expect("tangent assembled").iter().map(|c| -c).collect();
-        self.solve_lu(values, &g)
+        self.solve_saddle(c, &self.factor(c)?, a.values.as_ref().expect("tangent assembled"), &g)
     }
 
     /// Follows the imperfect equilibrium curve from the current state (a stable state of the
@@ -359,7 +360,7 @@ impl Cylinder {
     }
 
     /// The corrector: Newton-chord on `R = 0` and the hyperplane through the predicted point
-    /// normal to the tangent `(ty, tl)`, by bordering: with the LU of `J` and `b = -J^-1
+    /// normal to the tangent `(ty, tl)`, by bordering: with the factorisation of `J` and `b = -J^-1
     /// dR/dlambda` (factorised at the predicted point and kept while the residual falls at least
     /// fourfold per iteration; refactorised otherwise), each iteration solves `J a = -R` and takes
     /// `dlambda = -(n + t_y . a) / (t_y . b + t_lambda)`, `dy = a + dlambda b`. Chord iterations
@@ -376,7 +377,8 @@ impl Cylinder {
     ) -> Result<(Vec<f64>, f64, usize, Vec<f64>), FemError> {
         let (mut y, mut lambda) = (y_pred.to_vec(), l_pred);
         let mut previous = f64::INFINITY;
-        let mut factorisation: Option<(faer::sparse::linalg::solvers::Lu<usize, f64>, Vec<f64>)> = None;
+        // The assembly whose tangent is factorised, its factorisation, and `b`.
+        let mut factorisation: Option<(super::Assembled, super::linear::Factor, Vec<f64>)> = None;
         let mut fresh_iterations = 0;
         let mut iteration = 0;
         loop {
@@ -385,16 +387,20 @@ impl Cylinder {
             let a = self.assemble(&state, fresh)?;
             let relative = self.relative_residual(&a);
             report.iterations += 1;
-            if fresh {
-                let values = a.values.as_ref().expect("tangent assembled");
-                let lu = self.factor_lu(values)?;
+            let a = if fresh {
+                let c = a.condensed.as_ref().expect("tangent assembled");
+                let factor = self.factor(c)?;
                 let g: Vec<f64> =
                     a.stretch_column.as_ref().expect("tangent assembled").iter().map(|c| -c).collect();
-                let db = Self::lu_solve(&lu, &g)?;
-                factorisation = Some((lu, db));
+                let db = self.solve_saddle(c, &factor, a.values.as_ref().expect("tangent assembled"), &g)?;
                 fresh_iterations += 1;
-            }
-            let (lu, db) = factorisation.as_ref().expect("factorised");
+                let residual = a.residual.clone();
+                factorisation = Some((a, factor, db));
+                residual
+            } else {
+                a.residual
+            };
+            let (tangent, factor, db) = factorisation.as_ref().expect("factorised");
             if relative < ARC_TOLERANCE {
                 return Ok((y, lambda, fresh_iterations, db.clone()));
             }
@@ -416,8 +422,13 @@ impl Cylinder {
             }
             previous = relative;
             iteration += 1;
-            let f: Vec<f64> = self.restrict(&a.residual).iter().map(|r| -r).collect();
-            let da = Self::lu_solve(lu, &f)?;
+            let f: Vec<f64> = self.restrict(&a).iter().map(|r| -r).collect();
+            let da = self.solve_saddle(
+                tangent.condensed.as_ref().expect("tangent assembled"),
+                factor,
+                tangent.values.as_ref().expect("tangent assembled"),
+                &f,
+            )?;
             let offset: Vec<f64> = y.iter().zip(y_pred).map(|(a, b)| a - b).collect();
             let n = self.arc_dot(&offset, ty, lambda - l_pred, tl);
             let dl = -(n + self.arc_dot(ty, &da, tl, 0.0)) / (self.arc_dot(ty, db, 0.0, 0.0) + tl);

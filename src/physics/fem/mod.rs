@@ -57,10 +57,10 @@
 //! The pressure is not condensed exactly: with `Pi` linear in `p`, the element pressure-pressure
 //! block is zero (condensation as in step-44 needs its three-field `(u, p, J~)` form). The Newton
 //! system is solved through the penalty-condensed stiffness `H = K + k B M^-1 B^T` instead: its
-//! sparse Cholesky and Uzawa iterations on the pressure recover the exact saddle-point step (see
-//! `solve_linear`); where `H` is indefinite the whole symmetric-indefinite system goes to faer's
-//! sparse LU. Both symbolic factorisations are computed once per mesh and reused by every Newton
-//! iteration of every step. See docs/fem.md.
+//! sparse Cholesky (where `H` is positive definite: a stable state) or its `L D L^T` (where it is
+//! not: the unstable branches), and Uzawa iterations on the pressure, recover the exact
+//! saddle-point step ([`linear`]). The symbolic factorisation is computed once per element count
+//! and reused by every Newton iteration of every step. See docs/fem.md.
 //!
 //! # Solver
 //!
@@ -101,19 +101,18 @@ pub mod adapt;
 pub mod arclength;
 pub mod element;
 pub mod estimate;
+mod linear;
 pub mod rig;
 pub mod transfer;
 
 use std::sync::Arc;
 
-use faer::Side;
-use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
-use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
-use faer::{Mat, linalg::solvers::SolveCore};
+use faer::sparse::SparseColMat;
 use serde::Serialize;
 
 use super::theory::{TheoryError, check_gamma, check_stretch};
 use element::{Geometry, Inverted, LOCAL, NODES, Reference};
+use linear::{Condensed, System};
 
 /// The mesh and material of a cylinder.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -361,96 +360,6 @@ struct Assembled {
     volume: VolumeReport,
 }
 
-struct Condensed {
-    penalty: f64,
-    values: Vec<f64>,
-    coupling: Vec<[[f64; 3]; 2 * NODES]>,
-    m_inv: Vec<[[f64; 3]; 3]>,
-}
-
-/// The sparsity structure of the free-free saddle-point matrix and its symbolic LU, built once.
-struct System {
-    /// The element counts the patterns were built for.
-    nr: usize,
-    nz: usize,
-    symbolic: SymbolicSparseColMat<usize>,
-    argsort: faer::sparse::Argsort<usize>,
-    lu_symbolic: SymbolicLu<usize>,
-    /// Pattern and symbolic Cholesky of the penalty-condensed displacement stiffness (the
-    /// stability test).
-    stiffness_symbolic: SymbolicSparseColMat<usize>,
-    stiffness_argsort: faer::sparse::Argsort<usize>,
-    llt_symbolic: SymbolicLlt<usize>,
-    /// Positions of the free displacements' diagonal entries in the saddle-point matrix's
-    /// values (the shifts of the pseudo-transient continuation).
-    kkt_diagonal: Vec<usize>,
-    /// Entries (with duplicates) of the two patterns: the capacity of their value vectors.
-    pairs: usize,
-    stiffness_pairs: usize,
-}
-
-impl System {
-    /// The patterns and symbolic factorisations of a mesh with the given free unknowns.
-    fn new(mesh: &Mesh, free: &[Option<usize>], count: usize) -> Result<Self, FemError> {
-        let symbolic_error = |e: String| FemError::Singular { reason: e };
-        let mut pairs = Vec::new();
-        for e in 0..mesh.elements() {
-            let dofs = mesh.element_dofs(e);
-            for &i in &dofs {
-                for &j in &dofs {
-                    if let (Some(fi), Some(fj)) = (free[i], free[j]) {
-                        pairs.push(Pair::new(fi, fj));
-                    }
-                }
-            }
-        }
-        let pair_count = pairs.len();
-        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(count, count, &pairs)
-            .map_err(|e| symbolic_error(format!("{e:?}")))?;
-        let lu_symbolic =
-            SymbolicLu::try_new(symbolic.as_ref()).map_err(|e| symbolic_error(format!("{e:?}")))?;
-        // The free displacement unknowns come first in solver order: `0..displacements`.
-        let displacements = free[..2 * mesh.nodes()].iter().flatten().count();
-        let mut stiffness_pairs = Vec::new();
-        for e in 0..mesh.elements() {
-            let dofs = mesh.element_dofs(e);
-            for &i in &dofs[..2 * NODES] {
-                for &j in &dofs[..2 * NODES] {
-                    if let (Some(fi), Some(fj)) = (free[i], free[j]) {
-                        stiffness_pairs.push(Pair::new(fi, fj));
-                    }
-                }
-            }
-        }
-        let stiffness_pair_count = stiffness_pairs.len();
-        let (stiffness_symbolic, stiffness_argsort) =
-            SymbolicSparseColMat::try_new_from_indices(displacements, displacements, &stiffness_pairs)
-                .map_err(|e| symbolic_error(format!("{e:?}")))?;
-        let llt_symbolic = SymbolicLlt::try_new(stiffness_symbolic.as_ref(), Side::Lower)
-            .map_err(|e| symbolic_error(format!("{e:?}")))?;
-        let kkt_diagonal: Vec<usize> = (0..displacements)
-            .map(|j| {
-                let start = symbolic.col_ptr()[j];
-                let rows = &symbolic.row_idx()[start..symbolic.col_ptr()[j + 1]];
-                start + rows.iter().position(|&i| i == j).expect("the pattern has its diagonal")
-            })
-            .collect();
-        Ok(Self {
-            nr: mesh.nr,
-            nz: mesh.nz,
-            symbolic,
-            argsort,
-            lu_symbolic,
-            stiffness_symbolic,
-            stiffness_argsort,
-            llt_symbolic,
-            kkt_diagonal,
-            pairs: pair_count,
-            stiffness_pairs: stiffness_pair_count,
-        })
-    }
-}
-
 /// Element counts must lie in `1..=MAX_ELEMENTS`.
 pub const MAX_ELEMENTS: usize = 100_000;
 
@@ -486,6 +395,8 @@ const MAX_ITERATIONS: usize = 25;
 const MAX_HALVINGS: usize = 6;
 /// Steps of the pseudo-transient continuation before it gives up.
 const PSEUDO_TRANSIENT_ITERATIONS: usize = 200;
+/// Largest diagonal shift `sigma` of the pseudo-transient continuation.
+const MAX_SHIFT: f64 = 1e8;
 
 /// The inverse of a symmetric positive 3 x 3 matrix by cofactors; `None` if singular.
 fn invert3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
@@ -548,7 +459,7 @@ impl Cylinder {
         }
         let system = match system {
             Some(system) if system.nr == mesh.nr && system.nz == mesh.nz => system,
-            _ => Arc::new(System::new(&mesh, &free, count)?),
+            _ => System::shared(&mesh, &free, count)?,
         };
         let mut state = vec![0.0; mesh.unknowns()];
         for k in 0..mesh.nodes() {
@@ -653,46 +564,8 @@ impl Cylinder {
     /// `k = 1e4 (1 + max |p|)` dominates the geometric (pressure) stiffness `-2 p J_vv` that
     /// is the only source of negative curvature off the constraint's tangent space.
     pub fn is_stable(&self) -> Result<bool, FemError> {
-        let mut values = Vec::with_capacity(self.system.stiffness_pairs);
-        let k = self.penalty(&self.state);
-        for e in 0..self.mesh.elements() {
-            let dofs = self.mesh.element_dofs(e);
-            let mut x = [0.0; LOCAL];
-            for (x, &d) in x.iter_mut().zip(&dofs) {
-                *x = self.state[d];
-            }
-            let out =
-                element::evaluate(&self.reference, &self.mesh.geometry(e), self.config.gamma, &x, true)?;
-            let t = out.tangent.as_ref().expect("asked for");
-            let m_inv = invert3(&out.pressure_mass)
-                .ok_or_else(|| FemError::Singular { reason: "singular pressure mass matrix".into() })?;
-            // B M^-1 (18 x 3).
-            let mut bm = [[0.0; 3]; 2 * NODES];
-            for i in 0..2 * NODES {
-                for l in 0..3 {
-                    bm[i][l] = (0..3).map(|m| t[i * LOCAL + 2 * NODES + m] * m_inv[m][l]).sum();
-                }
-            }
-            for i in 0..2 * NODES {
-                for j in 0..2 * NODES {
-                    if self.free[dofs[i]].is_some() && self.free[dofs[j]].is_some() {
-                        let penalty: f64 = (0..3).map(|l| bm[i][l] * t[j * LOCAL + 2 * NODES + l]).sum();
-                        values.push(t[i * LOCAL + j] + k * penalty);
-                    }
-                }
-            }
-        }
-        let matrix = SparseColMat::new_from_argsort(
-            self.system.stiffness_symbolic.clone(),
-            &self.system.stiffness_argsort,
-            &values,
-        )
-        .map_err(|e| FemError::Singular { reason: format!("{e:?}") })?;
-        match Llt::try_new_with_symbolic(self.system.llt_symbolic.clone(), matrix.as_ref(), Side::Lower) {
-            Ok(_) => Ok(true),
-            Err(faer::sparse::linalg::LltError::Numeric(_)) => Ok(false),
-            Err(e) => Err(FemError::Singular { reason: format!("{e:?}") }),
-        }
+        let a = self.assemble(&self.state, true)?;
+        Ok(self.cholesky(a.condensed.as_ref().expect("tangent assembled"))?.is_some())
     }
 
     /// The stability verdict of the current state after a solve that reported `newton`: Newton's
@@ -888,143 +761,13 @@ impl Cylinder {
         self.free.iter().zip(residual).filter(|(f, _)| f.is_some()).map(|(_, r)| r * r).sum::<f64>().sqrt()
     }
 
-    fn solve_lu(&self, values: &[f64], rhs: &[f64]) -> Result<Vec<f64>, FemError> {
-        self.solve_lu_shifted(values, rhs, 0.0)
-    }
-
-    /// The LU of the saddle-point tangent (symbolic factorisation reused), for several solves.
-    fn factor_lu(&self, values: &[f64]) -> Result<Lu<usize, f64>, FemError> {
-        let singular = |e: String| FemError::Singular { reason: e };
-        let matrix =
-            SparseColMat::new_from_argsort(self.system.symbolic.clone(), &self.system.argsort, values)
-                .map_err(|e| singular(format!("{e:?}")))?;
-        Lu::try_new_with_symbolic(self.system.lu_symbolic.clone(), matrix.as_ref())
-            .map_err(|e| singular(format!("{e:?}")))
-    }
-
-    fn lu_solve(lu: &Lu<usize, f64>, rhs: &[f64]) -> Result<Vec<f64>, FemError> {
-        let mut x = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
-        lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
-        let x: Vec<f64> = (0..rhs.len()).map(|i| x[(i, 0)]).collect();
-        if x.iter().any(|v| !v.is_finite()) {
-            return Err(FemError::Singular { reason: "non-finite step (singular tangent)".into() });
-        }
-        Ok(x)
-    }
-
-    /// The saddle-point solve with the displacement diagonal scaled by `1 + shift` (Marquardt).
-    fn solve_lu_shifted(&self, values: &[f64], rhs: &[f64], shift: f64) -> Result<Vec<f64>, FemError> {
-        let singular = |e: String| FemError::Singular { reason: e };
-        let mut matrix =
-            SparseColMat::new_from_argsort(self.system.symbolic.clone(), &self.system.argsort, values)
-                .map_err(|e| singular(format!("{e:?}")))?;
-        if shift > 0.0 {
-            let v = matrix.val_mut();
-            for &d in &self.system.kkt_diagonal {
-                v[d] += shift * v[d].abs();
-            }
-        }
-        let lu = Lu::try_new_with_symbolic(self.system.lu_symbolic.clone(), matrix.as_ref())
-            .map_err(|e| singular(format!("{e:?}")))?;
-        let mut x = Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
-        lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
-        let x: Vec<f64> = (0..rhs.len()).map(|i| x[(i, 0)]).collect();
-        if x.iter().any(|v| !v.is_finite()) {
-            return Err(singular("non-finite Newton step (singular tangent)".into()));
-        }
-        Ok(x)
-    }
-
-    /// The Newton step of the saddle-point system `[K B; B^T 0] [dx; dp] = [f; g]`. Where the
-    /// penalty-condensed stiffness `H = K + k B M^-1 B^T` is positive definite (a stable
-    /// neighbourhood: most steps) by its sparse Cholesky and augmented-Lagrangian (Uzawa)
-    /// iterations `H dx = f + k B M^-1 g - B dp`, `dp += k M^-1 (B^T dx - g)`, exact at their
-    /// fixed point and contracting by about `1/k` per iteration; otherwise (or if they do not
-    /// converge) by the LU of the whole indefinite system. Also returns whether `H` factorised.
+    /// The Newton step of the saddle-point system `[K B; B^T 0] [dx; dp] = [f; g]` ([`linear`]),
+    /// and whether the penalty-condensed stiffness is positive definite (the stability verdict).
     fn solve_linear(&self, a: &Assembled, rhs: &[f64]) -> Result<(Vec<f64>, bool), FemError> {
         let c = a.condensed.as_ref().expect("tangent assembled");
-        let singular = |e: String| FemError::Singular { reason: e };
-        let matrix = SparseColMat::new_from_argsort(
-            self.system.stiffness_symbolic.clone(),
-            &self.system.stiffness_argsort,
-            &c.values,
-        )
-        .map_err(|e| singular(format!("{e:?}")))?;
-        let llt = match Llt::try_new_with_symbolic(
-            self.system.llt_symbolic.clone(),
-            matrix.as_ref(),
-            Side::Lower,
-        ) {
-            Ok(llt) => llt,
-            Err(faer::sparse::linalg::LltError::Numeric(_)) => {
-                return Ok((self.solve_lu(a.values.as_ref().expect("tangent assembled"), rhs)?, false));
-            }
-            Err(e) => return Err(singular(format!("{e:?}"))),
-        };
-        let nd = matrix.nrows();
-        let (f, g) = rhs.split_at(nd);
-        let elements = self.mesh.elements();
-        // Per element: B^T applied to the free displacements, and B applied to pressures.
-        let local = |e: usize| self.mesh.element_dofs(e);
-        let mut base = f.to_vec();
-        for e in 0..elements {
-            let dofs = local(e);
-            let mut mg = [0.0; 3];
-            for l in 0..3 {
-                mg[l] = (0..3).map(|m| c.m_inv[e][l][m] * g[3 * e + m]).sum();
-            }
-            for i in 0..2 * NODES {
-                if let Some(fi) = self.free[dofs[i]] {
-                    base[fi] += c.penalty * (0..3).map(|l| c.coupling[e][i][l] * mg[l]).sum::<f64>();
-                }
-            }
-        }
-        let g_scale = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let mut dp = vec![0.0; 3 * elements];
-        let mut dx = vec![0.0; nd];
-        let mut converged = false;
-        for _ in 0..12 {
-            let mut right = base.clone();
-            for e in 0..elements {
-                let dofs = local(e);
-                for i in 0..2 * NODES {
-                    if let Some(fi) = self.free[dofs[i]] {
-                        right[fi] -= (0..3).map(|l| c.coupling[e][i][l] * dp[3 * e + l]).sum::<f64>();
-                    }
-                }
-            }
-            let mut x = Mat::<f64>::from_fn(nd, 1, |i, _| right[i]);
-            llt.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
-            dx.iter_mut().enumerate().for_each(|(i, v)| *v = x[(i, 0)]);
-            // Constraint defect B^T dx - g, and the multiplier update.
-            let mut defect: f64 = 0.0;
-            for e in 0..elements {
-                let dofs = local(e);
-                let mut r = [0.0; 3];
-                for l in 0..3 {
-                    r[l] = -g[3 * e + l];
-                    for i in 0..2 * NODES {
-                        if let Some(fi) = self.free[dofs[i]] {
-                            r[l] += c.coupling[e][i][l] * dx[fi];
-                        }
-                    }
-                    defect = defect.max(r[l].abs());
-                }
-                for l in 0..3 {
-                    dp[3 * e + l] += c.penalty * (0..3).map(|m| c.m_inv[e][l][m] * r[m]).sum::<f64>();
-                }
-            }
-            let dx_scale = dx.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            if defect <= 1e-14 * (g_scale + dx_scale) {
-                converged = true;
-                break;
-            }
-        }
-        if !converged || dx.iter().chain(&dp).any(|v| !v.is_finite()) {
-            return Ok((self.solve_lu(a.values.as_ref().expect("tangent assembled"), rhs)?, true));
-        }
-        dx.extend_from_slice(&dp);
-        Ok((dx, true))
+        let factor = self.factor(c)?;
+        let x = self.solve_saddle(c, &factor, a.values.as_ref().expect("tangent assembled"), rhs)?;
+        Ok((x, factor.definite))
     }
 
     /// Newton with backtracking on the residual norm from `state` (constrained unknowns already
@@ -1256,8 +999,10 @@ impl Cylinder {
                 return Ok((solved, report));
             }
             let rhs: Vec<f64> = self.restrict(&current.residual).iter().map(|r| -r).collect();
-            let step =
-                self.solve_lu_shifted(current.values.as_ref().expect("tangent assembled"), &rhs, sigma)?;
+            let step = linear::lu_solve(
+                &self.factor_lu(current.values.as_ref().expect("tangent assembled"), sigma)?,
+                &rhs,
+            )?;
             let mut trial = state.clone();
             for (k, f) in self.free.iter().enumerate() {
                 if let Some(f) = f {
@@ -1267,13 +1012,19 @@ impl Cylinder {
             match self.assemble(&trial, true) {
                 Ok(a) => {
                     let next = self.free_norm(&a.residual);
-                    sigma = (sigma * next / norm).clamp(1e-12, 1e8);
+                    sigma = (sigma * next / norm).clamp(1e-12, MAX_SHIFT);
                     state = trial;
                     current = a;
                     norm = next;
                 }
+                // Even the most damped step inverts an element: the start is outside any basin
+                // this flow reaches.
+                Err(e) if sigma >= MAX_SHIFT => {
+                    last_error = Some(e);
+                    break;
+                }
                 Err(e) => {
-                    sigma = (10.0 * sigma).min(1e8);
+                    sigma = (10.0 * sigma).min(MAX_SHIFT);
                     last_error = Some(e);
                 }
             }

@@ -187,7 +187,7 @@ impl FemModel {
     /// estimate it has). On error the caller restores the state.
     fn solve_command(&mut self, target: f64) -> Result<(FemCommandReport, Option<FemEstimate>), FemError> {
         let Some(mut mesh) = self.adaptive else {
-            let report = self.command(target)?;
+            let report = self.command(target, true)?;
             let estimate = match self.estimator.as_mut() {
                 Some(estimator) => Some(estimator.estimate(&self.cylinder)?),
                 None => None,
@@ -204,7 +204,9 @@ impl FemModel {
         for _ in 0..MAX_ROUNDS {
             let mut report = match carried.take() {
                 Some(report) => report,
-                None => match self.command(target) {
+                // The ansatz fallback only on the largest mesh: a continuation that fails on a
+                // coarse mesh succeeds on a finer one at a fraction of the fallback's cost.
+                None => match self.command(target, mesh.after_failure().is_none()) {
                     Ok(report) => report,
                     Err(e) => {
                         let Some((nr, nz)) = mesh.after_failure() else { return Err(e) };
@@ -377,8 +379,9 @@ impl FemModel {
         }
     }
 
-    /// One command: sub-steps with stability checks (see the module docs).
-    fn command(&mut self, target: f64) -> Result<FemCommandReport, FemError> {
+    /// One command: sub-steps with stability checks (see the module docs); `ansatz`: whether a
+    /// jump the continuation cannot make is tried from the ansatz (step 4).
+    fn command(&mut self, target: f64, ansatz: bool) -> Result<FemCommandReport, FemError> {
         let from = self.cylinder.stretch;
         let count = (((target / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
         let mut jumps = 0;
@@ -425,6 +428,12 @@ impl FemModel {
                             arcs.push(arc);
                             newton_iterations += arc.iterations;
                             step
+                        }
+                        Err(arc_error) if !ansatz => {
+                            return Err(FemError::NoStableState {
+                                stretch,
+                                reason: format!("the equilibrium path could not be followed ({arc_error})"),
+                            });
                         }
                         Err(arc_error) => {
                             ansatz_jumps += 1;
