@@ -114,6 +114,26 @@ pub enum BenchCommand {
         #[arg(long, value_name = "PNG", default_value = "target/bench-accuracy.png")]
         plot: std::path::PathBuf,
     },
+    /// The adaptive FEM on stiff and extreme cases (the acceptance matrix): cycles lambda_min ->
+    /// 1.2 lambda2 -> lambda_min at each Gamma, one-command jumps, stretches to 50 and 0.05, long
+    /// and short cylinders; failures with their messages, estimates against the accuracy, jumps
+    /// and plateau against the theory, times, largest mesh and peak RSS.
+    Stiff {
+        #[arg(long, value_delimiter = ',', default_values_t = [5.8, 6.0, 7.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0, 100.0])]
+        gammas: Vec<f64>,
+        /// Relative error target of every answer.
+        #[arg(long, default_value_t = 1e-3)]
+        accuracy: f64,
+        /// Commands each way of a cycle.
+        #[arg(long, default_value_t = 40)]
+        commands: usize,
+        /// Seconds a case may run before it stops (and says so).
+        #[arg(long, default_value_t = 600.0)]
+        budget: f64,
+        /// Groups of cases: cycles, jumps, extremes, lengths, all.
+        #[arg(long, value_delimiter = ',', default_values_t = ["all".to_string()])]
+        groups: Vec<String>,
+    },
 }
 
 pub fn run(command: &BenchCommand) -> Result<(), CliError> {
@@ -126,6 +146,15 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
         }
         BenchCommand::Fem { gamma, length, ref meshes, cycle_meshes, step, long, ref long_mesh } => {
             return bench_fem(gamma, length, meshes, cycle_meshes, step, long, long_mesh);
+        }
+        BenchCommand::Stiff { ref gammas, accuracy, commands, budget, ref groups } => {
+            return super::bench_stiff::run(&super::bench_stiff::Settings {
+                gammas: gammas.clone(),
+                accuracy,
+                commands: commands.max(1),
+                budget,
+                groups: groups.clone(),
+            });
         }
         BenchCommand::Accuracy {
             gamma,

@@ -3,6 +3,7 @@
 mod bag;
 mod bench;
 mod bench_accuracy;
+mod bench_stiff;
 mod report;
 mod ros;
 pub mod ros_args;

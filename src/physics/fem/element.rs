@@ -263,7 +263,8 @@ pub fn evaluate(
                 let (rm, zm) = (2 * m, 2 * m + 1);
                 let wr = [w * gr[m][0], w * gr[m][1], w * gr[m][2]];
                 let wz = [w * gz[m][0], w * gz[m][1]];
-                for n in 0..NODES {
+                // The upper node blocks only (`n >= m`): the rest by symmetry after the loop.
+                for n in m..NODES {
                     let (rn, zn) = (2 * n, 2 * n + 1);
                     t[rm * LOCAL + rn] += wr[0] * hr[n][0] + wr[1] * hr[n][1] + wr[2] * hr[n][4];
                     t[rm * LOCAL + zn] += wr[0] * hz[n][0] + wr[1] * hz[n][1] + wr[2] * hz[n][4];
@@ -279,6 +280,16 @@ pub fn evaluate(
                         t[i * LOCAL + 2 * NODES + l] += value;
                         t[(2 * NODES + l) * LOCAL + i] += value;
                     }
+                }
+            }
+        }
+    }
+    if let Some(t) = out.tangent.as_mut() {
+        // The lower node blocks of the (symmetric) displacement tangent.
+        for i in 0..2 * NODES {
+            for j in 0..2 * NODES {
+                if i / 2 > j / 2 {
+                    t[i * LOCAL + j] = t[j * LOCAL + i];
                 }
             }
         }

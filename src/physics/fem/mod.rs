@@ -773,7 +773,9 @@ impl Cylinder {
     /// Newton with backtracking on the residual norm from `state` (constrained unknowns already
     /// at their prescribed values). Returns the converged state.
     fn newton(&self, mut state: Vec<f64>, stretch: f64) -> Result<(Vec<f64>, NewtonReport), FemError> {
-        let mut current = self.assemble(&state, true)?;
+        // Trial points are assembled without the tangent: the line search and the convergence
+        // test need only the residual, and the converged point's tangent would go unused.
+        let mut current = self.assemble(&state, false)?;
         let mut damped_steps = 0;
         let mut stable = None;
         let mut history = Vec::with_capacity(MAX_ITERATIONS + 1);
@@ -797,6 +799,9 @@ impl Cylinder {
                     tolerance: TOLERANCE,
                 });
             }
+            if current.values.is_none() {
+                current = self.assemble(&state, true)?;
+            }
             let rhs: Vec<f64> = self.restrict(&current.residual).iter().map(|r| -r).collect();
             let (step, factorised) = self.solve_linear(&current, &rhs)?;
             stable = Some(factorised);
@@ -810,7 +815,7 @@ impl Cylinder {
                         trial[k] += alpha * step[*f];
                     }
                 }
-                match self.assemble(&trial, true) {
+                match self.assemble(&trial, false) {
                     Ok(a) if self.free_norm(&a.residual) <= (1.0 - 1e-4 * alpha) * norm => {
                         break Some((trial, a));
                     }

@@ -188,10 +188,9 @@ impl FemModel {
     fn solve_command(&mut self, target: f64) -> Result<(FemCommandReport, Option<FemEstimate>), FemError> {
         let Some(mut mesh) = self.adaptive else {
             let report = self.command(target, true)?;
-            let estimate = match self.estimator.as_mut() {
-                Some(estimator) => Some(estimator.estimate(&self.cylinder)?),
-                None => None,
-            };
+            // An estimate whose refined solve breaks down (the mesh is far too coarse for this
+            // state) leaves the answer without one, which says so, rather than failing it.
+            let estimate = self.estimator.as_mut().and_then(|e| e.estimate(&self.cylinder).ok());
             return Ok((report, estimate));
         };
         // A refit whose re-solve fails (the moved mesh is a worse start) keeps the mesh it has.
@@ -209,17 +208,26 @@ impl FemModel {
                 None => match self.command(target, mesh.after_failure().is_none()) {
                     Ok(report) => report,
                     Err(e) => {
-                        let Some((nr, nz)) = mesh.after_failure() else { return Err(e) };
+                        let Some(next) = mesh.after_failure() else { return Err(e) };
                         last_error = Some(e);
-                        mesh.set_counts((nr, nz));
-                        self.cylinder = start.clone();
-                        self.fit_mesh(&mut mesh, nr, nz, target)?;
-                        start = self.cylinder.clone();
+                        self.restart_on(&mut mesh, &mut start, next, target)?;
                         continue;
                     }
                 },
             };
-            let estimate = self.estimator.get_or_insert_with(Estimator::default).estimate(&self.cylinder)?;
+            let estimate =
+                match self.estimator.get_or_insert_with(Estimator::default).estimate(&self.cylinder) {
+                    Ok(estimate) => estimate,
+                    // The refined solve broke down (an element inverted in its Newton step): the
+                    // mesh is far too coarse for this state.
+                    Err(e) => {
+                        let Some(next) = mesh.after_failure() else { return Err(e) };
+                        last_error = Some(e);
+                        refitted = true;
+                        carried = self.refine_to(&mut mesh, &mut start, next, target, report)?;
+                        continue;
+                    }
+                };
             let amplitude = self.answer(&report.last).amplitude;
             match mesh.judge(&estimate, report.last.tension, amplitude) {
                 Verdict::Met { coarsen_radial, coarsen_axial } => {
@@ -234,11 +242,11 @@ impl FemModel {
                     self.adaptive = Some(mesh);
                     return Ok((report, Some(estimate)));
                 }
-                Verdict::Refine(Some((nr, nz))) => {
+                Verdict::Refine(Some(next)) => {
                     // First the same counts refitted to the state the command reached (its walls
                     // moved), when that moves the mesh.
                     let same = (mesh.radial, mesh.axial);
-                    let (nr, nz) = if !refitted
+                    if !refitted
                         && let Ok(Some(step)) = self.fit_mesh(&mut mesh, same.0, same.1, target)
                         && self.cylinder.verdict(&step.newton)?
                     {
@@ -247,30 +255,9 @@ impl FemModel {
                         report.last = step;
                         carried = Some(report);
                         continue;
-                    } else {
-                        (nr, nz)
-                    };
-                    refitted = true;
-                    mesh.set_counts((nr, nz));
-                    // The converged state onto the finer mesh; if it is not a stable state there,
-                    // the coarse mesh misjudged the path: the command again on the finer mesh.
-                    let refined = match self.fit_mesh(&mut mesh, nr, nz, target) {
-                        Ok(Some(step)) if self.cylinder.verdict(&step.newton)? => Some(step),
-                        Ok(None) => Some(report.last.clone()),
-                        _ => None,
-                    };
-                    match refined {
-                        Some(step) => {
-                            report.newton_iterations += step.newton.iterations;
-                            report.last = step;
-                            carried = Some(report);
-                        }
-                        None => {
-                            self.cylinder = start.clone();
-                            self.fit_mesh(&mut mesh, nr, nz, target)?;
-                            start = self.cylinder.clone();
-                        }
                     }
+                    refitted = true;
+                    carried = self.refine_to(&mut mesh, &mut start, next, target, report)?;
                 }
             }
         }
@@ -278,6 +265,50 @@ impl FemModel {
             stretch: target,
             reason: format!("the adaptive mesh did not settle in {MAX_ROUNDS} rounds"),
         }))
+    }
+
+    /// The converged state of `report` moved onto `next` counts and re-solved there: the report
+    /// carried on if that is a stable state; if not (the coarse mesh misjudged the path), the
+    /// command restarts from `start` on the finer mesh (`None`).
+    fn refine_to(
+        &mut self,
+        mesh: &mut AdaptiveMesh,
+        start: &mut Cylinder,
+        next: (usize, usize),
+        target: f64,
+        mut report: FemCommandReport,
+    ) -> Result<Option<FemCommandReport>, FemError> {
+        let refined = match self.fit_mesh(mesh, next.0, next.1, target) {
+            Ok(Some(step)) if self.cylinder.verdict(&step.newton)? => Some(step),
+            Ok(None) => Some(report.last.clone()),
+            _ => None,
+        };
+        match refined {
+            Some(step) => {
+                report.newton_iterations += step.newton.iterations;
+                report.last = step;
+                Ok(Some(report))
+            }
+            None => {
+                self.restart_on(mesh, start, next, target)?;
+                Ok(None)
+            }
+        }
+    }
+
+    /// Back to the command's start, moved onto `next` counts (the command is then redone there).
+    fn restart_on(
+        &mut self,
+        mesh: &mut AdaptiveMesh,
+        start: &mut Cylinder,
+        next: (usize, usize),
+        target: f64,
+    ) -> Result<(), FemError> {
+        mesh.set_counts(next);
+        self.cylinder = start.clone();
+        self.fit_mesh(mesh, next.0, next.1, target)?;
+        *start = self.cylinder.clone();
+        Ok(())
     }
 
     pub fn cylinder(&self) -> &Cylinder {
