@@ -73,7 +73,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     let accuracy = settings.accuracy;
     let wants = |g: &str| settings.groups.iter().any(|x| x == g || x == "all");
     let mut cases = Vec::new();
-    let cycle = |gamma: f64, length: f64, n: usize| -> Result<Vec<f64>, CliError> {
+    let cycle = |gamma: f64, n: usize| -> Result<Vec<f64>, CliError> {
         let theory = Theory::new(gamma).map_err(|e| CliError::Solver(e.to_string()))?;
         let top = theory.coexistence().map_or(3.0, |c| 1.2 * c.lambda2);
         let from = theory.lambda_min();
@@ -88,7 +88,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
                 name: format!("cycle Gamma {gamma} L {length}"),
                 gamma,
                 length,
-                commands: cycle(gamma, length, settings.commands)?,
+                commands: cycle(gamma, settings.commands)?,
             });
         }
     }
@@ -117,7 +117,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
                 name: format!("cycle Gamma 10 L {length}"),
                 gamma: 10.0,
                 length,
-                commands: cycle(10.0, length, settings.commands)?,
+                commands: cycle(10.0, settings.commands)?,
             });
         }
     }
