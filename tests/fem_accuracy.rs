@@ -133,7 +133,8 @@ fn trace() {
     let gamma: f64 = std::env::var("TRACE_GAMMA").ok().and_then(|s| s.parse().ok()).unwrap_or(10.0);
     let step: f64 = std::env::var("TRACE_STEP").ok().and_then(|s| s.parse().ok()).unwrap_or(0.2);
     let to: f64 = std::env::var("TRACE_TO").ok().and_then(|s| s.parse().ok()).unwrap_or(5.0);
-    let mut model = FemModel::adaptive(gamma, 40.0, accuracy).unwrap();
+    let length: f64 = std::env::var("TRACE_LENGTH").ok().and_then(|s| s.parse().ok()).unwrap_or(40.0);
+    let mut model = FemModel::adaptive(gamma, length, accuracy).unwrap();
     let n = ((to - 0.3) / step).round() as usize;
     let up: Vec<f64> = (0..=n).map(|i| 0.3 + step * i as f64).collect();
     let t_all = std::time::Instant::now();

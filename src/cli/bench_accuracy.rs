@@ -6,6 +6,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use stretch_rig::numfmt::Short;
 use stretch_rig::physics::fem::FemConfig;
 use stretch_rig::physics::fem::rig::FemModel;
 use stretch_rig::physics::model::{RigModel, StepAnswer, TheoryModel};
@@ -207,7 +208,12 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
          and max(A, 0.01 a); phase: commands answered in another phase than the reference (hysteresis points a \
          command apart); effectivity: estimate / true error where the true error exceeds 10x the reference's estimate"
     );
-    plot(&settings.plot, gamma, length, &points)?;
+    let accuracies = match settings.accuracies.as_slice() {
+        [] => "none".to_string(),
+        [one] => Short(*one).to_string(),
+        [first, .., last] => format!("{} ... {}", Short(*first), Short(*last)),
+    };
+    plot(&settings.plot, gamma, length, &accuracies, &points)?;
     println!("figure: {}", settings.plot.display());
     Ok(())
 }
@@ -216,6 +222,7 @@ fn plot(
     path: &std::path::Path,
     gamma: f64,
     length: f64,
+    accuracies: &str,
     points: &[(String, f64, f64)],
 ) -> Result<(), CliError> {
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -231,7 +238,7 @@ fn plot(
     series.push(Series::new("FEM, fixed uniform meshes", fixed.clone(), PALETTE[0], Stroke::Solid));
     series.push(Series::new("", fixed, PALETTE[0], Stroke::Markers));
     series.push(Series::new(
-        "FEM, adaptive (accuracy 1e-2 ... 1e-6)",
+        format!("FEM, adaptive (accuracy {})", accuracies),
         adaptive.clone(),
         PALETTE[1],
         Stroke::Solid,

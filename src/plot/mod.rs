@@ -147,8 +147,19 @@ where
     // stroke as a polygon whose vertices it rounds to whole pixels, which leaves steep segments
     // dotted.
     let (width_px, height_px) = chart.plotting_area().dim_in_pixel();
-    let pixel = ((xr.1 - xr.0) / f64::from(width_px.max(1)), (yr.1 - yr.0) / f64::from(height_px.max(1)));
-    let offsets = [(0.0, 0.0), (pixel.0, 0.0), (0.0, pixel.1), (pixel.0, pixel.1)];
+    // One pixel along an axis: a step in the value on a linear axis, a factor on a log one.
+    let one_pixel = |(lo, hi): (f64, f64), log: bool, px: u32| -> Box<dyn Fn(f64, f64) -> f64> {
+        let px = f64::from(px.max(1));
+        if log {
+            let factor = (hi / lo).ln() / px;
+            Box::new(move |v, k| v * (k * factor).exp())
+        } else {
+            let step = (hi - lo) / px;
+            Box::new(move |v, k| v + k * step)
+        }
+    };
+    let (move_x, move_y) = (one_pixel(xr, panel.log_x, width_px), one_pixel(yr, panel.log_y, height_px));
+    let offsets = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)];
     for series in &panel.series {
         let color = series.color;
         let style = ShapeStyle::from(&color).stroke_width(1);
@@ -156,7 +167,8 @@ where
         let runs: Vec<Vec<(f64, f64)>> =
             series.points.split(|p| !inside(p)).filter(|run| !run.is_empty()).map(<[_]>::to_vec).collect();
         for (i, run) in runs.into_iter().enumerate() {
-            let shifted = |(dx, dy): (f64, f64)| run.iter().map(move |&(x, y)| (x + dx, y + dy));
+            let (move_x, move_y) = (&move_x, &move_y);
+            let shifted = |(dx, dy): (f64, f64)| run.iter().map(move |&(x, y)| (move_x(x, dx), move_y(y, dy)));
             let drawn = match series.stroke {
                 Stroke::Solid => {
                     for &offset in &offsets[1..] {
