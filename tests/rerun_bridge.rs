@@ -7,7 +7,8 @@
 //!
 //! The viewer is the `rerun` of the bag venv (`target/bag-venv`, or `$BAG_VENV`, rerun-sdk
 //! 0.36.3, built by `tools/bag-python-env.sh` when missing); the headless render needs a Vulkan
-//! driver (Debian `mesa-vulkan-drivers`, lavapipe; `.ci/run` installs it).
+//! driver: the machine's lavapipe (Debian `mesa-vulkan-drivers`) or, when it has none, a copy
+//! `common::vulkan_env` unpacks under `target/` (`tools/vulkan-driver-env.sh`).
 
 #[cfg(feature = "rerun")]
 mod common;
@@ -28,6 +29,7 @@ fn without_the_feature_rerun_is_a_usage_error() {
 
 #[cfg(feature = "rerun")]
 mod with_sdk {
+    use std::ffi::OsString;
     use std::fs::File;
     use std::path::{Path, PathBuf};
     use std::process::{Command, Stdio};
@@ -58,20 +60,21 @@ mod with_sdk {
         );
     }
 
-    /// Renders `rrd` in the headless viewer and returns the PNG's path and its pixel standard
-    /// deviation (0 for a blank image).
-    fn render(python: &Path, rrd: &Path, png: &Path) -> f64 {
+    /// Renders `rrd` in the headless viewer (with the Vulkan driver's environment `vulkan`, from
+    /// `common::vulkan_env`) and returns the PNG's pixel standard deviation (0 for a blank image).
+    fn render(python: &Path, vulkan: &[(String, OsString)], rrd: &Path, png: &Path) -> f64 {
         let rerun = python.with_file_name("rerun");
         let output = Command::new(&rerun)
             .args(["--headless", "--window-size", "1600x900", "--screenshot-to"])
             .arg(png)
             .arg(rrd)
+            .envs(vulkan.iter().map(|(key, value)| (key, value)))
             .stdin(Stdio::null())
             .output()
             .unwrap();
         assert!(
             output.status.success() && png.is_file(),
-            "the headless render failed (Vulkan driver missing? `apt-get install mesa-vulkan-drivers`):\n{}",
+            "the headless render failed (Vulkan driver: {vulkan:?}):\n{}",
             String::from_utf8_lossy(&output.stderr)
         );
         let script = "import sys, numpy; from PIL import Image\n\
@@ -96,6 +99,12 @@ mod with_sdk {
     #[test]
     fn a_live_run_saved_to_rrd_verifies_renders_and_replays_to_the_same_picture() {
         let python = common::bag_venv_python();
+        let vulkan = common::vulkan_env();
+        let icd = vulkan.iter().find(|(key, _)| key == "VK_ICD_FILENAMES");
+        println!(
+            "Vulkan driver: {}",
+            icd.map_or("this machine's".into(), |(_, file)| file.to_string_lossy())
+        );
         if !common::isolated(
             "with_sdk::a_live_run_saved_to_rrd_verifies_renders_and_replays_to_the_same_picture",
         ) {
@@ -124,7 +133,7 @@ mod with_sdk {
         verify(&rerun, &live);
 
         let shot = temp.path().join("live.png");
-        let std = render(&python, &live, &shot);
+        let std = render(&python, &vulkan, &live, &shot);
         assert!(std > 10.0, "the screenshot is blank (pixel std {std})");
         // Kept for a look (and the README's picture): target/rerun_bridge_live.png.
         let _ = std::fs::copy(&shot, repo().join("target/rerun_bridge_live.png"));
@@ -142,7 +151,7 @@ mod with_sdk {
         assert!(output.status.success(), "{stderr}");
         assert_eq!(drawn_line(&stderr), expected, "{stderr}");
         verify(&rerun, &replay);
-        let std = render(&python, &replay, &temp.path().join("replay.png"));
+        let std = render(&python, &vulkan, &replay, &temp.path().join("replay.png"));
         assert!(std > 10.0, "the replay's screenshot is blank (pixel std {std})");
     }
 

@@ -1,5 +1,8 @@
 //! Shared by the tests that open DDS participants: they run only inside a loopback-only network
-//! namespace, which they make for themselves; and the rclpy venv the interop tests need.
+//! namespace, which they make for themselves; and what the tests provision for themselves, so that
+//! `cargo test --release --features rerun` needs nothing installed by hand: the rclpy venv of the
+//! interop tests, the bag venv (Python bag readers and the `rerun` viewer) and a Vulkan driver for
+//! the headless render.
 //!
 //! No DDS traffic may leave the machine (discovery multicasts on every interface it may use).
 //! A DDS test starts with
@@ -189,11 +192,12 @@ fn find_program(name: &str) -> Option<PathBuf> {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The rclpy venv of the interop tests.
+// What the tests provision: the rclpy venv, the bag venv, the Vulkan driver.
 // ---------------------------------------------------------------------------------------------
 
-/// Written into the venv after `tools/ros-python-env.sh` succeeded for the inputs it names.
-const VENV_STAMP: &str = ".stretch-rig-provisioned";
+/// Written into a provisioned directory when its script finished: for the rclpy venv, the digest of
+/// the inputs `tools/ros-python-env.sh` names; for the others, a copy of their script.
+const PROVISIONED_STAMP: &str = ".stretch-rig-provisioned";
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -235,7 +239,7 @@ fn venv_inputs_digest(venv: &Path) -> String {
 fn venv_is_fresh(venv: &Path, digest: &str) -> bool {
     venv.join("setup.sh").is_file()
         && venv.join("bin/python").exists()
-        && std::fs::read_to_string(venv.join(VENV_STAMP)).is_ok_and(|stamp| stamp == digest)
+        && std::fs::read_to_string(venv.join(PROVISIONED_STAMP)).is_ok_and(|stamp| stamp == digest)
 }
 
 /// `VENV/setup.sh` of an up-to-date rclpy venv. When the venv is missing or stale (the script
@@ -279,7 +283,7 @@ pub fn ros_venv_setup() -> PathBuf {
     if venv_is_fresh(&venv, &digest) {
         return setup;
     }
-    let _ = std::fs::remove_file(venv.join(VENV_STAMP));
+    let _ = std::fs::remove_file(venv.join(PROVISIONED_STAMP));
     let script = repo().join("tools/ros-python-env.sh");
     let output = Command::new("bash")
         .arg(&script)
@@ -303,51 +307,121 @@ pub fn ros_venv_setup() -> PathBuf {
         panic!("{failure}");
     }
     eprint!("{log}");
-    std::fs::write(venv.join(VENV_STAMP), &digest)
-        .unwrap_or_else(|e| panic!("cannot write {}: {e}", venv.join(VENV_STAMP).display()));
+    std::fs::write(venv.join(PROVISIONED_STAMP), &digest)
+        .unwrap_or_else(|e| panic!("cannot write {}: {e}", venv.join(PROVISIONED_STAMP).display()));
     drop(lock);
     setup
 }
 
 /// `$BAG_VENV` or `target/bag-venv`: Python with mcap, mcap-ros2-support, rosbags and rerun-sdk (the `rerun`
-/// viewer CLI), built by
-/// `tools/bag-python-env.sh` when missing or stale, under a lock on `VENV.lock` (call it before
+/// viewer CLI), built by `tools/bag-python-env.sh` when missing or stale (call it before
 /// `common::isolated`: it needs PyPI).
 pub fn bag_venv_python() -> PathBuf {
-    let venv = std::env::var_os("BAG_VENV")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bag-venv"));
+    let venv =
+        std::env::var_os("BAG_VENV").map(PathBuf::from).unwrap_or_else(|| repo().join("target/bag-venv"));
     let python = venv.join("bin/python");
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tools/bag-python-env.sh");
-    // The script leaves a copy of itself as the stamp of a finished venv.
-    let fresh = || {
-        python.exists()
-            && std::fs::read(venv.join(".stretch-rig-provisioned")).ok() == std::fs::read(&script).ok()
-    };
+    provision_with_script(&venv, "bag-python-env.sh", || python.exists(), "the bag venv", "PyPI");
+    python
+}
+
+/// The environment the headless Rerun viewer needs for a Vulkan driver: empty when the machine
+/// has Mesa's lavapipe (Debian `mesa-vulkan-drivers`) or the caller set `VK_ICD_FILENAMES` /
+/// `VK_DRIVER_FILES`; otherwise a copy unpacked by `tools/vulkan-driver-env.sh` into
+/// `$VULKAN_DRIVER_DIR` or `target/vulkan-driver` (when missing or stale; call it before
+/// `common::isolated`: it downloads Debian packages), and the variables that point the Vulkan
+/// loader at it.
+pub fn vulkan_env() -> Vec<(String, OsString)> {
+    if ["VK_ICD_FILENAMES", "VK_DRIVER_FILES"].iter().any(|var| std::env::var_os(var).is_some())
+        || system_has_lavapipe()
+    {
+        return Vec::new();
+    }
+    let dir = std::env::var_os("VULKAN_DRIVER_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("target/vulkan-driver"));
+    let env_file = dir.join("vulkan.env");
+    provision_with_script(
+        &dir,
+        "vulkan-driver-env.sh",
+        || env_file.is_file(),
+        "the Vulkan driver copy",
+        "the Debian mirror",
+    );
+    let text = std::fs::read_to_string(&env_file)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", env_file.display()));
+    text.lines()
+        .filter_map(|line| line.split_once('='))
+        .map(|(key, value)| {
+            let mut value = OsString::from(value);
+            if key == "LD_LIBRARY_PATH"
+                && let Some(old) = std::env::var_os(key).filter(|old| !old.is_empty())
+            {
+                value.push(":");
+                value.push(old);
+            }
+            (key.to_owned(), value)
+        })
+        .collect()
+}
+
+/// Whether the Vulkan loader finds lavapipe on this machine: `libvulkan.so.1` in a system library
+/// directory and a `lvp_icd*.json` in an ICD directory whose library exists.
+fn system_has_lavapipe() -> bool {
+    let multiarch = format!("{}-linux-gnu", std::env::consts::ARCH);
+    let lib_dirs = [
+        format!("/usr/lib/{multiarch}"),
+        format!("/lib/{multiarch}"),
+        "/usr/lib64".into(),
+        "/usr/lib".into(),
+        "/usr/local/lib".into(),
+    ];
+    let loader = lib_dirs.iter().any(|dir| Path::new(dir).join("libvulkan.so.1").is_file());
+    let icd_dirs = ["/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d"];
+    let driver =
+        icd_dirs.iter().filter_map(|dir| std::fs::read_dir(dir).ok()).flatten().flatten().any(|entry| {
+            let name = entry.file_name();
+            let is_lvp = name.to_string_lossy().starts_with("lvp_icd");
+            let library = std::fs::read_to_string(entry.path())
+                .ok()
+                .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+                .and_then(|icd| icd["ICD"]["library_path"].as_str().map(PathBuf::from));
+            is_lvp && library.is_some_and(|library| library.is_file())
+        });
+    loader && driver
+}
+
+/// Runs `bash tools/SCRIPT DIR` unless DIR holds a copy of the script (the stamp the script
+/// leaves when it finished) and `ready()` holds, under an exclusive lock on `DIR.lock` so
+/// parallel tests and test processes run it once. It needs the network (`source`), so it refuses
+/// to run inside a loopback-only namespace: call it before `common::isolated`.
+fn provision_with_script(dir: &Path, script: &str, ready: impl Fn() -> bool, what: &str, source: &str) {
+    let script = repo().join("tools").join(script);
+    let fresh = || ready() && std::fs::read(dir.join(PROVISIONED_STAMP)).ok() == std::fs::read(&script).ok();
     if fresh() {
-        return python;
+        return;
     }
     assert!(
         !in_loopback_only_namespace(),
-        "the bag venv {} is missing or stale, and this loopback-only namespace has no network to \
-         build it: run `bash tools/bag-python-env.sh` first",
-        venv.display()
+        "{what} {} is missing or stale, and this loopback-only namespace has no network to \
+         build it: run `bash {}` first",
+        dir.display(),
+        script.display()
     );
-    std::fs::create_dir_all(venv.parent().unwrap()).unwrap();
-    let mut lock_path = venv.clone().into_os_string();
+    std::fs::create_dir_all(dir.parent().unwrap()).unwrap();
+    let mut lock_path = dir.as_os_str().to_owned();
     lock_path.push(".lock");
     let lock = File::options().create(true).truncate(false).write(true).open(&lock_path).unwrap();
     lock.lock().unwrap();
     if !fresh() {
-        let output = Command::new("bash").arg(&script).arg(&venv).stdin(Stdio::null()).output().unwrap();
+        let output = Command::new("bash").arg(&script).arg(dir).stdin(Stdio::null()).output().unwrap();
         assert!(
             output.status.success() && fresh(),
-            "building the bag venv with {} failed (it needs PyPI):\n{}",
+            "building {what} with {} failed (it needs {source}):\n{}",
             script.display(),
             String::from_utf8_lossy(&output.stderr)
         );
+        eprint!("{}", String::from_utf8_lossy(&output.stderr));
     }
-    python
 }
 
 /// `stretch-rig` on the test's DDS domain with loopback-only discovery (call it inside the test's
