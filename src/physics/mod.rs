@@ -1,6 +1,8 @@
 //! The models of an elastocapillary cylinder, from the closed-form phase-separation theory
 //! (the reference) up.
 
+pub mod continuum_wall;
+pub mod effective_energy;
 pub mod fem;
 pub mod hysteresis;
 pub mod model;

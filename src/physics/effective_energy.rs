@@ -1,0 +1,85 @@
+//! The energy density of the paper's 1-D effective theory: a stretch field `lambda(z)` that varies
+//! slowly along the cylinder.
+//!
+//! The paper's ansatz maps a material point `(r, z)` to `(r / sqrt(lambda(z)), int lambda dz)`.
+//! Per unit reference length, in `pi mu a^2` with lengths in `a`, that costs
+//!
+//! ```text
+//! f(lambda, lambda') = 2 Gamma lambda^(-1/2) sqrt(lambda^2 + lambda'^2 / (4 lambda^3))     surface
+//!                    + (2/lambda + lambda^2 + lambda'^2 / (c lambda^3)) / 2                 bulk
+//! ```
+//!
+//! with `c = 8` from the neo-Hookean energy of the ansatz or `c = 16` as the paper prints it
+//! ([`GradientCoefficient::denominator`](super::theory::GradientCoefficient::denominator)).
+//! Both the finite-element wall model ([`super::wall1d`]) and the exact infinite-cylinder wall
+//! ([`super::continuum_wall`]) are built on it.
+
+/// Energy density `f(lambda, s = lambda')` and its first and second derivatives.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Density {
+    pub(crate) f: f64,
+    pub(crate) f_l: f64,
+    pub(crate) f_s: f64,
+    pub(crate) f_ll: f64,
+    pub(crate) f_ls: f64,
+    pub(crate) f_ss: f64,
+}
+
+pub(crate) fn density(gamma: f64, c: f64, l: f64, s: f64) -> Density {
+    // Surface: 2 Gamma sqrt(p) with p = lambda + s^2 / (4 lambda^4).
+    let l2 = l * l;
+    let l4 = l2 * l2;
+    let s2 = s * s;
+    let p = l + s2 / (4.0 * l4);
+    let p_l = 1.0 - s2 / (l4 * l);
+    let p_s = s / (2.0 * l4);
+    let p_ll = 5.0 * s2 / (l4 * l2);
+    let p_ls = -2.0 * s / (l4 * l);
+    let p_ss = 0.5 / l4;
+    let root = p.sqrt();
+    let g = 2.0 * gamma * root;
+    let g1 = gamma / root; // d(2 Gamma sqrt p)/dp
+    let g2 = -0.5 * gamma / (p * root); // d2/dp2
+    // Bulk: 1/lambda + lambda^2/2 + s^2 / (2 c lambda^3).
+    let l3 = l2 * l;
+    Density {
+        f: g + 1.0 / l + 0.5 * l2 + s2 / (2.0 * c * l3),
+        f_l: g1 * p_l - 1.0 / l2 + l - 1.5 * s2 / (c * l4),
+        f_s: g1 * p_s + s / (c * l3),
+        f_ll: g1 * p_ll + g2 * p_l * p_l + 2.0 / l3 + 1.0 + 6.0 * s2 / (c * l4 * l),
+        f_ls: g1 * p_ls + g2 * p_l * p_s - 3.0 * s / (c * l4),
+        f_ss: g1 * p_ss + g2 * p_s * p_s + 1.0 / (c * l3),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn density_derivatives_match_finite_differences() {
+        for (gamma, c) in [(6.0, 8.0), (10.0, 16.0), (100.0, 8.0)] {
+            for (l, s) in [(0.5, 0.3), (1.3, -0.7), (3.0, 2.0), (0.08, 0.01)] {
+                let d = density(gamma, c, l, s);
+                let h = 1e-6;
+                let fl = |l: f64, s: f64| density(gamma, c, l, s);
+                let num_l = (fl(l + h * l, s).f - fl(l - h * l, s).f) / (2.0 * h * l);
+                let num_s = (fl(l, s + h).f - fl(l, s - h).f) / (2.0 * h);
+                let num_ll = (fl(l + h * l, s).f_l - fl(l - h * l, s).f_l) / (2.0 * h * l);
+                let num_ls = (fl(l, s + h).f_l - fl(l, s - h).f_l) / (2.0 * h);
+                let num_sl = (fl(l + h * l, s).f_s - fl(l - h * l, s).f_s) / (2.0 * h * l);
+                let num_ss = (fl(l, s + h).f_s - fl(l, s - h).f_s) / (2.0 * h);
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * (1.0 + a.abs().max(b.abs()));
+                assert!(close(d.f_l, num_l), "f_l {gamma} {l} {s}: {} vs {num_l}", d.f_l);
+                assert!(close(d.f_s, num_s), "f_s {gamma} {l} {s}");
+                assert!(close(d.f_ll, num_ll), "f_ll {gamma} {l} {s}: {} vs {num_ll}", d.f_ll);
+                assert!(close(d.f_ls, num_ls) && close(d.f_ls, num_sl), "f_ls {gamma} {l} {s}");
+                assert!(close(d.f_ss, num_ss), "f_ss {gamma} {l} {s}");
+            }
+        }
+        // Homogeneous limit: the density is the theory's energy.
+        let d = density(7.0, 8.0, 1.7, 0.0);
+        assert!((d.f - crate::physics::theory::energy(7.0, 1.7)).abs() < 1e-14);
+        assert!((d.f_l - crate::physics::theory::tension(7.0, 1.7)).abs() < 1e-14);
+    }
+}
