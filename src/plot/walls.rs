@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 use super::{
     Legend, PALETTE, Panel, PlotError, Series, Stroke, ensure_folder, linspace, logspace, render_png,
 };
+use crate::physics::continuum_wall::ContinuumWall;
 use crate::physics::theory::{GAMMA_CRITICAL, GradientCoefficient, near_critical};
-use crate::physics::wall1d::{ContinuumWall, WallConfig, WallError, solve};
+use crate::physics::wall1d::{WallConfig, WallError, solve};
 
 /// Writes `fig4_walls.png` into `dir`; returns its path.
 pub fn write_figures(dir: &Path) -> Result<Vec<PathBuf>, PlotError> {

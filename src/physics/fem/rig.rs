@@ -28,12 +28,12 @@
 
 use serde::Serialize;
 
+use super::super::continuum_wall::ContinuumWall;
 use super::super::hysteresis::Phase;
 use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, RigModel, StepAnswer};
 use super::super::theory::{
     Coexistence, GradientCoefficient, Theory, check_stretch, homogeneous_bead_fraction,
 };
-use super::super::wall1d::ContinuumWall;
 use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, equidistributed_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
 use super::estimate::{Estimator, FemEstimate};
