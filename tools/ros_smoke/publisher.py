@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Smoke-test publisher: std_msgs/Float64 on /rig/tension and stretch_rig/StretchCommand
 on /rig/stretch_command. Waits (bounded) for a subscriber on both topics, publishes
-COUNT messages on each, then exits. Run inside lo-netns after sourcing VENV/setup.sh."""
+COUNT messages on each, then exits. Run inside tools/lo-netns after sourcing VENV/setup.sh."""
 import sys
 import time
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Smoke-test subscriber: waits (bounded) for COUNT std_msgs/Float64 on /rig/tension and
 COUNT stretch_rig/StretchCommand on /rig/stretch_command. Exit 0 when both arrived, 1 on
-time-out. Run inside lo-netns after sourcing VENV/setup.sh."""
+time-out. Run inside tools/lo-netns after sourcing VENV/setup.sh."""
 import sys
 import time
 
