@@ -7,10 +7,9 @@ use ros2_client::{Context, MessageTypeName, Name, Publisher, QosProfile};
 use tokio::sync::watch;
 
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, from_cdr};
-use crate::ros::{NodeIdentity, RosError, SpinningNode, reliable_qos};
+use crate::ros::{LOSSLESS_DEPTH, NodeIdentity, RosError, SpinningNode, reliable_qos};
 
 use super::BagContents;
-use super::recorder::RECORD_DEPTH;
 
 /// Default node name of the player.
 pub const DEFAULT_PLAYER_NODE: &str = "player";
@@ -124,7 +123,7 @@ fn make_publisher(
     }
     let name = Name::parse(topic)
         .map_err(|e| RosError::Config(format!("the bag's topic '{topic}' is not a ROS name: {e:?}")))?;
-    let qos = reliable_qos(RECORD_DEPTH);
+    let qos = reliable_qos(LOSSLESS_DEPTH);
     Ok(if type_name == StretchCommand::type_name() {
         AnyPublisher::Command(typed(node, &name, &qos)?)
     } else if type_name == RigState::type_name() {

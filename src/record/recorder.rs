@@ -2,7 +2,7 @@
 //! message, re-serialized to the CDR it arrived as, into a [`BagWriter`].
 //!
 //! No message is lost at the rig's rates: the subscriptions are reliable with a history of
-//! [`RECORD_DEPTH`] (ten times the deepest publisher's), the write path is a buffered append, and
+//! [`LOSSLESS_DEPTH`] (ten times the deepest publisher's), the write path is a buffered append, and
 //! [`run_recorder`] reports `ready` only once every topic has matched a publisher, so a rig
 //! gated on it ([`crate::ros::rig::run_rig_gated`]) sends nothing before the recorder listens.
 
@@ -17,14 +17,12 @@ use tokio::sync::watch;
 use crate::ros::drain::{Drain, Draining};
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, to_cdr};
 use crate::ros::{
-    COMMAND_STATE_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
-    TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, subscription,
+    COMMAND_STATE_DEPTH, LOSSLESS_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode,
+    TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, subscription,
 };
 
 use super::{BagTopic, BagWriter, FLUSH_INTERVAL, QosRecord};
 
-/// History depth of the recorder's subscriptions.
-pub const RECORD_DEPTH: usize = 10 * COMMAND_STATE_DEPTH;
 /// Default node name of the recorder.
 pub const DEFAULT_RECORDER_NODE: &str = "recorder";
 
@@ -102,21 +100,23 @@ pub async fn run_recorder(
     let index = |name: &str| bag.topic_index(&identity.topic_path(name));
     let commands = index(TOPIC_STRETCH_COMMAND)
         .map(|i| {
-            subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, RECORD_DEPTH)
+            subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, LOSSLESS_DEPTH)
                 .map(|s| (i, s))
         })
         .transpose()?;
     let states = index(TOPIC_STATE)
-        .map(|i| subscription::<RigState>(&mut node.node, TOPIC_STATE, RECORD_DEPTH).map(|s| (i, s)))
+        .map(|i| subscription::<RigState>(&mut node.node, TOPIC_STATE, LOSSLESS_DEPTH).map(|s| (i, s)))
         .transpose()?;
     let profiles = index(TOPIC_PROFILE)
-        .map(|i| subscription::<CylinderProfile>(&mut node.node, TOPIC_PROFILE, RECORD_DEPTH).map(|s| (i, s)))
+        .map(|i| {
+            subscription::<CylinderProfile>(&mut node.node, TOPIC_PROFILE, LOSSLESS_DEPTH).map(|s| (i, s))
+        })
         .transpose()?;
     let tensions = index(TOPIC_TENSION)
-        .map(|i| subscription::<Float64>(&mut node.node, TOPIC_TENSION, RECORD_DEPTH).map(|s| (i, s)))
+        .map(|i| subscription::<Float64>(&mut node.node, TOPIC_TENSION, LOSSLESS_DEPTH).map(|s| (i, s)))
         .transpose()?;
     let amplitudes = index(TOPIC_AMPLITUDE)
-        .map(|i| subscription::<Float64>(&mut node.node, TOPIC_AMPLITUDE, RECORD_DEPTH).map(|s| (i, s)))
+        .map(|i| subscription::<Float64>(&mut node.node, TOPIC_AMPLITUDE, LOSSLESS_DEPTH).map(|s| (i, s)))
         .transpose()?;
     let outcome = async {
         let mut streams = Vec::new();

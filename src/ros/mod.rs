@@ -51,6 +51,9 @@ pub const COMMAND_STATE_DEPTH: usize = 1000;
 pub const SCALAR_DEPTH: usize = 100;
 /// Depth of `profile` (large arrays; only the latest shapes matter).
 pub const PROFILE_DEPTH: usize = 10;
+/// Depth of the readers that must take every message of every topic (the recorder, the Rerun
+/// bridge) and of the player's writers: ten times the deepest publisher's.
+pub const LOSSLESS_DEPTH: usize = 10 * COMMAND_STATE_DEPTH;
 
 /// Why a node could not run.
 #[derive(Debug, thiserror::Error)]

@@ -6,7 +6,7 @@ use rerun::blueprint::{
     TimePanel, TimeSeriesView, Vertical,
 };
 
-use super::bridge::{
+use super::entities::{
     CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
     SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ,
 };

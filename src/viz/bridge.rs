@@ -16,15 +16,18 @@ use std::time::Duration;
 use futures::{StreamExt, stream::LocalBoxStream};
 use tokio::sync::watch;
 
-use crate::record::recorder::RECORD_DEPTH;
 use crate::ros::drain::{Drain, Draining};
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
 use crate::ros::{
-    NodeIdentity, RosError, SpinningNode, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND,
-    TOPIC_TENSION, make_context, runtime, subscription,
+    LOSSLESS_DEPTH, NodeIdentity, RosError, SpinningNode, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE,
+    TOPIC_STRETCH_COMMAND, TOPIC_TENSION, make_context, runtime, subscription,
 };
 
 use super::archetypes as arch;
+use super::entities::{
+    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
+    SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
+};
 use super::geometry::{
     ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap,
     revolve, simplify, theory_loop, theory_loop_end, theory_profile,
@@ -33,23 +36,6 @@ use super::sink::GuardedGrpcSink;
 use super::{
     APPLICATION_ID, BridgeOptions, BridgeReport, BridgeTopics, DEFAULT_BRIDGE_NODE, RerunSink, VizError,
 };
-
-// Entity paths (the blueprint's views are rooted at them).
-pub const CYLINDER: &str = "cylinder";
-pub const PROFILE_MERIDIAN: &str = "profile/meridian";
-pub const PROFILE_STRETCH: &str = "profile/stretch";
-pub const LOOP_TENSION: &str = "loop/tension";
-pub const LOOP_AMPLITUDE: &str = "loop/amplitude";
-pub const SERIES: &str = "series";
-pub const SOLVER_ITERATIONS: &str = "solver/newton_iterations";
-pub const SOLVER_RESIDUAL: &str = "solver/residual";
-pub const SOLVER_TIME: &str = "solver/solve_time_ms";
-/// The answers' estimated discretisation errors (`tension`, `amplitude` below it; absolute).
-pub const ERROR_ESTIMATE: &str = "error_estimate";
-pub const ERRORS: &str = "log/errors";
-
-pub const TIMELINE_SEQ: &str = "seq";
-pub const TIMELINE_STRETCH: &str = "stretch_x1000";
 
 /// Size of the 2-D plot boxes, in view units.
 const PLOT_WIDTH: f64 = 100.0;
@@ -433,14 +419,14 @@ async fn run_node(
     let context = make_context(options.participant)?;
     let identity = NodeIdentity::new(&options.namespace, DEFAULT_BRIDGE_NODE);
     let mut node = SpinningNode::start(&context, &identity)?;
-    let states = subscription::<RigState>(&mut node.node, TOPIC_STATE, RECORD_DEPTH)?;
-    let profiles = subscription::<CylinderProfile>(&mut node.node, TOPIC_PROFILE, RECORD_DEPTH)?;
+    let states = subscription::<RigState>(&mut node.node, TOPIC_STATE, LOSSLESS_DEPTH)?;
+    let profiles = subscription::<CylinderProfile>(&mut node.node, TOPIC_PROFILE, LOSSLESS_DEPTH)?;
     let (commands, tensions, amplitudes) = match options.topics {
         BridgeTopics::Outputs => (None, None, None),
         BridgeTopics::All => (
-            Some(subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, RECORD_DEPTH)?),
-            Some(subscription::<Float64>(&mut node.node, TOPIC_TENSION, RECORD_DEPTH)?),
-            Some(subscription::<Float64>(&mut node.node, TOPIC_AMPLITUDE, RECORD_DEPTH)?),
+            Some(subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, LOSSLESS_DEPTH)?),
+            Some(subscription::<Float64>(&mut node.node, TOPIC_TENSION, LOSSLESS_DEPTH)?),
+            Some(subscription::<Float64>(&mut node.node, TOPIC_AMPLITUDE, LOSSLESS_DEPTH)?),
         ),
     };
     async {

@@ -6,8 +6,9 @@
 //! Layers, so no Rerun type leaves this module and the physics and node code know nothing of it:
 //! * [`geometry`]: messages to plain geometry (meshes, plot frames, colours); always built and
 //!   unit-tested.
-//! * `archetypes`, `sink`, `blueprint`, `bridge` (feature `rerun`): geometry to Rerun
-//!   archetypes, the Rerun recording and its sinks, the default viewer layout, the node.
+//! * `archetypes`, `sink`, `entities`, `blueprint`, `bridge` (feature `rerun`): geometry to Rerun
+//!   archetypes, the Rerun recording and its sinks, the entity paths and timelines, the default
+//!   viewer layout (on the entity paths), the node (which logs to them and sends the layout).
 //!
 //! Without the `rerun` feature the types here still parse `--rerun`, and starting a bridge is a
 //! clear error, so the command line is the same in every build.
@@ -20,6 +21,8 @@ mod archetypes;
 mod blueprint;
 #[cfg(feature = "rerun")]
 mod bridge;
+#[cfg(feature = "rerun")]
+mod entities;
 #[cfg(feature = "rerun")]
 mod gallery;
 #[cfg(feature = "rerun")]
@@ -77,6 +80,17 @@ impl FromStr for RerunSink {
             _ => Err(format!(
                 "'{text}' is not a Rerun sink: use connect, connect=rerun+http://HOST:PORT/proxy or save=FILE.rrd"
             )),
+        }
+    }
+}
+
+impl RerunSink {
+    /// The value of a scene's `[outputs] rerun`: `off` (`None`) or a sink in the `--rerun` syntax,
+    /// so the scene key and the flag are one syntax with one parser.
+    pub fn parse_optional(text: &str) -> Result<Option<Self>, String> {
+        match text.trim() {
+            "off" => Ok(None),
+            text => text.parse().map(Some),
         }
     }
 }
@@ -322,5 +336,12 @@ mod tests {
             let message = bad.parse::<RerunSink>().unwrap_err();
             assert!(message.contains(says), "{bad}: {message}");
         }
+    }
+
+    #[test]
+    fn a_scene_value_is_off_or_a_sink() {
+        assert_eq!(RerunSink::parse_optional(" off ").unwrap(), None);
+        assert_eq!(RerunSink::parse_optional("save=a.rrd").unwrap(), Some(RerunSink::Save("a.rrd".into())));
+        assert!(RerunSink::parse_optional("offf").unwrap_err().contains("not a Rerun sink"));
     }
 }
