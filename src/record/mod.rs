@@ -10,6 +10,7 @@
 //! into a complete bag). Every read goes through [`mcap_parse`], which checks every byte.
 
 pub mod mcap_parse;
+pub mod metadata;
 pub mod player;
 pub mod read;
 pub mod recorder;
@@ -73,24 +74,10 @@ impl BagError {
 
 /// `YYYYMMDDTHHMMSSZ` of a time since the Unix epoch, in UTC (bag folder names).
 pub fn utc_stamp(since_epoch: Duration) -> String {
-    let secs = since_epoch.as_secs() as i64;
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    let (year, month, day) = civil_from_days(days);
-    format!("{year:04}{month:02}{day:02}T{:02}{:02}{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
-}
-
-/// The proleptic Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
-fn civil_from_days(days: i64) -> (i64, u32, u32) {
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    (year, month, day)
+    let secs = i64::try_from(since_epoch.as_secs()).unwrap_or(i64::MAX);
+    // Out of chrono's range only beyond the year 262,143.
+    let time = chrono::DateTime::from_timestamp(secs, 0).unwrap_or(chrono::DateTime::<chrono::Utc>::MAX_UTC);
+    time.format("%Y%m%dT%H%M%SZ").to_string()
 }
 
 #[cfg(test)]

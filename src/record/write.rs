@@ -13,6 +13,10 @@ use mcap::{Attachment, Compression, WriteOptions};
 
 use crate::ros::type_hash::rihs01;
 
+use super::metadata::{
+    BagMetadata, BagfileInformation, FileInformation, Nanoseconds, NanosecondsSinceEpoch, TopicMetadata,
+    TopicWithMessageCount, parse_qos_profiles, qos_profiles_yaml,
+};
 use super::{BagError, CHUNK_SIZE, FLUSH_INTERVAL, MIN_FREE_BYTES, RUN_CONFIG_NAME, utc_stamp};
 
 /// The offered QoS of a topic, as rosbag2 records it (reliable or best effort, volatile or
@@ -27,27 +31,6 @@ pub struct QosRecord {
 impl QosRecord {
     pub fn reliable(depth: usize) -> Self {
         Self { depth, reliable: true, transient_local: false }
-    }
-
-    /// One rosbag2 (metadata version 9) QoS profile as YAML lines, each prefixed by `indent`;
-    /// the first line starts with `- `.
-    fn yaml(&self, indent: &str) -> String {
-        // rosbag2 writes "infinite" durations as the largest rmw duration.
-        let infinite = "sec: 9223372036\n{i}    nsec: 854775807";
-        let duration =
-            |name: &str| format!("{indent}  {name}:\n{indent}    {}\n", infinite.replace("{i}", indent));
-        let mut text = format!(
-            "{indent}- history: keep_last\n{indent}  depth: {}\n{indent}  reliability: {}\n{indent}  durability: {}\n",
-            self.depth,
-            if self.reliable { "reliable" } else { "best_effort" },
-            if self.transient_local { "transient_local" } else { "volatile" },
-        );
-        text.push_str(&duration("deadline"));
-        text.push_str(&duration("lifespan"));
-        text.push_str(&format!("{indent}  liveliness: automatic\n"));
-        text.push_str(&duration("liveliness_lease_duration"));
-        text.push_str(&format!("{indent}  avoid_ros_namespace_conventions: false\n"));
-        text
     }
 }
 
@@ -221,8 +204,9 @@ impl BagWriter {
                 .map_err(|e| fail(&e))?;
             let type_hash = rihs01(&topic.type_name, &topic.schema).map_err(|e| fail(&e))?;
             // The channel metadata rosbag2's MCAP storage plugin writes (Jazzy and later).
+            let qos_yaml = qos_profiles_yaml(&topic.qos);
             let metadata = BTreeMap::from([
-                ("offered_qos_profiles".to_owned(), topic.qos.yaml("")),
+                ("offered_qos_profiles".to_owned(), qos_yaml.clone()),
                 ("topic_type_hash".to_owned(), type_hash.clone()),
             ]);
             let channel = mcap.add_channel(schema, &topic.topic, "cdr", &metadata).map_err(|e| fail(&e))?;
@@ -230,7 +214,7 @@ impl BagWriter {
                 channel,
                 topic: topic.topic.clone(),
                 type_name: topic.type_name.clone(),
-                qos_yaml: topic.qos.yaml(""),
+                qos_yaml,
                 type_hash,
                 count: 0,
             });
@@ -451,55 +435,52 @@ impl BagWriter {
     }
 
     /// The rosbag2 metadata (version 9, storage `mcap`) of what is written so far.
-    pub fn metadata_yaml(&self) -> String {
+    pub fn metadata(&self) -> BagMetadata {
         let total: u64 = self.topics.iter().map(|t| t.count).sum();
-        let start = self.first_ns.unwrap_or(0);
-        let duration = self.last_ns.saturating_sub(start);
-        let mut y = String::from("rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n");
-        y.push_str(&format!("  duration:\n    nanoseconds: {duration}\n"));
-        y.push_str(&format!("  starting_time:\n    nanoseconds_since_epoch: {start}\n"));
-        y.push_str(&format!("  message_count: {total}\n"));
-        y.push_str("  topics_with_message_count:\n");
-        for t in &self.topics {
-            y.push_str(&format!(
-                "    - topic_metadata:\n        name: {}\n        type: {}\n        serialization_format: cdr\n        offered_qos_profiles:\n",
-                yaml_str(&t.topic),
-                yaml_str(&t.type_name),
-            ));
-            // The channel's QoS YAML, indented into the list (what `QosRecord::yaml` gives).
-            for line in t.qos_yaml.lines() {
-                y.push_str(&format!("          {line}\n"));
-            }
-            y.push_str(&format!("        type_description_hash: {}\n", yaml_str(&t.type_hash)));
-            y.push_str(&format!("      message_count: {}\n", t.count));
+        let start = NanosecondsSinceEpoch { nanoseconds_since_epoch: self.first_ns.unwrap_or(0) };
+        let duration =
+            Nanoseconds { nanoseconds: self.last_ns.saturating_sub(start.nanoseconds_since_epoch) };
+        let topics = self.topics.iter().map(|t| TopicWithMessageCount {
+            topic_metadata: TopicMetadata {
+                name: t.topic.clone(),
+                type_name: t.type_name.clone(),
+                serialization_format: "cdr".into(),
+                offered_qos_profiles: parse_qos_profiles(&t.qos_yaml),
+                type_description_hash: t.type_hash.clone(),
+            },
+            message_count: t.count,
+        });
+        BagMetadata {
+            rosbag2_bagfile_information: BagfileInformation {
+                version: 9,
+                storage_identifier: "mcap".into(),
+                duration,
+                starting_time: start,
+                message_count: total,
+                topics_with_message_count: topics.collect(),
+                compression_format: String::new(),
+                compression_mode: String::new(),
+                relative_file_paths: vec![self.file_name.clone()],
+                files: vec![FileInformation {
+                    path: self.file_name.clone(),
+                    starting_time: start,
+                    duration,
+                    message_count: total,
+                }],
+                custom_data: BTreeMap::from([("recorder".to_owned(), "stretch-rig".to_owned())]),
+                ros_distro: "kilted".into(),
+            },
         }
-        y.push_str("  compression_format: \"\"\n  compression_mode: \"\"\n");
-        y.push_str(&format!("  relative_file_paths:\n    - {}\n", yaml_str(&self.file_name)));
-        y.push_str(&format!(
-            "  files:\n    - path: {}\n      starting_time:\n        nanoseconds_since_epoch: {start}\n      duration:\n        nanoseconds: {duration}\n      message_count: {total}\n",
-            yaml_str(&self.file_name)
-        ));
-        y.push_str("  custom_data:\n    recorder: stretch-rig\n");
-        y.push_str("  ros_distro: kilted\n");
-        y
     }
 
     /// Replaces `metadata.yaml` atomically (write then rename).
     fn write_metadata_yaml(&self) -> Result<(), BagError> {
         let path = self.dir.join("metadata.yaml");
         let temp = self.dir.join(".metadata.yaml.tmp");
-        fs::write(&temp, self.metadata_yaml())
+        fs::write(&temp, self.metadata().to_yaml())
             .and_then(|_| fs::rename(&temp, &path))
             .map_err(|e| BagError::Write { path, detail: e.to_string() })
     }
-}
-
-/// A YAML scalar: plain when safe, double-quoted otherwise.
-fn yaml_str(text: &str) -> String {
-    let plain = !text.is_empty()
-        && text.chars().all(|c| c.is_ascii_alphanumeric() || "/_.-".contains(c))
-        && !text.starts_with(['-', '.']);
-    if plain { text.to_owned() } else { format!("{text:?}") }
 }
 
 impl Drop for BagWriter {
