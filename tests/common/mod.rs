@@ -15,7 +15,7 @@
 //! `--exact NAME --nocapture`) in a new network namespace made with `unshare -n` (root) or
 //! `unshare -rn` (a user namespace, for anyone else) whose only interface is `lo`, up, with
 //! multicast routed to it; it then returns `false` if the child passed and panics with the
-//! child's output if it failed. Inside one (the child, or a run under `lo-netns`) it returns
+//! child's output if it failed. Inside one (the child, or a run under `tools/lo-netns`) it returns
 //! `true` and the test goes on. Processes the test spawns inherit the namespace. It never lets a
 //! test run outside one: when no namespace can be made, the test fails and says why.
 
