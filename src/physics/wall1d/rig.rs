@@ -10,6 +10,14 @@ use crate::physics::theory::{
     Coexistence, GradientCoefficient, Theory, check_stretch, homogeneous_bead_fraction,
 };
 
+/// Size of the imperfection of every start, in `lambda2 - lambda1` (see [`Wall1dModel`]).
+pub const IMPERFECTION: f64 = 1e-7;
+/// The rig's uniform mesh: elements of this degree, this many across the exact wall, and a
+/// total within this range.
+const DEGREE: usize = 4;
+const ELEMENTS_PER_WALL: f64 = 16.0;
+const ELEMENTS: (usize, usize) = (40, 200_000);
+
 /// The 1-D wall model as a rig fidelity ([`RigModel`]): one fixed cylinder whose stretch
 /// profile is carried from command to command, so that metastable states persist (hysteresis).
 ///
@@ -30,10 +38,13 @@ pub struct Wall1dModel {
 
 impl Wall1dModel {
     /// A cylinder of reference length `length` (in `a`) at rest (zero tension, homogeneous),
-    /// meshed uniformly with degree-4 elements, 16 across the exact wall (at least 40 in all).
+    /// meshed uniformly with degree-4 elements, 16 across the exact wall (at least 40 in all),
+    /// with the imperfection [`IMPERFECTION`].
     pub fn new(gamma: f64, length: f64, gradient: GradientCoefficient) -> Result<Self, WallError> {
-        Self::with_imperfection(gamma, length, gradient, 1e-7)
+        Self::with_imperfection(gamma, length, gradient, IMPERFECTION)
     }
+
+    /// [`Wall1dModel::new`] with an imperfection of another size (in `lambda2 - lambda1`).
 
     pub fn with_imperfection(
         gamma: f64,
@@ -48,9 +59,10 @@ impl Wall1dModel {
         }
         let half_length = 0.5 * length;
         let l_wall = ContinuumWall::new(gamma, gradient)?.l_wall;
-        let elements = ((16.0 * half_length / l_wall).ceil() as usize).clamp(40, 200_000);
+        let elements =
+            ((ELEMENTS_PER_WALL * half_length / l_wall).ceil() as usize).clamp(ELEMENTS.0, ELEMENTS.1);
         let bounds = (0..=elements).map(|i| half_length * i as f64 / elements as f64).collect();
-        let disc = Discretisation::new(gamma, gradient, bounds, 4);
+        let disc = Discretisation::new(gamma, gradient, bounds, DEGREE);
         let stretch = theory.lambda_min();
         let lambda = vec![stretch; disc.dofs()];
         Ok(Self { disc, theory, coexistence, lambda, stretch, imperfection })

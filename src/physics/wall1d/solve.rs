@@ -14,6 +14,19 @@ use crate::physics::effective_energy::density;
 use crate::physics::hysteresis::Phase;
 use crate::physics::theory::{Coexistence, GradientCoefficient, Theory, check_stretch, near_critical};
 
+/// The graded mesh of [`solve`]: this many elements across the expected wall ...
+const ELEMENTS_ACROSS_WALL: f64 = 24.0;
+/// ... growing by this factor per element away from it ...
+const GROWTH: f64 = 1.04;
+/// ... up to `half_length / COARSEST_PER_HALF_LENGTH`.
+const COARSEST_PER_HALF_LENGTH: f64 = 8.0;
+/// A measured wall narrower than this many elements of the mesh around it is regraded around it,
+/// for at most `ADAPTIVE_PASSES` passes (and then reported as under-resolved).
+const MIN_ELEMENTS_PER_WALL: f64 = 8.0;
+const ADAPTIVE_PASSES: usize = 4;
+/// The lever-rule bead fraction that places the starting wall, kept inside the domain.
+const LEVER_RULE_RANGE: (f64, f64) = (0.02, 0.98);
+
 /// What the wall model was asked to solve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct WallConfig {
@@ -121,8 +134,10 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
     // The exact infinite-cylinder wall gives the width to mesh for and the starting profile.
     let continuum = ContinuumWall::new(config.gamma, config.gradient).ok();
     let width = continuum.as_ref().map_or(l_asym, |w| w.l_wall);
-    let mut wall_guess =
-        (((co.lambda2 - mean) / gap).clamp(0.02, 0.98) * half_length, width.min(half_length));
+    let mut wall_guess = (
+        ((co.lambda2 - mean) / gap).clamp(LEVER_RULE_RANGE.0, LEVER_RULE_RANGE.1) * half_length,
+        width.min(half_length),
+    );
     let mut notes = Vec::new();
     let mut previous: Option<(Discretisation, Vec<f64>)> = None;
     let mut pass = 0;
@@ -130,7 +145,10 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
         pass += 1;
         let bounds = match config.elements {
             Some(n) => (0..=n).map(|i| half_length * i as f64 / n as f64).collect(),
-            None => graded_bounds(half_length, wall_guess.0, wall_guess.1 / 24.0, half_length / 8.0, 1.04),
+            None => {
+                let fine = wall_guess.1 / ELEMENTS_ACROSS_WALL;
+                graded_bounds(half_length, wall_guess.0, fine, half_length / COARSEST_PER_HALF_LENGTH, GROWTH)
+            }
         };
         let disc = Discretisation::new(config.gamma, config.gradient, bounds, config.degree);
         let initial = previous
@@ -140,9 +158,9 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
         // Adapt: if the measured wall is narrower than the mesh made room for, or sits where the
         // mesh is coarse, regrade around it and redo from this solution (a few passes at most).
         if config.elements.is_none()
-            && pass <= 4
+            && pass <= ADAPTIVE_PASSES
             && let Some(w) = separated.wall
-            && w.l_wall < 8.0 * disc.h_near(w.position, w.l_wall)
+            && w.l_wall < MIN_ELEMENTS_PER_WALL * disc.h_near(w.position, w.l_wall)
         {
             wall_guess = (w.position, w.l_wall);
             previous = Some((disc, separated.profile.stretch));
@@ -170,9 +188,9 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
                 ));
             }
             let h_wall = disc.h_near(w.position, w.l_wall);
-            if w.l_wall < 8.0 * h_wall {
+            if w.l_wall < MIN_ELEMENTS_PER_WALL * h_wall {
                 notes.push(format!(
-                    "mesh too coarse for the wall: l_wall {:.4} a spans {:.1} elements (want >= 8)",
+                    "mesh too coarse for the wall: l_wall {:.4} a spans {:.1} elements (want >= {MIN_ELEMENTS_PER_WALL})",
                     w.l_wall,
                     w.l_wall / h_wall
                 ));
@@ -256,7 +274,7 @@ fn solve_separated(
     let lh = disc.half_length;
     let gap = co.lambda2 - co.lambda1;
     // Lever rule for the wall position, clamped inside the domain; tanh of the asymptotic width.
-    let bead_fraction = ((co.lambda2 - mean) / gap).clamp(0.02, 0.98);
+    let bead_fraction = ((co.lambda2 - mean) / gap).clamp(LEVER_RULE_RANGE.0, LEVER_RULE_RANGE.1);
     let z_wall = bead_fraction * lh;
     let mut lambda: Vec<f64> = match start {
         Some(start) => start,
