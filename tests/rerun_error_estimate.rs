@@ -7,9 +7,6 @@ mod common;
 
 #[cfg(feature = "rerun")]
 mod with_sdk {
-    use std::path::Path;
-    use std::process::Command;
-
     use super::common;
 
     #[test]
