@@ -8,5 +8,6 @@ pub mod hysteresis;
 pub mod model;
 pub mod quadrature;
 pub mod roots;
+pub mod solver_settings;
 pub mod theory;
 pub mod wall1d;

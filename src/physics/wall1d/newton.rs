@@ -23,29 +23,7 @@ use serde::Serialize;
 use super::WallError;
 use super::banded::{banded_ldlt, banded_ldlt_quadratic_inverse};
 use super::discretisation::{Assembled, Discretisation};
-
-/// A diagonal shift `shift diag(b)` that grows geometrically: from `start` by `growth` per try up
-/// to `limit`, all relative to the Hessian's largest entry per unit of `b` (at least 1).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ShiftSchedule {
-    pub start: f64,
-    pub growth: f64,
-    pub limit: f64,
-}
-
-/// The backtracking (Armijo) line search on `E` along a descent direction.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct LineSearch {
-    /// Accept a step `alpha` when `E` fell by at least this fraction of `alpha` times the slope.
-    pub sufficient_decrease: f64,
-    /// Factor by which a rejected step is shortened.
-    pub backtrack: f64,
-    /// The shortest step tried before the solve is reported as stagnated.
-    pub min_step: f64,
-    /// Full steps are taken without a test when `|slope| <= full_step_slope |E|`: the predicted
-    /// decrease is then below the rounding of `E` (close to the solution).
-    pub full_step_slope: f64,
-}
+pub use crate::physics::solver_settings::{LineSearch, ShiftSchedule};
 
 /// The escape from a saddle along the direction of most negative curvature.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
