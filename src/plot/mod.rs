@@ -168,7 +168,8 @@ where
             series.points.split(|p| !inside(p)).filter(|run| !run.is_empty()).map(<[_]>::to_vec).collect();
         for (i, run) in runs.into_iter().enumerate() {
             let (move_x, move_y) = (&move_x, &move_y);
-            let shifted = |(dx, dy): (f64, f64)| run.iter().map(move |&(x, y)| (move_x(x, dx), move_y(y, dy)));
+            let shifted =
+                |(dx, dy): (f64, f64)| run.iter().map(move |&(x, y)| (move_x(x, dx), move_y(y, dy)));
             let drawn = match series.stroke {
                 Stroke::Solid => {
                     for &offset in &offsets[1..] {

@@ -45,6 +45,8 @@ pub const WALL_SHARE: f64 = 0.6;
 const MONITOR_EXPONENT: f64 = 0.5;
 /// Samples of the monitor along `L/2` for the equidistribution.
 const MONITOR_SAMPLES: usize = 4000;
+/// Most translates of the monitor along a wall's sweep.
+const SWEEP_TRANSLATES: usize = 24;
 /// The convergence order assumed when the estimate sets the new element count (lower than
 /// the observed ones: a count that overshoots costs less than another round).
 const ASSUMED_ORDER: f64 = 4.0;
@@ -75,6 +77,13 @@ pub const AMPLITUDE_FLOOR: f64 = 1e-2;
 /// configuration (`h_Z lambda <= MAX_ASPECT h_R / sqrt(lambda)`); where that needs more than
 /// `nz` elements, `n` is larger.
 pub fn equidistributed_bounds(axis: &[(f64, f64)], half: f64, nz: usize, nr: usize) -> Vec<f64> {
+    swept_bounds(axis, 0.0, half, nz, nr)
+}
+
+/// [`equidistributed_bounds`] for walls that will move by `sweep` along `Z` during the command
+/// (negative: towards the mirror plane): the monitor is the largest of the state's and of its
+/// translates by fractions of `sweep`, so the walls stay on refined elements all the way.
+pub fn swept_bounds(axis: &[(f64, f64)], sweep: f64, half: f64, nz: usize, nr: usize) -> Vec<f64> {
     let m = MONITOR_SAMPLES;
     let dz = half / m as f64;
     let at = |z: f64, values: &[(f64, f64)]| -> f64 {
@@ -110,7 +119,20 @@ pub fn equidistributed_bounds(axis: &[(f64, f64)], half: f64, nz: usize, nr: usi
         let max_slope = slopes.iter().map(|s| s.1).fold(0.0, f64::max);
         // Length of the steepest wall: the variation it makes over its steepest slope.
         let wall_length = (variation / max_slope).clamp(1e-6 * half, half);
-        let mut wall: Vec<f64> = samples.iter().map(|&z| at(z, &slopes).powf(MONITOR_EXPONENT)).collect();
+        // Translates a third of a wall apart cover the sweep (at most SWEEP_TRANSLATES).
+        let translates = ((sweep.abs() / (wall_length / 3.0)).ceil() as usize).min(SWEEP_TRANSLATES);
+        let mut wall: Vec<f64> = samples
+            .iter()
+            .map(|&z| {
+                (0..=translates)
+                    .map(|k| {
+                        let shift = if translates == 0 { 0.0 } else { sweep * k as f64 / translates as f64 };
+                        at((z - shift).clamp(0.0, half), &slopes)
+                    })
+                    .fold(0.0, f64::max)
+                    .powf(MONITOR_EXPONENT)
+            })
+            .collect();
         let decay = (-dz / wall_length).exp();
         for i in 1..m {
             wall[i] = wall[i].max(wall[i - 1] * decay);

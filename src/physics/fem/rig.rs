@@ -34,9 +34,9 @@ use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, R
 use super::super::theory::{
     Coexistence, GradientCoefficient, Theory, check_stretch, homogeneous_bead_fraction,
 };
-use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, equidistributed_bounds};
+use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, swept_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
-use super::estimate::{Estimator, FemEstimate};
+use super::estimate::{Estimator, FemEstimate, radius_spread};
 use super::{Cylinder, FemConfig, FemError, FemStep};
 
 /// A jump candidate: the stretch its ansatz is solved at, and its axial stretch field.
@@ -160,7 +160,15 @@ impl FemModel {
         let ahead = (target / self.cylinder.stretch).max(1.0);
         let axis: Vec<(f64, f64)> =
             self.cylinder.axis_stretch().into_iter().map(|(z, l)| (z, l * ahead)).collect();
-        let z_bounds = equidistributed_bounds(&axis, half, nz, nr);
+        // A separated state's walls move by the lever rule during the command (the bead at the
+        // mirror plane shrinks as the stretch grows).
+        let sweep = match self.coexistence {
+            Some(co) if radius_spread(&self.cylinder) > 1e-3 * co.amplitude => {
+                -half * (target - self.cylinder.stretch) / (co.lambda2 - co.lambda1)
+            }
+            _ => 0.0,
+        };
+        let z_bounds = swept_bounds(&axis, sweep, half, nz, nr);
         let nz = z_bounds.len() - 1;
         mesh.set_counts((nr, nz));
         let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
