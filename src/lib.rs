@@ -1,9 +1,18 @@
 //! stretch-rig: a virtual tensile-test rig for soft elastic cylinders under surface tension.
 //!
-//! The physics ([`physics`]) knows nothing about ROS, recording or visualisation; those are thin
-//! adapters around it: [`ros`] is the ROS 2 graph (rig and solver nodes), [`plot`] draws the
-//! figures of the paper from the models, [`viz`] draws the rig's topics in the Rerun viewer
-//! (the SDK behind the `rerun` feature).
+//! The layers, each using only those before it:
+//!
+//! * [`physics`]: the theory, the continuum wall, the 1-D wall model and the FEM;
+//! * [`rig`]: the test without a transport: stretch protocols, the solver core that answers a
+//!   command, its sessions, the messages and the rig's waits;
+//! * [`ros`]: the ROS 2 nodes (rig and solver) and their messages on the wire;
+//! * [`record`] (MCAP bags) and [`viz`] (the Rerun viewer; the SDK behind the `rerun` feature);
+//! * [`scene`]: a run described as typed, validated TOML;
+//! * [`app`]: the `run` and `launch` graphs wired from a scene, child processes supervised;
+//!
+//! beside them [`plot`] draws the paper's figures from the models and [`report`] compares a
+//! run with the theory (on [`rig`], without ROS). The binary's `cli` parses the command line
+//! into these types and calls [`app`].
 //!
 //! ```
 //! use stretch_rig::physics::theory::Theory;
@@ -21,6 +30,7 @@ pub mod physics;
 pub mod plot;
 pub mod record;
 pub mod report;
+pub mod rig;
 pub mod ros;
 pub mod scene;
 pub mod viz;

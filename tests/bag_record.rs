@@ -269,10 +269,10 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
     use stretch_rig::physics::model::TheoryModel;
     use stretch_rig::record::recorder::{RecorderOptions, rig_topics, run_recorder};
     use stretch_rig::record::{BagOptions, BagWriter};
-    use stretch_rig::ros::rig::{RigOptions, run_rig_gated};
-    use stretch_rig::ros::solver::{
-        DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore, run_solver_lingering,
-    };
+    use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore};
+    use stretch_rig::rig::options::RigOptions;
+    use stretch_rig::ros::rig::run_rig_gated;
+    use stretch_rig::ros::solver::run_solver_lingering;
     use stretch_rig::ros::{NodeIdentity, ParticipantOptions, make_context, runtime};
     use tokio::sync::watch;
 

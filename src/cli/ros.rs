@@ -14,12 +14,11 @@ use stretch_rig::record::recorder::{
 };
 use stretch_rig::record::write::check_writable;
 use stretch_rig::record::{BagOptions, BagWriter};
-use stretch_rig::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
-use stretch_rig::ros::rig::{Answer, RigOptions, run_rig, run_rig_gated};
-use stretch_rig::ros::solver::{
-    DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, LINGER_MAX, SolverCore, SolverReport, run_solver,
-    run_solver_lingering,
-};
+use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, ExpectedReaders, SolverCore};
+use stretch_rig::rig::options::RigOptions;
+use stretch_rig::rig::protocol::{DEFAULT_PROTOCOL, parse_protocol};
+use stretch_rig::ros::rig::{Answer, run_rig, run_rig_gated};
+use stretch_rig::ros::solver::{LINGER_MAX, SolverReport, run_solver, run_solver_lingering};
 use stretch_rig::ros::{
     DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, ParticipantOptions, RosError,
     TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_TENSION, make_context, runtime, termination_signal,
@@ -415,6 +414,12 @@ fn discard_empty_bag(report: &RecordReport) {
 fn print_record_report(report: &RecordReport) {
     let counts: Vec<String> = report.counts.iter().map(|(topic, n)| format!("{topic} {n}")).collect();
     eprintln!("recorder: {} messages in {} ({})", report.total(), report.bag.display(), counts.join(", "));
+}
+
+impl From<stretch_rig::rig::core::CoreError> for CliError {
+    fn from(error: stretch_rig::rig::core::CoreError) -> Self {
+        CliError::Usage(error.to_string())
+    }
 }
 
 impl From<RosError> for CliError {
@@ -1024,7 +1029,8 @@ pub fn bench_ros(count: usize, window: usize) -> Result<(), CliError> {
             let core = SolverCore::new(
                 Box::new(TheoryModel::new(10.0).map_err(|e| RosError::Config(e.to_string()))?),
                 10.0,
-            )?;
+            )
+            .map_err(|e| RosError::Config(e.to_string()))?;
             let (stop, stopped) = watch::channel(false);
             let (_interrupt, interrupted) = watch::channel(false);
             let solver_identity = NodeIdentity::new(DEFAULT_NAMESPACE, DEFAULT_SOLVER_NODE);

@@ -17,8 +17,9 @@ use crate::physics::theory::{GradientCoefficient, Theory};
 use crate::plot::{Legend, PALETTE, Panel, PlotError, Series, Stroke, render_png};
 use crate::record::read::read_attachment;
 use crate::record::read_bag;
-use crate::ros::msgs::{RigState, StretchCommand, from_cdr};
-use crate::ros::solver::SolverCore;
+use crate::rig::core::SolverCore;
+use crate::rig::messages::{RigState, StretchCommand};
+use crate::ros::msgs::from_cdr;
 use crate::scene::{Overrides, PaperFigure, SCENE_ATTACHMENT, Scene};
 
 /// Why a report could not be made.

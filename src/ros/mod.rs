@@ -15,7 +15,6 @@
 pub mod context;
 pub mod drain;
 pub mod msgs;
-pub mod protocol;
 pub mod rig;
 pub mod solver;
 pub mod type_hash;

@@ -60,9 +60,9 @@ use crate::physics::theory::{
 };
 use crate::physics::wall1d::{ContinuumWall, Wall1dModel};
 use crate::ros::context::MAX_DOMAIN_ID;
-use crate::ros::protocol::{DEFAULT_PROTOCOL, parse_protocol};
-use crate::ros::rig::{MAX_SETTLE_S, MAX_TIMEOUT_S, wait_seconds};
-use crate::ros::solver::DEFAULT_MAX_JUMP_RATIO;
+use crate::rig::core::DEFAULT_MAX_JUMP_RATIO;
+use crate::rig::options::{MAX_SETTLE_S, MAX_TIMEOUT_S, wait_seconds};
+use crate::rig::protocol::{DEFAULT_PROTOCOL, parse_protocol};
 use crate::ros::{
     DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, TOPIC_AMPLITUDE, TOPIC_PROFILE,
     TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION,

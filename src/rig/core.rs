@@ -1,0 +1,419 @@
+//! The solver's command handling without a transport: [`SolverCore::answer`] turns a
+//! `StretchCommand` into the `RigState` (and, for models that resolve the shape, the
+//! `CylinderProfile`) of one quasi-static step of its model. It talks to `dyn RigModel` only, so a
+//! new fidelity needs no change here; the ROS 2 solver node ([`crate::ros::solver`]) and the
+//! in-process report run the same code.
+//!
+//! One cylinder per rig: the solver keeps a session (a model and its theory reference) per
+//! `rig_id` of the commands, so two rigs on one solver never step each other's cylinder (see
+//! `msg/msg/RigState.msg`). Every answer is made in [`SolverCore::answer`], which is also where
+//! it is checked: an answer that is not `PHASE_ERROR` carries only finite values, and a refused
+//! command leaves the rig's session as it was.
+
+use std::collections::{HashMap, VecDeque};
+use std::time::Instant;
+
+use crate::numfmt::Short;
+use crate::physics::model::{AxialProfile, ModelError, RigModel, TheoryModel};
+use crate::physics::theory::{TheoryError, check_stretch};
+
+use super::messages::{CylinderProfile, RigState, StretchCommand};
+
+/// Default limit on one command's stretch change, as a factor either way. A quasi-static step
+/// of more than x10 is almost surely a units or typing error (a model with a tighter limit
+/// reports its own `JumpTooLarge`).
+pub const DEFAULT_MAX_JUMP_RATIO: f64 = 10.0;
+
+/// Relative tolerance of the jump-ratio comparison: a jump of exactly the limit is accepted
+/// although its quotient may round above it (`3.0 / 0.3 = 10.000000000000002`).
+pub const JUMP_RATIO_TOLERANCE: f64 = 1e-12;
+
+/// The most cylinders (rig sessions) a solver keeps; a new rig beyond them takes the place of
+/// the session idle longest.
+pub const MAX_SESSIONS: usize = 8;
+
+/// How many expired rig ids the solver remembers, to refuse their commands by name instead of
+/// answering them from a fresh cylinder at rest.
+pub const MAX_EXPIRED_SESSIONS: usize = 1024;
+
+/// Floor of the tension scale in `error_vs_theory`, in `pi mu a^2`: the theory's tension is 0
+/// at the zero-tension stretch, where a relative difference means nothing.
+const TENSION_SCALE_FLOOR: f64 = 1e-12;
+
+/// Builds the model of a new rig session (a fresh cylinder at rest, like the first one).
+pub type ModelFactory = Box<dyn Fn() -> Result<Box<dyn RigModel>, String> + Send>;
+
+/// Why a solver core cannot be made: the configuration is the user's to fix.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CoreError {
+    #[error("the maximum jump ratio must be finite and > 1, got {}", Short(*value))]
+    JumpRatio { value: f64 },
+    #[error(transparent)]
+    Gamma(#[from] ModelError),
+}
+
+/// Why a command was refused (the text of its `PHASE_ERROR` state).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Refusal {
+    #[error(transparent)]
+    Stretch(#[from] TheoryError),
+    #[error("stretch rate must be finite, got {}", Short(*rate))]
+    Rate { rate: f64 },
+    #[error(
+        "stretch jump {} -> {} is a factor {}, more than this solver takes in one step (x{})",
+        Short(*from), Short(*to), Short(*ratio), Short(*max_ratio)
+    )]
+    Jump { from: f64, to: f64, ratio: f64, max_ratio: f64 },
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(
+        "the {model} model's answer at stretch {} has a non-finite {field} ({}); refused, {}",
+        Short(*stretch), Short(*value),
+        if *restored { "the cylinder is as it was" } else { "and the model cannot undo the step" }
+    )]
+    NonFinite { model: &'static str, stretch: f64, field: String, value: f64, restored: bool },
+    #[error("the theory reference refused stretch {}: {reason}", Short(*stretch))]
+    Reference { stretch: f64, reason: String },
+    #[error(
+        "rig '{rig_id}': its session expired (this solver keeps at most {MAX_SESSIONS} rigs' \
+         cylinders and gave its place to a newer rig); start a new rig run"
+    )]
+    SessionExpired { rig_id: String },
+    #[error(
+        "rig '{rig_id}' refused: this solver serves one rig, '{serving}' (it was built without a \
+         model factory for more cylinders)"
+    )]
+    OneRigOnly { rig_id: String, serving: String },
+    #[error("cannot build a cylinder for rig '{rig_id}': {reason}")]
+    NewSession { rig_id: String, reason: String },
+}
+
+/// One rig's cylinder: its model and the infinite-cylinder theory fed the same accepted
+/// commands (for `error_vs_theory`).
+struct Session {
+    model: Box<dyn RigModel>,
+    reference: TheoryModel,
+    /// [`SolverCore::clock`] at the last command.
+    last_used: u64,
+}
+
+/// The command handling of the solver, without DDS: validation, the model step, the answer.
+pub struct SolverCore {
+    sessions: HashMap<String, Session>,
+    /// The model the first rig gets.
+    first: Option<Box<dyn RigModel>>,
+    /// Builds the models of further rigs; without it the core serves one rig.
+    factory: Option<ModelFactory>,
+    /// Oldest first, at most [`MAX_EXPIRED_SESSIONS`].
+    expired: VecDeque<String>,
+    /// Commands handled so far (orders the sessions by last use).
+    clock: u64,
+    name: &'static str,
+    gamma: f64,
+    max_jump_ratio: f64,
+    /// Whether answers carry the shape for `/rig/profile` (off: no profile publisher at all).
+    publish_profile: bool,
+    expected_readers: ExpectedReaders,
+}
+
+/// How many readers each output topic must have matched before the first answer goes out. A
+/// RustDDS writer matches a new reader up to about a second after the reader has seen the writer,
+/// and a reliable volatile writer does not deliver to a reader it has not matched: an in-process
+/// recorder or Rerun bridge that is "ready" (its readers see every writer) could still miss the
+/// first answers without this. Waited for at most [`READER_WAIT`], once.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ExpectedReaders {
+    pub state: usize,
+    pub tension: usize,
+    pub amplitude: usize,
+    pub profile: usize,
+}
+
+/// The longest the solver holds its first answer for [`ExpectedReaders`].
+pub const READER_WAIT: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// The first non-finite value of a state and its profile, by field name.
+fn first_non_finite(state: &RigState, profile: Option<&AxialProfile>) -> Option<(String, f64)> {
+    let scalars = [
+        ("stretch", state.stretch),
+        ("gamma", state.gamma),
+        ("tension", state.tension),
+        ("amplitude", state.amplitude),
+        ("bead_fraction", state.bead_fraction),
+        ("solve_time", state.solve_time),
+        ("residual", state.residual),
+        ("error_vs_theory", state.error_vs_theory),
+        ("tension_error_estimate", state.tension_error_estimate),
+        ("amplitude_error_estimate", state.amplitude_error_estimate),
+    ];
+    if let Some(&(field, value)) = scalars.iter().find(|(_, v)| !v.is_finite()) {
+        return Some((field.to_owned(), value));
+    }
+    let profile = profile?;
+    for (name, values) in [
+        ("z", &profile.z),
+        ("radius", &profile.radius),
+        ("stretch", &profile.stretch),
+        ("pressure", &profile.pressure),
+    ] {
+        if let Some((i, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Some((format!("profile.{name}[{i}]"), value));
+        }
+    }
+    None
+}
+
+impl SolverCore {
+    /// A core whose first rig gets `model`; a second rig is refused unless
+    /// [`with_factory`](Self::with_factory) says how to build more cylinders.
+    pub fn new(model: Box<dyn RigModel>, max_jump_ratio: f64) -> Result<Self, CoreError> {
+        if !(max_jump_ratio.is_finite() && max_jump_ratio > 1.0) {
+            return Err(CoreError::JumpRatio { value: max_jump_ratio });
+        }
+        TheoryModel::new(model.gamma())?;
+        Ok(Self {
+            name: model.name(),
+            gamma: model.gamma(),
+            sessions: HashMap::new(),
+            first: Some(model),
+            factory: None,
+            expired: VecDeque::new(),
+            clock: 0,
+            max_jump_ratio,
+            publish_profile: true,
+            expected_readers: ExpectedReaders::default(),
+        })
+    }
+
+    /// Serves up to [`MAX_SESSIONS`] rigs at once, each on a cylinder `factory` builds.
+    pub fn with_factory(mut self, factory: ModelFactory) -> Self {
+        self.factory = Some(factory);
+        self
+    }
+
+    /// Turns `/rig/profile` on or off (on by default; a scene turns it off when nothing consumes
+    /// it, and then the node creates no profile publisher).
+    pub fn with_profile(mut self, publish: bool) -> Self {
+        self.publish_profile = publish;
+        self
+    }
+
+    /// Readers to wait for before the first answer (see [`ExpectedReaders`]).
+    pub fn with_expected_readers(mut self, readers: ExpectedReaders) -> Self {
+        self.expected_readers = readers;
+        self
+    }
+
+    /// The readers the node waits for before its first answer.
+    pub fn expected_readers(&self) -> ExpectedReaders {
+        self.expected_readers
+    }
+
+    pub fn publishes_profile(&self) -> bool {
+        self.publish_profile
+    }
+
+    /// The fidelity: `theory`, `wall1d` or `fem`.
+    pub fn model_name(&self) -> &'static str {
+        self.name
+    }
+
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    /// The model of rig `rig_id`'s cylinder (`None` before its first command).
+    pub fn model(&self, rig_id: &str) -> Option<&dyn RigModel> {
+        self.sessions.get(rig_id).map(|s| s.model.as_ref())
+    }
+
+    /// The theory reference of rig `rig_id`'s cylinder (`None` before its first command).
+    pub fn reference(&self, rig_id: &str) -> Option<&TheoryModel> {
+        self.sessions.get(rig_id).map(|s| &s.reference)
+    }
+
+    /// How many rigs have a cylinder.
+    pub fn sessions(&self) -> usize {
+        self.sessions.len()
+    }
+
+    /// The answer to one command: a state with the model's step, or a `PHASE_ERROR` state naming
+    /// what was wrong. A rejected command leaves the rig's cylinder as it was; a rejection's
+    /// `solve_time` is the time spent on it (a failed model step included).
+    pub fn answer(&mut self, command: &StretchCommand) -> (RigState, Option<CylinderProfile>) {
+        let started = Instant::now();
+        self.clock += 1;
+        let (mut state, profile) = match self.try_answer(command) {
+            Ok(answer) => answer,
+            Err(refusal) => {
+                let mut state = RigState::rejection(
+                    command.seq,
+                    command.stretch,
+                    self.gamma,
+                    self.name,
+                    refusal.to_string(),
+                );
+                state.solve_time = started.elapsed().as_secs_f64();
+                (state, None)
+            }
+        };
+        command.rig_id.clone_into(&mut state.rig_id);
+        (state, profile)
+    }
+
+    /// The session of `rig_id`, made (from the first model or the factory) on its first command.
+    fn session(&mut self, rig_id: &str) -> Result<&mut Session, Refusal> {
+        if !self.sessions.contains_key(rig_id) {
+            if self.expired.iter().any(|id| id == rig_id) {
+                return Err(Refusal::SessionExpired { rig_id: rig_id.to_owned() });
+            }
+            let model = match (self.first.take(), &self.factory) {
+                (Some(model), _) => model,
+                (None, Some(factory)) => {
+                    factory().map_err(|reason| Refusal::NewSession { rig_id: rig_id.to_owned(), reason })?
+                }
+                (None, None) => {
+                    let serving = self.sessions.keys().next().cloned().unwrap_or_default();
+                    return Err(Refusal::OneRigOnly { rig_id: rig_id.to_owned(), serving });
+                }
+            };
+            let reference = TheoryModel::new(model.gamma())
+                .map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?;
+            if self.sessions.len() >= MAX_SESSIONS
+                && let Some(idle) =
+                    self.sessions.iter().min_by_key(|(_, s)| s.last_used).map(|(id, _)| id.clone())
+            {
+                self.sessions.remove(&idle);
+                if self.expired.len() >= MAX_EXPIRED_SESSIONS {
+                    self.expired.pop_front();
+                }
+                self.expired.push_back(idle);
+            }
+            self.sessions.insert(rig_id.to_owned(), Session { model, reference, last_used: self.clock });
+        }
+        let session = self.sessions.get_mut(rig_id).expect("inserted above");
+        session.last_used = self.clock;
+        Ok(session)
+    }
+
+    fn try_answer(
+        &mut self,
+        command: &StretchCommand,
+    ) -> Result<(RigState, Option<CylinderProfile>), Refusal> {
+        let to = check_stretch(command.stretch)?;
+        if command.has_rate && !command.rate.is_finite() {
+            return Err(Refusal::Rate { rate: command.rate });
+        }
+        let (gamma, name, max_ratio, publish_profile) =
+            (self.gamma, self.name, self.max_jump_ratio, self.publish_profile);
+        let session = self.session(&command.rig_id)?;
+        let from = session.model.stretch();
+        // Both are within the models' stretch range, so the quotient is finite.
+        let ratio = (to / from).max(from / to);
+        if ratio > max_ratio * (1.0 + JUMP_RATIO_TOLERANCE) {
+            return Err(Refusal::Jump { from, to, ratio, max_ratio });
+        }
+        // The reference steps on a copy, kept only if the whole answer is accepted.
+        let mut reference = session.reference.clone();
+        let theory =
+            reference.step(to).map_err(|e| Refusal::Reference { stretch: to, reason: e.to_string() })?;
+        let checkpoint = session.model.checkpoint();
+        // Models are quasi-static: a requested rate is accepted and not used.
+        let start = Instant::now();
+        let answer = session.model.step(to)?;
+        let solve_time = start.elapsed().as_secs_f64();
+        let error_vs_theory =
+            (answer.tension - theory.tension) / theory.tension.abs().max(TENSION_SCALE_FLOOR);
+        let state = RigState::from_answer(command.seq, &answer, gamma, name, solve_time, error_vs_theory);
+        let profile = answer
+            .profile
+            .as_ref()
+            .filter(|_| publish_profile)
+            .map(|p| CylinderProfile::from_profile(command.seq, p));
+        if let Some((field, value)) = first_non_finite(&state, answer.profile.as_ref()) {
+            let restored = checkpoint.is_some_and(|c| session.model.restore(c));
+            if !restored {
+                // The model moved on: keep the reference with it.
+                session.reference = reference;
+            }
+            return Err(Refusal::NonFinite { model: name, stretch: to, field, value, restored });
+        }
+        session.reference = reference;
+        Ok((state, profile))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn command(seq: u64, stretch: f64) -> StretchCommand {
+        StretchCommand::quasi_static(seq, stretch)
+    }
+
+    #[test]
+    fn bad_commands_get_error_states_and_the_solver_keeps_serving() {
+        let mut core =
+            SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        let (good, _) = core.answer(&command(1, 1.0));
+        assert_eq!(good.phase, RigState::PHASE_SEPARATED);
+        assert_eq!(good.error_vs_theory, 0.0);
+        assert_eq!(good.model, "theory");
+        for (seq, stretch, needle) in [
+            (2, f64::NAN, "finite"),
+            (3, 0.0, "> 0"),
+            (4, -1.0, "> 0"),
+            (5, f64::INFINITY, "finite"),
+            (6, 50.0, "jump"),
+        ] {
+            let (state, profile) = core.answer(&command(seq, stretch));
+            assert!(state.is_error(), "{stretch}");
+            assert_eq!(state.seq, seq);
+            assert!(state.error.contains(needle), "{}", state.error);
+            assert!(profile.is_none());
+        }
+        let mut with_bad_rate = command(7, 1.1);
+        with_bad_rate.has_rate = true;
+        with_bad_rate.rate = f64::NAN;
+        assert!(core.answer(&with_bad_rate).0.error.contains("rate"));
+        assert_eq!(core.model("").unwrap().stretch(), 1.0);
+        let (again, _) = core.answer(&command(8, 1.0));
+        assert_eq!((again.tension, again.phase, again.seq), (good.tension, good.phase, 8));
+    }
+
+    #[test]
+    fn a_model_with_a_shape_answers_with_a_profile_of_the_same_seq() {
+        let model = crate::physics::wall1d::Wall1dModel::new(
+            10.0,
+            40.0,
+            crate::physics::theory::GradientCoefficient::NeoHookean,
+        )
+        .unwrap();
+        let mut core = SolverCore::new(Box::new(model), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        let (state, profile) = core.answer(&command(3, 1.2));
+        assert_eq!((state.model.as_str(), state.phase), ("wall1d", RigState::PHASE_SEPARATED));
+        assert!(state.newton_iterations > 0 && state.error.is_empty());
+        // Finite cylinder: near, not at, the infinite-cylinder plateau.
+        assert!(
+            state.error_vs_theory != 0.0 && state.error_vs_theory.abs() < 1e-3,
+            "{}",
+            state.error_vs_theory
+        );
+        let profile = profile.expect("wall1d publishes its shape");
+        assert_eq!(profile.seq, 3);
+        let n = profile.z.len();
+        assert!(
+            n > 100 && profile.radius.len() == n && profile.stretch.len() == n && profile.pressure.is_empty()
+        );
+        assert!(profile.z.windows(2).all(|w| w[1] > w[0]), "current z ascending");
+        let (bad, none) = core.answer(&command(4, f64::NAN));
+        assert!(bad.is_error() && none.is_none());
+    }
+
+    #[test]
+    fn the_jump_limit_is_checked() {
+        let model = || Box::new(TheoryModel::new(10.0).unwrap());
+        assert!(SolverCore::new(model(), 1.0).is_err());
+        assert!(SolverCore::new(model(), f64::NAN).is_err());
+    }
+}

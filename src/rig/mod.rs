@@ -1,0 +1,13 @@
+//! The rig without a transport: what a tensile test is made of between the physics and the
+//! ROS 2 graph. [`protocol`] turns a stretch protocol into the list of commanded stretches,
+//! [`core`] answers one command with one quasi-static step of a
+//! [`RigModel`](crate::physics::model::RigModel) (one session, a cylinder, per rig),
+//! [`messages`] is the data the two exchange, and [`options`] holds how the rig waits.
+//!
+//! Nothing here knows about DDS, bags or the viewer: [`crate::ros`] puts the core and the
+//! protocol on the graph, and the report runs the same core in-process.
+
+pub mod core;
+pub mod messages;
+pub mod options;
+pub mod protocol;
