@@ -25,6 +25,7 @@
 //! # Ok::<(), stretch_rig::physics::theory::TheoryError>(())
 //! ```
 
+pub mod app;
 pub mod numfmt;
 pub mod physics;
 pub mod plot;

@@ -14,9 +14,8 @@ use stretch_rig::physics::theory::GradientCoefficient;
 use stretch_rig::physics::wall1d::ContinuumWall;
 use stretch_rig::record::read::read_attachment;
 use stretch_rig::record::read_bag;
-use stretch_rig::scene::{
-    DEFAULT_SCENE_TOML, ModelSpec, Overrides, SCENE_ATTACHMENT, Scene, SceneError, largest_axial_element,
-};
+use stretch_rig::rig::model::{ModelSpec, largest_axial_element};
+use stretch_rig::scene::{DEFAULT_SCENE_TOML, Overrides, SCENE_ATTACHMENT, Scene, SceneError};
 
 const BIN: &str = env!("CARGO_BIN_EXE_stretch-rig");
 

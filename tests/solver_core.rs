@@ -13,6 +13,7 @@ use stretch_rig::physics::theory::{
 use stretch_rig::physics::wall1d::Wall1dModel;
 use stretch_rig::ros::msgs::{RigState, StretchCommand};
 use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, MAX_SESSIONS, SolverCore};
+use stretch_rig::rig::model::ModelBuildError;
 
 fn theory_core() -> SolverCore {
     SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap()
@@ -221,9 +222,7 @@ fn error_estimates_map_to_the_rig_state() {
 /// Issue 14 item 3, in the core: each rig_id has its own cylinder; states echo the rig_id.
 #[test]
 fn each_rig_gets_its_own_cylinder_and_states_echo_its_id() {
-    let factory = || -> Result<Box<dyn RigModel>, String> {
-        Ok(Box::new(TheoryModel::new(10.0).map_err(|e| e.to_string())?))
-    };
+    let factory = || -> Result<Box<dyn RigModel>, ModelBuildError> { Ok(Box::new(TheoryModel::new(10.0)?)) };
     let mut core =
         SolverCore::new(factory().unwrap(), DEFAULT_MAX_JUMP_RATIO).unwrap().with_factory(Box::new(factory));
     let a = |seq, s| command(seq, s).from_rig("/rig/a#1");
@@ -294,7 +293,7 @@ fn homogeneous_string_states_have_bead_fraction_0_and_bead_states_1_in_every_mod
 /// (the CLI every 2 s; here after every command), counting failures, the last call at the end.
 #[test]
 fn an_in_process_run_reports_its_progress_and_failures() {
-    use stretch_rig::report::{Progress, run_in_process_with_progress};
+    use stretch_rig::app::report::{Progress, run_in_process_with_progress};
     use stretch_rig::scene::{Overrides, Scene};
     let text =
         "[cylinder]\ngamma = 10\n[protocol]\nspec = \"steps:1,1.5,50,1.6\"\n[outputs]\nrecord = false\n";

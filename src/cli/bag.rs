@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 
 use clap::Subcommand;
 
+use stretch_rig::app::AppError;
 use stretch_rig::record::read::read_bag_recovering;
 use stretch_rig::record::{BagError, BagInfo, read_bag};
-use stretch_rig::ros::msgs::{RigState, StretchCommand, from_cdr};
+use stretch_rig::ros::msgs::{CdrError, RigState, StretchCommand, from_cdr};
 
 use super::CliError;
 
@@ -65,15 +66,6 @@ pub struct PlayArgs {
     pub rerun: stretch_rig::viz::RerunArgs,
 }
 
-impl From<stretch_rig::viz::VizError> for CliError {
-    fn from(error: stretch_rig::viz::VizError) -> Self {
-        match error {
-            stretch_rig::viz::VizError::NotBuilt => CliError::Usage(error.to_string()),
-            other => CliError::Ros(other.to_string()),
-        }
-    }
-}
-
 /// The namespace of a bag's rig topics (that of its `RigState` topic), for the Rerun bridge.
 fn bag_namespace(contents: &stretch_rig::record::BagContents) -> String {
     let state = contents.info.topics.iter().find(|t| t.type_name == "stretch_rig/msg/RigState");
@@ -103,7 +95,7 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
         settle: seconds("settle", args.settle)?,
     };
     let participant = ParticipantOptions::from_env(args.localhost_only)?;
-    let contents = read_bag(&args.bag).map_err(|e| CliError::Bag(e.to_string()))?;
+    let contents = read_bag(&args.bag)?;
     let identity = NodeIdentity::new("/", DEFAULT_PLAYER_NODE);
     // `--rerun`: the bridge of live runs draws the replayed topics (one code path, one picture).
     let recording =
@@ -178,7 +170,7 @@ fn print_info(info: &BagInfo) -> std::io::Result<()> {
 }
 
 fn info(bag: &Path) -> Result<(), CliError> {
-    let (contents, problem) = read_bag_recovering(bag).map_err(|e| CliError::Bag(e.to_string()))?;
+    let (contents, problem) = read_bag_recovering(bag)?;
     print_info(&contents.info)?;
     // The scene the run came from (`run SCENE` attaches it): with the run config, how to rerun it.
     if problem.is_none()
@@ -198,17 +190,14 @@ fn info(bag: &Path) -> Result<(), CliError> {
                 contents.messages.len(),
                 contents.info.chunks
             );
-            Err(CliError::Bag(
-                BagError::damaged(contents.info.path, damage, contents.messages.len()).to_string(),
-            ))
+            Err(BagError::damaged(contents.info.path, damage, contents.messages.len()).into())
         }
     }
 }
 
 /// `bag recover`: exit 0 when the new bag is written (the source's damage is named on stderr).
 fn recover(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
-    let recovery =
-        stretch_rig::record::recover::recover(bag, out).map_err(|e| CliError::Bag(e.to_string()))?;
+    let recovery = stretch_rig::record::recover::recover(bag, out)?;
     match &recovery.damage {
         Some(damage) => eprintln!("recover: the source bag is damaged: {damage}"),
         None => eprintln!("recover: the source bag is complete; the new bag is a copy of it"),
@@ -225,13 +214,16 @@ fn recover(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
 }
 
 fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
-    let contents = read_bag(bag).map_err(|e| CliError::Bag(e.to_string()))?;
-    let decode_error = |topic: &str, e: &dyn std::fmt::Display| {
-        CliError::Bag(format!("{}: a message on {topic} does not decode: {e}", contents.info.path.display()))
+    let contents = read_bag(bag)?;
+    let decode_error = |topic: &str, source: CdrError| AppError::Decode {
+        path: contents.info.path.clone(),
+        what: "message",
+        topic: topic.to_owned(),
+        source,
     };
     let mut commanded: HashMap<u64, f64> = HashMap::new();
     for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/StretchCommand") {
-        let command: StretchCommand = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, &e))?;
+        let command: StretchCommand = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, e))?;
         commanded.insert(command.seq, command.stretch);
     }
     let start = contents.info.start_ns.unwrap_or(0);
@@ -239,7 +231,7 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
         "time_s,seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,tension_error_estimate,amplitude_error_estimate,error\n",
     );
     for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
-        let s: RigState = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, &e))?;
+        let s: RigState = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, e))?;
         let commanded = commanded.get(&s.seq).map(|c| c.to_string()).unwrap_or_default();
         text.push_str(&format!(
             "{:.9},{},{},{},{},{},{},{},{},{},{},{}\n",
@@ -254,7 +246,7 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
             s.model,
             s.tension_error_estimate,
             s.amplitude_error_estimate,
-            super::ros::csv_field(&s.error)
+            stretch_rig::app::csv::csv_field(&s.error)
         ));
     }
     match out {
@@ -271,15 +263,13 @@ pub fn bench_record(steps: usize, profile_points: usize, dir: &std::path::Path) 
     use stretch_rig::record::{BagOptions, BagWriter};
     use stretch_rig::ros::NodeIdentity;
     use stretch_rig::ros::msgs::{CylinderProfile, Float64, Header, to_cdr};
-    let bag_error = |e: BagError| CliError::Bag(e.to_string());
-    let codec = |e: stretch_rig::ros::msgs::CdrError| CliError::Bag(e.to_string());
     // The messages of one step, serialized once (the recorder serializes each; that cost is
     // in `bench ros`'s throughput).
-    let command = to_cdr(&StretchCommand::quasi_static(1, 1.5)).map_err(codec)?;
+    let command = to_cdr(&StretchCommand::quasi_static(1, 1.5))?;
     let mut state = RigState::rejection(1, 1.5, 10.0, "theory", String::new());
     state.error.clear();
-    let state = to_cdr(&state).map_err(codec)?;
-    let scalar = to_cdr(&Float64 { data: 1.25 }).map_err(codec)?;
+    let state = to_cdr(&state)?;
+    let scalar = to_cdr(&Float64 { data: 1.25 })?;
     let profile = (profile_points > 0)
         .then(|| {
             let v: Vec<f64> = (0..profile_points).map(|i| 1.0 + i as f64 * 1e-3).collect();
@@ -293,7 +283,7 @@ pub fn bench_record(steps: usize, profile_points: usize, dir: &std::path::Path) 
             })
         })
         .transpose()
-        .map_err(codec)?;
+        ?;
     let mut step: Vec<(usize, &[u8])> = vec![(0, &command), (1, &state), (3, &scalar), (4, &scalar)];
     if let Some(p) = &profile {
         step.push((2, p));
@@ -303,15 +293,15 @@ pub fn bench_record(steps: usize, profile_points: usize, dir: &std::path::Path) 
     let topics = rig_topics(&NodeIdentity::new("/rig", "recorder"));
     let options = BagOptions { parent: dir.to_owned(), scene: "bench".into(), run_config: None };
     let start = Instant::now();
-    let mut bag = BagWriter::create(&options, &topics).map_err(bag_error)?;
+    let mut bag = BagWriter::create(&options, &topics)?;
     let mut t = 1_800_000_000_000_000_000u64;
     for _ in 0..steps {
         for &(topic, bytes) in &step {
             t += 1000;
-            bag.write(topic, t, t, bytes).map_err(bag_error)?;
+            bag.write(topic, t, t, bytes)?;
         }
     }
-    let bag_dir = bag.finish().map_err(bag_error)?;
+    let bag_dir = bag.finish()?;
     let bag_time = start.elapsed().as_secs_f64();
     let file_bytes = std::fs::metadata(bag_dir.join("bench_0.mcap"))?.len();
     std::fs::remove_dir_all(&bag_dir)?;

@@ -170,14 +170,14 @@ fn bench_wall(gammas: &[f64], repeats: usize) -> Result<(), CliError> {
         let mut last = None;
         for _ in 0..repeats {
             let start = Instant::now();
-            let report = solve(&config).map_err(|e| CliError::Solver(format!("Gamma {gamma}: {e}")))?;
+            let report = solve(&config).map_err(|e| CliError::solve_in(format!("Gamma {gamma}"), e))?;
             times.push(start.elapsed().as_secs_f64() * 1e3);
             last = Some(report);
         }
         times.sort_by(f64::total_cmp);
         let r = last.unwrap_or_else(|| unreachable!("repeats >= 1"));
         let exact = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean)
-            .map_err(|e| CliError::Solver(e.to_string()))?;
+            .map_err(CliError::solve)?;
         let l_err = r.separated.wall.map_or(f64::NAN, |w| ((w.l_wall - exact.l_wall) / exact.l_wall).abs());
         println!(
             "{:>7} {:>6} {:>11.3} {:>11.3} {:>10} {:>16.2e} {:>12.2e}",
@@ -261,28 +261,28 @@ fn separated_run(gamma: f64, length: f64, mesh: (usize, usize), mid: f64) -> Res
     use stretch_rig::physics::fem::{Cylinder, FemConfig};
     use stretch_rig::physics::theory::GradientCoefficient;
     use stretch_rig::physics::wall1d::{ContinuumWall, WallConfig, solve};
-    let solver = |e: &dyn std::fmt::Display| {
-        CliError::Solver(format!("Gamma {gamma}, L {length}, mesh {mesh:?}: {e}"))
+    let solver = |e: Box<dyn std::error::Error + Send + Sync>| {
+        CliError::solve_in(format!("Gamma {gamma}, L {length}, mesh {mesh:?}"), e)
     };
-    let co = Theory::new(gamma).map_err(|e| solver(&e))?.coexistence().ok_or_else(|| {
+    let co = Theory::new(gamma).map_err(|e| solver(e.into()))?.coexistence().ok_or_else(|| {
         CliError::Usage(format!("Gamma {gamma} <= sqrt(32) has no phase-separated state to benchmark"))
     })?;
-    let continuum = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).map_err(|e| solver(&e))?;
+    let continuum = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).map_err(|e| solver(e.into()))?;
     let mut wall = WallConfig::new(gamma);
     wall.length = Some(length);
     wall.mean_stretch = Some(mid);
     let position = solve(&wall)
-        .map_err(|e| solver(&e))?
+        .map_err(|e| solver(e.into()))?
         .separated
         .wall
         .map_or((co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 0.5 * length, |w| w.position);
     let mut cylinder =
-        Cylinder::new(FemConfig::new(gamma, length, mesh.0, mesh.1)).map_err(|e| solver(&e))?;
+        Cylinder::new(FemConfig::new(gamma, length, mesh.0, mesh.1)).map_err(|e| solver(e.into()))?;
     let start = Instant::now();
     let step =
-        cylinder.solve_from_ansatz(mid, |z| continuum.stretch_at(z - position)).map_err(|e| solver(&e))?;
+        cylinder.solve_from_ansatz(mid, |z| continuum.stretch_at(z - position)).map_err(|e| solver(e.into()))?;
     let millis = start.elapsed().as_secs_f64() * 1e3;
-    let stable = cylinder.is_stable().map_err(|e| solver(&e))?;
+    let stable = cylinder.is_stable().map_err(|e| solver(e.into()))?;
     Ok(SeparatedRun {
         stable,
         dofs: cylinder.free_unknowns(),
@@ -360,7 +360,7 @@ fn bench_fem(
     // Richardson from the two finest meshes with the order observed on the three finest
     // (h halves from mesh to mesh); the order printed is that of each quantity.
     if runs.is_empty() {
-        return Err(CliError::Solver("no mesh of the ladder solved the phase-separated state".into()));
+        return Err(CliError::NoMeshSolved);
     }
     let order = |f: &dyn Fn(&SeparatedRun) -> f64| -> Option<f64> {
         let n = runs.len();
@@ -440,7 +440,7 @@ fn bench_fem(
         let name = format!("{}x{}", mesh.0, mesh.1);
         // The bare mesh (no per-command error estimate): `bench accuracy` measures the estimate.
         let mut model = FemModel::new(FemConfig::new(gamma, length, mesh.0, mesh.1))
-            .map_err(|e| CliError::Solver(format!("mesh {mesh:?}: {e}")))?
+            .map_err(|e| CliError::solve_in(format!("mesh {mesh:?}"), e))?
             .with_estimates(false);
         let mut failed = None;
         let (mut substeps, mut newton, mut jumps, mut worst, mut amplitude) = (0, 0, 0, 0.0f64, f64::NAN);

@@ -137,7 +137,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
          commands; true errors against the adaptive FEM at accuracy {reference:e}",
         commands.len()
     );
-    let fem_error = |e: stretch_rig::physics::fem::FemError| CliError::Solver(e.to_string());
+    let fem_error = |e: stretch_rig::physics::fem::FemError| CliError::solve(e);
     let reference_cycle =
         run_fem(FemModel::adaptive(gamma, length, reference).map_err(fem_error)?, &commands);
     let mut cycles = Vec::new();
@@ -151,7 +151,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     }
     let (theory_cycle, _) = run_cycle(TheoryModel::new(gamma).map_err(|e| usage(e.to_string()))?, &commands);
     let wall = Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean)
-        .map_err(|e| CliError::Solver(e.to_string()))?;
+        .map_err(CliError::solve)?;
     let (wall_cycle, _) = run_cycle(wall, &commands);
     println!(
         "{:<18} {:>9} {:>10} {:>11} {:>11} {:>11} {:>22} {:>6} {:>6}",

@@ -13,6 +13,8 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+use stretch_rig::app::AppError;
+use stretch_rig::app::error::{EXIT_FAILURE, EXIT_USAGE};
 use stretch_rig::physics::theory::{GradientCoefficient, check_gamma};
 
 /// A virtual tensile-test rig for soft elastic cylinders under surface tension
@@ -88,31 +90,71 @@ pub enum PlotCommand {
     },
 }
 
-/// Why a command failed; usage errors exit with 2 (as clap's own), the rest with 1.
+/// Why a command failed. The exit status follows from the kind: 2 for the user's input (as
+/// clap's own usage errors), 1 for a failure at run time; the application's errors
+/// ([`AppError`]) say which they are.
 #[derive(Debug, thiserror::Error)]
 pub enum CliError {
+    /// A command-line value the parser cannot check itself: the user's to fix.
     #[error("{0}")]
     Usage(String),
     #[error(transparent)]
+    App(#[from] AppError),
+    #[error(transparent)]
     Plot(#[from] stretch_rig::plot::PlotError),
+    /// A solver failed at run time (`context` says where, when the source does not).
+    #[error("{}{source}", context.as_ref().map(|c| format!("{c}: ")).unwrap_or_default())]
+    Solve { context: Option<String>, source: Box<dyn std::error::Error + Send + Sync> },
+    #[error("no mesh of the ladder solved the phase-separated state")]
+    NoMeshSolved,
+    /// `report`: the report is written, but commands of the run failed.
+    #[error(
+        "{failed} of {total} commands failed (listed in {}); first: seq {seq}: {error}",
+        listed_in.display()
+    )]
+    FailedCommands { failed: usize, total: usize, listed_in: PathBuf, seq: u64, error: String },
     #[error("cannot write output: {0}")]
     Output(#[from] std::io::Error),
-    #[error("{0}")]
-    Ros(String),
-    #[error("{0}")]
-    Solver(String),
-    #[error("{0}")]
-    Bag(String),
 }
 
 impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
-            Self::Usage(_) => 2,
-            _ => 1,
+            Self::Usage(_) => EXIT_USAGE,
+            Self::App(error) => error.exit_code(),
+            _ => EXIT_FAILURE,
         }
     }
+
+    /// A solver's run-time failure.
+    pub fn solve(source: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Self {
+        Self::Solve { context: None, source: source.into() }
+    }
+
+    /// A solver's run-time failure, `context` saying where.
+    pub fn solve_in(context: String, source: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> Self {
+        Self::Solve { context: Some(context), source: source.into() }
+    }
 }
+
+/// The library's errors reach the command line as the application's.
+macro_rules! through_app {
+    ($($error:ty),* $(,)?) => {
+        $(impl From<$error> for CliError {
+            fn from(error: $error) -> Self {
+                Self::App(error.into())
+            }
+        })*
+    };
+}
+
+through_app!(
+    stretch_rig::ros::RosError,
+    stretch_rig::viz::VizError,
+    stretch_rig::record::BagError,
+    stretch_rig::report::ReportError,
+    stretch_rig::ros::msgs::CdrError,
+);
 
 pub fn run(args: Args) -> Result<(), CliError> {
     match args.command {

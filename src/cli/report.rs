@@ -2,8 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use stretch_rig::report::{PROGRESS_INTERVAL, RunRecord, from_bag, run_in_process_with_progress, write};
-use stretch_rig::ros::msgs::RigState;
+use stretch_rig::app::report::{PROGRESS_INTERVAL, from_bag, run_in_process_with_progress};
+use stretch_rig::report::{RunRecord, write};
+use stretch_rig::rig::messages::RigState;
 use stretch_rig::scene::Overrides;
 
 use super::CliError;
@@ -33,7 +34,7 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
         )));
     }
     let record: RunRecord = if is_bag(input) {
-        from_bag(input).map_err(|e| CliError::Bag(e.to_string()))?
+        from_bag(input)?
     } else {
         let scene = load_scene(Some(input), &Overrides::default())?;
         eprintln!(
@@ -48,10 +49,10 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
                 p.done, p.total, p.failed, p.elapsed_s
             )
         })
-        .map_err(|e| CliError::Solver(e.to_string()))?
+?
     };
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/report").join(&record.scene));
-    let written = write(&record, &out).map_err(|e| CliError::Bag(e.to_string()))?;
+    let written = write(&record, &out)?;
     for path in &written {
         println!("{}", path.display());
     }
@@ -59,13 +60,12 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
     let failed: Vec<&RigState> = record.states.iter().filter(|s| s.is_error()).collect();
     match failed.first() {
         None => Ok(()),
-        Some(first) => Err(CliError::Solver(format!(
-            "{} of {} commands failed (listed in {}); first: seq {}: {}",
-            failed.len(),
-            record.states.len(),
-            out.join("report.md").display(),
-            first.seq,
-            first.error
-        ))),
+        Some(first) => Err(CliError::FailedCommands {
+            failed: failed.len(),
+            total: record.states.len(),
+            listed_in: out.join("report.md"),
+            seq: first.seq,
+            error: first.error.clone(),
+        }),
     }
 }

@@ -122,7 +122,7 @@ pub fn run(args: &WallArgs) -> Result<(), CliError> {
         gradient: args.gradient,
     };
     let report = wall1d::solve(&config).map_err(|e| match e {
-        WallError::Singular { .. } | WallError::Stagnated { .. } => CliError::Solver(e.to_string()),
+        WallError::Singular { .. } | WallError::Stagnated { .. } => CliError::solve(e),
         _ => CliError::Usage(e.to_string()),
     })?;
     if let Some(path) = &args.profile {

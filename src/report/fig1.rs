@@ -17,7 +17,7 @@ use crate::physics::model::{AxialProfile, RigModel};
 use crate::physics::theory::Theory;
 use crate::plot::PlotError;
 use crate::viz::geometry::colormap;
-use crate::viz::{GalleryShape, RERUN_BUILT, VizError, write_gallery_rrd};
+use crate::viz::{GalleryShape, RERUN_BUILT, write_gallery_rrd};
 
 /// The Gammas of the figure: one homogeneous (below sqrt 32 = 5.66), four phase-separated.
 pub const FIG1_GAMMAS: [f64; 5] = [5.0, 6.0, 7.0, 8.0, 10.0];
@@ -58,7 +58,7 @@ pub struct Fig1Shape {
 /// spinodal `lambda_-`, where the loading branch stays metastable), the ramp goes on a little
 /// past `lambda_-`, so the cylinder separates, and comes back.
 pub fn ramp(gamma: f64) -> Result<(f64, Vec<f64>), ReportError> {
-    let theory = Theory::new(gamma).map_err(|e| ReportError::Input(e.to_string()))?;
+    let theory = Theory::new(gamma)?;
     let start = theory.lambda_min();
     let target = theory.coexistence().map_or(HOMOGENEOUS_STRETCH, |c| 0.5 * (c.lambda1 + c.lambda2));
     let peak = theory.spinodals().map_or(target, |s| target.max(1.05 * s.lambda_minus));
@@ -78,26 +78,27 @@ pub fn ramp(gamma: f64) -> Result<(f64, Vec<f64>), ReportError> {
 pub fn shape(gamma: f64) -> Result<Fig1Shape, ReportError> {
     let started = Instant::now();
     let (target, stretches) = ramp(gamma)?;
-    let fem_failed = |e: String| ReportError::Input(format!("fig1: Gamma = {gamma}: {e}"));
+    let fem_failed =
+        |source: Box<dyn std::error::Error + Send + Sync>| ReportError::Fig1 { gamma, source };
     let (radial, axial) = FIG1_MESH;
     let mut model = FemModel::new(FemConfig::new(gamma, FIG1_LENGTH, radial, axial))
-        .map_err(|e| fem_failed(e.to_string()))?;
+        .map_err(|e| fem_failed(e.into()))?;
     let mut last = None;
     for &s in &stretches {
-        last = Some(model.step(s).map_err(|e| fem_failed(e.to_string()))?);
+        last = Some(model.step(s).map_err(|e| fem_failed(e.into()))?);
     }
     let answer = last.ok_or_else(|| fem_failed("empty ramp".into()))?;
     let AxialProfile { z, radius, pressure, .. } =
         answer.profile.ok_or_else(|| fem_failed("the FEM returned no profile".into()))?;
     if z.len() < 2 || radius.len() != z.len() {
-        return Err(fem_failed(format!("profile of {} z and {} radii", z.len(), radius.len())));
+        return Err(fem_failed(format!("profile of {} z and {} radii", z.len(), radius.len()).into()));
     }
     let has_pressure = pressure.len() == z.len();
     // Mirror the half (z >= 0 from the bead centre) onto z < 0.
     let mirror = |v: &[f64], sign: f64| -> Vec<f64> {
         v.iter().rev().map(|x| sign * x).chain(v.iter().skip(1).copied()).collect()
     };
-    let theory = Theory::new(gamma).map_err(|e| ReportError::Input(e.to_string()))?;
+    let theory = Theory::new(gamma)?;
     Ok(Fig1Shape {
         gamma,
         stretch: target,
@@ -320,10 +321,7 @@ pub fn write_figures(dir: &Path) -> Result<Fig1Output, ReportError> {
                 offset: [0.0, k as f64 * spacing],
             })
             .collect();
-        write_gallery_rrd(&rrd, "fig1_shapes", &gallery, &caption).map_err(|e| match e {
-            VizError::Sink(m) | VizError::Node(m) => ReportError::Input(m),
-            other => ReportError::Input(other.to_string()),
-        })?;
+        write_gallery_rrd(&rrd, "fig1_shapes", &gallery, &caption).map_err(ReportError::Gallery)?;
         written.push(rrd);
     } else {
         eprintln!("report: fig1: {rrd_note}");

@@ -2,9 +2,11 @@
 //! figures (tension and amplitude against stretch, the theory's loop beside the model's points)
 //! and a markdown table of the errors against solve time, per command and summarised.
 //!
-//! The answers come from a recorded bag ([`from_bag`]), from a live run, or from the models run
-//! in this process without ROS ([`run_in_process`]: the solver node's own command handling,
-//! [`SolverCore`], so the numbers are the ones a node would publish, minus the transport).
+//! The answers ([`RunRecord`]) come from a recorded bag, from a live run, or from the models run
+//! in this process without ROS (the solver node's own command handling,
+//! [`SolverCore`](crate::rig::core::SolverCore), so the numbers are the ones a node would
+//! publish, minus the transport); [`crate::app::report`] gathers them. This module depends on
+//! [`crate::rig`] and the physics only.
 
 pub mod fig1;
 
@@ -13,24 +15,55 @@ use std::path::{Path, PathBuf};
 
 use crate::numfmt::Short;
 use crate::physics::hysteresis::{HysteresisPredictor, Phase};
-use crate::physics::theory::{GradientCoefficient, Theory};
+use crate::physics::theory::{GradientCoefficient, Theory, TheoryError};
 use crate::plot::{Legend, PALETTE, Panel, PlotError, Series, Stroke, render_png};
-use crate::record::read::read_attachment;
-use crate::record::read_bag;
-use crate::rig::core::SolverCore;
-use crate::rig::messages::{RigState, StretchCommand};
-use crate::ros::msgs::from_cdr;
-use crate::scene::{Overrides, PaperFigure, SCENE_ATTACHMENT, Scene};
+use crate::rig::messages::RigState;
+use crate::viz::VizError;
 
 /// Why a report could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
-    #[error("{0}")]
-    Input(String),
+    /// The run's Gamma is not one the theory takes.
+    #[error(transparent)]
+    Gamma(#[from] TheoryError),
+    /// The theory refuses a stretch of the run.
+    #[error("seq {seq}: {source}")]
+    Stretch { seq: u64, source: TheoryError },
+    /// Fig. 1's FEM cylinder at `gamma` failed.
+    #[error("fig1: Gamma = {gamma}: {source}")]
+    Fig1 { gamma: f64, source: Box<dyn std::error::Error + Send + Sync> },
+    /// Fig. 1's gallery (.rrd) could not be written.
+    #[error("{}", match .0 { VizError::Sink(m) | VizError::Node(m) => m.clone(), other => other.to_string() })]
+    Gallery(VizError),
     #[error(transparent)]
     Plot(#[from] PlotError),
     #[error("cannot write {path}: {source}")]
     Write { path: PathBuf, source: std::io::Error },
+}
+
+/// Paper figures the report draws from the theory and the wall model beside the run's own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum PaperFigure {
+    /// Fig. 1: FEM equilibrium shapes across Gamma, coloured by pressure (PNG, and an .rrd in a
+    /// build with the feature `rerun`).
+    Fig1,
+    /// Fig. 2a-c (energy and tension at several Gamma) and Fig. 3a-b (amplitude vs Gamma).
+    Fig2,
+    Fig3,
+    /// Fig. 4b-c: wall profiles and l_wall against Gamma (the 1-D wall model).
+    Fig4,
+}
+
+impl PaperFigure {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Fig1 => "fig1",
+            Self::Fig2 => "fig2",
+            Self::Fig3 => "fig3",
+            Self::Fig4 => "fig4",
+        }
+    }
 }
 
 /// The answers of one run and where they came from.
@@ -108,7 +141,7 @@ pub struct Summary {
 /// Feeds the theory the run's accepted commands, in order (rejected commands leave both
 /// untouched), and compares.
 pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportError> {
-    let theory = Theory::new(record.gamma).map_err(|e| ReportError::Input(e.to_string()))?;
+    let theory = Theory::new(record.gamma)?;
     let mut predictor = HysteresisPredictor::new(theory);
     let mut rows = Vec::with_capacity(record.states.len());
     let mut predictions = Vec::with_capacity(record.states.len());
@@ -119,7 +152,7 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
         } else {
             predictor
                 .step(state.stretch)
-                .map_err(|e| ReportError::Input(format!("seq {}: {e}", state.seq)))?
+                .map_err(|source| ReportError::Stretch { seq: state.seq, source })?
         };
         predictions.push((state, prediction, rejected));
     }
@@ -184,115 +217,6 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
 /// non-finite: none).
 fn estimate(value: f64) -> Option<f64> {
     (value.is_finite() && value >= 0.0).then_some(value)
-}
-
-/// How far an in-process run is, for [`run_in_process_with_progress`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Progress {
-    pub done: usize,
-    pub total: usize,
-    pub failed: usize,
-    pub elapsed_s: f64,
-}
-
-/// How often [`run_in_process_with_progress`] reports, at most.
-pub const PROGRESS_INTERVAL: std::time::Duration = std::time::Duration::from_secs(2);
-
-/// Runs a scene's protocol through its model in this process (no DDS): the solver node's
-/// command handling, one command after the other, as the quasi-static rig would send them.
-pub fn run_in_process(scene: &Scene) -> Result<RunRecord, ReportError> {
-    run_in_process_with_progress(scene, PROGRESS_INTERVAL, |_| {})
-}
-
-/// [`run_in_process`] that calls `progress` after a command once `every` has passed since the
-/// last call (the CLI: [`PROGRESS_INTERVAL`]), and after the last command if it called it
-/// before, so a long FEM run does not look hung.
-pub fn run_in_process_with_progress(
-    scene: &Scene,
-    every: std::time::Duration,
-    mut progress: impl FnMut(Progress),
-) -> Result<RunRecord, ReportError> {
-    let started = std::time::Instant::now();
-    let model = scene.model.build(scene.gamma).map_err(ReportError::Input)?;
-    let mut core = SolverCore::new(model, scene.max_jump_ratio)
-        .map_err(|e| ReportError::Input(e.to_string()))?
-        .with_profile(false);
-    let total = scene.stretches.len();
-    let mut states: Vec<RigState> = Vec::with_capacity(total);
-    let mut failed = 0;
-    let mut last_report = started;
-    let mut reported = false;
-    for (i, &s) in scene.stretches.iter().enumerate() {
-        let state = core.answer(&StretchCommand::quasi_static(i as u64 + 1, s)).0;
-        failed += usize::from(state.is_error());
-        states.push(state);
-        let done = i + 1;
-        if last_report.elapsed() >= every || (reported && done == total) {
-            last_report = std::time::Instant::now();
-            reported = true;
-            progress(Progress { done, total, failed, elapsed_s: started.elapsed().as_secs_f64() });
-        }
-    }
-    Ok(RunRecord {
-        scene: scene.name.clone(),
-        source: format!(
-            "scene {} run in this process without ROS (the solver's command handling)",
-            scene.origin
-        ),
-        gamma: scene.gamma,
-        model: scene.model.kind().to_owned(),
-        model_detail: Some(scene.model.describe()),
-        states,
-        figures: scene.outputs.figures.clone(),
-        wall_time_s: Some(started.elapsed().as_secs_f64()),
-    })
-}
-
-/// The run recorded in a bag: its `RigState`s (by seq), and the scene attached to it, if any.
-pub fn from_bag(path: &Path) -> Result<RunRecord, ReportError> {
-    let contents = read_bag(path).map_err(|e| ReportError::Input(e.to_string()))?;
-    let mut states: Vec<RigState> = Vec::new();
-    for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
-        states.push(from_cdr(&m.data).map_err(|e| {
-            ReportError::Input(format!(
-                "{}: a RigState on {} does not decode: {e}",
-                contents.info.path.display(),
-                m.topic
-            ))
-        })?);
-    }
-    if states.is_empty() {
-        return Err(ReportError::Input(format!(
-            "{} holds no RigState messages (was /rig/state recorded?)",
-            contents.info.path.display()
-        )));
-    }
-    states.sort_by_key(|s| s.seq);
-    states.dedup_by_key(|s| s.seq);
-    let first = &states[0];
-    let (gamma, model) = (first.gamma, first.model.clone());
-    let stem = contents.info.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let mut scene_name = stem.strip_suffix("_0").unwrap_or(&stem).to_owned();
-    let mut figures = Vec::new();
-    let mut model_detail = None;
-    if let Ok(Some(bytes)) = read_attachment(path, SCENE_ATTACHMENT)
-        && let Ok(text) = String::from_utf8(bytes)
-        && let Ok(scene) = Scene::parse(&text, "(attached to the bag)", &scene_name, &Overrides::default())
-    {
-        scene_name = scene.name.clone();
-        figures = scene.outputs.figures.clone();
-        model_detail = Some(scene.model.describe());
-    }
-    Ok(RunRecord {
-        scene: scene_name,
-        source: format!("bag {}", contents.info.path.display()),
-        gamma,
-        model,
-        model_detail,
-        states,
-        figures,
-        wall_time_s: Some(contents.info.duration_s()),
-    })
 }
 
 /// A duration in s or ms, whichever reads better.

@@ -15,14 +15,18 @@ use std::time::Instant;
 
 use crate::numfmt::Short;
 use crate::physics::model::{AxialProfile, ModelError, RigModel, TheoryModel};
-use crate::physics::theory::{TheoryError, check_stretch};
+use crate::physics::theory::{STRETCH_MAX, STRETCH_MIN, TheoryError, check_stretch};
 
 use super::messages::{CylinderProfile, RigState, StretchCommand};
+use super::model::ModelBuildError;
 
 /// Default limit on one command's stretch change, as a factor either way. A quasi-static step
 /// of more than x10 is almost surely a units or typing error (a model with a tighter limit
 /// reports its own `JumpTooLarge`).
 pub const DEFAULT_MAX_JUMP_RATIO: f64 = 10.0;
+
+/// The largest `max_jump_ratio`: the ratio of the largest to the smallest stretch the models take.
+pub const MAX_JUMP_RATIO_LIMIT: f64 = STRETCH_MAX / STRETCH_MIN;
 
 /// Relative tolerance of the jump-ratio comparison: a jump of exactly the limit is accepted
 /// although its quotient may round above it (`3.0 / 0.3 = 10.000000000000002`).
@@ -41,7 +45,7 @@ pub const MAX_EXPIRED_SESSIONS: usize = 1024;
 const TENSION_SCALE_FLOOR: f64 = 1e-12;
 
 /// Builds the model of a new rig session (a fresh cylinder at rest, like the first one).
-pub type ModelFactory = Box<dyn Fn() -> Result<Box<dyn RigModel>, String> + Send>;
+pub type ModelFactory = Box<dyn Fn() -> Result<Box<dyn RigModel>, ModelBuildError> + Send>;
 
 /// Why a solver core cannot be made: the configuration is the user's to fix.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -270,7 +274,7 @@ impl SolverCore {
             let model = match (self.first.take(), &self.factory) {
                 (Some(model), _) => model,
                 (None, Some(factory)) => {
-                    factory().map_err(|reason| Refusal::NewSession { rig_id: rig_id.to_owned(), reason })?
+                    factory().map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?
                 }
                 (None, None) => {
                     let serving = self.sessions.keys().next().cloned().unwrap_or_default();

@@ -2,12 +2,14 @@
 //! ROS 2 graph. [`protocol`] turns a stretch protocol into the list of commanded stretches,
 //! [`core`] answers one command with one quasi-static step of a
 //! [`RigModel`](crate::physics::model::RigModel) (one session, a cylinder, per rig),
-//! [`messages`] is the data the two exchange, and [`options`] holds how the rig waits.
+//! [`messages`] is the data the two exchange, [`model`] says which model the solver runs (its
+//! options, defaults and limits) and [`options`] holds how the rig waits.
 //!
 //! Nothing here knows about DDS, bags or the viewer: [`crate::ros`] puts the core and the
 //! protocol on the graph, and the report runs the same core in-process.
 
 pub mod core;
 pub mod messages;
+pub mod model;
 pub mod options;
 pub mod protocol;

@@ -52,15 +52,15 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use crate::numfmt::Short;
-use crate::physics::fem::adapt::ACCURACY_RANGE;
-use crate::physics::fem::{FemConfig, TOLERANCE as FEM_TOLERANCE};
-use crate::physics::model::{RigModel, TheoryModel};
-use crate::physics::theory::{
-    GAMMA_CRITICAL, GradientCoefficient, STRETCH_MAX, STRETCH_MIN, Theory, check_gamma,
-};
-use crate::physics::wall1d::{ContinuumWall, Wall1dModel};
+use crate::physics::theory::{Theory, check_gamma};
+use crate::report::PaperFigure;
 use crate::ros::context::MAX_DOMAIN_ID;
-use crate::rig::core::DEFAULT_MAX_JUMP_RATIO;
+use crate::rig::core::{DEFAULT_MAX_JUMP_RATIO, MAX_JUMP_RATIO_LIMIT};
+use crate::rig::model::{
+    DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING, DEFAULT_FEM_RADIAL, DEFAULT_LENGTH, ModelKind, ModelSpec,
+    ModelSpecError, check_length,
+};
+use crate::rig::options::{DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_DISCOVERY_TIMEOUT_S, DEFAULT_SETTLE_S};
 use crate::rig::options::{MAX_SETTLE_S, MAX_TIMEOUT_S, wait_seconds};
 use crate::rig::protocol::{DEFAULT_PROTOCOL, parse_protocol};
 use crate::ros::{
@@ -73,32 +73,9 @@ use crate::ros::{
 pub const DEFAULT_SCENE_TOML: &str = include_str!("../../launch_scripts/gamma10_fem_cycle.toml");
 /// The name the embedded default scene has when it has none of its own.
 pub const DEFAULT_SCENE_NAME: &str = "gamma10_fem_cycle";
-/// Reference length of the wall1d and FEM cylinders when a scene gives none, in `a`.
-pub const DEFAULT_LENGTH: f64 = 40.0;
-/// Default FEM mesh: elements across the radius and along `L/2`.
-pub const DEFAULT_FEM_RADIAL: usize = 2;
-pub const DEFAULT_FEM_AXIAL: usize = 40;
-/// The shortest cylinder of the wall1d and FEM models, in `a`: shorter ones have elements far
-/// below the wall and interface scales (at `1e-300` they underflow) and lie far outside the
-/// slender-cylinder models.
-pub const MIN_LENGTH: f64 = 0.1;
-/// The longest, in `a`: the 1-D model caps its mesh at 200000 elements (16 across a wall of
-/// ~1.6 a at Gamma = 10 covers 2e4 a), and a FEM mesh that long is beyond this machine.
-pub const MAX_LENGTH: f64 = 1e4;
-/// The largest `max_jump_ratio`: the ratio of the largest to the smallest stretch the models take.
-pub const MAX_JUMP_RATIO_LIMIT: f64 = STRETCH_MAX / STRETCH_MIN;
 
-/// A cylinder length that is not one the models take.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("length (L/a) must be a number from {} to {} a, got {}", Short(MIN_LENGTH), Short(MAX_LENGTH), Short(*value))]
-pub struct LengthError {
-    pub value: f64,
-}
-
-/// Checks a wall1d / FEM cylinder length against [`MIN_LENGTH`] and [`MAX_LENGTH`].
-pub fn check_length(length: f64) -> Result<f64, LengthError> {
-    if (MIN_LENGTH..=MAX_LENGTH).contains(&length) { Ok(length) } else { Err(LengthError { value: length }) }
-}
+/// Folder the bag folders go into when none is given (`[outputs] bag_dir`, `record --bag-dir`).
+pub const DEFAULT_BAG_DIR: &str = "bags";
 
 /// Attachment names in the bag.
 pub const SCENE_ATTACHMENT: &str = "scene.toml";
@@ -174,7 +151,7 @@ struct CylinderSection {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ModelSection {
-    kind: Option<Spanned<String>>,
+    kind: Option<Spanned<Choice<ModelKind>>>,
     radial: Option<Spanned<usize>>,
     axial: Option<Spanned<usize>>,
     grading: Option<Spanned<f64>>,
@@ -217,6 +194,25 @@ impl StretchValue {
     }
 }
 
+/// A key whose value names one of `T`'s variants (their clap names: the same list as the flag's),
+/// or a word that is not one, kept to be named in the message.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+enum Choice<T> {
+    Known(T),
+    Unknown(String),
+}
+
+/// The names of `T`'s variants, for a message.
+fn names<T: clap::ValueEnum>() -> Vec<String> {
+    T::value_variants().iter().filter_map(|v| v.to_possible_value()).map(|p| p.get_name().to_owned()).collect()
+}
+
+/// `"a", "b", "c"`: the names of `T`'s variants, quoted.
+fn quoted_names<T: clap::ValueEnum>() -> String {
+    names::<T>().iter().map(|n| format!("\"{n}\"")).collect::<Vec<_>>().join(", ")
+}
+
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct OutputsSection {
@@ -227,7 +223,7 @@ struct OutputsSection {
     profile: Option<Spanned<bool>>,
     csv: Option<String>,
     report: Option<String>,
-    figures: Option<Spanned<Vec<String>>>,
+    figures: Option<Spanned<Vec<Choice<PaperFigure>>>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -245,87 +241,6 @@ struct RosSection {
 
 // ---------------------------------------------------------------------------------------------
 // The validated scene.
-
-/// Which fidelity the solver runs, with its options.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ModelSpec {
-    /// The closed-form theory (an infinite cylinder): no mesh, no profile.
-    Theory,
-    /// The 1-D wall model on a cylinder of `length` a (its mesh follows the exact wall width).
-    Wall1d { length: f64 },
-    /// The axisymmetric FEM.
-    /// The axisymmetric FEM: on the fixed mesh of `config`, or, with `accuracy`, on the adaptive
-    /// mesh that meets it (`config` then gives Gamma and the length only).
-    Fem { config: FemConfig, accuracy: Option<f64> },
-}
-
-impl ModelSpec {
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Self::Theory => "theory",
-            Self::Wall1d { .. } => "wall1d",
-            Self::Fem { .. } => "fem",
-        }
-    }
-
-    /// Whether the model resolves the shape (so it has a profile to publish).
-    pub fn resolves_shape(&self) -> bool {
-        !matches!(self, Self::Theory)
-    }
-
-    /// The cylinder length the model uses (None: infinite).
-    pub fn length(&self) -> Option<f64> {
-        match self {
-            Self::Theory => None,
-            Self::Wall1d { length } => Some(*length),
-            Self::Fem { config, .. } => Some(config.length),
-        }
-    }
-
-    /// Builds the model (for the FEM: the mesh and its factorisation).
-    pub fn build(&self, gamma: f64) -> Result<Box<dyn RigModel>, String> {
-        if let Some(length) = self.length() {
-            check_length(length).map_err(|e| e.to_string())?;
-        }
-        Ok(match *self {
-            Self::Theory => Box::new(TheoryModel::new(gamma).map_err(|e| e.to_string())?),
-            Self::Wall1d { length } => Box::new(
-                Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean)
-                    .map_err(|e| e.to_string())?,
-            ),
-            Self::Fem { config, accuracy: None } => Box::new(
-                crate::physics::fem::rig::FemModel::new(FemConfig { gamma, ..config })
-                    .map_err(|e| e.to_string())?,
-            ),
-            Self::Fem { config, accuracy: Some(accuracy) } => Box::new(
-                crate::physics::fem::rig::FemModel::adaptive(gamma, config.length, accuracy)
-                    .map_err(|e| e.to_string())?,
-            ),
-        })
-    }
-
-    /// One line for `--dry-run` and the report.
-    pub fn describe(&self) -> String {
-        match self {
-            Self::Theory => "theory (closed form, infinite cylinder; no mesh)".into(),
-            Self::Wall1d { length } => format!("wall1d (1-D wall model, L = {length} a, degree-4 elements)"),
-            Self::Fem { config, accuracy: None } => format!(
-                "fem (axisymmetric Q2/P1-disc, L = {} a, fixed mesh {} x {} elements, axial grading {}, Newton \
-                 tolerance {:e}; every answer with its error estimate)",
-                config.length,
-                config.radial_elements,
-                config.axial_elements,
-                config.axial_grading,
-                FEM_TOLERANCE,
-            ),
-            Self::Fem { config, accuracy: Some(accuracy) } => format!(
-                "fem (axisymmetric Q2/P1-disc, L = {} a, adaptive mesh to accuracy {accuracy:e} in T and A, \
-                 Newton tolerance {:e}; every answer with its error estimate)",
-                config.length, FEM_TOLERANCE,
-            ),
-        }
-    }
-}
 
 /// Where the Rerun bridge sends its data.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -377,30 +292,6 @@ impl RerunOutput {
             Self::Connect(None) => "connect (default viewer address)".into(),
             Self::Connect(Some(url)) => format!("connect={url}"),
             Self::Save(path) => format!("save={}", path.display()),
-        }
-    }
-}
-
-/// Paper figures the report draws from the theory and the wall model beside the run's own.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PaperFigure {
-    /// Fig. 1: FEM equilibrium shapes across Gamma, coloured by pressure (PNG, and an .rrd in a
-    /// build with the feature `rerun`).
-    Fig1,
-    /// Fig. 2a-c (energy and tension at several Gamma) and Fig. 3a-b (amplitude vs Gamma).
-    Fig2,
-    Fig3,
-    /// Fig. 4b-c: wall profiles and l_wall against Gamma (the 1-D wall model).
-    Fig4,
-}
-
-impl PaperFigure {
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Fig1 => "fig1",
-            Self::Fig2 => "fig2",
-            Self::Fig3 => "fig3",
-            Self::Fig4 => "fig4",
         }
     }
 }
@@ -466,8 +357,7 @@ pub struct Scene {
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     pub gamma: Option<f64>,
-    /// `theory`, `wall1d` or `fem`.
-    pub model: Option<String>,
+    pub model: Option<ModelKind>,
     pub max_jump_ratio: Option<f64>,
     /// Joined with `;` when given several times.
     pub protocol: Vec<String>,
@@ -496,17 +386,20 @@ impl Overrides {
             };
             applied.push(format!("gamma={g}"));
         }
-        if let Some(kind) = &self.model {
-            let previous =
-                file.model.kind.as_ref().map(|k| k.get_ref().clone()).unwrap_or_else(|| "theory".into());
-            if *kind != previous {
+        if let Some(kind) = self.model {
+            let same = match file.model.kind.as_ref().map(|k| k.get_ref()) {
+                None => kind == ModelKind::default(),
+                Some(Choice::Known(previous)) => *previous == kind,
+                Some(Choice::Unknown(_)) => false,
+            };
+            if !same {
                 // The mesh options belong to the scene's model, not the one asked for.
                 file.model.radial = None;
                 file.model.axial = None;
                 file.model.grading = None;
                 file.model.accuracy = None;
             }
-            file.model.kind = Some(over(kind.clone()));
+            file.model.kind = Some(over(Choice::Known(kind)));
             applied.push(format!("model={kind}"));
         }
         if let Some(r) = self.max_jump_ratio {
@@ -615,15 +508,6 @@ impl Checker<'_> {
             },
         }
     }
-}
-
-/// The largest axial element of a FEM mesh along `L/2`, in `a` (reference lengths).
-pub fn largest_axial_element(config: &FemConfig) -> f64 {
-    let n = config.axial_elements.max(1);
-    let g = config.axial_grading;
-    let widths: Vec<f64> = (0..n).map(|j| g.powi(j as i32)).collect();
-    let total: f64 = widths.iter().sum();
-    widths.iter().fold(0.0_f64, |m, &w| m.max(w)) * 0.5 * config.length / total
 }
 
 impl Scene {
@@ -736,12 +620,21 @@ impl Scene {
             }
             None => None,
         };
-        let theory = Theory::new(gamma).or_else(|e| check.invalid(None, e.to_string()))?;
+        Theory::new(gamma).or_else(|e| check.invalid(None, e.to_string()))?;
 
         // [model]
         let m = &file.model;
-        let kind =
-            m.kind.as_ref().map(|k| (k.get_ref().as_str(), Some(k.span()))).unwrap_or(("theory", None));
+        let kind_span = m.kind.as_ref().map(|k| k.span());
+        let kind = match m.kind.as_ref().map(|k| k.get_ref()) {
+            None => ModelKind::default(),
+            Some(Choice::Known(kind)) => *kind,
+            Some(Choice::Unknown(other)) => {
+                return check.invalid(
+                    kind_span.as_ref(),
+                    format!("[model] kind = \"{other}\" is not one of {}", quoted_names::<ModelKind>()),
+                );
+            }
+        };
         let mesh_keys: Vec<(&str, Range<usize>)> = [
             ("radial", m.radial.as_ref().map(|s| s.span())),
             ("axial", m.axial.as_ref().map(|s| s.span())),
@@ -751,123 +644,55 @@ impl Scene {
         .into_iter()
         .filter_map(|(k, s)| s.map(|s| (k, s)))
         .collect();
-        let model = match kind.0 {
-            "theory" | "wall1d" => {
-                if let Some((key, span)) = mesh_keys.first() {
-                    return check.invalid(
-                        Some(span),
-                        format!("[model] {key} is a FEM option; kind = \"{}\" takes none", kind.0),
-                    );
+        if kind != ModelKind::Fem
+            && let Some((key, span)) = mesh_keys.first()
+        {
+            return check
+                .invalid(Some(span), format!("[model] {key} is a FEM option; kind = \"{kind}\" takes none"));
+        }
+        let length_value = length.as_ref().map_or(DEFAULT_LENGTH, |l| l.0);
+        let model = match kind {
+            ModelKind::Theory => {
+                if let Some((l, _)) = length {
+                    notes.push(format!(
+                        "the theory is the infinite cylinder: length = {l} is not used by the model"
+                    ));
                 }
-                if kind.0 == "theory" {
-                    if let Some((l, _)) = length {
-                        notes.push(format!(
-                            "the theory is the infinite cylinder: length = {l} is not used by the model"
-                        ));
-                    }
-                    ModelSpec::Theory
-                } else {
-                    if !theory.phase_separates() {
-                        return check.invalid(
-                            kind.1.as_ref(),
-                            format!(
-                                "[model] kind = \"wall1d\" needs phase separation, Gamma > sqrt(32) = \
-                                 {GAMMA_CRITICAL:.6}; got Gamma = {gamma}"
-                            ),
-                        );
-                    }
-                    ModelSpec::Wall1d { length: length.as_ref().map_or(DEFAULT_LENGTH, |l| l.0) }
-                }
+                ModelSpec::Theory
             }
-            "fem" => {
-                let radial = m.radial.as_ref().map_or(DEFAULT_FEM_RADIAL, |r| *r.get_ref());
-                let axial = m.axial.as_ref().map_or(DEFAULT_FEM_AXIAL, |a| *a.get_ref());
-                for (key, value, spanned) in [("radial", radial, &m.radial), ("axial", axial, &m.axial)] {
-                    if !(1..=100_000).contains(&value) {
-                        return check.invalid(
-                            spanned.as_ref().map(|s| s.span()).as_ref(),
-                            format!("[model] {key} must be 1 to 100000 elements, got {value}"),
-                        );
-                    }
-                }
-                let grading = m.grading.as_ref().map_or(1.0, |g| *g.get_ref());
-                if !(grading.is_finite() && (0.5..=2.0).contains(&grading)) {
-                    return check.invalid(
-                        m.grading.as_ref().map(|s| s.span()).as_ref(),
-                        format!(
-                            "[model] grading (ratio of consecutive axial element lengths) must be in [0.5, 2], got {}", Short(grading)
-                        ),
-                    );
-                }
-                let accuracy = match &m.accuracy {
-                    None => None,
-                    Some(t) => {
-                        let v = *t.get_ref();
-                        let (lo, hi) = ACCURACY_RANGE;
-                        if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                            return check.invalid(
-                                Some(&t.span()),
-                                format!(
-                                    "[model] accuracy (relative error of tension and amplitude) must be in \
-                                     [{}, {}], got {}",
-                                    Short(lo),
-                                    Short(hi),
-                                    Short(v)
-                                ),
-                            );
-                        }
-                        if let Some(key) = [
-                            ("radial", &m.radial.as_ref().map(|s| s.span())),
-                            ("axial", &m.axial.as_ref().map(|s| s.span())),
-                            ("grading", &m.grading.as_ref().map(|s| s.span())),
-                        ]
-                        .into_iter()
-                        .find_map(|(k, s)| s.as_ref().map(|_| k))
-                        {
-                            return check.invalid(
-                                Some(&t.span()),
-                                format!(
-                                    "[model] accuracy chooses the mesh: give either accuracy or {key} (the fixed \
-                                     mesh), not both"
-                                ),
-                            );
-                        }
-                        Some(v)
-                    }
-                };
-                let mut config =
-                    FemConfig::new(gamma, length.as_ref().map_or(DEFAULT_LENGTH, |l| l.0), radial, axial);
-                config.axial_grading = grading;
-                // A wall must span at least two axial elements, or the mesh cannot represent it
-                // (the adaptive mesh puts its elements on the walls itself).
-                if accuracy.is_none()
-                    && let Ok(wall) = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean)
-                {
-                    let h = largest_axial_element(&config);
-                    if h > 0.5 * wall.l_wall {
-                        let needed = (config.length / wall.l_wall).ceil() as usize;
-                        let span =
-                            m.axial.as_ref().map(|s| s.span()).or(length.as_ref().map(|l| l.1.clone()));
-                        return check.invalid(
-                            span.as_ref(),
-                            format!(
-                                "[model] the FEM mesh is too coarse to represent a wall: its largest axial \
-                                 element is {h:.4} a, more than half the wall length l_wall = {:.4} a at \
-                                 Gamma = {gamma} (need axial >= {needed} on L = {} a with uniform grading)",
-                                wall.l_wall, config.length
-                            ),
-                        );
-                    }
-                }
-                ModelSpec::Fem { config, accuracy }
-            }
-            other => {
-                return check.invalid(
-                    kind.1.as_ref(),
-                    format!("[model] kind = \"{other}\" is not one of \"theory\", \"wall1d\", \"fem\""),
+            ModelKind::Wall1d => ModelSpec::Wall1d { length: length_value },
+            ModelKind::Fem => {
+                let value = |v: &Option<Spanned<usize>>, default| v.as_ref().map_or(default, |v| *v.get_ref());
+                let mesh = (
+                    value(&m.radial, DEFAULT_FEM_RADIAL),
+                    value(&m.axial, DEFAULT_FEM_AXIAL),
+                    m.grading.as_ref().map_or(DEFAULT_FEM_GRADING, |g| *g.get_ref()),
                 );
+                ModelSpec::fem(gamma, length_value, mesh, m.accuracy.as_ref().map(|a| *a.get_ref()))
             }
         };
+        if let Err(e) = model.validate(gamma) {
+            let span = match &e {
+                ModelSpecError::Length(_) => length.as_ref().map(|l| l.1.clone()),
+                ModelSpecError::NoPhaseSeparation { .. } => kind_span.clone(),
+                ModelSpecError::TooCoarse { .. } => {
+                    m.axial.as_ref().map(|s| s.span()).or(length.as_ref().map(|l| l.1.clone()))
+                }
+                other => mesh_keys.iter().find(|(k, _)| *k == other.key()).map(|(_, s)| s.clone()),
+            };
+            let section = if matches!(e, ModelSpecError::Length(_)) { "cylinder" } else { "model" };
+            return check.invalid(span.as_ref(), format!("[{section}] {e}"));
+        }
+        if let (Some(accuracy), Some((key, _))) =
+            (&m.accuracy, mesh_keys.iter().find(|(k, _)| *k != "accuracy"))
+        {
+            return check.invalid(
+                Some(&accuracy.span()),
+                format!(
+                    "[model] accuracy chooses the mesh: give either accuracy or {key} (the fixed mesh), not both"
+                ),
+            );
+        }
         let max_jump_ratio = match &m.max_jump_ratio {
             None => DEFAULT_MAX_JUMP_RATIO,
             Some(r) if *r.get_ref() > 1.0 && *r.get_ref() <= MAX_JUMP_RATIO_LIMIT => *r.get_ref(),
@@ -942,17 +767,17 @@ impl Scene {
             localhost_only: r.localhost_only.unwrap_or(false),
             rig_name: rig_name.0,
             solver_name: solver_name.0,
-            settle_s: check.seconds("[ros] settle_s", r.settle_s.as_ref(), 1.0, MAX_SETTLE_S)?,
+            settle_s: check.seconds("[ros] settle_s", r.settle_s.as_ref(), DEFAULT_SETTLE_S, MAX_SETTLE_S)?,
             discovery_timeout_s: check.seconds(
                 "[ros] discovery_timeout_s",
                 r.discovery_timeout_s.as_ref(),
-                15.0,
+                DEFAULT_DISCOVERY_TIMEOUT_S,
                 MAX_TIMEOUT_S,
             )?,
             answer_timeout_s: check.seconds(
                 "[ros] answer_timeout_s",
                 r.answer_timeout_s.as_ref(),
-                10.0,
+                DEFAULT_ANSWER_TIMEOUT_S,
                 MAX_TIMEOUT_S,
             )?,
         };
@@ -1044,18 +869,18 @@ impl Scene {
             Some(list) => {
                 let mut figures = Vec::new();
                 for f in list.get_ref() {
-                    figures.push(match f.as_str() {
-                        "fig1" => PaperFigure::Fig1,
-                        "fig2" => PaperFigure::Fig2,
-                        "fig3" => PaperFigure::Fig3,
-                        "fig4" => PaperFigure::Fig4,
-                        other => {
+                    match f {
+                        Choice::Known(figure) => figures.push(*figure),
+                        Choice::Unknown(other) => {
                             return check.invalid(
                                 Some(&list.span()),
-                                format!("[outputs] figures: '{other}' is not one of fig1, fig2, fig3, fig4"),
+                                format!(
+                                    "[outputs] figures: '{other}' is not one of {}",
+                                    names::<PaperFigure>().join(", ")
+                                ),
                             );
                         }
-                    });
+                    }
                 }
                 figures
             }
@@ -1063,7 +888,7 @@ impl Scene {
         let outputs = Outputs {
             record,
             topics,
-            bag_dir: PathBuf::from(o.bag_dir.as_ref().map_or("bags", |d| d.get_ref().as_str())),
+            bag_dir: PathBuf::from(o.bag_dir.as_ref().map_or(DEFAULT_BAG_DIR, |d| d.get_ref().as_str())),
             rerun,
             profile,
             csv: o.csv.as_ref().map(PathBuf::from),
@@ -1091,24 +916,7 @@ impl Scene {
     /// The resolved configuration as JSON (stored in the bag beside the scene text: with it and
     /// this program's version, a bag reproduces its run).
     pub fn config_json(&self) -> String {
-        let model = match &self.model {
-            ModelSpec::Theory => serde_json::json!({ "kind": "theory" }),
-            ModelSpec::Wall1d { length } => serde_json::json!({ "kind": "wall1d", "length": length }),
-            ModelSpec::Fem { config, accuracy: None } => serde_json::json!({
-                "kind": "fem",
-                "length": config.length,
-                "radial": config.radial_elements,
-                "axial": config.axial_elements,
-                "grading": config.axial_grading,
-                "newton_tolerance": FEM_TOLERANCE,
-            }),
-            ModelSpec::Fem { config, accuracy: Some(accuracy) } => serde_json::json!({
-                "kind": "fem",
-                "length": config.length,
-                "accuracy": accuracy,
-                "newton_tolerance": FEM_TOLERANCE,
-            }),
-        };
+        let model = self.model.options_json();
         serde_json::json!({
             "stretch_rig_version": env!("CARGO_PKG_VERSION"),
             "command": "run",
@@ -1119,7 +927,7 @@ impl Scene {
             "solver": {
                 "gamma": self.gamma,
                 "gamma_si": self.gamma_si.map(|(g, mu, a)| serde_json::json!({"gamma_n_per_m": g, "mu_pa": mu, "radius_m": a})),
-                "model": self.model.kind(),
+                "model": self.model.kind().name(),
                 "model_options": model,
                 "max_jump_ratio": self.max_jump_ratio,
                 "name": self.ros.solver_name,

@@ -1,0 +1,206 @@
+//! One node per process: `stretch-rig solver`, `rig` and `record`. Each takes a typed
+//! configuration (from the command line, or handed over by `launch` as JSON), validates it before
+//! any participant exists, and runs until it is done or SIGINT/SIGTERM.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+use tokio::sync::watch;
+
+use crate::record::recorder::{DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder};
+use crate::record::{BagOptions, BagWriter};
+use crate::rig::core::SolverCore;
+use crate::rig::model::ModelSpec;
+use crate::rig::options::RigOptions;
+use crate::rig::protocol::parse_protocol;
+use crate::ros::rig::run_rig_gated;
+use crate::ros::solver::{SolverReport, run_solver};
+use crate::ros::{NodeIdentity, ParticipantOptions, make_context, runtime, termination_signal};
+
+use super::AppError;
+use super::csv::CsvOut;
+use super::summary::{print_record_report, summarize};
+
+/// Where a node lives on the graph: its namespace and network range (the domain comes from
+/// `ROS_DOMAIN_ID`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Graph {
+    pub namespace: String,
+    pub localhost_only: bool,
+}
+
+impl Graph {
+    pub fn participant(&self) -> Result<ParticipantOptions, AppError> {
+        Ok(ParticipantOptions::from_env(self.localhost_only)?)
+    }
+
+    pub fn identity(&self, name: &str) -> NodeIdentity {
+        NodeIdentity::new(&self.namespace, name)
+    }
+}
+
+/// The solver node's configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverConfig {
+    pub graph: Graph,
+    pub name: String,
+    pub gamma: f64,
+    pub model: ModelSpec,
+    pub max_jump_ratio: f64,
+    /// Publish `/rig/profile`.
+    pub profile: bool,
+}
+
+impl SolverConfig {
+    pub fn identity(&self) -> NodeIdentity {
+        self.graph.identity(&self.name)
+    }
+
+    /// The checks of the user's input: the node name and the model's options.
+    pub fn validate(&self) -> Result<(), AppError> {
+        self.identity().node_name()?;
+        self.model.validate(self.gamma)?;
+        Ok(())
+    }
+
+    /// The solver's command handling: the first cylinder is built now (so a model that cannot be
+    /// built fails before any node starts), one more for each further rig (see `SolverCore`).
+    pub fn core(&self) -> Result<SolverCore, AppError> {
+        model_core(self.model, self.gamma, self.max_jump_ratio).map(|core| core.with_profile(self.profile))
+    }
+}
+
+/// A solver core for `spec` at `gamma` (see [`SolverConfig::core`]).
+pub fn model_core(spec: ModelSpec, gamma: f64, max_jump_ratio: f64) -> Result<SolverCore, AppError> {
+    let model = spec.build(gamma)?;
+    Ok(SolverCore::new(model, max_jump_ratio)?.with_factory(Box::new(move || spec.build(gamma))))
+}
+
+/// The rig node's configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigConfig {
+    pub graph: Graph,
+    pub name: String,
+    /// Resolves `min` in the protocol.
+    pub gamma: f64,
+    /// The protocol in `--protocol` syntax.
+    pub protocol: String,
+    pub discovery_timeout_s: f64,
+    pub answer_timeout_s: f64,
+    pub settle_s: f64,
+    /// Also write the CSV rows into this file.
+    pub csv: Option<PathBuf>,
+    /// Wait until a recorder too subscribes to the commands (`launch` records in the launcher).
+    pub wait_for_recorder: bool,
+}
+
+/// The names the rig's waits have on the command line (the scene's are its `[ros]` keys).
+pub const RIG_WAIT_FLAGS: [&str; 3] = ["--discovery-timeout", "--answer-timeout", "--settle"];
+
+impl RigConfig {
+    pub fn identity(&self) -> NodeIdentity {
+        self.graph.identity(&self.name)
+    }
+
+    /// The validated plan: the protocol's stretches and the rig's waits (`names` are what the
+    /// caller calls the three waits, for the messages).
+    pub fn plan(&self, names: [&'static str; 3]) -> Result<(Vec<f64>, RigOptions), AppError> {
+        self.identity().node_name()?;
+        let stretches = parse_protocol(&self.protocol, self.gamma)?;
+        let options =
+            RigOptions::from_seconds(self.discovery_timeout_s, self.answer_timeout_s, self.settle_s, names)?;
+        Ok((stretches, options))
+    }
+}
+
+/// A watch channel that turns true on SIGINT/SIGTERM (spawned on the current runtime).
+pub fn shutdown_on_signal() -> watch::Receiver<bool> {
+    let (sender, receiver) = watch::channel(false);
+    tokio::spawn(async move {
+        termination_signal().await;
+        let _ = sender.send(true);
+    });
+    receiver
+}
+
+/// `stretch-rig solver`: until Ctrl-C / SIGTERM.
+pub fn run_solver_node(config: &SolverConfig) -> Result<SolverReport, AppError> {
+    config.validate()?;
+    let participant = config.graph.participant()?;
+    let identity = config.identity();
+    let core = config.core()?;
+    let rt = runtime()?;
+    let report = rt.block_on(async {
+        let context = make_context(participant)?;
+        eprintln!(
+            "solver: {} model, Gamma = {}, node {} on domain {}{}; Ctrl-C stops it",
+            core.model_name(),
+            core.gamma(),
+            identity.topic_path(&identity.name),
+            context.domain_id(),
+            if participant.localhost_only { ", localhost only" } else { "" },
+        );
+        let report = run_solver(&context, &identity, core, shutdown_on_signal()).await;
+        drop(context);
+        report
+    })?;
+    eprintln!("solver: stopped after {} answers, {} rejected commands", report.answered, report.rejected);
+    Ok(report)
+}
+
+/// `stretch-rig rig`: the protocol's commands, the answers as CSV; rejected commands fail it.
+pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
+    let participant = config.graph.participant()?;
+    let identity = config.identity();
+    let (stretches, options) = config.plan(RIG_WAIT_FLAGS)?;
+    let mut out = CsvOut::new(config.csv.as_deref())?;
+    let rt = runtime()?;
+    let answers = rt.block_on(async {
+        let context = make_context(participant)?;
+        // Under `launch` with recording, the launcher's recorder is the second subscriber to
+        // wait for (an open gate makes the rig wait for both).
+        let gate = config.wait_for_recorder.then(|| watch::channel(true).1);
+        let answers =
+            run_rig_gated(&context, &identity, &stretches, &options, shutdown_on_signal(), gate, |a| {
+                out.row(a)
+            })
+            .await;
+        drop(context);
+        answers
+    })?;
+    summarize(&answers, None)
+}
+
+/// `stretch-rig record`: the recorder node alone, until Ctrl-C / SIGTERM.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordConfig {
+    pub graph: Graph,
+    /// Folder the bag folder `<scene>-<UTC time>/` goes into.
+    pub bag_dir: PathBuf,
+    pub scene: String,
+}
+
+pub fn run_record_node(config: &RecordConfig) -> Result<RecordReport, AppError> {
+    let participant = config.graph.participant()?;
+    let identity = config.graph.identity(DEFAULT_RECORDER_NODE);
+    identity.node_name()?;
+    let topics = rig_topics(&identity);
+    let options = BagOptions { parent: config.bag_dir.clone(), scene: config.scene.clone(), run_config: None };
+    let bag = BagWriter::create(&options, &topics)?;
+    eprintln!("recorder: recording {} topics into {}; Ctrl-C stops it", topics.len(), bag.dir().display());
+    let rt = runtime()?;
+    let report = rt.block_on(async {
+        let context = make_context(participant)?;
+        let (ready, _ready) = watch::channel(false);
+        let report =
+            run_recorder(&context, &identity, bag, &RecorderOptions::default(), ready, shutdown_on_signal())
+                .await;
+        drop(context);
+        report
+    })?;
+    print_record_report(&report);
+    Ok(report)
+}
