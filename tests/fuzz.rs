@@ -20,8 +20,8 @@ use std::process::Command;
 use stretch_rig::physics::model::{RigModel, TheoryModel};
 use stretch_rig::physics::theory::{GradientCoefficient, STRETCH_MAX, STRETCH_MIN, zero_tension_stretch};
 use stretch_rig::physics::wall1d::Wall1dModel;
-use stretch_rig::ros::msgs::{RigState, StretchCommand};
 use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, SolverCore};
+use stretch_rig::ros::msgs::{RigState, StretchCommand};
 
 /// Command sequences per run in CI.
 const DEFAULT_COMMAND_CASES: usize = 400;

@@ -9,10 +9,10 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use stretch_rig::physics::model::{RigModel, TheoryModel};
-use stretch_rig::ros::msgs::RigState;
 use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, SolverCore};
 use stretch_rig::rig::options::RigOptions;
 use stretch_rig::rig::protocol::{DEFAULT_PROTOCOL, parse_protocol};
+use stretch_rig::ros::msgs::RigState;
 use stretch_rig::ros::rig::{Answer, run_rig};
 use stretch_rig::ros::solver::run_solver;
 use stretch_rig::ros::{NodeIdentity, ParticipantOptions, RosError, make_context, runtime};
@@ -37,7 +37,8 @@ fn run_scene(domain_id: u16, stretches: &[f64], options: &RigOptions) -> Result<
     rt.block_on(async {
         let solver_context = make_context(loopback(domain_id))?;
         let rig_context = make_context(loopback(domain_id))?;
-        let core = SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        let core =
+            SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap();
         let (stop, stopped) = watch::channel(false);
         let (_never, no_interrupt) = watch::channel(false);
         let solver_identity = NodeIdentity::new("/rig", "solver");

@@ -446,7 +446,7 @@ fn a_theory_scene_runs_end_to_end_with_its_bag_and_report() {
     let config: serde_json::Value = serde_json::from_str(contents.info.run_config.as_ref().unwrap()).unwrap();
     assert_eq!(config["solver"]["gamma"], 10.0);
     assert_eq!(config["solver"]["model"], "theory");
-    assert_eq!(config["rig"]["protocol"], scene.protocol);
+    assert_eq!(config["rig"]["protocol"], scene.protocol.to_string());
     assert!(contents.info.metadata.iter().any(|m| m == "stretch_rig/scene"));
     let info = Command::new(BIN).args(["bag", "info"]).arg(&bag).output().unwrap();
     let info = String::from_utf8_lossy(&info.stdout);

@@ -11,9 +11,9 @@ use stretch_rig::physics::theory::{
     GradientCoefficient, STRETCH_MAX, STRETCH_MIN, Theory, bead_string_divide,
 };
 use stretch_rig::physics::wall1d::Wall1dModel;
-use stretch_rig::ros::msgs::{RigState, StretchCommand};
 use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, MAX_SESSIONS, SolverCore};
 use stretch_rig::rig::model::ModelBuildError;
+use stretch_rig::ros::msgs::{RigState, StretchCommand};
 
 fn theory_core() -> SolverCore {
     SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap()

@@ -3,13 +3,17 @@
 
 use tokio::sync::watch;
 
-use crate::record::recorder::{DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder};
+use crate::record::recorder::{
+    DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder,
+};
 use crate::record::write::check_writable;
 use crate::record::{BagOptions, BagWriter};
 use crate::report::RunRecord;
 use crate::rig::core::ExpectedReaders;
 use crate::rig::options::RigOptions;
-use crate::ros::{NodeIdentity, ParticipantOptions, RosError, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_TENSION};
+use crate::ros::{
+    NodeIdentity, ParticipantOptions, RosError, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_TENSION,
+};
 use crate::scene::{SCENE_ATTACHMENT, SCENE_METADATA, Scene};
 use crate::viz::{BridgeHandle, BridgeOptions, BridgeTopics, RerunSink, VizError};
 

@@ -46,9 +46,8 @@ impl<C: Serialize> ChildNode<'_, C> {
         // SAFETY: the closure runs in the forked child before exec; prctl is async-signal-safe
         // and only sets this child's parent-death signal.
         unsafe {
-            command.pre_exec(|| {
-                nix::sys::prctl::set_pdeathsig(Signal::SIGTERM).map_err(std::io::Error::from)
-            });
+            command
+                .pre_exec(|| nix::sys::prctl::set_pdeathsig(Signal::SIGTERM).map_err(std::io::Error::from));
         }
         command.spawn().map_err(|source| AppError::Spawn {
             program: program.to_owned(),

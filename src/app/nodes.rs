@@ -7,12 +7,14 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 use tokio::sync::watch;
 
-use crate::record::recorder::{DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder};
+use crate::record::recorder::{
+    DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder,
+};
 use crate::record::{BagOptions, BagWriter};
 use crate::rig::core::SolverCore;
 use crate::rig::model::ModelSpec;
 use crate::rig::options::RigOptions;
-use crate::rig::protocol::parse_protocol;
+use crate::rig::protocol::Protocol;
 use crate::ros::rig::run_rig_gated;
 use crate::ros::solver::{SolverReport, run_solver};
 use crate::ros::{NodeIdentity, ParticipantOptions, make_context, runtime, termination_signal};
@@ -86,8 +88,7 @@ pub struct RigConfig {
     pub name: String,
     /// Resolves `min` in the protocol.
     pub gamma: f64,
-    /// The protocol in `--protocol` syntax.
-    pub protocol: String,
+    pub protocol: Protocol,
     pub discovery_timeout_s: f64,
     pub answer_timeout_s: f64,
     pub settle_s: f64,
@@ -109,7 +110,7 @@ impl RigConfig {
     /// caller calls the three waits, for the messages).
     pub fn plan(&self, names: [&'static str; 3]) -> Result<(Vec<f64>, RigOptions), AppError> {
         self.identity().node_name()?;
-        let stretches = parse_protocol(&self.protocol, self.gamma)?;
+        let stretches = self.protocol.stretches(self.gamma)?;
         let options =
             RigOptions::from_seconds(self.discovery_timeout_s, self.answer_timeout_s, self.settle_s, names)?;
         Ok((stretches, options))
@@ -188,7 +189,8 @@ pub fn run_record_node(config: &RecordConfig) -> Result<RecordReport, AppError> 
     let identity = config.graph.identity(DEFAULT_RECORDER_NODE);
     identity.node_name()?;
     let topics = rig_topics(&identity);
-    let options = BagOptions { parent: config.bag_dir.clone(), scene: config.scene.clone(), run_config: None };
+    let options =
+        BagOptions { parent: config.bag_dir.clone(), scene: config.scene.clone(), run_config: None };
     let bag = BagWriter::create(&options, &topics)?;
     eprintln!("recorder: recording {} topics into {}; Ctrl-C stops it", topics.len(), bag.dir().display());
     let rt = runtime()?;

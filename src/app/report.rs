@@ -116,4 +116,3 @@ pub fn from_bag(path: &Path) -> Result<RunRecord, AppError> {
         wall_time_s: Some(contents.info.duration_s()),
     })
 }
-

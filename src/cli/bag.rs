@@ -282,8 +282,7 @@ pub fn bench_record(steps: usize, profile_points: usize, dir: &std::path::Path) 
                 pressure: vec![],
             })
         })
-        .transpose()
-        ?;
+        .transpose()?;
     let mut step: Vec<(usize, &[u8])> = vec![(0, &command), (1, &state), (3, &scalar), (4, &scalar)];
     if let Some(p) = &profile {
         step.push((2, p));

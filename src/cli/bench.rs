@@ -176,8 +176,7 @@ fn bench_wall(gammas: &[f64], repeats: usize) -> Result<(), CliError> {
         }
         times.sort_by(f64::total_cmp);
         let r = last.unwrap_or_else(|| unreachable!("repeats >= 1"));
-        let exact = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean)
-            .map_err(CliError::solve)?;
+        let exact = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).map_err(CliError::solve)?;
         let l_err = r.separated.wall.map_or(f64::NAN, |w| ((w.l_wall - exact.l_wall) / exact.l_wall).abs());
         println!(
             "{:>7} {:>6} {:>11.3} {:>11.3} {:>10} {:>16.2e} {:>12.2e}",
@@ -267,7 +266,8 @@ fn separated_run(gamma: f64, length: f64, mesh: (usize, usize), mid: f64) -> Res
     let co = Theory::new(gamma).map_err(|e| solver(e.into()))?.coexistence().ok_or_else(|| {
         CliError::Usage(format!("Gamma {gamma} <= sqrt(32) has no phase-separated state to benchmark"))
     })?;
-    let continuum = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).map_err(|e| solver(e.into()))?;
+    let continuum =
+        ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).map_err(|e| solver(e.into()))?;
     let mut wall = WallConfig::new(gamma);
     wall.length = Some(length);
     wall.mean_stretch = Some(mid);
@@ -279,8 +279,9 @@ fn separated_run(gamma: f64, length: f64, mesh: (usize, usize), mid: f64) -> Res
     let mut cylinder =
         Cylinder::new(FemConfig::new(gamma, length, mesh.0, mesh.1)).map_err(|e| solver(e.into()))?;
     let start = Instant::now();
-    let step =
-        cylinder.solve_from_ansatz(mid, |z| continuum.stretch_at(z - position)).map_err(|e| solver(e.into()))?;
+    let step = cylinder
+        .solve_from_ansatz(mid, |z| continuum.stretch_at(z - position))
+        .map_err(|e| solver(e.into()))?;
     let millis = start.elapsed().as_secs_f64() * 1e3;
     let stable = cylinder.is_stable().map_err(|e| solver(e.into()))?;
     Ok(SeparatedRun {

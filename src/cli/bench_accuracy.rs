@@ -150,8 +150,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         cycles.push((format!("adaptive {accuracy:e}"), run_fem(model, &commands)));
     }
     let (theory_cycle, _) = run_cycle(TheoryModel::new(gamma).map_err(|e| usage(e.to_string()))?, &commands);
-    let wall = Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean)
-        .map_err(CliError::solve)?;
+    let wall = Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean).map_err(CliError::solve)?;
     let (wall_cycle, _) = run_cycle(wall, &commands);
     println!(
         "{:<18} {:>9} {:>10} {:>11} {:>11} {:>11} {:>22} {:>6} {:>6}",

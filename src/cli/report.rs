@@ -48,8 +48,7 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
                 "report: {} of {} commands ({} failed), {:.1} s",
                 p.done, p.total, p.failed, p.elapsed_s
             )
-        })
-?
+        })?
     };
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/report").join(&record.scene));
     let written = write(&record, &out)?;

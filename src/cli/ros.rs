@@ -16,7 +16,7 @@ use stretch_rig::rig::model::{
     ModelSpec,
 };
 use stretch_rig::rig::options::{DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_DISCOVERY_TIMEOUT_S, DEFAULT_SETTLE_S};
-use stretch_rig::rig::protocol::DEFAULT_PROTOCOL;
+use stretch_rig::rig::protocol::{DEFAULT_PROTOCOL, Protocol};
 use stretch_rig::ros::{DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE};
 use stretch_rig::scene::{DEFAULT_BAG_DIR, Overrides, Scene};
 
@@ -219,7 +219,11 @@ impl RigCommandArgs {
             graph: self.graph.graph(),
             name: rig.rig_name.clone().unwrap_or_else(|| DEFAULT_RIG_NODE.to_owned()),
             gamma: self.gamma.gamma(),
-            protocol: if rig.protocol.is_empty() { DEFAULT_PROTOCOL.to_owned() } else { rig.protocol.join(";") },
+            protocol: Protocol::parse(&if rig.protocol.is_empty() {
+                DEFAULT_PROTOCOL.to_owned()
+            } else {
+                rig.protocol.join(";")
+            })?,
             discovery_timeout_s: rig.discovery_timeout.unwrap_or(DEFAULT_DISCOVERY_TIMEOUT_S),
             answer_timeout_s: rig.answer_timeout.unwrap_or(DEFAULT_ANSWER_TIMEOUT_S),
             settle_s: rig.settle.unwrap_or(DEFAULT_SETTLE_S),

@@ -78,11 +78,10 @@ pub fn ramp(gamma: f64) -> Result<(f64, Vec<f64>), ReportError> {
 pub fn shape(gamma: f64) -> Result<Fig1Shape, ReportError> {
     let started = Instant::now();
     let (target, stretches) = ramp(gamma)?;
-    let fem_failed =
-        |source: Box<dyn std::error::Error + Send + Sync>| ReportError::Fig1 { gamma, source };
+    let fem_failed = |source: Box<dyn std::error::Error + Send + Sync>| ReportError::Fig1 { gamma, source };
     let (radial, axial) = FIG1_MESH;
-    let mut model = FemModel::new(FemConfig::new(gamma, FIG1_LENGTH, radial, axial))
-        .map_err(|e| fem_failed(e.into()))?;
+    let mut model =
+        FemModel::new(FemConfig::new(gamma, FIG1_LENGTH, radial, axial)).map_err(|e| fem_failed(e.into()))?;
     let mut last = None;
     for &s in &stretches {
         last = Some(model.step(s).map_err(|e| fem_failed(e.into()))?);

@@ -150,9 +150,7 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
         let prediction = if rejected {
             predictor.prediction()
         } else {
-            predictor
-                .step(state.stretch)
-                .map_err(|source| ReportError::Stretch { seq: state.seq, source })?
+            predictor.step(state.stretch).map_err(|source| ReportError::Stretch { seq: state.seq, source })?
         };
         predictions.push((state, prediction, rejected));
     }

@@ -273,9 +273,8 @@ impl SolverCore {
             }
             let model = match (self.first.take(), &self.factory) {
                 (Some(model), _) => model,
-                (None, Some(factory)) => {
-                    factory().map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?
-                }
+                (None, Some(factory)) => factory()
+                    .map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?,
                 (None, None) => {
                     let serving = self.sessions.keys().next().cloned().unwrap_or_default();
                     return Err(Refusal::OneRigOnly { rig_id: rig_id.to_owned(), serving });

@@ -1,6 +1,6 @@
 //! Stretch protocols the rig runs: the list of imposed stretches, one quasi-static command each.
 //!
-//! A protocol is a sequence of segments, written `KIND:ARGS` and joined by `;`:
+//! A protocol is a sequence of segments ([`Segment`]), written `KIND:ARGS` and joined by `;`:
 //!
 //! * `ramp:FROM:TO:STEP`   FROM -> TO in equal steps of about STEP (both ends included);
 //! * `cycle:FROM:TO:STEP`  FROM -> TO -> FROM (the turning point once);
@@ -8,7 +8,11 @@
 //! * `hold:N`              the previous stretch N more times (a hold at constant length).
 //!
 //! `min` stands for the zero-tension stretch of the cylinder (`lambda_min` of Gamma), where a
-//! free cylinder rests. The default is `cycle:min:5:0.05`.
+//! free cylinder rests. The default is `cycle:min:5:0.05`. A scene gives the same segments as
+//! TOML tables; both become a [`Protocol`], whose [`stretches`](Protocol::stretches) at a Gamma are
+//! the commands.
+
+use std::fmt;
 
 use crate::physics::hysteresis::cycle_protocol;
 use crate::physics::theory::{check_stretch, zero_tension_stretch};
@@ -26,70 +30,198 @@ pub struct ProtocolError {
     pub reason: String,
 }
 
-/// Parses a protocol (see the module docs) into its stretches; `gamma` resolves `min`.
-pub fn parse_protocol(text: &str, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
-    let mut stretches: Vec<f64> = Vec::new();
-    let segments: Vec<&str> = text.split(';').map(str::trim).filter(|s| !s.is_empty()).collect();
-    if segments.is_empty() {
-        return Err(ProtocolError { segment: text.to_owned(), reason: "the protocol is empty".into() });
-    }
-    for segment in segments {
-        let fail = |reason: String| ProtocolError { segment: segment.to_owned(), reason };
-        let (kind, args) = segment.split_once(':').ok_or_else(|| fail("expected KIND:ARGS".into()))?;
-        let stretch = |text: &str| -> Result<f64, ProtocolError> {
-            let value = if text.trim() == "min" {
-                zero_tension_stretch(gamma)
-            } else {
-                text.trim().parse::<f64>().map_err(|_| fail(format!("'{text}' is not a number")))?
-            };
-            // The solver's own check (finite, > 0, within the models' range), here at load.
-            check_stretch(value).map_err(|e| fail(e.to_string()))
+/// A stretch of a protocol: a number, or the zero-tension stretch of the cylinder (`min`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StretchPoint {
+    /// `min`: `lambda_min` of Gamma.
+    Min,
+    Value(f64),
+}
+
+impl StretchPoint {
+    /// The stretch at `gamma`, checked as the solver checks a command (finite, > 0, within the
+    /// models' range).
+    pub fn at(self, gamma: f64) -> Result<f64, String> {
+        let value = match self {
+            Self::Min => zero_tension_stretch(gamma),
+            Self::Value(value) => value,
         };
-        let range = |args: &str| -> Result<(f64, f64, f64), ProtocolError> {
+        check_stretch(value).map_err(|e| e.to_string())
+    }
+
+    fn parse(text: &str) -> Result<Self, String> {
+        match text.trim() {
+            "min" => Ok(Self::Min),
+            other => other.parse().map(Self::Value).map_err(|_| format!("'{text}' is not a number")),
+        }
+    }
+}
+
+impl fmt::Display for StretchPoint {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Min => f.write_str("min"),
+            Self::Value(value) => write!(f, "{value}"),
+        }
+    }
+}
+
+/// One segment of a protocol.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Segment {
+    Ramp { from: StretchPoint, to: StretchPoint, step: f64 },
+    Cycle { from: StretchPoint, to: StretchPoint, step: f64 },
+    Steps(Vec<StretchPoint>),
+    Hold(usize),
+}
+
+impl fmt::Display for Segment {
+    /// The `--protocol` syntax of the segment.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Ramp { from, to, step } => write!(f, "ramp:{from}:{to}:{step}"),
+            Self::Cycle { from, to, step } => write!(f, "cycle:{from}:{to}:{step}"),
+            Self::Steps(list) => {
+                let list: Vec<String> = list.iter().map(StretchPoint::to_string).collect();
+                write!(f, "steps:{}", list.join(","))
+            }
+            Self::Hold(count) => write!(f, "hold:{count}"),
+        }
+    }
+}
+
+impl Segment {
+    /// Parses one `KIND:ARGS` segment (the reason of a refusal, without the segment).
+    fn parse(segment: &str) -> Result<Self, String> {
+        let (kind, args) = segment.split_once(':').ok_or("expected KIND:ARGS")?;
+        let range = |args: &str| -> Result<(StretchPoint, StretchPoint, f64), String> {
             let parts: Vec<&str> = args.split(':').collect();
             let [from, to, step] = parts[..] else {
-                return Err(fail("expected FROM:TO:STEP".into()));
+                return Err("expected FROM:TO:STEP".into());
             };
-            let step_value =
-                step.trim().parse::<f64>().map_err(|_| fail(format!("'{step}' is not a number")))?;
-            Ok((stretch(from)?, stretch(to)?, step_value))
+            let step_value = step.trim().parse::<f64>().map_err(|_| format!("'{step}' is not a number"))?;
+            Ok((StretchPoint::parse(from)?, StretchPoint::parse(to)?, step_value))
         };
         match kind.trim() {
-            "cycle" => {
-                let (from, to, step) = range(args)?;
-                let cycle = cycle_protocol(from, to, step).map_err(|e| fail(format!("cycle {e}")))?;
+            "cycle" => range(args).map(|(from, to, step)| Self::Cycle { from, to, step }),
+            "ramp" => range(args).map(|(from, to, step)| Self::Ramp { from, to, step }),
+            "steps" => args.split(',').map(StretchPoint::parse).collect::<Result<_, _>>().map(Self::Steps),
+            "hold" => args.trim().parse().map(Self::Hold).map_err(|_| format!("'{args}' is not a count")),
+            other => Err(format!("unknown kind '{other}' (ramp, cycle, steps or hold)")),
+        }
+    }
+
+    /// Appends this segment's stretches at `gamma` to `stretches`.
+    fn extend(&self, gamma: f64, stretches: &mut Vec<f64>) -> Result<(), String> {
+        match self {
+            Self::Cycle { from, to, step } => {
+                let cycle = cycle_protocol(from.at(gamma)?, to.at(gamma)?, *step)
+                    .map_err(|e| format!("cycle {e}"))?;
                 stretches.extend(cycle);
             }
-            "ramp" => {
-                let (from, to, step) = range(args)?;
-                let cycle = cycle_protocol(from, to, step).map_err(|e| fail(format!("ramp {e}")))?;
+            Self::Ramp { from, to, step } => {
+                let cycle =
+                    cycle_protocol(from.at(gamma)?, to.at(gamma)?, *step).map_err(|e| format!("ramp {e}"))?;
                 // The loading half of the cycle is the ramp.
                 stretches.extend(&cycle[..cycle.len() / 2 + 1]);
             }
-            "steps" => {
-                for value in args.split(',') {
-                    stretches.push(stretch(value)?);
+            Self::Steps(list) => {
+                for point in list {
+                    stretches.push(point.at(gamma)?);
                 }
             }
-            "hold" => {
-                let count: usize =
-                    args.trim().parse().map_err(|_| fail(format!("'{args}' is not a count")))?;
-                let &last =
-                    stretches.last().ok_or_else(|| fail("a hold needs a stretch before it".into()))?;
-                if count > MAX_COMMANDS {
-                    return Err(fail(format!("at most {MAX_COMMANDS} commands")));
+            Self::Hold(count) => {
+                let &last = stretches.last().ok_or("a hold needs a stretch before it")?;
+                if *count > MAX_COMMANDS {
+                    return Err(format!("at most {MAX_COMMANDS} commands"));
                 }
-                stretches.extend(std::iter::repeat_n(last, count));
+                stretches.extend(std::iter::repeat_n(last, *count));
             }
-            other => return Err(fail(format!("unknown kind '{other}' (ramp, cycle, steps or hold)"))),
         }
         if stretches.len() > MAX_COMMANDS {
-            return Err(fail(format!("the protocol has more than {MAX_COMMANDS} commands")));
+            return Err(format!("the protocol has more than {MAX_COMMANDS} commands"));
         }
+        Ok(())
     }
-    Ok(stretches)
 }
 
+/// A stretch protocol: its segments, each with the text it was written as (for the messages), and
+/// the whole text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Protocol {
+    segments: Vec<(Segment, String)>,
+    text: String,
+}
+
+impl Protocol {
+    /// A protocol of typed segments (a scene's tables); at least one.
+    pub fn new(segments: Vec<Segment>) -> Result<Self, ProtocolError> {
+        if segments.is_empty() {
+            return Err(ProtocolError { segment: String::new(), reason: "the protocol is empty".into() });
+        }
+        let segments: Vec<(Segment, String)> =
+            segments.into_iter().map(|s| (s.clone(), s.to_string())).collect();
+        let text = segments.iter().map(|(_, text)| text.as_str()).collect::<Vec<_>>().join(";");
+        Ok(Self { segments, text })
+    }
+
+    /// Parses a protocol in `--protocol` syntax (see the module docs).
+    pub fn parse(text: &str) -> Result<Self, ProtocolError> {
+        let written: Vec<&str> = text.split(';').map(str::trim).filter(|s| !s.is_empty()).collect();
+        if written.is_empty() {
+            return Err(ProtocolError { segment: text.to_owned(), reason: "the protocol is empty".into() });
+        }
+        let segments = written
+            .into_iter()
+            .map(|segment| {
+                Segment::parse(segment)
+                    .map(|parsed| (parsed, segment.to_owned()))
+                    .map_err(|reason| ProtocolError { segment: segment.to_owned(), reason })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { segments, text: text.to_owned() })
+    }
+
+    pub fn segments(&self) -> impl Iterator<Item = &Segment> {
+        self.segments.iter().map(|(segment, _)| segment)
+    }
+
+    /// The commanded stretches at `gamma` (which resolves `min`), each checked.
+    pub fn stretches(&self, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
+        let mut stretches = Vec::new();
+        for (segment, text) in &self.segments {
+            segment
+                .extend(gamma, &mut stretches)
+                .map_err(|reason| ProtocolError { segment: text.clone(), reason })?;
+        }
+        Ok(stretches)
+    }
+}
+
+impl fmt::Display for Protocol {
+    /// The `--protocol` syntax: as written, or the segments joined by `;`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.text)
+    }
+}
+
+impl serde::Serialize for Protocol {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Protocol {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        Self::parse(&text).map_err(serde::de::Error::custom)
+    }
+}
+
+/// Parses a protocol (see the module docs) into its stretches; `gamma` resolves `min`.
+pub fn parse_protocol(text: &str, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
+    Protocol::parse(text)?.stretches(gamma)
+}
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,114 @@
+//! What `--dry-run` prints: the nodes, topics, model and outputs a run would start.
+
+use crate::ros::{
+    NodeIdentity, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION,
+};
+
+use super::Scene;
+
+impl Scene {
+    /// What `--dry-run` prints: the nodes, topics, model and outputs a run would start.
+    pub fn describe(&self, launch: bool) -> String {
+        let ns = |t: &str| NodeIdentity::new(&self.ros.namespace, "x").topic_path(t);
+        let mut out = String::new();
+        let mut line = |s: String| {
+            out.push_str(&s);
+            out.push('\n');
+        };
+        line(format!("scene:    {} ({})", self.name, self.origin));
+        if let Some(d) = &self.description {
+            line(format!("          {d}"));
+        }
+        if !self.overrides.is_empty() {
+            line(format!("overrides: {}", self.overrides.join(", ")));
+        }
+        line(format!(
+            "cylinder: Gamma = {}{}",
+            self.gamma,
+            self.model.length().map(|l| format!(", L = {l} a")).unwrap_or_default()
+        ));
+        line(format!("model:    {}", self.model.describe()));
+        line(format!(
+            "protocol: {} ({} commands, stretch {:.4} .. {:.4})",
+            self.protocol,
+            self.stretches.len(),
+            self.stretches.iter().copied().fold(f64::INFINITY, f64::min),
+            self.stretches.iter().copied().fold(0.0, f64::max)
+        ));
+        let domain = self.ros.domain_id.map_or("ROS_DOMAIN_ID (default 0)".to_owned(), |d| d.to_string());
+        line(format!(
+            "ros:      domain {domain}, namespace {}, {}",
+            self.ros.namespace,
+            if self.ros.localhost_only { "localhost only" } else { "discovery range from the environment" }
+        ));
+        let how = if launch { "process" } else { "participant in this process" };
+        line("nodes:".into());
+        line(format!(
+            "  {}/{} ({how}): {} model",
+            self.ros.namespace.trim_end_matches('/'),
+            self.ros.solver_name,
+            self.model.kind()
+        ));
+        let mut published = vec![ns(TOPIC_STATE), ns(TOPIC_TENSION), ns(TOPIC_AMPLITUDE)];
+        if self.outputs.profile {
+            published.push(ns(TOPIC_PROFILE));
+        }
+        line(format!("    subscribes {}; publishes {}", ns(TOPIC_STRETCH_COMMAND), published.join(", ")));
+        line(format!(
+            "  {}/{} ({how}): {} commands, one in flight",
+            self.ros.namespace.trim_end_matches('/'),
+            self.ros.rig_name,
+            self.stretches.len()
+        ));
+        line(format!("    publishes {}; subscribes {}", ns(TOPIC_STRETCH_COMMAND), ns(TOPIC_STATE)));
+        if self.outputs.record {
+            let where_ = if launch { "in the launcher" } else { "participant in this process" };
+            line(format!(
+                "  {}/recorder ({where_}): {}",
+                self.ros.namespace.trim_end_matches('/'),
+                self.outputs.topics.iter().map(|t| ns(t)).collect::<Vec<_>>().join(", ")
+            ));
+        }
+        if self.outputs.rerun.is_on() {
+            line(format!("  rerun bridge: {}", self.outputs.rerun.describe()));
+        }
+        line("outputs:".into());
+        line(format!(
+            "  bag:     {}",
+            if self.outputs.record {
+                format!(
+                    "{}/{}-<UTC>/{}_0.mcap (+ metadata.yaml; scene and config attached)",
+                    self.outputs.bag_dir.display(),
+                    self.name,
+                    self.name
+                )
+            } else {
+                "none (record = false)".into()
+            }
+        ));
+        line(format!("  profile: {}", if self.outputs.profile { "published" } else { "not published" }));
+        line(format!("  rerun:   {}", self.outputs.rerun.describe()));
+        line(format!(
+            "  csv:     {}",
+            self.outputs
+                .csv
+                .as_ref()
+                .map_or("stdout only".into(), |p| format!("{} (and stdout)", p.display()))
+        ));
+        line(format!(
+            "  report:  {}",
+            self.outputs.report.as_ref().map_or("none".into(), |p| {
+                let figures: Vec<&str> = self.outputs.figures.iter().map(|f| f.name()).collect();
+                format!(
+                    "{}{}",
+                    p.display(),
+                    if figures.is_empty() { String::new() } else { format!(" (+ {})", figures.join(", ")) }
+                )
+            })
+        ));
+        for note in &self.notes {
+            line(format!("note:     {note}"));
+        }
+        out
+    }
+}
