@@ -1,22 +1,183 @@
-//! The answers as CSV: one row per answer, on stdout and (optionally) into a file, written as they
-//! arrive.
+//! The answers as CSV: one row type, [`StateRow`], for the rows `run` and `rig`
+//! print as the answers arrive and the rows `bag export` writes from a bag, each in its own
+//! column layout ([`RUN_COLUMNS`], [`EXPORT_COLUMNS`]).
 
 use std::io::Write;
 use std::path::Path;
+use std::time::Duration;
 
+use crate::rig::messages::RigState;
 use crate::ros::rig::Answer;
 
 use super::AppError;
 
-/// CSV rows on stdout (and into the scene's CSV file), one per answer, written as they arrive.
-pub struct CsvOut {
-    out: std::io::Stdout,
-    file: Option<std::io::BufWriter<std::fs::File>>,
-    failed: bool,
+/// A column of a state CSV.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Column {
+    /// Seconds from the bag's first message.
+    TimeS,
+    Seq,
+    Commanded,
+    Stretch,
+    Tension,
+    Amplitude,
+    BeadFraction,
+    Phase,
+    Model,
+    SolveTimeUs,
+    RoundTripUs,
+    TensionErrorEstimate,
+    AmplitudeErrorEstimate,
+    Error,
 }
 
-pub const CSV_HEADER: &str = "seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,solve_time_us,\
-                              round_trip_us,tension_error_estimate,amplitude_error_estimate,error";
+impl Column {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::TimeS => "time_s",
+            Self::Seq => "seq",
+            Self::Commanded => "commanded",
+            Self::Stretch => "stretch",
+            Self::Tension => "tension",
+            Self::Amplitude => "amplitude",
+            Self::BeadFraction => "bead_fraction",
+            Self::Phase => "phase",
+            Self::Model => "model",
+            Self::SolveTimeUs => "solve_time_us",
+            Self::RoundTripUs => "round_trip_us",
+            Self::TensionErrorEstimate => "tension_error_estimate",
+            Self::AmplitudeErrorEstimate => "amplitude_error_estimate",
+            Self::Error => "error",
+        }
+    }
+}
+
+/// The columns of `run` and `rig`: each answer as it arrives.
+pub const RUN_COLUMNS: &[Column] = &[
+    Column::Seq,
+    Column::Commanded,
+    Column::Stretch,
+    Column::Tension,
+    Column::Amplitude,
+    Column::BeadFraction,
+    Column::Phase,
+    Column::Model,
+    Column::SolveTimeUs,
+    Column::RoundTripUs,
+    Column::TensionErrorEstimate,
+    Column::AmplitudeErrorEstimate,
+    Column::Error,
+];
+
+/// The columns of `bag export`: each recorded state, at its log time.
+pub const EXPORT_COLUMNS: &[Column] = &[
+    Column::TimeS,
+    Column::Seq,
+    Column::Commanded,
+    Column::Stretch,
+    Column::Tension,
+    Column::Amplitude,
+    Column::BeadFraction,
+    Column::Phase,
+    Column::Model,
+    Column::TensionErrorEstimate,
+    Column::AmplitudeErrorEstimate,
+    Column::Error,
+];
+
+/// One state with what is known beside it (empty fields for what is not).
+#[derive(Debug, Clone, Copy)]
+pub struct StateRow<'a> {
+    pub state: &'a RigState,
+    /// The stretch the rig asked for.
+    pub commanded: Option<f64>,
+    /// Command sent -> state received.
+    pub round_trip: Option<Duration>,
+    /// Seconds from the bag's first message.
+    pub time_s: Option<f64>,
+}
+
+impl<'a> StateRow<'a> {
+    /// The row of a live answer.
+    pub fn answer(answer: &'a Answer) -> Self {
+        Self {
+            state: &answer.state,
+            commanded: Some(answer.commanded),
+            round_trip: Some(answer.round_trip),
+            time_s: None,
+        }
+    }
+
+    /// The field of `column`.
+    pub fn field(&self, column: Column) -> String {
+        let s = self.state;
+        let or_empty = |value: Option<String>| value.unwrap_or_default();
+        match column {
+            Column::TimeS => or_empty(self.time_s.map(|t| format!("{t:.9}"))),
+            Column::Seq => s.seq.to_string(),
+            Column::Commanded => or_empty(self.commanded.map(|c| c.to_string())),
+            Column::Stretch => s.stretch.to_string(),
+            Column::Tension => s.tension.to_string(),
+            Column::Amplitude => s.amplitude.to_string(),
+            Column::BeadFraction => s.bead_fraction.to_string(),
+            Column::Phase => s.phase_name(),
+            Column::Model => s.model.clone(),
+            Column::SolveTimeUs => format!("{:.3}", s.solve_time * 1e6),
+            Column::RoundTripUs => or_empty(self.round_trip.map(|t| format!("{:.1}", t.as_secs_f64() * 1e6))),
+            Column::TensionErrorEstimate => s.tension_error_estimate.to_string(),
+            Column::AmplitudeErrorEstimate => s.amplitude_error_estimate.to_string(),
+            Column::Error => s.error.clone(),
+        }
+    }
+}
+
+/// A CSV writer of state rows in one column layout (RFC 4180: a field is quoted when it holds a
+/// comma, a quote or a line break).
+pub struct StateCsv<W: Write> {
+    out: W,
+    columns: &'static [Column],
+}
+
+impl<W: Write> StateCsv<W> {
+    /// Writes the header.
+    pub fn new(mut out: W, columns: &'static [Column]) -> std::io::Result<Self> {
+        let names: Vec<&str> = columns.iter().map(|c| c.name()).collect();
+        writeln!(out, "{}", names.join(","))?;
+        Ok(Self { out, columns })
+    }
+
+    pub fn row(&mut self, row: &StateRow) -> std::io::Result<()> {
+        let fields: Vec<String> = self.columns.iter().map(|&c| csv_field(&row.field(c))).collect();
+        writeln!(self.out, "{}", fields.join(","))
+    }
+
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+
+    /// The underlying writer, flushed.
+    pub fn into_inner(mut self) -> std::io::Result<W> {
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+/// A CSV field, quoted (RFC 4180) when it holds a comma, a quote or a line break.
+pub fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_owned()
+    }
+}
+
+/// The rows of a run on stdout (and into the scene's CSV file), one per answer, written and
+/// flushed as they arrive.
+pub struct CsvOut {
+    out: StateCsv<std::io::Stdout>,
+    file: Option<StateCsv<std::fs::File>>,
+    failed: bool,
+}
 
 impl CsvOut {
     /// Creates the CSV file (and its folder) first: an unwritable path fails before any node.
@@ -30,46 +191,21 @@ impl CsvOut {
                 }
                 let created = std::fs::File::create(path)
                     .map_err(|source| AppError::CsvFile { path: path.to_owned(), source })?;
-                let mut f = std::io::BufWriter::new(created);
-                writeln!(f, "{CSV_HEADER}")?;
-                Some(f)
+                let mut csv = StateCsv::new(created, RUN_COLUMNS)?;
+                csv.flush()?;
+                Some(csv)
             }
         };
-        let mut out = std::io::stdout();
-        let failed = writeln!(out, "{CSV_HEADER}").is_err();
+        let mut out = StateCsv::new(std::io::stdout(), RUN_COLUMNS)?;
+        let failed = out.flush().is_err();
         Ok(Self { out, file, failed })
     }
 
     pub fn row(&mut self, answer: &Answer) {
-        let s = &answer.state;
-        let row = format!(
-            "{},{},{},{},{},{},{},{},{:.3},{:.1},{},{},{}",
-            s.seq,
-            answer.commanded,
-            s.stretch,
-            s.tension,
-            s.amplitude,
-            s.bead_fraction,
-            s.phase_name(),
-            s.model,
-            s.solve_time * 1e6,
-            answer.round_trip.as_secs_f64() * 1e6,
-            s.tension_error_estimate,
-            s.amplitude_error_estimate,
-            csv_field(&s.error),
-        );
-        self.failed |= writeln!(self.out, "{row}").is_err();
+        let row = StateRow::answer(answer);
+        self.failed |= self.out.row(&row).is_err() || self.out.flush().is_err();
         if let Some(file) = self.file.as_mut() {
-            self.failed |= writeln!(file, "{row}").and_then(|_| file.flush()).is_err();
+            self.failed |= file.row(&row).is_err() || file.flush().is_err();
         }
-    }
-}
-
-/// A CSV field, quoted (RFC 4180) when it holds a comma, a quote or a newline.
-pub fn csv_field(text: &str) -> String {
-    if text.contains([',', '"', '\n']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text.to_owned()
     }
 }

@@ -174,23 +174,35 @@ impl SceneRun {
     }
 }
 
-/// The recorder of a scene, when it records (`None` when it does not): runs until `stopped`,
-/// then drains what is still in flight and closes the bag; `done` becomes true when it has (at
-/// once when it does not record).
-pub async fn record_if_asked(
+/// How a run talks to its recorder: `stop` asks it to drain what is still in flight and close
+/// the bag; `ready` turns true when its readers match every rig topic; `done` when it has closed
+/// the bag (at once when the scene does not record).
+pub struct RecorderLink {
+    pub stop: watch::Sender<bool>,
+    pub ready: watch::Receiver<bool>,
+    pub done: watch::Receiver<bool>,
+}
+
+/// The recorder of a scene and its link (the recorder is `None` when the scene does not record):
+/// it runs once the future is polled, until [`RecorderLink::stop`].
+pub fn recorder<'a>(
     bag: Option<BagWriter>,
-    context: Option<&ros2_client::Context>,
-    identity: &NodeIdentity,
-    ready: watch::Sender<bool>,
-    stopped: watch::Receiver<bool>,
-    done: watch::Sender<bool>,
-) -> Option<Result<RecordReport, RosError>> {
-    let recorded = match (bag, context) {
-        (Some(bag), Some(context)) => {
-            Some(run_recorder(context, identity, bag, &RecorderOptions::default(), ready, stopped).await)
-        }
-        _ => None,
+    context: Option<&'a ros2_client::Context>,
+    identity: &'a NodeIdentity,
+) -> (RecorderLink, impl Future<Output = Option<Result<RecordReport, RosError>>> + 'a) {
+    let (stop, stopped) = watch::channel(false);
+    let (ready_sender, ready) = watch::channel(false);
+    let (done_sender, done) = watch::channel(false);
+    let recorder = async move {
+        let recorded = match (bag, context) {
+            (Some(bag), Some(context)) => Some(
+                run_recorder(context, identity, bag, &RecorderOptions::default(), ready_sender, stopped)
+                    .await,
+            ),
+            _ => None,
+        };
+        let _ = done_sender.send(true);
+        recorded
     };
-    let _ = done.send(true);
-    recorded
+    (RecorderLink { stop, ready, done }, recorder)
 }

@@ -13,14 +13,13 @@ use std::time::Duration;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use serde::Serialize;
-use tokio::sync::watch;
 
 use crate::ros::solver::LINGER_MAX;
 use crate::ros::{RosError, make_context, runtime, termination_signal};
 use crate::viz::{BridgeHandle, wait_until_open};
 
 use super::AppError;
-use super::graph::{SceneRun, record_if_asked};
+use super::graph::{RecorderLink, SceneRun, recorder};
 use super::nodes::{RIG_WAIT_FLAGS, model_core};
 use super::summary::{discard_empty_bag, print_record_report};
 
@@ -102,17 +101,8 @@ pub fn launch_scene(run: &SceneRun) -> Result<(), AppError> {
             },
             None => None,
         };
-        let (stop_recorder, recorder_stopped) = watch::channel(false);
-        let (ready, _ready) = watch::channel(false);
-        let (recorder_done, mut recorder_finished) = watch::channel(false);
-        let recorder = record_if_asked(
-            bag,
-            recorder_context.as_ref(),
-            &recorder_identity,
-            ready,
-            recorder_stopped,
-            recorder_done,
-        );
+        let (link, recorder) = recorder(bag, recorder_context.as_ref(), &recorder_identity);
+        let RecorderLink { stop: stop_recorder, done: mut recorder_finished, .. } = link;
         let supervise = async {
             let wait_rig = async {
                 loop {

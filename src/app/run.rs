@@ -14,7 +14,7 @@ use crate::viz::{BridgeHandle, wait_until_open};
 
 use super::AppError;
 use super::csv::CsvOut;
-use super::graph::{SceneRun, record_if_asked};
+use super::graph::{RecorderLink, SceneRun, recorder};
 use super::summary::{discard_empty_bag, print_record_report, summarize};
 
 /// Runs the scene; prints the answers as CSV, writes its bag and report. Rejected commands fail
@@ -50,8 +50,6 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
         };
         let (interrupt, interrupted) = watch::channel(false);
         let (stop, stopped) = watch::channel(false);
-        let (stop_recorder, recorder_stopped) = watch::channel(false);
-        let (ready, gate) = watch::channel(false);
         let stop = Arc::new(stop);
         let stop_on_signal = Arc::clone(&stop);
         let signals = tokio::spawn(async move {
@@ -60,16 +58,9 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
             let _ = stop_on_signal.send(true);
         });
         // The solver keeps its writers until the recorder has drained (reliable repairs of the
-        // last answers need the writers' histories).
-        let (release, released) = watch::channel(false);
-        let recorder = record_if_asked(
-            bag,
-            recorder_context.as_ref(),
-            &recorder_identity,
-            ready,
-            recorder_stopped,
-            release,
-        );
+        // last answers need the writers' histories): `released` is the recorder's `done`.
+        let (link, recorder) = recorder(bag, recorder_context.as_ref(), &recorder_identity);
+        let RecorderLink { stop: stop_recorder, ready: gate, done: released } = link;
         let gate = recorder_context.as_ref().map(|_| gate);
         let bridge_ready = bridge.as_ref().map(|b| b.ready());
         let stop_recorder = &stop_recorder;

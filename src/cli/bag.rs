@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use clap::Subcommand;
 
 use stretch_rig::app::AppError;
+use stretch_rig::app::csv::{EXPORT_COLUMNS, StateCsv, StateRow};
 use stretch_rig::record::read::read_bag_recovering;
 use stretch_rig::record::{BagError, BagInfo, read_bag};
 use stretch_rig::ros::msgs::{CdrError, RigState, StretchCommand, from_cdr};
@@ -227,31 +228,21 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
         commanded.insert(command.seq, command.stretch);
     }
     let start = contents.info.start_ns.unwrap_or(0);
-    let mut text = String::from(
-        "time_s,seq,commanded,stretch,tension,amplitude,bead_fraction,phase,model,tension_error_estimate,amplitude_error_estimate,error\n",
-    );
+    let mut csv = StateCsv::new(Vec::new(), EXPORT_COLUMNS)?;
     for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
-        let s: RigState = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, e))?;
-        let commanded = commanded.get(&s.seq).map(|c| c.to_string()).unwrap_or_default();
-        text.push_str(&format!(
-            "{:.9},{},{},{},{},{},{},{},{},{},{},{}\n",
-            (m.log_time.saturating_sub(start)) as f64 * 1e-9,
-            s.seq,
-            commanded,
-            s.stretch,
-            s.tension,
-            s.amplitude,
-            s.bead_fraction,
-            s.phase_name(),
-            s.model,
-            s.tension_error_estimate,
-            s.amplitude_error_estimate,
-            stretch_rig::app::csv::csv_field(&s.error)
-        ));
+        let state: RigState = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, e))?;
+        let row = StateRow {
+            state: &state,
+            commanded: commanded.get(&state.seq).copied(),
+            round_trip: None,
+            time_s: Some((m.log_time.saturating_sub(start)) as f64 * 1e-9),
+        };
+        csv.row(&row)?;
     }
+    let text = csv.into_inner()?;
     match out {
         Some(path) => std::fs::write(path, text)?,
-        None => std::io::stdout().lock().write_all(text.as_bytes())?,
+        None => std::io::stdout().lock().write_all(&text)?,
     }
     Ok(())
 }

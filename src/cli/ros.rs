@@ -159,12 +159,37 @@ impl ResolvedArg {
     }
 }
 
+/// A one-node command: where the node lives, its Gamma, its own flags `T`, or (from `launch`)
+/// its resolved configuration.
 #[derive(Debug, clap::Args)]
-pub struct SolverCommandArgs {
+pub struct NodeArgs<T: clap::Args> {
     #[command(flatten)]
     pub graph: GraphArgs,
     #[command(flatten)]
     pub gamma: GammaArg,
+    #[command(flatten)]
+    pub node: T,
+    #[command(flatten)]
+    pub resolved: ResolvedArg,
+}
+
+impl<T: clap::Args> NodeArgs<T> {
+    /// The node's configuration: the one `launch` handed over, else `from_flags` of the graph,
+    /// Gamma and the node's flags (with the library's defaults).
+    fn config<C: serde::de::DeserializeOwned>(
+        &self,
+        from_flags: impl FnOnce(Graph, f64, &T) -> Result<C, AppError>,
+    ) -> Result<C, AppError> {
+        match self.resolved.config()? {
+            Some(config) => Ok(config),
+            None => from_flags(self.graph.graph(), self.gamma.gamma(), &self.node),
+        }
+    }
+}
+
+/// The solver's own flags.
+#[derive(Debug, clap::Args)]
+pub struct SolverNodeArgs {
     #[command(flatten)]
     pub solver: SolverArgs,
     #[command(flatten)]
@@ -172,63 +197,54 @@ pub struct SolverCommandArgs {
     /// Publish no /rig/profile (and create no profile publisher).
     #[arg(long)]
     pub no_profile: bool,
-    #[command(flatten)]
-    pub resolved: ResolvedArg,
 }
 
+pub type SolverCommandArgs = NodeArgs<SolverNodeArgs>;
+
 impl SolverCommandArgs {
-    /// The solver's configuration: the flags, once, with the library's defaults.
-    pub fn config(&self) -> Result<SolverConfig, AppError> {
-        if let Some(config) = self.resolved.config()? {
-            return Ok(config);
-        }
-        let gamma = self.gamma.gamma();
-        Ok(SolverConfig {
-            graph: self.graph.graph(),
-            name: self.solver.solver_name.clone().unwrap_or_else(|| DEFAULT_SOLVER_NODE.to_owned()),
-            gamma,
-            model: self.mesh.model_spec(self.solver.model.unwrap_or_default(), gamma),
-            max_jump_ratio: self.solver.max_jump_ratio.unwrap_or(DEFAULT_MAX_JUMP_RATIO),
-            profile: !self.no_profile,
+    pub fn solver_config(&self) -> Result<SolverConfig, AppError> {
+        self.config(|graph, gamma, args| {
+            Ok(SolverConfig {
+                graph,
+                name: args.solver.solver_name.clone().unwrap_or_else(|| DEFAULT_SOLVER_NODE.to_owned()),
+                gamma,
+                model: args.mesh.model_spec(args.solver.model.unwrap_or_default(), gamma),
+                max_jump_ratio: args.solver.max_jump_ratio.unwrap_or(DEFAULT_MAX_JUMP_RATIO),
+                profile: !args.no_profile,
+            })
         })
     }
 }
 
+/// The rig's own flags.
 #[derive(Debug, clap::Args)]
-pub struct RigCommandArgs {
-    #[command(flatten)]
-    pub graph: GraphArgs,
-    #[command(flatten)]
-    pub gamma: GammaArg,
+pub struct RigNodeArgs {
     #[command(flatten)]
     pub rig: RigArgs,
     /// Also write the CSV rows into FILE.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
-    #[command(flatten)]
-    pub resolved: ResolvedArg,
 }
 
+pub type RigCommandArgs = NodeArgs<RigNodeArgs>;
+
 impl RigCommandArgs {
-    pub fn config(&self) -> Result<RigConfig, AppError> {
-        if let Some(config) = self.resolved.config()? {
-            return Ok(config);
-        }
-        let rig = &self.rig;
-        Ok(RigConfig {
-            graph: self.graph.graph(),
-            name: rig.rig_name.clone().unwrap_or_else(|| DEFAULT_RIG_NODE.to_owned()),
-            gamma: self.gamma.gamma(),
-            protocol: Protocol::parse(&if rig.protocol.is_empty() {
-                DEFAULT_PROTOCOL.to_owned()
-            } else {
-                rig.protocol.join(";")
-            })?,
-            discovery_timeout_s: rig.discovery_timeout.unwrap_or(DEFAULT_DISCOVERY_TIMEOUT_S),
-            answer_timeout_s: rig.answer_timeout.unwrap_or(DEFAULT_ANSWER_TIMEOUT_S),
-            settle_s: rig.settle.unwrap_or(DEFAULT_SETTLE_S),
-            csv: self.csv.clone(),
-            wait_for_recorder: false,
+    pub fn rig_config(&self) -> Result<RigConfig, AppError> {
+        self.config(|graph, gamma, args| {
+            let rig = &args.rig;
+            let protocol =
+                if rig.protocol.is_empty() { DEFAULT_PROTOCOL.to_owned() } else { rig.protocol.join(";") };
+            Ok(RigConfig {
+                graph,
+                name: rig.rig_name.clone().unwrap_or_else(|| DEFAULT_RIG_NODE.to_owned()),
+                gamma,
+                protocol: Protocol::parse(&protocol)?,
+                discovery_timeout_s: rig.discovery_timeout.unwrap_or(DEFAULT_DISCOVERY_TIMEOUT_S),
+                answer_timeout_s: rig.answer_timeout.unwrap_or(DEFAULT_ANSWER_TIMEOUT_S),
+                settle_s: rig.settle.unwrap_or(DEFAULT_SETTLE_S),
+                csv: args.csv.clone(),
+                wait_for_recorder: false,
+            })
         })
     }
 }
@@ -334,12 +350,12 @@ fn prepare_scene(args: &SceneRunArgs, launch: bool) -> Result<Option<SceneRun>, 
 }
 
 pub fn run_solver_command(args: &SolverCommandArgs) -> Result<(), CliError> {
-    nodes::run_solver_node(&args.config()?)?;
+    nodes::run_solver_node(&args.solver_config()?)?;
     Ok(())
 }
 
 pub fn run_rig_command(args: &RigCommandArgs) -> Result<(), CliError> {
-    Ok(nodes::run_rig_node(&args.config()?)?)
+    Ok(nodes::run_rig_node(&args.rig_config()?)?)
 }
 
 pub fn run_record_command(args: &RecordCommandArgs) -> Result<(), CliError> {
