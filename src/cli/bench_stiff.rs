@@ -44,7 +44,7 @@ struct Outcome {
 
 fn run_case(case: &Case, accuracy: f64, budget: f64) -> Result<Outcome, CliError> {
     let mut model = FemModel::adaptive(case.gamma, case.length, accuracy)
-        .map_err(|e| CliError::Solver(format!("{}: {e}", case.name)))?;
+        .map_err(|e| CliError::solve_in(case.name.clone(), e))?;
     let started = Instant::now();
     let mut answers = Vec::with_capacity(case.commands.len());
     let mut stopped = false;
@@ -74,10 +74,10 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     let wants = |g: &str| settings.groups.iter().any(|x| x == g || x == "all");
     let mut cases = Vec::new();
     let cycle = |gamma: f64, n: usize| -> Result<Vec<f64>, CliError> {
-        let theory = Theory::new(gamma).map_err(|e| CliError::Solver(e.to_string()))?;
+        let theory = Theory::new(gamma).map_err(|e| CliError::Usage(e.to_string()))?;
         let top = theory.coexistence().map_or(3.0, |c| 1.2 * c.lambda2);
         let from = theory.lambda_min();
-        cycle_protocol(from, top, (top - from) / n as f64).map_err(|e| CliError::Solver(e.to_string()))
+        cycle_protocol(from, top, (top - from) / n as f64).map_err(|e| CliError::Usage(e.to_string()))
     };
     if wants("cycles") {
         for &gamma in &settings.gammas {
@@ -145,7 +145,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     );
     for case in &cases {
         let outcome = run_case(case, accuracy, settings.budget)?;
-        let theory = Theory::new(case.gamma).map_err(|e| CliError::Solver(e.to_string()))?;
+        let theory = Theory::new(case.gamma).map_err(|e| CliError::Usage(e.to_string()))?;
         let co = theory.coexistence();
         // The infinite-cylinder predictor through the same commands.
         let mut predictor = HysteresisPredictor::new(theory);
