@@ -10,8 +10,8 @@ use std::time::Instant;
 use stretch_rig::numfmt::Short;
 use stretch_rig::physics::fem::adapt::{AMPLITUDE_FLOOR, TENSION_FLOOR};
 use stretch_rig::physics::fem::rig::FemModel;
-use stretch_rig::physics::hysteresis::{HysteresisPredictor, Phase, cycle_protocol};
-use stretch_rig::physics::model::{RigModel, StepAnswer};
+use stretch_rig::physics::hysteresis::{Phase, cycle_protocol};
+use stretch_rig::physics::model::{RigModel, StepAnswer, TheoryModel};
 use stretch_rig::physics::theory::{GradientCoefficient, Theory};
 use stretch_rig::physics::wall1d::ContinuumWall;
 
@@ -148,25 +148,9 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         let theory = Theory::new(case.gamma).map_err(|e| CliError::Usage(e.to_string()))?;
         let co = theory.coexistence();
         // The infinite-cylinder predictor through the same commands.
-        let mut predictor = HysteresisPredictor::new(theory);
-        let predicted: Vec<(f64, Result<StepAnswer, String>, f64)> = case
-            .commands
-            .iter()
-            .map(|&s| {
-                let p = predictor.step(s).map_err(|e| e.to_string()).map(|p| StepAnswer {
-                    stretch: s,
-                    tension: p.tension,
-                    amplitude: p.amplitude,
-                    bead_fraction: p.bead_fraction,
-                    phase: p.phase,
-                    newton_iterations: 0,
-                    residual: 0.0,
-                    profile: None,
-                    error_estimate: None,
-                });
-                (s, p, 0.0)
-            })
-            .collect();
+        let mut predictor = TheoryModel::new(case.gamma).map_err(|e| CliError::Usage(e.to_string()))?;
+        let predicted: Vec<(f64, Result<StepAnswer, String>, f64)> =
+            case.commands.iter().map(|&s| (s, predictor.step(s).map_err(|e| e.to_string()), 0.0)).collect();
         let turn = case.commands.len().div_ceil(2);
         let (up, down) = jumps(&outcome.answers, turn);
         let (up_t, down_t) = jumps(&predicted, turn);
