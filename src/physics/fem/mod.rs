@@ -101,6 +101,7 @@ pub mod adapt;
 pub mod arclength;
 pub mod element;
 pub mod estimate;
+mod imperfection;
 mod linear;
 pub mod rig;
 pub mod transfer;
@@ -334,6 +335,11 @@ impl Mesh {
     /// Nodes on the surface `R = 1`, ordered by `Z`.
     fn surface_nodes(&self) -> Vec<usize> {
         (0..2 * self.nz + 1).map(|j| j * self.cols() + 2 * self.nr).collect()
+    }
+
+    /// Whether element `e` has nodes on the grip (its tangent has columns of the grip's `z`).
+    fn touches_grip(&self, e: usize) -> bool {
+        e / self.nr + 1 == self.nz
     }
 
     /// Nodes on the grip `Z = L/2`.
@@ -669,7 +675,7 @@ impl Cylinder {
                 }
             }
             if let (Some(column), Some(t)) = (stretch_column.as_mut(), out.tangent.as_ref())
-                && self.geometry_touches_grip(e)
+                && self.mesh.touches_grip(e)
             {
                 for (i, &di) in dofs.iter().enumerate() {
                     if let Some(fi) = self.free[di] {
