@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitStatus;
 
 use crate::record::BagError;
+use crate::record::recorder::RecordError;
 use crate::report::ReportError;
 use crate::rig::core::CoreError;
 use crate::rig::model::{ModelBuildError, ModelSpecError};
@@ -47,6 +48,9 @@ pub enum AppError {
     Model(#[from] ModelBuildError),
     #[error(transparent)]
     Bag(#[from] BagError),
+    /// The recorder failed (its `Ros(Config)` kind is the user's input).
+    #[error(transparent)]
+    Record(#[from] RecordError),
     #[error(transparent)]
     Viz(#[from] VizError),
     #[error(transparent)]
@@ -89,6 +93,7 @@ impl AppError {
             | Self::Core(_)
             | Self::Resolved(_)
             | Self::Ros(RosError::Config(_))
+            | Self::Record(RecordError::Ros(RosError::Config(_)))
             | Self::Model(ModelBuildError::Spec(_))
             | Self::Viz(VizError::NotBuilt) => true,
             _ => false,

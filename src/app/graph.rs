@@ -4,7 +4,7 @@
 use tokio::sync::watch;
 
 use crate::record::recorder::{
-    DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder,
+    DEFAULT_RECORDER_NODE, RecordError, RecordReport, RecorderOptions, rig_topics, run_recorder,
 };
 use crate::record::write::check_writable;
 use crate::record::{BagOptions, BagWriter};
@@ -12,7 +12,7 @@ use crate::report::RunRecord;
 use crate::rig::core::ExpectedReaders;
 use crate::rig::options::RigOptions;
 use crate::ros::{
-    NodeIdentity, ParticipantOptions, RosError, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_TENSION,
+    NodeIdentity, ParticipantOptions, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_TENSION,
 };
 use crate::scene::{SCENE_ATTACHMENT, SCENE_METADATA, Scene};
 use crate::viz::{BridgeHandle, BridgeOptions, BridgeTopics, RerunSink, VizError};
@@ -189,7 +189,7 @@ pub fn recorder<'a>(
     bag: Option<BagWriter>,
     context: Option<&'a ros2_client::Context>,
     identity: &'a NodeIdentity,
-) -> (RecorderLink, impl Future<Output = Option<Result<RecordReport, RosError>>> + 'a) {
+) -> (RecorderLink, impl Future<Output = Option<Result<RecordReport, RecordError>>> + 'a) {
     let (stop, stopped) = watch::channel(false);
     let (ready_sender, ready) = watch::channel(false);
     let (done_sender, done) = watch::channel(false);

@@ -21,7 +21,7 @@ use crate::ros::{
     TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, subscription,
 };
 
-use super::{BagTopic, BagWriter, FLUSH_INTERVAL, QosRecord};
+use super::{BagError, BagTopic, BagWriter, FLUSH_INTERVAL, QosRecord};
 
 /// Default node name of the recorder.
 pub const DEFAULT_RECORDER_NODE: &str = "recorder";
@@ -44,6 +44,16 @@ pub fn rig_topics(identity: &NodeIdentity) -> Vec<BagTopic> {
         topic::<Float64>(identity, TOPIC_TENSION, SCALAR_DEPTH),
         topic::<Float64>(identity, TOPIC_AMPLITUDE, SCALAR_DEPTH),
     ]
+}
+
+/// Why the recorder stopped short: its node (subscriptions, DDS) or its bag.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error(transparent)]
+    Ros(#[from] RosError),
+    /// The bag could not be written.
+    #[error("recording: {0}")]
+    Bag(#[from] BagError),
 }
 
 /// How the recorder stops.
@@ -92,8 +102,7 @@ pub async fn run_recorder(
     options: &RecorderOptions,
     ready: watch::Sender<bool>,
     mut shutdown: watch::Receiver<bool>,
-) -> Result<RecordReport, RosError> {
-    let record_error = |e: super::BagError| RosError::Record(e.to_string());
+) -> Result<RecordReport, RecordError> {
     let mut node = SpinningNode::start(context, identity)?;
     // Only the topics the bag was created with (a scene may record a subset); each message is
     // written to its topic's index in the bag.
@@ -166,7 +175,7 @@ pub async fn run_recorder(
                 }
                 _ = shutdown.wait_for(|stop| *stop), if !draining.is_stopping() => draining.stop(),
                 _ = ticker.tick() => {
-                    bag.flush_if_due().map_err(record_error)?;
+                    bag.flush_if_due()?;
                     if draining.is_done() {
                         break;
                     }
@@ -179,7 +188,7 @@ pub async fn run_recorder(
                             .map(|t| t.to_nanos())
                             .and_then(|t| u64::try_from(t).ok())
                             .unwrap_or(log);
-                        bag.write(index, log, publish, &bytes).map_err(record_error)?;
+                        bag.write(index, log, publish, &bytes)?;
                         draining.message();
                     }
                     Some((index, Err(e))) => eprintln!("recorder: dropped an unreadable message on topic #{index}: {e}"),
@@ -188,11 +197,11 @@ pub async fn run_recorder(
             }
         }
         let counts = bag.counts();
-        Ok::<_, RosError>(counts)
+        Ok::<_, RecordError>(counts)
     }
     .await;
     node.stop(move || drop((commands, states, profiles, tensions, amplitudes))).await;
     let counts = outcome?;
-    let dir = bag.finish().map_err(record_error)?;
+    let dir = bag.finish()?;
     Ok(RecordReport { bag: dir, counts })
 }

@@ -76,9 +76,6 @@ pub enum RosError {
     Interrupted { answered: usize, total: usize },
     #[error("the async runtime failed: {0}")]
     Runtime(String),
-    /// The recorder could not write its bag.
-    #[error("recording: {0}")]
-    Record(String),
     #[error("the recorder did not match every rig topic within {seconds} s; nothing was sent")]
     RecorderNotReady { seconds: f64 },
 }
