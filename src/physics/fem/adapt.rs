@@ -53,9 +53,9 @@ const ASSUMED_ORDER: f64 = 4.0;
 /// Growth of an element count in one round: at least, at most.
 const GROWTH: (f64, f64) = (1.3, 3.0);
 /// An answer whose axial share of the estimate is below `1 / COARSEN_MARGIN` of the accuracy
-/// lets the next command run on 4/5 of the axial elements (which raises it by about `(5/4)^4`,
-/// 2.4, at order 4: no oscillation); one whose radial share is below `1 / RADIAL_COARSEN_MARGIN`
-/// on one radial element fewer (3 -> 2 raises it about 5-fold).
+/// lets the next command run on fewer axial elements, so many that the share at order 4 stays
+/// below the accuracy by that margin (no oscillation); one whose radial share is below
+/// `1 / RADIAL_COARSEN_MARGIN` on one radial element fewer (3 -> 2 raises it about 5-fold).
 const COARSEN_MARGIN: f64 = 10.0;
 const RADIAL_COARSEN_MARGIN: f64 = 30.0;
 /// Largest element counts of the adaptive mesh.
@@ -191,8 +191,9 @@ pub struct AdaptiveMesh {
 /// What the estimate says of an answer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Verdict {
-    /// Met; whether the next command may run on fewer radial and on fewer axial elements.
-    Met { coarsen_radial: bool, coarsen_axial: bool },
+    /// Met; whether the next command may run on fewer radial elements, and the share of the
+    /// axial elements it may run on (1: as many).
+    Met { coarsen_radial: bool, coarsen_axial: f64 },
     /// Not met: the counts to try next (`None` when already at the largest mesh).
     Refine(Option<(usize, usize)>),
 }
@@ -239,9 +240,17 @@ impl AdaptiveMesh {
         let share = |s: &super::estimate::Share| (s.tension.abs() / t_ok).max(s.amplitude.abs() / a_ok);
         let (radial, axial) = (share(&e.radial), share(&e.axial));
         if ratio <= 1.0 {
+            // Fewer axial elements by the factor the margin allows at the assumed order (the
+            // estimate grows as n^-4), at least 4/5 and at most half as many in one command: a
+            // mesh refined for a jump comes back down in a few commands, not dozens.
+            let coarsen_axial = if self.axial > self.min_axial && axial < 1.0 / COARSEN_MARGIN {
+                (axial.max(1e-300) * COARSEN_MARGIN).powf(1.0 / ASSUMED_ORDER).clamp(0.5, 0.8)
+            } else {
+                1.0
+            };
             return Verdict::Met {
                 coarsen_radial: self.radial > self.min_radial && radial < 1.0 / RADIAL_COARSEN_MARGIN,
-                coarsen_axial: self.axial > self.min_axial && axial < 1.0 / COARSEN_MARGIN,
+                coarsen_axial,
             };
         }
         let factor = |r: f64| (1.2 * r.max(1.0)).powf(1.0 / ASSUMED_ORDER).clamp(GROWTH.0, GROWTH.1);
@@ -261,13 +270,16 @@ impl AdaptiveMesh {
     /// The counts after an answer that met the accuracy with a wide margin: the smallest for a
     /// homogeneous state (exact on any mesh, and long thin elements give spurious soft modes),
     /// otherwise one radial element fewer and 4/5 of the axial count, as the verdict says.
-    pub fn coarsened(&self, homogeneous: bool, radial: bool, axial: bool) -> (usize, usize) {
+    pub fn coarsened(&self, homogeneous: bool, radial: bool, axial: f64) -> (usize, usize) {
         if homogeneous {
             return (self.min_radial, self.min_axial);
         }
         let nr = if radial { (self.radial - 1).max(self.min_radial) } else { self.radial };
-        let nz =
-            if axial { ((self.axial as f64 * 0.8).floor() as usize).max(self.min_axial) } else { self.axial };
+        let nz = if axial < 1.0 {
+            ((self.axial as f64 * axial).floor() as usize).max(self.min_axial)
+        } else {
+            self.axial
+        };
         (nr, nz)
     }
 

@@ -54,6 +54,8 @@
 use super::{Cylinder, FemError, FemStep, NewtonReport};
 
 pub use super::imperfection::IMPERFECTION;
+/// How many times the load is made tenfold smaller when the curve cannot be joined at the start.
+const SMALLER_LOADS: usize = 2;
 /// Arc-length steps before the continuation gives up.
 const MAX_ARC_STEPS: usize = 400;
 const MAX_CORRECTOR_ITERATIONS: usize = 10;
@@ -192,8 +194,23 @@ impl Cylinder {
         let start = self.stretch;
         let direction = if target >= start { 1.0 } else { -1.0 };
         let (lo, hi) = (0.25 * start.min(target), 4.0 * start.max(target));
-        // The imperfect problem's state next to the (perfect) start.
-        let (state, _) = self.newton(self.state.clone(), start)?;
+        // The imperfect problem's state next to the (perfect) start. Next to a fold of the
+        // imperfect problem (a start close to the finite cylinder's spinodal, as near the
+        // critical point) Newton from the perfect state stagnates: a smaller load moves that fold
+        // away (the answer does not depend on it, see the module docs).
+        let mut smaller = 0;
+        let state = loop {
+            match self.newton(self.state.clone(), start) {
+                Ok((state, _)) => break state,
+                Err(FemError::Stagnated { .. } | FemError::InvertedElement { .. })
+                    if smaller < SMALLER_LOADS =>
+                {
+                    smaller += 1;
+                    self.imperfection *= 0.1;
+                }
+                Err(e) => return Err(e),
+            }
+        };
         let mut y = self.restrict(&state);
         let mut lambda = start;
         let mut dy = self.curve_tangent(&state)?;

@@ -81,6 +81,8 @@ pub struct FemModel {
 
 /// Rounds of refinement within one command before the best answer is given with its estimate.
 const MAX_ROUNDS: usize = 8;
+/// Finer meshes a failed command is retried on.
+const MAX_FAILURE_REFINEMENTS: usize = 3;
 /// Axial boundaries that moved by less than this share of their neighbouring elements are left
 /// where they are (a transfer and a re-solve cost more than the monitor's small drift gains).
 const REMESH_THRESHOLD: f64 = 0.2;
@@ -208,15 +210,20 @@ impl FemModel {
         let mut carried: Option<FemCommandReport> = None;
         let mut last_error = None;
         let mut refitted = false;
+        let mut failures = 0;
         for _ in 0..MAX_ROUNDS {
+            // A command that failed is retried on a finer mesh, at most MAX_FAILURE_REFINEMENTS
+            // times (a failure a finer mesh does not cure must not grow it to the limit).
+            let retry = (failures < MAX_FAILURE_REFINEMENTS).then(|| mesh.after_failure()).flatten();
             let mut report = match carried.take() {
                 Some(report) => report,
-                // The ansatz fallback only on the largest mesh: a continuation that fails on a
+                // The ansatz fallback only on the last try: a continuation that fails on a
                 // coarse mesh succeeds on a finer one at a fraction of the fallback's cost.
-                None => match self.command(target, mesh.after_failure().is_none()) {
+                None => match self.command(target, retry.is_none()) {
                     Ok(report) => report,
                     Err(e) => {
-                        let Some(next) = mesh.after_failure() else { return Err(e) };
+                        let Some(next) = retry else { return Err(e) };
+                        failures += 1;
                         last_error = Some(e);
                         self.restart_on(&mut mesh, &mut start, next, target)?;
                         continue;
@@ -240,7 +247,7 @@ impl FemModel {
             match mesh.judge(&estimate, report.last.tension, amplitude) {
                 Verdict::Met { coarsen_radial, coarsen_axial } => {
                     let homogeneous = !self.separated(&report.last);
-                    if homogeneous || coarsen_radial || coarsen_axial {
+                    if homogeneous || coarsen_radial || coarsen_axial < 1.0 {
                         mesh.set_counts(mesh.coarsened(homogeneous, coarsen_radial, coarsen_axial));
                     }
                     self.adaptive = Some(mesh);
