@@ -88,7 +88,7 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
         })
     };
     if let Some(rate) = args.rate {
-        stretch_rig::record::player::check_rate(rate).map_err(CliError::Usage)?;
+        stretch_rig::record::player::check_rate(rate).map_err(|e| CliError::Usage(e.to_string()))?;
     }
     let options = PlayOptions {
         rate: if args.fast { None } else { Some(args.rate.unwrap_or(1.0)) },

@@ -21,18 +21,20 @@ pub const MIN_RATE: f64 = 1e-3;
 pub const MAX_RATE: f64 = 1e6;
 
 /// Checks a replay rate against [`MIN_RATE`] and [`MAX_RATE`], naming the limits.
-pub fn check_rate(rate: f64) -> Result<f64, String> {
-    if (MIN_RATE..=MAX_RATE).contains(&rate) {
-        Ok(rate)
-    } else {
-        Err(format!(
-            "--rate must be a number from {} to {} (times the recorded speed; --fast for as fast as \
-             possible), got {}",
-            crate::numfmt::Short(MIN_RATE),
-            crate::numfmt::Short(MAX_RATE),
-            crate::numfmt::Short(rate)
-        ))
-    }
+pub fn check_rate(rate: f64) -> Result<f64, RateError> {
+    if (MIN_RATE..=MAX_RATE).contains(&rate) { Ok(rate) } else { Err(RateError { value: rate }) }
+}
+
+/// A replay rate outside `[MIN_RATE, MAX_RATE]` (or not a number).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "--rate must be a number from {} to {} (times the recorded speed; --fast for as fast as possible), got {}",
+    crate::numfmt::Short(MIN_RATE),
+    crate::numfmt::Short(MAX_RATE),
+    crate::numfmt::Short(*value)
+)]
+pub struct RateError {
+    pub value: f64,
 }
 
 /// How to replay.
@@ -148,7 +150,7 @@ pub async fn play(
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<PlayReport, RosError> {
     if let Some(rate) = options.rate {
-        check_rate(rate).map_err(RosError::Config)?;
+        check_rate(rate).map_err(|e| RosError::Config(e.to_string()))?;
     }
     let mut node = SpinningNode::start(context, identity)?;
     let mut publishers: Vec<(String, AnyPublisher)> = Vec::new();

@@ -224,8 +224,10 @@ impl FemModel {
                     Err(e) => {
                         let Some(next) = retry else { return Err(e) };
                         failures += 1;
+                        if self.restart_on(&mut mesh, &mut start, next, target).is_err() {
+                            return Err(e);
+                        }
                         last_error = Some(e);
-                        self.restart_on(&mut mesh, &mut start, next, target)?;
                         continue;
                     }
                 },
@@ -321,7 +323,21 @@ impl FemModel {
     ) -> Result<(), FemError> {
         mesh.set_counts(next);
         self.cylinder = start.clone();
-        self.fit_mesh(mesh, next.0, next.1, target)?;
+        if self.fit_mesh(mesh, next.0, next.1, target).is_err() {
+            // The start interpolated onto the refitted nodes did not re-solve: the nested
+            // refinement of its own mesh carries it exactly (`after_failure` doubles the axial
+            // count), a closer start.
+            let (nr, nz) = (start.config().radial_elements, start.config().axial_elements);
+            if next != (nr, 2 * nz) {
+                return Err(FemError::NoStableState {
+                    stretch: start.stretch(),
+                    reason: "the command's start did not re-solve on a finer mesh".into(),
+                });
+            }
+            let mut nested = start.refined(false, true, None)?;
+            nested.relax()?;
+            self.cylinder = nested;
+        }
         *start = self.cylinder.clone();
         Ok(())
     }
