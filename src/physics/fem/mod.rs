@@ -398,6 +398,8 @@ pub struct Cylinder {
 /// Relative residual below which Newton has converged.
 pub const TOLERANCE: f64 = 1e-12;
 const MAX_ITERATIONS: usize = 25;
+/// Relative residual below which a stagnating Newton has reached the rounding floor.
+const ROUNDING_FLOOR: f64 = 1e3 * TOLERANCE;
 const MAX_HALVINGS: usize = 6;
 /// Steps of the pseudo-transient continuation before it gives up.
 const PSEUDO_TRANSIENT_ITERATIONS: usize = 200;
@@ -797,6 +799,15 @@ impl Cylinder {
             // Stagnation: not even halved over the last 4 iterations (a fold, or a start outside
             // the basin): give up early rather than spend the whole budget.
             let stagnant = iteration >= 8 && relative > 0.5 * history[iteration - 4];
+            // Stagnation within a few orders of the tolerance is the rounding floor, not a fold:
+            // a cylinder compressed 20-fold (Gamma 100's lambda_min, 0.046) sums terms whose
+            // cancellation leaves ~3e-12. Converged there.
+            if stagnant && relative <= ROUNDING_FLOOR {
+                return Ok((
+                    state,
+                    NewtonReport { iterations: iteration, residual: relative, damped_steps, stable },
+                ));
+            }
             if iteration == MAX_ITERATIONS || stagnant {
                 return Err(FemError::Stagnated {
                     stretch,
