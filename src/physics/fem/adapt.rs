@@ -283,12 +283,13 @@ impl AdaptiveMesh {
         (nr, nz)
     }
 
-    /// Counts for a retry after a failed command (a mesh too coarse for the jump it had to make):
-    /// twice the axial elements, and one radial element more up to 4 (the continuation's
-    /// failures at Gamma >= 20 are elements inverted under the surface at a steep wall, which
-    /// axial refinement alone does not cure).
-    pub fn after_failure(&self) -> Option<(usize, usize)> {
-        let radial = if self.radial < 4 { self.radial + 1 } else { self.radial };
+    /// Counts for a retry after a failed command (a mesh too coarse for the jump it had to make),
+    /// the `failures`-th of this command: twice the axial elements, and from the second retry on
+    /// one radial element more up to 4 (the continuation's failures at Gamma >= 20 are elements
+    /// inverted under the surface at a steep wall, which axial refinement alone does not cure; at
+    /// Gamma 10 the first doubling suffices and a radial element more would double its cost).
+    pub fn after_failure(&self, failures: usize) -> Option<(usize, usize)> {
+        let radial = if failures > 0 && self.radial < 4 { self.radial + 1 } else { self.radial };
         let next = (radial.min(MAX_RADIAL), (2 * self.axial).min(MAX_AXIAL));
         (next != (self.radial, self.axial)).then_some(next)
     }

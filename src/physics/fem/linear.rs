@@ -209,53 +209,64 @@ impl Cylinder {
 
     /// The Cholesky of `H`, `None` if it is not positive definite.
     pub(super) fn cholesky(&self, c: &Condensed) -> Result<Option<Factor>, FemError> {
-        let matrix = self.condensed_matrix(c)?;
-        let symbolic = &self.system.cholesky;
-        let par = faer::get_global_parallelism();
-        let mut values = vec![0.0; symbolic.len_val()];
-        let mut buffer =
-            MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
-                .map_err(singular)?;
-        // The only numeric failure is a non-positive pivot: `H` is not positive definite.
-        let definite = symbolic
-            .factorize_numeric_llt(
-                &mut values,
-                matrix.as_ref(),
-                Side::Lower,
-                LltRegularization { dynamic_regularization_delta: 0.0, dynamic_regularization_epsilon: 0.0 },
-                par,
-                MemStack::new(&mut buffer),
-                Default::default(),
-            )
-            .is_ok();
-        Ok(definite.then(|| Factor { values, definite: true, lu: OnceLock::new() }))
+        self.factor_h(c, true)
     }
 
     /// The factorisation of `H` whatever its inertia: Cholesky first (it is also the verdict),
     /// `L D L^T` where that fails.
     pub(super) fn factor(&self, c: &Condensed) -> Result<Factor, FemError> {
-        if let Some(factor) = self.cholesky(c)? {
-            return Ok(factor);
+        match self.cholesky(c)? {
+            Some(factor) => Ok(factor),
+            None => Ok(self.factor_h(c, false)?.expect("L D L^T has no definiteness to fail")),
         }
+    }
+
+    /// `L L^T` of `H` (`definite`: `None` on a non-positive pivot) or `L D L^T` (an error only on
+    /// a zero pivot), on the one symbolic structure.
+    fn factor_h(&self, c: &Condensed, definite: bool) -> Result<Option<Factor>, FemError> {
         let matrix = self.condensed_matrix(c)?;
         let symbolic = &self.system.cholesky;
         let par = faer::get_global_parallelism();
         let mut values = vec![0.0; symbolic.len_val()];
-        let mut buffer =
-            MemBuffer::try_new(symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default()))
-                .map_err(singular)?;
-        symbolic
-            .factorize_numeric_ldlt(
-                &mut values,
-                matrix.as_ref(),
-                Side::Lower,
-                LdltRegularization::default(),
-                par,
-                MemStack::new(&mut buffer),
-                Default::default(),
-            )
-            .map_err(|e| FemError::Singular { reason: format!("condensed stiffness: {e}") })?;
-        Ok(Factor { values, definite: false, lu: OnceLock::new() })
+        let scratch = if definite {
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default())
+        } else {
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default())
+        };
+        let mut buffer = MemBuffer::try_new(scratch).map_err(singular)?;
+        let stack = MemStack::new(&mut buffer);
+        if definite {
+            // The only numeric failure is a non-positive pivot: `H` is not positive definite.
+            let regularization =
+                LltRegularization { dynamic_regularization_delta: 0.0, dynamic_regularization_epsilon: 0.0 };
+            let ok = symbolic
+                .factorize_numeric_llt(
+                    &mut values,
+                    matrix.as_ref(),
+                    Side::Lower,
+                    regularization,
+                    par,
+                    stack,
+                    Default::default(),
+                )
+                .is_ok();
+            if !ok {
+                return Ok(None);
+            }
+        } else {
+            symbolic
+                .factorize_numeric_ldlt(
+                    &mut values,
+                    matrix.as_ref(),
+                    Side::Lower,
+                    LdltRegularization::default(),
+                    par,
+                    stack,
+                    Default::default(),
+                )
+                .map_err(|e| FemError::Singular { reason: format!("condensed stiffness: {e}") })?;
+        }
+        Ok(Some(Factor { values, definite, lu: OnceLock::new() }))
     }
 
     /// `H x = rhs` in place.

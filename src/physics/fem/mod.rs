@@ -398,7 +398,8 @@ pub struct Cylinder {
 /// Relative residual below which Newton has converged.
 pub const TOLERANCE: f64 = 1e-12;
 const MAX_ITERATIONS: usize = 25;
-/// Relative residual below which a stagnating Newton has reached the rounding floor.
+/// Relative residual below which Newton is at the rounding floor: the line search takes a full
+/// step there whatever the norm does, and a stagnation there counts as converged.
 const ROUNDING_FLOOR: f64 = 1e3 * TOLERANCE;
 const MAX_HALVINGS: usize = 6;
 /// Steps of the pseudo-transient continuation before it gives up.
@@ -838,7 +839,7 @@ impl Cylinder {
                     }
                     // Within a few orders of the rounding floor the norm no longer decreases
                     // reliably: take the full step and let the convergence test decide.
-                    Ok(a) if alpha == 1.0 && relative < 1e3 * TOLERANCE => break Some((trial, a)),
+                    Ok(a) if alpha == 1.0 && relative < ROUNDING_FLOOR => break Some((trial, a)),
                     Ok(_) => {}
                     Err(e) => last_error = Some(e),
                 }

@@ -165,7 +165,7 @@ impl FemModel {
         // A separated state's walls move by the lever rule during the command (the bead at the
         // mirror plane shrinks as the stretch grows).
         let sweep = match self.coexistence {
-            Some(co) if radius_spread(&self.cylinder) > 1e-3 * co.amplitude => {
+            Some(co) if self.separated_now() => {
                 -half * (target - self.cylinder.stretch) / (co.lambda2 - co.lambda1)
             }
             _ => 0.0,
@@ -214,7 +214,7 @@ impl FemModel {
         for _ in 0..MAX_ROUNDS {
             // A command that failed is retried on a finer mesh, at most MAX_FAILURE_REFINEMENTS
             // times (a failure a finer mesh does not cure must not grow it to the limit).
-            let retry = (failures < MAX_FAILURE_REFINEMENTS).then(|| mesh.after_failure()).flatten();
+            let retry = (failures < MAX_FAILURE_REFINEMENTS).then(|| mesh.after_failure(failures)).flatten();
             let mut report = match carried.take() {
                 Some(report) => report,
                 // The ansatz fallback only on the last try: a continuation that fails on a
@@ -238,7 +238,7 @@ impl FemModel {
                     // The refined solve broke down (an element inverted in its Newton step): the
                     // mesh is far too coarse for this state.
                     Err(e) => {
-                        let Some(next) = mesh.after_failure() else { return Err(e) };
+                        let Some(next) = mesh.after_failure(failures) else { return Err(e) };
                         last_error = Some(e);
                         refitted = true;
                         carried = self.refine_to(&mut mesh, &mut start, next, target, report)?;
@@ -351,11 +351,20 @@ impl FemModel {
         self.last_report.as_ref()
     }
 
-    /// Whether the current state is phase-separated: the surface radius varies by more than
-    /// `1e-3` of the theory's amplitude (`1e-6 a` without phase separation).
+    /// Surface radius spread above which a state counts as phase-separated: `1e-3` of the
+    /// theory's amplitude (`1e-6 a` without phase separation).
+    fn separation_threshold(&self) -> f64 {
+        self.coexistence.map_or(1e-6, |co| 1e-3 * co.amplitude)
+    }
+
+    /// Whether the state of `step` is phase-separated.
     fn separated(&self, step: &FemStep) -> bool {
-        let threshold = self.coexistence.map_or(1e-6, |co| 1e-3 * co.amplitude);
-        step.radius_max - step.radius_min > threshold
+        step.radius_max - step.radius_min > self.separation_threshold()
+    }
+
+    /// Whether the cylinder's current state is phase-separated.
+    fn separated_now(&self) -> bool {
+        radius_spread(&self.cylinder) > self.separation_threshold()
     }
 
     /// Solves the jump candidates at `stretch` and keeps the stable one of lowest energy.
@@ -458,12 +467,7 @@ impl FemModel {
             } else {
                 from * ((target / from).ln() * i as f64 / count as f64).exp()
             };
-            let from_separated = {
-                let surface = self.cylinder.surface();
-                let (lo, hi) =
-                    surface.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(s.1), hi.max(s.1)));
-                hi - lo > self.coexistence.map_or(1e-6, |co| 1e-3 * co.amplitude)
-            };
+            let from_separated = self.separated_now();
             // Sub-steps are already small: two halvings, then the branch is taken to have ended.
             // The stability verdict of Newton's last factorisation (one correction before the
             // converged state) saves a factorisation per sub-step; a fresh one when Newton
