@@ -60,7 +60,7 @@ const COARSEN_MARGIN: f64 = 10.0;
 const RADIAL_COARSEN_MARGIN: f64 = 30.0;
 /// Largest element counts of the adaptive mesh.
 pub const MAX_RADIAL: usize = 12;
-pub const MAX_AXIAL: usize = 2000;
+pub const MAX_AXIAL: usize = 2048;
 /// Largest ratio of an element's current axial to radial size: long thin elements give the
 /// discrete homogeneous state spurious soft modes (a saddle where the continuum is stable; seen
 /// at aspect ratios of about 17, gone below 10).
@@ -121,18 +121,20 @@ pub fn swept_bounds(axis: &[(f64, f64)], sweep: f64, half: f64, nz: usize, nr: u
         let wall_length = (variation / max_slope).clamp(1e-6 * half, half);
         // Translates a third of a wall apart cover the sweep (at most SWEEP_TRANSLATES).
         let translates = ((sweep.abs() / (wall_length / 3.0)).ceil() as usize).min(SWEEP_TRANSLATES);
-        let mut wall: Vec<f64> = samples
-            .iter()
-            .map(|&z| {
-                (0..=translates)
-                    .map(|k| {
-                        let shift = if translates == 0 { 0.0 } else { sweep * k as f64 / translates as f64 };
-                        at((z - shift).clamp(0.0, half), &slopes)
-                    })
-                    .fold(0.0, f64::max)
-                    .powf(MONITOR_EXPONENT)
-            })
-            .collect();
+        // The slope on the sample grid once; a translate by `shift` is then a shift of indices
+        // (to the nearest sample, `dz = L/2 / MONITOR_SAMPLES` apart).
+        let sampled: Vec<f64> = samples.iter().map(|&z| at(z, &slopes)).collect();
+        let mut wall = sampled.clone();
+        for k in 1..=translates {
+            let offset = (sweep * k as f64 / translates as f64 / dz).round() as isize;
+            for (i, w) in wall.iter_mut().enumerate() {
+                let j = (i as isize - offset).clamp(0, m as isize - 1) as usize;
+                *w = w.max(sampled[j]);
+            }
+        }
+        for w in wall.iter_mut() {
+            *w = w.powf(MONITOR_EXPONENT);
+        }
         let decay = (-dz / wall_length).exp();
         for i in 1..m {
             wall[i] = wall[i].max(wall[i - 1] * decay);
@@ -147,9 +149,10 @@ pub fn swept_bounds(axis: &[(f64, f64)], sweep: f64, half: f64, nz: usize, nr: u
     let count_for =
         |c: f64| -> f64 { monitor.iter().zip(&floor).map(|(d, f)| (c * d).max(*f)).sum::<f64>() * dz };
     let floor_total = count_for(0.0);
-    let n = nz.max((floor_total.ceil() as usize) + 1);
+    let n = axial_count(nz.max((floor_total.ceil() as usize) + 1));
     let (mut lo, mut hi) = (0.0, n as f64);
-    for _ in 0..100 {
+    // 2^-60 of the bracket: far below an element boundary's rounding.
+    for _ in 0..60 {
         let mid = 0.5 * (lo + hi);
         if count_for(mid) < n as f64 { lo = mid } else { hi = mid }
     }
@@ -175,6 +178,22 @@ pub fn swept_bounds(axis: &[(f64, f64)], sweep: f64, half: f64, nz: usize, nr: u
     bounds
 }
 
+/// The axial count the adaptive mesh uses for at least `n` elements: `n` up to 16, above that
+/// the next of 8 counts per octave (`16, 18, ..., 30` times a power of two, 6-12% apart). The
+/// mesh, its two refinements for the estimate and the failure retries (twice the count) then
+/// move among a few counts whose symbolic factorisations are memoised, instead of building new
+/// ones whenever the aspect bound or a wall asks for one element more.
+pub fn axial_count(n: usize) -> usize {
+    if n <= 16 {
+        return n;
+    }
+    let mut octave = 1;
+    while 32 * octave < n {
+        octave *= 2;
+    }
+    (16..32).step_by(2).map(|m| m * octave).find(|&c| c >= n).unwrap_or(32 * octave)
+}
+
 /// The element counts of the adaptive mesh and the accuracy they serve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct AdaptiveMesh {
@@ -186,7 +205,17 @@ pub struct AdaptiveMesh {
     pub min_axial: usize,
     /// The largest counts used so far (radial, axial).
     pub largest: (usize, usize),
+    /// The largest axial count that missed the accuracy (or failed a command) within the last
+    /// [`COARSEN_MEMORY`] commands, and how many commands ago: coarsening stays above it.
+    pub insufficient: Option<(usize, usize)>,
 }
+
+/// Commands for which an axial count that missed the accuracy is not coarsened back to. Next to
+/// a jump the error grows far faster as the mesh coarsens than the assumed order says (Gamma 10,
+/// L 40 a, stretch 2.9: 2.5e-6 on 2 x 48, 7.6e-3 on 2 x 32), so a margin that allows halving is
+/// no guide there, and a command on too coarse a mesh may fail outright (the continuation's
+/// failure and retry cost 1.6 s at stretch 3.0 without this memory).
+pub const COARSEN_MEMORY: usize = 4;
 
 /// What the estimate says of an answer.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -216,7 +245,20 @@ impl AdaptiveMesh {
             min_radial,
             min_axial,
             largest: (min_radial, min_axial),
+            insufficient: None,
         }
+    }
+
+    /// Records that `nz` axial elements missed the accuracy (or failed the command).
+    pub fn record_insufficient(&mut self, nz: usize) {
+        let worst = self.insufficient.map_or(nz, |(n, _)| n.max(nz));
+        self.insufficient = Some((worst, 0));
+    }
+
+    /// One command has been answered: the memory of insufficient counts ages.
+    pub fn age(&mut self) {
+        self.insufficient =
+            self.insufficient.and_then(|(n, age)| (age + 1 < COARSEN_MEMORY).then_some((n, age + 1)));
     }
 
     /// Switches to `nr` x `nz` elements.
@@ -276,7 +318,8 @@ impl AdaptiveMesh {
         }
         let nr = if radial { (self.radial - 1).max(self.min_radial) } else { self.radial };
         let nz = if axial < 1.0 {
-            ((self.axial as f64 * axial).floor() as usize).max(self.min_axial)
+            let above = self.insufficient.map_or(0, |(n, _)| axial_count(n + 1));
+            ((self.axial as f64 * axial).floor() as usize).max(self.min_axial).max(above).min(self.axial)
         } else {
             self.axial
         };
@@ -298,6 +341,18 @@ impl AdaptiveMesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn axial_counts_lie_on_a_ladder_of_eight_per_octave() {
+        assert_eq!((1..=16).map(axial_count).collect::<Vec<_>>(), (1..=16).collect::<Vec<_>>());
+        assert_eq!([17, 26, 27, 31, 33, 61, 65, 1000].map(axial_count), [18, 26, 28, 32, 36, 64, 72, 1024]);
+        for n in 1..3000 {
+            let c = axial_count(n);
+            assert!(c >= n && (c as f64) <= 1.125 * n as f64 + 1.0, "{n} -> {c}");
+            assert_eq!(axial_count(c), c);
+            assert_eq!(axial_count(2 * c), 2 * c, "twice a ladder count is on the ladder");
+        }
+    }
 
     #[test]
     fn equidistribution_is_uniform_for_a_homogeneous_state_and_crowds_a_wall() {

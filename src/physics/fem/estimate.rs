@@ -28,7 +28,20 @@
 
 use serde::Serialize;
 
-use super::{Cylinder, FemError};
+use super::{Cylinder, FemError, FemStep, NewtonReport};
+
+/// Relative residual left by the refined solve's one Newton step above which the step is taken
+/// to have started outside the quadratic basin and the refined solve is converged instead.
+/// Measured after one step (Gamma 10, L 40 a, accuracy 1e-3): 5e-8 .. 7e-7 where the estimate's
+/// effectivity is 0.8-1.6; 1e-5 at stretch 3.5 next to the fold of the separated branch, where one
+/// step overestimated the error 17-fold.
+pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
+
+/// A state within this [`Cylinder::homogeneity_defect`] of the homogeneous stretch is taken as
+/// homogeneous: its estimate is exactly zero (the patch test: the refined meshes carry the same
+/// state as their exact solution), without the two refined solves. Converged homogeneous states
+/// sit at `1e-16 .. 1e-14`.
+pub const HOMOGENEOUS_DEFECT: f64 = 1e-12;
 
 /// One direction's share of an estimate: the refined minus the coarse value.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -73,13 +86,27 @@ pub fn radius_spread(cylinder: &Cylinder) -> f64 {
 impl Estimator {
     /// Estimates the error of `coarse`'s current (converged) state.
     pub fn estimate(&mut self, coarse: &Cylinder) -> Result<FemEstimate, FemError> {
+        if coarse.homogeneity_defect() <= HOMOGENEOUS_DEFECT {
+            let exact = Share { tension: 0.0, amplitude: 0.0, stable: None, newton_iterations: 0 };
+            return Ok(FemEstimate { tension: 0.0, amplitude: 0.0, radial: exact, axial: exact });
+        }
         let tension = coarse.tension()?;
         let spread = radius_spread(coarse);
         let share = |slot: &mut Option<Cylinder>, radial: bool| -> Result<Share, FemError> {
             let mut fine = coarse.refined(radial, !radial, slot.as_ref())?;
             // One Newton step from the exact transfer: the remaining error of the refined
             // solution is of the order of the square of the estimate itself.
-            let step = fine.newton_step()?;
+            let mut step = fine.newton_step()?;
+            // Far from the quadratic basin (next to a fold, where the refined tangent is nearly
+            // singular) one step overshoots: there the refined solve is converged.
+            if step.newton.residual > ONE_STEP_RESIDUAL
+                && let Ok(converged) = fine.relax()
+            {
+                step = FemStep {
+                    newton: NewtonReport { iterations: converged.newton.iterations + 1, ..converged.newton },
+                    ..converged
+                };
+            }
             let result = Share {
                 tension: step.tension - tension,
                 amplitude: (step.radius_max - step.radius_min) - spread,

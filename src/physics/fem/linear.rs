@@ -83,7 +83,7 @@ fn singular(reason: impl std::fmt::Debug) -> FemError {
 /// Systems kept for reuse: the adaptive mesh and its error estimate move among a few element
 /// counts, and a symbolic analysis costs about as much as five Newton iterations. At most this
 /// many, holding at most `SYSTEM_CACHE_PAIRS` pattern entries together (~1 GB).
-const SYSTEM_CACHE: usize = 24;
+const SYSTEM_CACHE: usize = 48;
 const SYSTEM_CACHE_PAIRS: usize = 16_000_000;
 static SYSTEMS: Mutex<Vec<Arc<System>>> = Mutex::new(Vec::new());
 

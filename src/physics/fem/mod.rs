@@ -69,10 +69,12 @@
 //! every trial point checked for inverted elements (`J <= 0`, `dr/dR <= 0` or `r/R <= 0` at a
 //! quadrature point), which are rejected by the line search. Converged: the largest residual entry
 //! below `1e-12` of the largest term magnitude making up the residual (its rounding scale). A
-//! stretch step starts from the previous state scaled affinely (`z *= lambda'/lambda`,
-//! `r *= sqrt(lambda/lambda')`, pressure shifted by the homogeneous increment), exact for
-//! homogeneous states, and halves the stretch increment (in `ln lambda`) when Newton fails. On
-//! any failure the previous state is kept.
+//! stretch step of a phase-separated state starts from its wall translated by the lever rule
+//! ([`Cylinder::translated_wall`](transfer)), then from the secant through the last two states,
+//! then from the previous state scaled affinely (`z *= lambda'/lambda`, `r *= sqrt(lambda/lambda')`,
+//! pressure shifted by the homogeneous increment, exact for homogeneous states), and halves the
+//! stretch increment (in `ln lambda`) when Newton fails. On any failure the previous state is
+//! kept.
 //!
 //! Newton finds stationary points of either kind: the homogeneous state stays an equilibrium
 //! past its spinodal. [`Cylinder::is_stable`] tells a minimum from a saddle (sparse Cholesky of the
@@ -594,6 +596,29 @@ impl Cylinder {
     pub fn tension(&self) -> Result<f64, FemError> {
         let a = self.assemble(&self.state, false)?;
         Ok(self.reaction(&a.residual))
+    }
+
+    /// How far the current state is from the homogeneous stretch at its grip stretch: the largest
+    /// node displacement from `r = R / sqrt(lambda)`, `z = lambda Z` over the grip's height, and
+    /// the largest pressure coefficient's difference from `1/lambda + Gamma sqrt(lambda)` over
+    /// that pressure (dimensionless). Homogeneous states are exact solutions on every mesh (the
+    /// patch test), so a state within rounding of one needs no error estimate.
+    pub fn homogeneity_defect(&self) -> f64 {
+        let lambda = self.stretch;
+        let radial = 1.0 / lambda.sqrt();
+        let height = lambda * self.mesh.half_length();
+        let mut worst: f64 = 0.0;
+        for k in 0..self.mesh.nodes() {
+            let dr = self.state[2 * k] - radial * self.mesh.node_r[k];
+            let dz = self.state[2 * k + 1] - lambda * self.mesh.node_z[k];
+            worst = worst.max(dr.abs().max(dz.abs()) / height);
+        }
+        let p = homogeneous_pressure(self.config.gamma, lambda);
+        for (i, &value) in self.state[2 * self.mesh.nodes()..].iter().enumerate() {
+            let expected = if i % 3 == 0 { p } else { 0.0 };
+            worst = worst.max((value - expected).abs() / p.abs().max(1.0));
+        }
+        worst
     }
 
     /// Current surface nodes `(z, r)`, ordered along the axis, in `a`.
@@ -1142,9 +1167,14 @@ impl Cylinder {
                     x
                 },
             );
-            let attempt = match secant.map(|x| self.newton(x, next)) {
+            // A phase-separated state first from its wall translated by the lever rule (the
+            // secant of two states with the wall in different places smears it).
+            let attempt = match self.translated_wall(&state, at, next).map(|x| self.newton(x, next)) {
                 Some(Ok(solved)) => Ok(solved),
-                _ => self.newton(self.predict(&state, at, next), next),
+                _ => match secant.map(|x| self.newton(x, next)) {
+                    Some(Ok(solved)) => Ok(solved),
+                    _ => self.newton(self.predict(&state, at, next), next),
+                },
             };
             match attempt {
                 Ok((solved, newton)) => {

@@ -223,6 +223,7 @@ impl FemModel {
                     Ok(report) => report,
                     Err(e) => {
                         let Some(next) = retry else { return Err(e) };
+                        mesh.record_insufficient(mesh.axial);
                         failures += 1;
                         if self.restart_on(&mut mesh, &mut start, next, target).is_err() {
                             return Err(e);
@@ -248,6 +249,7 @@ impl FemModel {
             let amplitude = self.answer(&report.last).amplitude;
             match mesh.judge(&estimate, report.last.tension, amplitude) {
                 Verdict::Met { coarsen_radial, coarsen_axial } => {
+                    mesh.age();
                     let homogeneous = !self.separated(&report.last);
                     if homogeneous || coarsen_radial || coarsen_axial < 1.0 {
                         mesh.set_counts(mesh.coarsened(homogeneous, coarsen_radial, coarsen_axial));
@@ -256,10 +258,14 @@ impl FemModel {
                     return Ok((report, Some(estimate)));
                 }
                 Verdict::Refine(None) => {
+                    mesh.age();
                     self.adaptive = Some(mesh);
                     return Ok((report, Some(estimate)));
                 }
                 Verdict::Refine(Some(next)) => {
+                    if next.1 > mesh.axial {
+                        mesh.record_insufficient(mesh.axial);
+                    }
                     // First the same counts refitted to the state the command reached (its walls
                     // moved), when that moves the mesh.
                     let same = (mesh.radial, mesh.axial);
@@ -365,6 +371,16 @@ impl FemModel {
     /// Whether the cylinder's current state is phase-separated.
     fn separated_now(&self) -> bool {
         radius_spread(&self.cylinder) > self.separation_threshold()
+    }
+
+    /// Whether the homogeneous state at `stretch` is stable on the current mesh (the state is
+    /// left as it was).
+    fn homogeneous_stable_at(&mut self, stretch: f64) -> Result<bool, FemError> {
+        let kept = (self.cylinder.state.clone(), self.cylinder.stretch, self.cylinder.previous.take());
+        let stable =
+            self.cylinder.solve_from_ansatz(stretch, |_| 1.0).and_then(|_| self.cylinder.is_stable());
+        (self.cylinder.state, self.cylinder.stretch, self.cylinder.previous) = kept;
+        stable
     }
 
     /// Solves the jump candidates at `stretch` and keeps the stable one of lowest energy.
@@ -484,10 +500,27 @@ impl FemModel {
                 // Newton fails however small the step): follow the equilibrium curve from the
                 // last stable state to the next stable state at this stretch.
                 Err(branch_ended) => {
-                    jumps += 1;
                     self.cylinder.state = stable_before.0;
                     self.cylinder.stretch = stable_before.1;
                     self.cylinder.previous = None;
+                    // A separated branch that cannot be followed where the homogeneous state is
+                    // unstable has not ended: the cylinder must stay separated there, and what
+                    // stopped Newton is the mesh (a wall pinned by its elements makes folds of the
+                    // discrete branch that the continuum one does not have). A finer mesh follows
+                    // it for a fraction of the continuation's cost, and without the pinning's
+                    // error in the answer.
+                    if !ansatz && from_separated && !self.homogeneous_stable_at(stretch)? {
+                        return Err(FemError::NoStableState {
+                            stretch,
+                            reason: format!(
+                                "the separated branch could not be followed on {} x {} elements ({}) where                                  the homogeneous state is unstable: the mesh pins the wall",
+                                self.cylinder.config.radial_elements,
+                                self.cylinder.config.axial_elements,
+                                branch_ended.map_or("it lost stability".into(), |e| e.to_string())
+                            ),
+                        });
+                    }
+                    jumps += 1;
                     match self.cylinder.continue_to_stable(stretch, IMPERFECTION) {
                         Ok((step, arc)) => {
                             arc_steps += arc.steps;

@@ -27,6 +27,11 @@ fn locate(bounds: &[f64], x: f64) -> (usize, f64) {
 impl Cylinder {
     /// The current position `(r, z)` of the material point `(R, Z)` (biquadratic interpolation).
     pub fn position_at(&self, r: f64, z: f64) -> (f64, f64) {
+        self.position_in(&self.state, r, z)
+    }
+
+    /// [`Self::position_at`] for another state on this mesh.
+    fn position_in(&self, state: &[f64], r: f64, z: f64) -> (f64, f64) {
         let (er, xi) = locate(&self.mesh.r_bounds, r);
         let (ez, eta) = locate(&self.mesh.z_bounds, z);
         let nodes = [-1.0, 0.0, 1.0];
@@ -37,8 +42,8 @@ impl Cylinder {
             for a in 0..3 {
                 let k = self.mesh.node(er, ez, 3 * b + a);
                 let w = lx[a] * ly[b];
-                pr += w * self.state[2 * k];
-                pz += w * self.state[2 * k + 1];
+                pr += w * state[2 * k];
+                pz += w * state[2 * k + 1];
             }
         }
         (pr, pz)
@@ -47,10 +52,90 @@ impl Cylinder {
     /// The pressure at the material point `(R, Z)`, in `mu` (discontinuous between elements:
     /// the element that [`locate`] picks on a boundary).
     pub fn pressure_at(&self, r: f64, z: f64) -> f64 {
+        self.pressure_in(&self.state, r, z)
+    }
+
+    fn pressure_in(&self, state: &[f64], r: f64, z: f64) -> f64 {
         let (er, xi) = locate(&self.mesh.r_bounds, r);
         let (ez, eta) = locate(&self.mesh.z_bounds, z);
         let base = 2 * self.mesh.nodes() + 3 * (ez * self.mesh.nr + er);
-        self.state[base] + self.state[base + 1] * xi + self.state[base + 2] * eta
+        state[base] + state[base + 1] * xi + state[base + 2] * eta
+    }
+
+    /// The predictor of a phase-separated `state` at stretch `from` for the stretch `to`: the
+    /// wall translated along the axis by the lever rule, `dZ = -(L/2) (to - from) / (lambda_g -
+    /// lambda_0)` with the on-axis stretches `lambda_0` at the mirror plane and `lambda_g` at the
+    /// grip (the bead shrinks as the string grows), the phases on either side carried with it.
+    /// On the plateau the walls move by `L/2` over the plateau's width in stretch (about 0.5 a
+    /// per sub-step at Gamma 10, L 40 a, a third of a wall length): the secant and affine
+    /// predictors leave the wall where it was, Newton from them stagnates, and every such
+    /// sub-step fell to the arc-length continuation. `None` for a state without a wall (end
+    /// stretches within 5%).
+    ///
+    /// The new field at `Z` is the old one at `Z - dZ`, continued past the mirror plane by its
+    /// symmetry and past the grip by the string's stretch, shifted so that `z = 0` on the mirror
+    /// plane and corrected affinely in `Z` so that the grip sits exactly at `to L/2`; the
+    /// pressure is projected from the old one at the translated points.
+    pub(super) fn translated_wall(&self, state: &[f64], from: f64, to: f64) -> Option<Vec<f64>> {
+        let half = self.mesh.half_length();
+        let cols = self.mesh.cols();
+        let rows = 2 * self.mesh.nz + 1;
+        // On-axis stretch over the first and the last element.
+        let axis_z = |j: usize| state[2 * (j * cols) + 1];
+        let row_z = |j: usize| self.mesh.node_z[j * cols];
+        let mirror = (axis_z(2) - axis_z(0)) / (row_z(2) - row_z(0));
+        let grip = (axis_z(rows - 1) - axis_z(rows - 3)) / (row_z(rows - 1) - row_z(rows - 3));
+        if !(mirror > 0.0 && grip > 0.0) || (grip - mirror).abs() <= 0.05 * grip.max(mirror) {
+            return None;
+        }
+        let shift = -half * (to - from) / (grip - mirror);
+        // The old field at reference height `z` (any real `z`), for the column at radius `r`.
+        let field = |r: f64, z: f64| -> (f64, f64) {
+            if z < 0.0 {
+                let (pr, pz) = self.position_in(state, r, -z);
+                (pr, -pz)
+            } else if z > half {
+                let (pr, pz) = self.position_in(state, r, half);
+                (pr, pz + grip * (z - half))
+            } else {
+                self.position_in(state, r, z)
+            }
+        };
+        let mut next = state.to_vec();
+        for i in 0..cols {
+            let r = self.mesh.node_r[i];
+            let offset = field(r, -shift).1;
+            let end = field(r, half - shift).1 - offset;
+            let correction = to * half - end;
+            for j in 0..rows {
+                let k = j * cols + i;
+                let z = self.mesh.node_z[k];
+                let (pr, pz) = field(r, z - shift);
+                next[2 * k] = if i == 0 { 0.0 } else { pr };
+                next[2 * k + 1] = if j == 0 { 0.0 } else { pz - offset + correction * z / half };
+            }
+        }
+        for k in self.mesh.grip_nodes() {
+            next[2 * k + 1] = to * half;
+        }
+        let np = 2 * self.mesh.nodes();
+        let (x, w) = gauss_legendre(3);
+        for e in 0..self.mesh.elements() {
+            let g = self.mesh.geometry(e);
+            let mut p = [0.0; 3];
+            for (j, &eta) in x.iter().enumerate() {
+                for (i, &xi) in x.iter().enumerate() {
+                    let z = (g.z0 + 0.5 * g.hz * (eta + 1.0) - shift).abs().min(half);
+                    let value = self.pressure_in(state, g.r0 + 0.5 * g.hr * (xi + 1.0), z);
+                    let weight = w[i] * w[j];
+                    p[0] += 0.25 * weight * value;
+                    p[1] += 0.75 * weight * value * xi;
+                    p[2] += 0.75 * weight * value * eta;
+                }
+            }
+            next[np + 3 * e..np + 3 * e + 3].copy_from_slice(&p);
+        }
+        next.iter().all(|v| v.is_finite()).then_some(next)
     }
 
     /// The element boundaries of the mesh, along `R` and along `Z` (in `a`).
@@ -162,6 +247,40 @@ mod tests {
             assert!((coarse.pressure_at(r, z) - fine.pressure_at(r, z)).abs() < 1e-12);
         }
         assert_eq!(fine.stretch(), 1.3);
+    }
+
+    #[test]
+    fn translated_wall_predicts_the_next_plateau_state() {
+        use super::super::super::model::RigModel;
+        use super::super::rig::FemModel;
+        let mut model = FemModel::new(FemConfig::new(10.0, 40.0, 2, 40)).unwrap();
+        for s in [0.3, 0.5, 0.7, 0.9, 1.2, 1.5, 1.8, 2.0] {
+            model.step(s).unwrap();
+        }
+        let start = model.cylinder().clone();
+        let predicted = start.translated_wall(&start.state, 2.0, 2.1).expect("a wall");
+        let mut solved = start.clone();
+        solved.step_to(2.1).unwrap();
+        let affine = start.predict(&start.state, 2.0, 2.1);
+        let error = |x: &[f64]| {
+            x.iter()
+                .zip(&solved.state)
+                .take(2 * start.mesh.nodes())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        println!(
+            "max position error: translated wall {:.3e} a, affine {:.3e} a",
+            error(&predicted),
+            error(&affine)
+        );
+        let newton = start.newton(predicted, 2.1);
+        println!(
+            "Newton from the translated wall: {:?}",
+            newton.as_ref().map(|(_, r)| r.clone()).map_err(|e| e.to_string())
+        );
+        assert!(error(&start.translated_wall(&start.state, 2.0, 2.1).unwrap()) < 0.5 * error(&affine));
+        assert!(newton.is_ok());
     }
 
     #[test]
