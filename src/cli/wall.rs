@@ -120,6 +120,7 @@ pub fn run(args: &WallArgs) -> Result<(), CliError> {
         elements: args.elements,
         degree: args.degree,
         gradient: args.gradient,
+        ..WallConfig::new(args.gamma)
     };
     let report = wall1d::solve(&config).map_err(|e| match e {
         WallError::Singular { .. } | WallError::Stagnated { .. } => CliError::solve(e),

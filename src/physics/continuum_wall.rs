@@ -12,7 +12,8 @@
 
 use serde::Serialize;
 
-use super::effective_energy::density;
+use super::effective_energy::density_for;
+use super::material::Material;
 use super::theory::{Coexistence, GradientCoefficient, Theory, TheoryError};
 
 /// Why there is no continuum wall.
@@ -25,12 +26,33 @@ pub enum ContinuumWallError {
          domain wall to resolve"
     )]
     NoPhaseSeparation { gamma: f64 },
+    #[error(
+        "Gamma = {gamma} <= {gamma_critical}, the critical Gamma of the {material} law: the energy \
+         is convex, there is no phase separation and no domain wall to resolve"
+    )]
+    NoPhaseSeparationFor { gamma: f64, material: Material, gamma_critical: f64 },
+}
+
+impl ContinuumWallError {
+    /// The no-phase-separation error of `theory` (the neo-Hookean wording for neo-Hookean).
+    pub fn no_phase_separation(theory: &Theory) -> Self {
+        if theory.material().is_neo_hookean() {
+            Self::NoPhaseSeparation { gamma: theory.gamma() }
+        } else {
+            Self::NoPhaseSeparationFor {
+                gamma: theory.gamma(),
+                material: theory.material(),
+                gamma_critical: theory.critical().gamma,
+            }
+        }
+    }
 }
 
 /// The wall of the continuum 1-D model on an infinite cylinder (see the module documentation).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ContinuumWall {
     pub gamma: f64,
+    pub material: Material,
     pub gradient: GradientCoefficient,
     pub coexistence: Coexistence,
     /// Reference length over which `lambda` covers the central `tanh(1)` of `lambda2 - lambda1`.
@@ -44,12 +66,22 @@ pub struct ContinuumWall {
 
 impl ContinuumWall {
     pub fn new(gamma: f64, gradient: GradientCoefficient) -> Result<Self, ContinuumWallError> {
-        let theory = Theory::new(gamma)?;
-        let co = theory.coexistence().ok_or(ContinuumWallError::NoPhaseSeparation { gamma })?;
+        Self::with_material(gamma, gradient, Material::NEO_HOOKEAN)
+    }
+
+    /// The wall of a cylinder of `material` (see [`crate::physics::effective_energy`] for its
+    /// density).
+    pub fn with_material(
+        gamma: f64,
+        gradient: GradientCoefficient,
+        material: Material,
+    ) -> Result<Self, ContinuumWallError> {
+        let theory = Theory::with_material(gamma, material)?;
+        let co = theory.coexistence().ok_or_else(|| ContinuumWallError::no_phase_separation(&theory))?;
         let c = gradient.denominator();
         let gap = co.lambda2 - co.lambda1;
         let tangent = |l: f64| theory.energy(co.lambda1) + co.tension * (l - co.lambda1);
-        let slope = |l: f64| wall_slope(gamma, c, l, tangent(l));
+        let slope = |l: f64| wall_slope(&material, gamma, c, l, tangent(l));
         // Stretch as lambda1 + gap (1 - cos theta) / 2: the sqrt-like ends become smooth in theta.
         let at = |theta: f64| co.lambda1 + 0.5 * gap * (1.0 - theta.cos());
         let dl = |theta: f64| 0.5 * gap * theta.sin();
@@ -72,7 +104,7 @@ impl ContinuumWall {
             &|theta: f64| {
                 let l = at(theta);
                 let s = slope(l);
-                density(gamma, c, l, s).f_s * dl(theta)
+                density_for(&material, gamma, c, l, s).f_s * dl(theta)
             },
             0.0,
             std::f64::consts::PI,
@@ -107,7 +139,7 @@ impl ContinuumWall {
                 table.extend(side.into_iter().skip(1));
             }
         }
-        Ok(Self { gamma, gradient, coexistence: co, l_wall, energy, table })
+        Ok(Self { gamma, material, gradient, coexistence: co, l_wall, energy, table })
     }
 
     /// The stretch at `z` from the wall's centre (plateau values beyond the table).
@@ -127,16 +159,16 @@ impl ContinuumWall {
 
 /// The slope `s > 0` at which `F(lambda, s) = f - s f_s` equals `level` (below `e(lambda)`):
 /// `F` falls monotonically in `s` (`dF/ds = -s f_ss < 0`), so the root is bracketed by doubling.
-fn wall_slope(gamma: f64, c: f64, l: f64, level: f64) -> f64 {
+fn wall_slope(material: &Material, gamma: f64, c: f64, l: f64, level: f64) -> f64 {
     let first_integral = |s: f64| {
-        let d = density(gamma, c, l, s);
+        let d = density_for(material, gamma, c, l, s);
         (d.f - s * d.f_s, -s * d.f_ss)
     };
     let excess = (first_integral(0.0).0 - level).max(0.0);
     if excess == 0.0 {
         return 0.0;
     }
-    let guess = (2.0 * excess / density(gamma, c, l, 0.0).f_ss).sqrt();
+    let guess = (2.0 * excess / density_for(material, gamma, c, l, 0.0).f_ss).sqrt();
     let mut hi = guess.max(1e-300);
     while first_integral(hi).0 > level {
         hi *= 2.0;

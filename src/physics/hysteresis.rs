@@ -18,7 +18,7 @@ use serde::Serialize;
 
 use crate::numfmt::Short;
 
-use super::theory::{Theory, TheoryError, check_stretch, homogeneous_bead_fraction};
+use super::theory::{Theory, TheoryError};
 
 /// Whether the cylinder is one homogeneous phase or a bead-and-string coexistence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -66,7 +66,7 @@ pub struct Prediction {
     /// Bead-minus-string radius in `a` (0 when homogeneous).
     pub amplitude: f64,
     /// Reference-length fraction of the bead phase (homogeneous: 1 for a bead state, 0 for a
-    /// string state, see [`homogeneous_bead_fraction`]).
+    /// string state, see [`Theory::homogeneous_bead_fraction`]).
     pub bead_fraction: f64,
 }
 
@@ -100,7 +100,8 @@ impl HysteresisPredictor {
     /// Ramps quasi-statically to `stretch` and reports the state there. An invalid stretch is an
     /// error and leaves the state untouched.
     pub fn step(&mut self, stretch: f64) -> Result<Prediction, TheoryError> {
-        let stretch = check_stretch(stretch)?;
+        // Checked against the law too: a Gent stretch at or beyond locking is an error.
+        let stretch = self.theory.check_stretch(stretch)?;
         if stretch > self.stretch {
             self.branch = Branch::Loading;
         } else if stretch < self.stretch {
@@ -139,7 +140,7 @@ impl HysteresisPredictor {
                 tension: self.theory.tension(stretch),
                 amplitude: 0.0,
                 // A metastable string on unloading (lambda_+ < stretch < lambda2) is a string.
-                bead_fraction: homogeneous_bead_fraction(self.theory.gamma(), stretch),
+                bead_fraction: self.theory.homogeneous_bead_fraction(stretch),
             },
         }
     }

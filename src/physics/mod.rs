@@ -5,6 +5,8 @@ pub mod continuum_wall;
 pub mod effective_energy;
 pub mod fem;
 pub mod hysteresis;
+pub mod law_theory;
+pub mod material;
 pub mod model;
 pub mod quadrature;
 pub mod roots;

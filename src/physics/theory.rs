@@ -40,9 +40,20 @@
 //!
 //! [`common_tangent_newton`] solves the textbook two-equation system in `(lambda1, lambda2)`
 //! independently; the tests cross-check the two and compare both with a 40-digit reference.
+//!
+//! # Other laws
+//!
+//! [`Theory::with_material`] takes any [`Material`]: `e(lambda) = 2 Gamma sqrt(lambda) +
+//! W_uni(lambda) + 3/2`, with the critical point, spinodals and binodals solved numerically by
+//! [`super::law_theory`] (neo-Hookean keeps the closed-form solve above, bit for bit). The free
+//! functions [`energy`], [`tension`], [`stiffness`] and [`bead_string_divide`] are the
+//! neo-Hookean ones; [`Theory`]'s methods are the law's.
 
 use serde::Serialize;
 
+pub use super::law_theory::CriticalPoint;
+use super::law_theory::{self, homogeneous};
+use super::material::{Hyperelastic, Material, MaterialError, StretchRange};
 use super::roots::newton_bracketed;
 use crate::numfmt::Short;
 
@@ -87,6 +98,20 @@ pub enum TheoryError {
         Short(*value), Short(STRETCH_MIN), Short(STRETCH_MAX)
     )]
     StretchOutOfRange { value: f64 },
+    #[error(
+        "stretch lambda = {} is beyond the locking stretches of the {material} law: its chains \
+         lock at lambda = {} (compression) and {} (tension), so the stretch must lie strictly \
+         between them",
+        Short(*value), Short(range.lower), Short(range.upper)
+    )]
+    StretchBeyondLocking { value: f64, material: Material, range: StretchRange },
+    #[error(transparent)]
+    Material(#[from] MaterialError),
+    #[error(
+        "the {material} law has no critical point: its homogeneous energy does not lose convexity \
+         at a finite Gamma (2 lambda^(3/2) W_uni'' has no interior minimum)"
+    )]
+    NoCriticalPoint { material: Material },
 }
 
 /// The smallest stretch the models take: `e`, `T` and `e''` are finite and keep full relative
@@ -283,6 +308,17 @@ pub mod near_critical {
     }
 }
 
+/// The neo-Hookean critical point `(sqrt 32, 2^(1/3), 9/2^(2/3))`, with `e'''' = 9/(2 lambda_c^2)`
+/// and the gradient modulus `1/2`.
+pub const NEO_HOOKEAN_CRITICAL: CriticalPoint = CriticalPoint {
+    gamma: GAMMA_CRITICAL,
+    stretch: LAMBDA_CRITICAL,
+    tension: TENSION_CRITICAL,
+    // 4.5 / 2^(2/3)
+    quartic: 2.834_822_362_263_464_5,
+    gradient_modulus: 0.5,
+};
+
 /// The theory at one elastocapillary number: everything precomputed at construction
 /// (a few microseconds), then queried.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -292,6 +328,9 @@ pub struct Theory {
     lambda_min: f64,
     spinodals: Option<Spinodals>,
     coexistence: Option<Coexistence>,
+    material: Material,
+    critical: CriticalPoint,
+    divide: f64,
 }
 
 impl Theory {
@@ -319,14 +358,103 @@ impl Theory {
         } else {
             (None, None)
         };
-        Self { gamma, eps, lambda_min: zero_tension_stretch(gamma), spinodals, coexistence }
+        Self {
+            gamma,
+            eps,
+            lambda_min: zero_tension_stretch(gamma),
+            spinodals,
+            coexistence,
+            material: Material::NEO_HOOKEAN,
+            critical: NEO_HOOKEAN_CRITICAL,
+            divide: bead_string_divide(gamma),
+        }
+    }
+
+    /// The theory of a cylinder of `material` at `Gamma = gamma / (mu a)`, `mu` the law's
+    /// small-strain shear modulus. Neo-Hookean is [`Theory::new`] exactly; every other law is
+    /// solved numerically ([`super::law_theory`]), to ~1e-15 relative away from its critical point
+    /// and ~`1e-16 / sqrt(eps)` close to it (`eps = Gamma - Gamma_c` of the law).
+    pub fn with_material(gamma: f64, material: Material) -> Result<Self, TheoryError> {
+        if material.is_neo_hookean() {
+            return Self::new(gamma);
+        }
+        let gamma = check_gamma(gamma)?;
+        let critical = law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
+        Ok(Self::build_for(gamma, material, critical))
+    }
+
+    /// [`Theory::with_material`] with the law's numerical solve even for neo-Hookean (the tests
+    /// check that solve against the closed-form one).
+    pub fn with_material_numerical(gamma: f64, material: Material) -> Result<Self, TheoryError> {
+        let gamma = check_gamma(gamma)?;
+        let critical = law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
+        Ok(Self::build_for(gamma, material, critical))
+    }
+
+    fn build_for(gamma: f64, material: Material, critical: CriticalPoint) -> Self {
+        let eps = gamma - critical.gamma;
+        let (spinodals, coexistence) = if eps > 0.0 {
+            let (sp, co) = law_theory::phase_separation(&material, &critical, gamma, eps);
+            (Some(sp), Some(co))
+        } else {
+            (None, None)
+        };
+        Self {
+            gamma,
+            eps,
+            lambda_min: law_theory::zero_tension_stretch(&material, gamma),
+            spinodals,
+            coexistence,
+            material,
+            critical,
+            divide: law_theory::bead_string_divide(&material, gamma),
+        }
+    }
+
+    /// The law.
+    pub fn material(&self) -> Material {
+        self.material
+    }
+
+    /// The law's critical point (neo-Hookean: [`NEO_HOOKEAN_CRITICAL`]).
+    pub fn critical(&self) -> CriticalPoint {
+        self.critical
+    }
+
+    /// Checks a stretch for this law: [`check_stretch`], and strictly inside the law's locking
+    /// stretches (Gent).
+    pub fn check_stretch(&self, stretch: f64) -> Result<f64, TheoryError> {
+        let stretch = check_stretch(stretch)?;
+        let range = self.material.uniaxial_range();
+        if range.contains(stretch) {
+            Ok(stretch)
+        } else {
+            Err(TheoryError::StretchBeyondLocking { value: stretch, material: self.material, range })
+        }
+    }
+
+    /// The inflection of the homogeneous tension, `e''' = 0` (see the free
+    /// [`bead_string_divide`], which is the neo-Hookean one).
+    pub fn bead_string_divide(&self) -> f64 {
+        self.divide
+    }
+
+    /// The `bead_fraction` of a homogeneous state (see the free [`homogeneous_bead_fraction`]).
+    pub fn homogeneous_bead_fraction(&self, stretch: f64) -> f64 {
+        if stretch < self.divide { 1.0 } else { 0.0 }
+    }
+
+    /// `d3e/dlambda3` and `d4e/dlambda4`, in `pi mu a^2`.
+    pub fn higher_derivatives(&self, stretch: f64) -> (f64, f64) {
+        let h = homogeneous(&self.material, self.gamma, stretch);
+        (h[3], h[4])
     }
 
     pub fn gamma(&self) -> f64 {
         self.gamma
     }
 
-    /// `Gamma - sqrt(32)` (negative below the critical point).
+    /// `Gamma - Gamma_c` (`Gamma - sqrt(32)` for neo-Hookean; negative below the critical point).
     pub fn eps(&self) -> f64 {
         self.eps
     }
@@ -349,16 +477,30 @@ impl Theory {
         self.coexistence
     }
 
+    /// `e(lambda) = 2 Gamma sqrt(lambda) + W_uni(lambda) + 3/2`, in `pi mu a^2` (NaN beyond a
+    /// locking stretch).
     pub fn energy(&self, stretch: f64) -> f64 {
-        energy(self.gamma, stretch)
+        if self.material.is_neo_hookean() {
+            energy(self.gamma, stretch)
+        } else {
+            homogeneous(&self.material, self.gamma, stretch)[0]
+        }
     }
 
     pub fn tension(&self, stretch: f64) -> f64 {
-        tension(self.gamma, stretch)
+        if self.material.is_neo_hookean() {
+            tension(self.gamma, stretch)
+        } else {
+            homogeneous(&self.material, self.gamma, stretch)[1]
+        }
     }
 
     pub fn stiffness(&self, stretch: f64) -> f64 {
-        stiffness(self.gamma, stretch)
+        if self.material.is_neo_hookean() {
+            stiffness(self.gamma, stretch)
+        } else {
+            homogeneous(&self.material, self.gamma, stretch)[2]
+        }
     }
 
     /// The convexified energy: `e` outside `[lambda1, lambda2]`, the common-tangent chord inside.
@@ -375,7 +517,7 @@ impl Theory {
     /// Reference-length fractions of bead and string at an imposed mean stretch, in equilibrium
     /// (the Maxwell construction, no hysteresis): `phi1 lambda1 + phi2 lambda2 = mean`.
     pub fn phase_fractions(&self, mean_stretch: f64) -> Result<PhaseFractions, TheoryError> {
-        let mean = check_stretch(mean_stretch)?;
+        let mean = self.check_stretch(mean_stretch)?;
         Ok(match self.coexistence {
             Some(c) if mean > c.lambda1 && mean < c.lambda2 => {
                 let string = (mean - c.lambda1) / (c.lambda2 - c.lambda1);
@@ -389,7 +531,21 @@ impl Theory {
     /// The near-critical tanh-law wall length `l_wall = 2 sqrt(kappa) a / (2^(3/4) sqrt(eps))`
     /// in `a`; `None` without phase separation. Asymptotic: exact only as `eps -> 0`.
     pub fn wall_length_asymptotic(&self, gradient: GradientCoefficient) -> Option<f64> {
-        self.coexistence.map(|_| near_critical::wall_length(self.eps, gradient))
+        if self.material.is_neo_hookean() {
+            self.coexistence.map(|_| near_critical::wall_length(self.eps, gradient))
+        } else {
+            self.coexistence.map(|_| self.critical.wall_length(self.eps, gradient))
+        }
+    }
+
+    /// The near-critical tanh half-width `w` (`l_wall / 2`) of this law, in `a`; `None` without
+    /// phase separation.
+    pub fn wall_half_width_asymptotic(&self, gradient: GradientCoefficient) -> Option<f64> {
+        if self.material.is_neo_hookean() {
+            self.coexistence.map(|_| near_critical::wall_half_width(self.eps, gradient))
+        } else {
+            self.coexistence.map(|_| self.critical.wall_half_width(self.eps, gradient))
+        }
     }
 }
 
@@ -662,6 +818,7 @@ mod tests {
         // At the critical point the tension has an inflection with zero slope at lambda_c.
         assert!((tension(GAMMA_CRITICAL, LAMBDA_CRITICAL) - TENSION_CRITICAL).abs() < 1e-14);
         assert!(stiffness(GAMMA_CRITICAL, LAMBDA_CRITICAL).abs() < 1e-14);
+        assert!((NEO_HOOKEAN_CRITICAL.quartic - 4.5 / 2f64.powf(2.0 / 3.0)).abs() <= 4.0 * f64::EPSILON);
     }
 
     #[test]

@@ -9,13 +9,15 @@ use faer::sparse::linalg::solvers::SymbolicLu;
 use faer::sparse::{Pair, SymbolicSparseColMat};
 
 use super::Profile;
-use crate::physics::effective_energy::density;
+use crate::physics::effective_energy::density_for;
+use crate::physics::material::Material;
 use crate::physics::quadrature::{LagrangeBasis, lagrange_values};
 use crate::physics::theory::GradientCoefficient;
 
 /// The mesh, basis and sparsity structure of one discretisation.
 pub(super) struct Discretisation {
     pub(super) gamma: f64,
+    pub(super) material: Material,
     pub(super) gradient: GradientCoefficient,
     /// `gradient.denominator()`, the `c` of the density.
     pub(super) c: f64,
@@ -43,7 +45,13 @@ pub(super) struct Assembled {
 }
 
 impl Discretisation {
-    pub(super) fn new(gamma: f64, gradient: GradientCoefficient, bounds: Vec<f64>, degree: usize) -> Self {
+    pub(super) fn new(
+        gamma: f64,
+        material: Material,
+        gradient: GradientCoefficient,
+        bounds: Vec<f64>,
+        degree: usize,
+    ) -> Self {
         let basis = LagrangeBasis::gauss_lobatto(degree, degree + 3);
         let p = degree;
         let elements = bounds.len() - 1;
@@ -79,6 +87,7 @@ impl Discretisation {
             .unwrap_or_else(|e| unreachable!("symbolic LU of a valid pattern: {e:?}"));
         Self {
             gamma,
+            material,
             gradient,
             c: gradient.denominator(),
             half_length,
@@ -131,7 +140,7 @@ impl Discretisation {
                 if l.is_nan() || l <= 0.0 {
                     return None;
                 }
-                energy += self.basis.weights[q] * jac * density(self.gamma, self.c, l, s).f;
+                energy += self.basis.weights[q] * jac * density_for(&self.material, self.gamma, self.c, l, s).f;
             }
         }
         energy.is_finite().then_some(energy)
@@ -163,7 +172,7 @@ impl Discretisation {
             let block = &mut hessian[e * m * m..(e + 1) * m * m];
             for q in 0..self.basis.points.len() {
                 let (l, s) = self.field(e, local, q);
-                let d = density(self.gamma, self.c, l, s);
+                let d = density_for(&self.material, self.gamma, self.c, l, s);
                 let w = self.basis.weights[q] * jac;
                 energy += w * d.f;
                 let phi = &self.basis.values[q];
@@ -296,7 +305,7 @@ mod tests {
     #[test]
     fn tangent_matches_finite_differences_of_the_gradient() {
         let bounds = graded_bounds(10.0, 4.0, 0.5, 3.0, 1.5);
-        let disc = Discretisation::new(8.0, GradientCoefficient::NeoHookean, bounds, 3);
+        let disc = Discretisation::new(8.0, Material::NEO_HOOKEAN, GradientCoefficient::NeoHookean, bounds, 3);
         let lambda: Vec<f64> =
             disc.z.iter().map(|z| 1.0 + 0.8 * (z / 3.0).tanh() + 0.05 * (z * 2.0).sin()).collect();
         let a = disc.assemble(&lambda);

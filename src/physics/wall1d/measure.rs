@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::Profile;
 use super::discretisation::{Discretisation, integrate_local, interpolate};
-use crate::physics::theory::{Coexistence, Theory, near_critical};
+use crate::physics::theory::{Coexistence, Theory};
 
 /// Wall measurements of a phase-separated profile.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -80,12 +80,13 @@ pub(super) fn measure_wall(
     let tangent = theory.energy(co.lambda1) + co.tension * (mean - co.lambda1);
     let gradient = disc.gradient;
     let gap = co.lambda2 - co.lambda1;
+    let half_width = theory.wall_half_width_asymptotic(gradient)?;
     let tanh_deviation = disc
         .z
         .iter()
         .zip(lambda)
         .map(|(&z, &l)| {
-            let h = near_critical::wall_profile(z - position, theory.eps(), gradient);
+            let h = ((z - position) / half_width).tanh();
             (l - (0.5 * (co.lambda1 + co.lambda2) + 0.5 * gap * h)).abs() / gap
         })
         .fold(0.0, f64::max);

@@ -62,7 +62,8 @@ pub mod solve;
 use serde::Serialize;
 
 pub use super::continuum_wall::{ContinuumWall, ContinuumWallError};
-use super::theory::TheoryError;
+use super::material::Material;
+use super::theory::{Theory, TheoryError};
 pub use measure::WallMeasurement;
 pub use newton::{LineSearch, NegativeCurvatureSearch, NewtonReport, NewtonSettings, ShiftSchedule};
 pub use rig::Wall1dModel;
@@ -75,6 +76,8 @@ pub enum WallError {
     Theory(#[from] TheoryError),
     #[error("{}", ContinuumWallError::NoPhaseSeparation { gamma: *.gamma })]
     NoPhaseSeparation { gamma: f64 },
+    #[error("{}", ContinuumWallError::NoPhaseSeparationFor { gamma: *.gamma, material: *.material, gamma_critical: *.gamma_critical })]
+    NoPhaseSeparationFor { gamma: f64, material: Material, gamma_critical: f64 },
     #[error("cylinder length L must be finite and > 0 (in a), got {value}")]
     InvalidLength { value: f64 },
     #[error("element count must be between 1 and 10000000, got {value}")]
@@ -103,11 +106,21 @@ pub struct Profile {
     pub radius: Vec<f64>,
 }
 
+impl WallError {
+    /// The no-phase-separation error of `theory` (the neo-Hookean wording for neo-Hookean).
+    pub fn no_phase_separation(theory: &Theory) -> Self {
+        ContinuumWallError::no_phase_separation(theory).into()
+    }
+}
+
 impl From<ContinuumWallError> for WallError {
     fn from(e: ContinuumWallError) -> Self {
         match e {
             ContinuumWallError::Theory(e) => Self::Theory(e),
             ContinuumWallError::NoPhaseSeparation { gamma } => Self::NoPhaseSeparation { gamma },
+            ContinuumWallError::NoPhaseSeparationFor { gamma, material, gamma_critical } => {
+                Self::NoPhaseSeparationFor { gamma, material, gamma_critical }
+            }
         }
     }
 }

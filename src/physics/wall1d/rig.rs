@@ -6,9 +6,8 @@ use super::newton::NewtonSettings;
 use super::{ContinuumWall, WallError};
 use crate::physics::hysteresis::Phase;
 use crate::physics::model::{AxialProfile, Checkpoint, ModelError, RigModel, StepAnswer};
-use crate::physics::theory::{
-    Coexistence, GradientCoefficient, Theory, check_stretch, homogeneous_bead_fraction,
-};
+use crate::physics::material::Material;
+use crate::physics::theory::{Coexistence, GradientCoefficient, Theory};
 
 /// Size of the imperfection of every start, in `lambda2 - lambda1` (see [`Wall1dModel`]).
 pub const IMPERFECTION: f64 = 1e-7;
@@ -52,17 +51,28 @@ impl Wall1dModel {
         gradient: GradientCoefficient,
         imperfection: f64,
     ) -> Result<Self, WallError> {
-        let theory = Theory::new(gamma)?;
-        let coexistence = theory.coexistence().ok_or(WallError::NoPhaseSeparation { gamma })?;
+        Self::with_material(gamma, length, gradient, Material::NEO_HOOKEAN, imperfection)
+    }
+
+    /// [`Wall1dModel::with_imperfection`] for a cylinder of `material`.
+    pub fn with_material(
+        gamma: f64,
+        length: f64,
+        gradient: GradientCoefficient,
+        material: Material,
+        imperfection: f64,
+    ) -> Result<Self, WallError> {
+        let theory = Theory::with_material(gamma, material)?;
+        let coexistence = theory.coexistence().ok_or_else(|| WallError::no_phase_separation(&theory))?;
         if !(length.is_finite() && length > 0.0) {
             return Err(WallError::InvalidLength { value: length });
         }
         let half_length = 0.5 * length;
-        let l_wall = ContinuumWall::new(gamma, gradient)?.l_wall;
+        let l_wall = ContinuumWall::with_material(gamma, gradient, material)?.l_wall;
         let elements =
             ((ELEMENTS_PER_WALL * half_length / l_wall).ceil() as usize).clamp(ELEMENTS.0, ELEMENTS.1);
         let bounds = (0..=elements).map(|i| half_length * i as f64 / elements as f64).collect();
-        let disc = Discretisation::new(gamma, gradient, bounds, DEGREE);
+        let disc = Discretisation::new(gamma, material, gradient, bounds, DEGREE);
         let stretch = theory.lambda_min();
         let lambda = vec![stretch; disc.dofs()];
         Ok(Self { disc, theory, coexistence, lambda, stretch, imperfection })
@@ -83,7 +93,7 @@ impl RigModel for Wall1dModel {
     }
 
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
-        let stretch = check_stretch(stretch)?;
+        let stretch = self.theory.check_stretch(stretch)?;
         let co = self.coexistence;
         let gap = co.lambda2 - co.lambda1;
         let half_length = self.disc.half_length;
@@ -121,7 +131,7 @@ impl RigModel for Wall1dModel {
             })
         } else {
             // Not `stretch < lambda2`: after the early drop the homogeneous string sits below it.
-            homogeneous_bead_fraction(self.theory.gamma(), stretch)
+            self.theory.homogeneous_bead_fraction(stretch)
         };
         self.lambda = lambda;
         self.stretch = stretch;

@@ -10,9 +10,10 @@ use super::discretisation::{Discretisation, graded_bounds, interpolate, profile}
 use super::measure::{WallMeasurement, measure_wall};
 use super::newton::{NewtonReport, NewtonSettings};
 use super::{ContinuumWall, Profile, WallError};
-use crate::physics::effective_energy::density;
+use crate::physics::effective_energy::density_for;
+use crate::physics::material::Material;
 use crate::physics::hysteresis::Phase;
-use crate::physics::theory::{Coexistence, GradientCoefficient, Theory, check_stretch, near_critical};
+use crate::physics::theory::{Coexistence, GradientCoefficient, Theory};
 
 /// The graded mesh of [`solve`]: this many elements across the expected wall ...
 const ELEMENTS_ACROSS_WALL: f64 = 24.0;
@@ -41,6 +42,8 @@ pub struct WallConfig {
     /// Polynomial degree of the elements (1 to 8).
     pub degree: usize,
     pub gradient: GradientCoefficient,
+    /// The law (neo-Hookean by default).
+    pub material: Material,
 }
 
 impl WallConfig {
@@ -52,6 +55,7 @@ impl WallConfig {
             elements: None,
             degree: 4,
             gradient: GradientCoefficient::NeoHookean,
+            material: Material::NEO_HOOKEAN,
         }
     }
 }
@@ -108,16 +112,18 @@ pub struct WallReport {
 /// Solves the wall model as configured.
 pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
     let start = Instant::now();
-    let theory = Theory::new(config.gamma)?;
-    let co = theory.coexistence().ok_or(WallError::NoPhaseSeparation { gamma: config.gamma })?;
+    let theory = Theory::with_material(config.gamma, config.material)?;
+    let co = theory.coexistence().ok_or_else(|| WallError::no_phase_separation(&theory))?;
     if !(1..=8).contains(&config.degree) {
         return Err(WallError::InvalidDegree { value: config.degree });
     }
     let mean = match config.mean_stretch {
-        Some(s) => check_stretch(s)?,
+        Some(s) => theory.check_stretch(s)?,
         None => 0.5 * (co.lambda1 + co.lambda2),
     };
-    let l_asym = near_critical::wall_length(theory.eps(), config.gradient);
+    let l_asym = theory
+        .wall_length_asymptotic(config.gradient)
+        .unwrap_or_else(|| unreachable!("the coexistence exists, so does its asymptotic wall"));
     let half_length = match config.length {
         Some(l) if l.is_finite() && l > 0.0 => 0.5 * l,
         Some(l) => return Err(WallError::InvalidLength { value: l }),
@@ -132,7 +138,7 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
     // d to the wall, which resolves the approach to each plateau, `~ exp(-d / xi)`, to ~1e-9 of
     // the jump with degree-4 elements wherever it is not already below that (d > 20 xi).
     // The exact infinite-cylinder wall gives the width to mesh for and the starting profile.
-    let continuum = ContinuumWall::new(config.gamma, config.gradient).ok();
+    let continuum = ContinuumWall::with_material(config.gamma, config.gradient, config.material).ok();
     let width = continuum.as_ref().map_or(l_asym, |w| w.l_wall);
     let mut wall_guess = (
         ((co.lambda2 - mean) / gap).clamp(LEVER_RULE_RANGE.0, LEVER_RULE_RANGE.1) * half_length,
@@ -150,7 +156,7 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
                 graded_bounds(half_length, wall_guess.0, fine, half_length / COARSEST_PER_HALF_LENGTH, GROWTH)
             }
         };
-        let disc = Discretisation::new(config.gamma, config.gradient, bounds, config.degree);
+        let disc = Discretisation::new(config.gamma, config.material, config.gradient, bounds, config.degree);
         let initial = previous
             .as_ref()
             .map(|(old, lambda)| disc.z.iter().map(|&z| interpolate(old, lambda, z)).collect());
@@ -237,7 +243,7 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
 }
 
 fn homogeneous_state(disc: &Discretisation, theory: &Theory, mean: f64) -> HomogeneousState {
-    let d = density(theory.gamma(), disc.c, mean, 0.0);
+    let d = density_for(&disc.material, theory.gamma(), disc.c, mean, 0.0);
     let k = std::f64::consts::PI / disc.half_length;
     HomogeneousState {
         energy: disc.half_length * theory.energy(mean),
@@ -249,7 +255,7 @@ fn homogeneous_state(disc: &Discretisation, theory: &Theory, mean: f64) -> Homog
 /// The decay length of a small disturbance of a uniform phase at stretch `l`:
 /// `sqrt(f_ss / e'')`, the distance over which the profile relaxes to its plateau.
 fn decay_length(theory: &Theory, gradient: GradientCoefficient, l: f64) -> f64 {
-    let d = density(theory.gamma(), gradient.denominator(), l, 0.0);
+    let d = density_for(&theory.material(), theory.gamma(), gradient.denominator(), l, 0.0);
     (d.f_ss / d.f_ll).sqrt()
 }
 
