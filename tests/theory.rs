@@ -332,3 +332,285 @@ fn the_smallest_f64_above_critical_still_solves_to_full_precision() {
     // The f64 nearest sqrt(32) = 5.65685424949238019520... lies above it.
     assert_eq!(GAMMA_CRITICAL, 5.656854249492381);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Beyond neo-Hookean: Mooney-Rivlin and Gent (issue 18), against tests/data/material_*.csv
+// (mpmath, 60 digits, tests/reference/material_reference.py).
+
+use stretch_rig::physics::material::{Hyperelastic, Material};
+use stretch_rig::physics::theory::CriticalPoint;
+
+fn law(name: &str, parameter: f64) -> Material {
+    match name {
+        "mooney-rivlin" => Material::mooney_rivlin(parameter).unwrap(),
+        "gent" => Material::gent(parameter).unwrap(),
+        _ => panic!("unknown law {name}"),
+    }
+}
+
+fn data_rows(text: &str) -> Vec<Vec<&str>> {
+    text.lines().filter(|l| !l.starts_with('#')).skip(1).map(|l| l.split(',').collect()).collect()
+}
+
+#[test]
+fn every_law_matches_its_60_digit_reference_to_1e_12() {
+    let rows = data_rows(include_str!("data/material_reference.csv"));
+    assert!(rows.len() >= 80, "{} rows", rows.len());
+    println!("law            param  kind   input     eps       worst relative error per quantity (dimensionless)");
+    let mut worst = 0.0f64;
+    for row in &rows {
+        let material = law(row[0], row[1].parse().unwrap());
+        let gamma: f64 = row[4].parse().unwrap();
+        let reference: Vec<f64> = row[5..].iter().map(|v| v.parse().unwrap()).collect();
+        let th = match row[2] {
+            "eps" => Theory::with_material_from_eps(row[3].parse().unwrap(), material).unwrap(),
+            _ => Theory::with_material(gamma, material).unwrap(),
+        };
+        let sp = th.spinodals().expect("every reference row phase-separates");
+        let co = th.coexistence().unwrap();
+        let computed = [
+            th.critical().gamma,
+            th.lambda_min(),
+            sp.lambda_minus,
+            sp.lambda_plus,
+            co.lambda1,
+            co.lambda2,
+            co.tension,
+            co.amplitude,
+        ];
+        let names = ["Gamma_c", "lambda_min", "lambda_-", "lambda_+", "lambda1", "lambda2", "T*", "A"];
+        let errors: Vec<f64> = computed.iter().zip(&reference).map(|(&v, &r)| relative_error(v, r)).collect();
+        let max = errors.iter().copied().fold(0.0, f64::max);
+        println!(
+            "{:<14} {:<6} {:<6} {:<9} {:<9.1e} {}",
+            row[0],
+            row[1],
+            row[2],
+            row[3],
+            th.eps(),
+            errors.iter().zip(names).map(|(e, n)| format!("{n} {e:.1e}")).collect::<Vec<_>>().join(" ")
+        );
+        worst = worst.max(max);
+        assert!(max <= 1e-12, "{material} Gamma {gamma}: relative errors {errors:?} (worst {max:e} > 1e-12)");
+    }
+    println!("worst relative error over all laws and rows: {worst:.2e}");
+}
+
+#[test]
+fn critical_points_match_the_reference_and_never_exceed_six() {
+    let rows = data_rows(include_str!("data/material_critical.csv"));
+    println!("law            parameter  Gamma_c            lambda_c           rel errors (Gamma_c lambda_c e'''' M)");
+    for row in &rows {
+        let material = law(row[0], row[1].parse().unwrap());
+        let reference: Vec<f64> = row[2..].iter().map(|v| v.parse().unwrap()).collect();
+        let c: CriticalPoint = Theory::with_material(6.5, material).unwrap().critical();
+        let errors = [
+            relative_error(c.gamma, reference[0]),
+            relative_error(c.stretch, reference[1]),
+            relative_error(c.quartic, reference[2]),
+            relative_error(c.gradient_modulus, reference[3]),
+        ];
+        let shown: Vec<String> = errors.iter().map(|e| format!("{e:.1e}")).collect();
+        println!("{:<14} {:<10} {:<18.15} {:<18.15} {}", row[0], row[1], c.gamma, c.stretch, shown.join(" "));
+        assert!(errors[0] <= 1e-13 && errors[1] <= 1e-10, "{material}: {errors:?}");
+        assert!(errors[2] <= 1e-10 && errors[3] <= 1e-12, "{material}: {errors:?}");
+        // Every law with shear modulus 1 has W_uni''(1) = 3, so G(1) = 6 >= min G = Gamma_c.
+        assert!(c.gamma < 6.0 && c.stretch > 1.0, "{material}: Gamma_c {}", c.gamma);
+        // e'' = e''' = 0 there (in pi mu a^2, relative to the terms).
+        let th = Theory::with_material(c.gamma, material).unwrap();
+        assert!(th.stiffness(c.stretch).abs() < 1e-13 * c.gamma, "{material}: e'' {}", th.stiffness(c.stretch));
+        // e''' vanishes to the rounding of lambda_c times e'''' (e'''' ~ 1/Jm for a stiff Gent).
+        let third = th.higher_derivatives(c.stretch).0;
+        assert!(third.abs() < 1e-12 * (c.gamma + c.quartic), "{material}: e''' = {third} [pi mu a^2]");
+    }
+}
+
+#[test]
+fn gent_critical_gamma_rises_to_six_as_jm_falls_and_mooney_rivlin_falls_to_zero_as_f_rises() {
+    // Gent: Gamma_c(Jm) increases monotonically as Jm falls, with 6 - Gamma_c = Jm/24 + O(Jm^2)
+    // (docs/theory.md): no finite Jm stops the separation.
+    let mut previous = GAMMA_CRITICAL;
+    println!("Jm        Gamma_c             (6 - Gamma_c) / (Jm / 24)   lambda_c - 1     (lambda_c - 1) / (Jm / 36)");
+    for jm in [1e6, 1e4, 1e3, 100.0, 30.0, 10.0, 3.0, 1.0, 0.3, 0.1, 1e-2, 1e-3, 1e-4] {
+        let c = Theory::with_material(6.5, Material::gent(jm).unwrap()).unwrap().critical();
+        let ratio = (6.0 - c.gamma) / (jm / 24.0);
+        println!("{jm:<9.0e} {:<19.15} {ratio:<27.6} {:<16.6e} {:.6}", c.gamma, c.stretch - 1.0, (c.stretch - 1.0) / (jm / 36.0));
+        assert!(c.gamma > previous && c.gamma < 6.0, "Jm {jm}: Gamma_c {} after {previous}", c.gamma);
+        previous = c.gamma;
+        if jm <= 1e-2 {
+            assert!((ratio - 1.0).abs() < 3.0 * jm, "Jm {jm}: (6 - Gamma_c)/(Jm/24) = {ratio}");
+        }
+    }
+    // Jm -> oo: neo-Hookean.
+    let c = Theory::with_material(6.5, Material::gent(1e12).unwrap()).unwrap().critical();
+    assert!(relative_error(c.gamma, GAMMA_CRITICAL) < 1e-10 && relative_error(c.stretch, LAMBDA_CRITICAL) < 1e-6);
+    // Mooney-Rivlin: Gamma_c falls with f, to 0 like (16/5) 5^(3/8) f^(3/8) (1-f)^(5/8) as f -> 1.
+    let mut previous = GAMMA_CRITICAL;
+    println!("f          Gamma_c            Gamma_c / asymptote");
+    for f in [1e-12, 0.1, 0.5, 0.9, 0.99, 0.999, 0.9999, 0.99999] {
+        let c = Theory::with_material(6.5, Material::mooney_rivlin(f).unwrap()).unwrap().critical();
+        let asymptote = 3.2 * 5f64.powf(0.375) * f.powf(0.375) * (1.0 - f).powf(0.625);
+        println!("{f:<10} {:<18.15} {:.6}", c.gamma, c.gamma / asymptote);
+        assert!(c.gamma <= previous, "f {f}");
+        previous = c.gamma;
+        if f >= 0.9999 {
+            assert!((c.gamma / asymptote - 1.0).abs() < 0.02, "f {f}: {}", c.gamma / asymptote);
+        }
+    }
+}
+
+#[test]
+fn the_spinodal_gamma_has_one_minimum_on_each_laws_range() {
+    // G(lambda) = 2 lambda^(3/2) W_uni'' is sampled on the admissible range: it falls, then rises
+    // (the solve's assumption: the spinodals are the two roots of G = Gamma).
+    for material in [
+        Material::mooney_rivlin(0.3).unwrap(),
+        Material::mooney_rivlin(0.95).unwrap(),
+        Material::gent(0.1).unwrap(),
+        Material::gent(5.0).unwrap(),
+        Material::gent(500.0).unwrap(),
+    ] {
+        let range = material.uniaxial_range();
+        let (lo, hi) = (range.lower.max(1e-3), range.upper.min(1e4));
+        let g: Vec<f64> = (1..4000)
+            .map(|k| {
+                let l = lo * (hi / lo).powf(k as f64 / 4000.0);
+                2.0 * l.powf(1.5) * material.uniaxial(l)[2]
+            })
+            .collect();
+        let turns = g.windows(3).filter(|w| (w[1] - w[0]) * (w[2] - w[1]) < 0.0).count();
+        assert_eq!(turns, 1, "{material}: G turns {turns} times");
+    }
+}
+
+#[test]
+fn the_numerical_solve_reproduces_the_closed_form_neo_hookean_theory() {
+    // The law-generic engine, run on the neo-Hookean law, against the closed-form rescaled solve
+    // (itself within 1e-15 of the 60-digit reference).
+    println!("Gamma     worst relative difference (lambda_min lambda_+- lambda1,2 T* A)");
+    for gamma in [5.6572, 5.66, 5.7, 6.0, 7.0, 10.0, 20.0, 100.0, 1000.0, 1e4] {
+        let exact = Theory::new(gamma).unwrap();
+        let numeric = Theory::with_material_numerical(gamma, Material::NEO_HOOKEAN).unwrap();
+        let worst = computed(&exact)
+            .iter()
+            .zip(computed(&numeric))
+            .map(|(&a, b)| relative_error(b, a))
+            .fold(0.0, f64::max);
+        println!("{gamma:<9} {worst:.2e}");
+        // The numerical engine's Gamma_c is sqrt(32) to rounding (1 ulp = 9e-16), not the
+        // closed form's double-double: its eps, and so the binodal gap, carry that rounding.
+        let allowed = 1e-12f64.max(2e-15 / exact.eps());
+        assert!(worst <= allowed, "Gamma {gamma}: {worst:e} > {allowed:e}");
+        assert!(relative_error(numeric.critical().gamma, GAMMA_CRITICAL) < 1e-15);
+        assert_eq!(numeric.bead_string_divide() > 0.0, true);
+        assert!(relative_error(numeric.bead_string_divide(), theory::bead_string_divide(gamma)) < 1e-13);
+    }
+}
+
+#[test]
+fn every_laws_neo_hookean_limit_reproduces_todays_results_to_1e_10() {
+    for gamma in [5.7, 6.0, 10.0, 20.0, 100.0] {
+        let today = Theory::new(gamma).unwrap();
+        for material in [Material::mooney_rivlin(1e-14).unwrap(), Material::gent(1e14).unwrap()] {
+            let th = Theory::with_material(gamma, material).unwrap();
+            let worst =
+                computed(&today).iter().zip(computed(&th)).map(|(&a, b)| relative_error(b, a)).fold(0.0, f64::max);
+            assert!(worst <= 1e-10, "{material} Gamma {gamma}: {worst:e}");
+            for l in [0.3, 1.0, 2.0, 4.0] {
+                let (e, t) = (th.energy(l), th.tension(l));
+                assert!(relative_error(e, today.energy(l)) < 1e-10, "{material} e({l}) {e} [pi mu a^2]");
+                assert!(relative_error(t, today.tension(l)) < 1e-10, "{material} T({l}) {t} [pi mu a^2]");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_law_is_a_common_tangent_inside_its_range() {
+    for material in [
+        Material::mooney_rivlin(0.2).unwrap(),
+        Material::mooney_rivlin(0.8).unwrap(),
+        Material::gent(0.5).unwrap(),
+        Material::gent(20.0).unwrap(),
+    ] {
+        let gc = Theory::with_material(6.5, material).unwrap().critical().gamma;
+        for gamma in [gc + 1e-3, gc + 0.3, 8.0, 30.0, 300.0] {
+            let th = Theory::with_material(gamma, material).unwrap();
+            let (sp, co) = (th.spinodals().unwrap(), th.coexistence().unwrap());
+            let range = material.uniaxial_range();
+            assert!(range.contains(co.lambda1) && range.contains(co.lambda2), "{material} Gamma {gamma}: {co:?}");
+            assert!(th.lambda_min() < co.lambda1 && co.lambda1 < sp.lambda_minus);
+            assert!(sp.lambda_minus < th.bead_string_divide() && th.bead_string_divide() < sp.lambda_plus);
+            assert!(sp.lambda_plus < co.lambda2);
+            let chord = (th.energy(co.lambda2) - th.energy(co.lambda1)) / (co.lambda2 - co.lambda1);
+            for (what, t) in [("T(lambda1)", th.tension(co.lambda1)), ("T(lambda2)", th.tension(co.lambda2)), ("chord", chord)] {
+                let allowed = if what == "chord" { 1e-11 / th.eps().min(1.0) } else { 1e-12 };
+                assert!(
+                    relative_error(t, co.tension) < allowed,
+                    "{material} Gamma {gamma}: {what} = {t} vs T* = {} [pi mu a^2]",
+                    co.tension
+                );
+            }
+            assert!(th.tension(th.lambda_min()).abs() < 1e-12 * gamma);
+        }
+    }
+}
+
+#[test]
+fn near_critical_laws_of_every_law_converge_at_their_predicted_order() {
+    for material in [Material::mooney_rivlin(0.5).unwrap(), Material::gent(10.0).unwrap()] {
+        let c = Theory::with_material(6.5, material).unwrap().critical();
+        let eps = [1e-1, 1e-2, 1e-3, 1e-4];
+        let (mut dl, mut da, mut dt) = (Vec::new(), Vec::new(), Vec::new());
+        for &e in &eps {
+            let th = Theory::with_material(c.gamma + e, material).unwrap();
+            let co = th.coexistence().unwrap();
+            let e = th.eps();
+            let (l1, l2) = c.binodals(e);
+            dl.push((co.lambda1 - l1).abs().max((co.lambda2 - l2).abs()));
+            da.push(relative_error(c.amplitude(e), co.amplitude));
+            dt.push((c.plateau_tension(e) - co.tension).abs());
+        }
+        let orders = [observed_order(&eps, &dl), observed_order(&eps, &da), observed_order(&eps, &dt)];
+        println!("{material}: orders in eps of |d lambda| {:.3?}, rel d A {:.3?}, |d T*| {:.3?}", orders[0], orders[1], orders[2]);
+        for (order, expected) in orders.iter().zip([1.0, 1.0, 2.0]) {
+            let last = order[order.len() - 1];
+            assert!((last - expected).abs() < 0.05, "{material}: observed order {last} vs {expected}: {order:?}");
+        }
+    }
+}
+
+#[test]
+fn gent_hysteresis_loop_and_its_locking_limit() {
+    let material = Material::gent(20.0).unwrap();
+    let th = Theory::with_material(10.0, material).unwrap();
+    let (sp, co) = (th.spinodals().unwrap(), th.coexistence().unwrap());
+    let nh = Theory::new(10.0).unwrap().coexistence().unwrap();
+    println!("Gamma 10: Gent Jm = 20 lambda1 {} lambda2 {} T* {} A {}; neo-Hookean lambda2 {}", co.lambda1, co.lambda2, co.tension, co.amplitude, nh.lambda2);
+    // Stiffening shortens the string and raises the plateau.
+    assert!(co.lambda2 < nh.lambda2 && co.tension > nh.tension);
+    let lock = material.uniaxial_range().upper;
+    let protocol = cycle_protocol(th.lambda_min(), 0.95 * lock, 0.01).unwrap();
+    let mut rig = HysteresisPredictor::new(th);
+    for &l in &protocol {
+        let p = rig.step(l).unwrap();
+        let separated = match p.branch {
+            Branch::Loading => p.stretch > sp.lambda_minus && p.stretch <= co.lambda2,
+            Branch::Unloading => p.stretch >= co.lambda1 && p.stretch < sp.lambda_plus,
+        };
+        assert_eq!(p.phase == Phase::Separated, separated, "{p:?}");
+        if p.phase == Phase::Homogeneous {
+            assert_eq!(p.tension, th.tension(p.stretch));
+        }
+    }
+    // A stretch at or beyond locking is an error naming the limit, and the state is kept.
+    let before = rig.prediction();
+    for bad in [lock, 1.5 * lock, 0.5 * material.uniaxial_range().lower] {
+        let error = rig.step(bad).unwrap_err();
+        assert!(matches!(error, TheoryError::StretchBeyondLocking { .. }), "{error}");
+        let message = error.to_string();
+        assert!(message.contains("locking") && message.contains("gent (Jm = 20)"), "{message}");
+        assert_eq!(rig.prediction(), before);
+    }
+    println!("{}", rig.step(lock).unwrap_err());
+}

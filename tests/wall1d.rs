@@ -335,3 +335,121 @@ fn wall_model_as_a_rig_fidelity_traces_the_hysteresis_loop_independently_of_its_
         );
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Beyond neo-Hookean (issue 18): the 1-D model of every law against that law's theory.
+
+use stretch_rig::physics::material::{Hyperelastic, Material};
+use stretch_rig::physics::wall1d::ContinuumWall;
+
+fn laws() -> Vec<Material> {
+    vec![Material::gent(20.0).unwrap(), Material::gent(3.0).unwrap(), Material::mooney_rivlin(0.5).unwrap()]
+}
+
+fn critical_gamma(material: Material) -> f64 {
+    Theory::with_material(6.5, material).unwrap().critical().gamma
+}
+
+#[test]
+fn every_laws_plateaus_and_tension_match_its_theory_on_a_long_cylinder() {
+    println!("law                      Gamma    L [a]    dofs  |d lambda1|/l1  |d lambda2|/l2  |d T|/T*  l_wall FE vs exact");
+    for material in laws() {
+        let gc = critical_gamma(material);
+        for gamma in [gc + 0.3, 8.0, 10.0] {
+            let r = solved(WallConfig { material, ..WallConfig::new(gamma) });
+            let co = Theory::with_material(gamma, material).unwrap().coexistence().unwrap();
+            assert_eq!(r.theory, co);
+            let w = r.separated.wall.expect("a wall at mid-plateau");
+            let errors = [rel(w.lambda_bead, co.lambda1), rel(w.lambda_string, co.lambda2), rel(r.tension, co.tension)];
+            let exact = ContinuumWall::with_material(gamma, GradientCoefficient::NeoHookean, material).unwrap();
+            let dl = rel(w.l_wall, exact.l_wall);
+            println!(
+                "{:<24} {gamma:<8.4} {:<8.1} {:<5} {:<15.1e} {:<15.1e} {:<9.1e} {dl:.1e}",
+                material.to_string(),
+                r.length,
+                r.dofs,
+                errors[0],
+                errors[1],
+                errors[2]
+            );
+            assert_eq!(r.phase, Phase::Separated);
+            assert!(r.separated.newton.minimum, "{material} Gamma {gamma}: not a constrained minimum");
+            // (Only the physics warning that a wall shorter than the diameter is outside the
+            // slowly-varying approximation may appear: Mooney-Rivlin's walls are short at Gamma 10.)
+            assert!(
+                r.notes.iter().all(|n| n.contains("slowly-varying approximation")),
+                "{material} Gamma {gamma}: {:?}",
+                r.notes
+            );
+            for e in errors {
+                assert!(e < 1e-9, "{material} Gamma {gamma}: relative errors {errors:?}");
+            }
+            assert!(dl < 1e-6, "{material} Gamma {gamma}: l_wall {} vs exact {} [a]", w.l_wall, exact.l_wall);
+            // Gent's string stays below its locking stretch.
+            assert!(r.separated.profile.stretch.iter().all(|&l| material.uniaxial_range().contains(l)));
+        }
+    }
+}
+
+#[test]
+fn every_laws_wall_converges_under_uniform_refinement() {
+    let material = Material::gent(5.0).unwrap();
+    let gamma = critical_gamma(material) + 0.5;
+    let base = WallConfig { length: Some(120.0), material, ..WallConfig::new(gamma) };
+    let runs: Vec<WallReport> =
+        [6, 12, 24, 48, 96].iter().map(|&n| solved(WallConfig { elements: Some(n), ..base })).collect();
+    let finest = runs.last().unwrap().separated.wall.unwrap();
+    let (mut dl, mut de) = (Vec::new(), Vec::new());
+    for r in &runs[..runs.len() - 1] {
+        let w = r.separated.wall.unwrap();
+        dl.push((w.l_wall - finest.l_wall).abs());
+        de.push((w.energy - finest.energy).abs());
+    }
+    let order = |e: &[f64]| e.windows(2).map(|w| (w[0] / w[1]).log2()).collect::<Vec<_>>();
+    println!(
+        "{material}, Gamma {gamma:.4}, degree 4: |d l_wall| [a] {} order {:.2?}; |d E_wall| [pi mu a^3] {} order {:.2?}",
+        sci(&dl),
+        order(&dl),
+        sci(&de),
+        order(&de)
+    );
+    let e_order = order(&de);
+    assert!(e_order[e_order.len() - 1] > 7.0, "energy order {e_order:?}");
+    assert!(order(&dl).iter().copied().fold(0.0, f64::max) > 4.0, "l_wall order {:?}", order(&dl));
+}
+
+#[test]
+fn every_laws_near_critical_wall_approaches_its_tanh_law() {
+    // The tanh law per law (docs/theory.md): w = sqrt(24 K / A) / Delta with the law's gradient
+    // stiffness K at lambda_c; both gradient conventions.
+    println!("law                      gradient      eps      l_wall/l_asym  E_wall/E_asym");
+    for material in [Material::gent(10.0).unwrap(), Material::mooney_rivlin(0.5).unwrap()] {
+        let critical = Theory::with_material(6.5, material).unwrap().critical();
+        for gradient in [GradientCoefficient::NeoHookean, GradientCoefficient::PaperPrinted] {
+            let mut ratios = Vec::new();
+            for eps in [1e-1, 1e-2, 1e-3] {
+                let r = solved(WallConfig { gradient, material, ..WallConfig::new(critical.gamma + eps) });
+                let w = r.separated.wall.unwrap();
+                let ratio = w.l_wall / critical.wall_length(r.eps, gradient);
+                let energy_ratio = w.energy / critical.wall_energy(r.eps, gradient);
+                assert!(rel(r.l_wall_asymptotic, critical.wall_length(r.eps, gradient)) < 1e-15);
+                println!("{:<24} {gradient:<13?} {eps:<8.0e} {ratio:<14.6} {energy_ratio:.6}", material.to_string());
+                ratios.push((ratio, energy_ratio));
+            }
+            for pair in ratios.windows(2) {
+                assert!((pair[1].0 - 1.0).abs() < 0.2 * (pair[0].0 - 1.0).abs(), "{material}: {ratios:?}");
+                assert!((pair[1].1 - 1.0).abs() < 0.2 * (pair[0].1 - 1.0).abs(), "{material}: {ratios:?}");
+            }
+            let last = ratios.last().unwrap();
+            assert!((last.0 - 1.0).abs() < 2e-3 && (last.1 - 1.0).abs() < 3e-3, "{material}: {last:?}");
+        }
+    }
+}
+
+#[test]
+fn a_law_without_separation_at_this_gamma_says_so_with_its_critical_gamma() {
+    let material = Material::gent(1.0).unwrap();
+    let e = solve(&WallConfig { material, ..WallConfig::new(5.9) }).unwrap_err();
+    let message = e.to_string();
+    assert!(matches!(e, WallError::NoPhaseSeparationFor { .. }) && message.contains("5.96"), "{message}");
+}

@@ -32,15 +32,27 @@
 //! `F(T*) = int_{lambda1}^{lambda2} (T - T*) dlambda` falls monotonically with derivative
 //! `-(lambda2 - lambda1)`, so safeguarded Newton in `T*` converges from anywhere in the bracket.
 //!
-//! `F` is `e(lambda2) - e(lambda1) - T* (lambda2 - lambda1)` far from the critical point and a
-//! 24-point Gauss-Legendre quadrature of `T - T*` close to it, where the interval is small against
-//! the distance to the nearest singularity of `T` (0 or a locking stretch; the rule's error is then
-//! below 1e-25): the energy difference would cancel `~eps^2` of its digits there, the quadrature
-//! keeps the error of `F` at the rounding of `T` times the interval. What remains is the
-//! conditioning of the common tangent: the binodals move by `delta T* / e''(lambda1)` with
-//! `e'' ~ sqrt(eps)`, so their relative error is about `1e-16 / sqrt(eps)`, as for an f64 `Gamma`
-//! given to the neo-Hookean solve. Below `eps = 1e-10` the leading-order near-critical laws (error
-//! `O(eps)`) are used instead.
+//! Far from the critical point `F = e(lambda2) - e(lambda1) - T* (lambda2 - lambda1)` and the
+//! roots solve `T(lambda) - T* = 0` directly.
+//!
+//! ## Close to it: cancellation-free differences
+//!
+//! Near the critical point `T - T*` is `O(eps^(3/2))` and `e''(lambda1) = O(eps)`: a root of
+//! `T(lambda) = T*` computed from an f64 `T` (rounding `~1e-15`) would be off by `1e-15 / eps`.
+//! So there ([`NearCritical`], used while the binodal interval is well inside the range) every
+//! quantity is formed as a difference that is never computed by subtraction: with
+//! `x = lambda - lambda_c` and `g(lambda) = G(lambda) - Gamma_c`,
+//!
+//! ```text
+//! g(lambda)             = G'(lambda_c) x + x^2 int_0^1 (1 - t) G''(lambda_c + t x) dt      (Taylor, exact)
+//! e''(lambda)           = (g(lambda) - eps) / (2 lambda^(3/2))
+//! T(lambda) - T(lambda_c) = x int_0^1 e''(lambda_c + u x) du
+//! F(tau)                = -int_{lambda1}^{lambda2} (lambda - lambda1) e''(lambda) dlambda   (by parts, at the roots)
+//! ```
+//!
+//! (12- and 24-point Gauss-Legendre rules; `G''` needs `W_uni''''`), with the plateau tension as
+//! `T* = T(lambda_c) + tau`. Each is then known to relative precision, so the binodals are too. Below
+//! `eps = 1e-10` the leading-order near-critical laws (error `O(eps)`) are used instead.
 //!
 //! # Near the critical point (leading order, any law)
 //!
@@ -63,11 +75,15 @@ use super::theory::{Coexistence, GradientCoefficient, Spinodals};
 /// Below this distance above the critical point the leading-order laws replace the numerical
 /// solve (their error, `O(eps)`, is then below the solve's `~1e-16 / sqrt(eps)`).
 pub const EPS_ASYMPTOTIC: f64 = 1e-10;
-/// Points of the near-critical equal-area quadrature.
+/// Points of the near-critical equal-area quadrature ...
 const AREA_POINTS: usize = 24;
-/// The quadrature is used when the distance from the interval's centre to the nearest singularity
-/// of `T` is at least this many half-widths (Bernstein ellipse parameter >= 4: error <= 4^-48).
-const AREA_CLEARANCE: f64 = 2.125;
+/// ... and of the inner (Taylor-remainder and tension-difference) quadratures.
+const INNER_POINTS: usize = 12;
+/// The near-critical solve is used when the distance from `lambda_c` to the nearest end of the
+/// admissible range (a singularity of `W`) is at least this many asymptotic binodal half-gaps: every
+/// quadrature interval then has a Bernstein ellipse parameter above ~10, so the 12-point rules err
+/// by less than 1e-24 relative.
+const NEAR_CLEARANCE: f64 = 7.5;
 /// Outward steps before a bracket search gives up (doubling from 1 reaches 1e300 in ~1000).
 const MAX_BRACKET_STEPS: usize = 1100;
 
@@ -321,14 +337,11 @@ pub struct Binodals<'a> {
     gamma: f64,
     range: StretchRange,
     spinodals: Spinodals,
-    nodes: Vec<f64>,
-    weights: Vec<f64>,
 }
 
 impl<'a> Binodals<'a> {
     pub fn new(material: &'a Material, gamma: f64, spinodals: Spinodals) -> Self {
-        let (nodes, weights) = gauss_legendre(AREA_POINTS);
-        Self { material, gamma, range: material.uniaxial_range(), spinodals, nodes, weights }
+        Self { material, gamma, range: material.uniaxial_range(), spinodals }
     }
 
     fn tension(&self, l: f64) -> (f64, f64) {
@@ -354,17 +367,8 @@ impl<'a> Binodals<'a> {
 
     /// `int_a^c (T - t) dlambda`.
     fn area(&self, t: f64, a: f64, c: f64) -> f64 {
-        let half = 0.5 * (c - a);
-        let mid = 0.5 * (c + a);
-        let clearance = (mid - self.range.lower).min(self.range.upper - mid);
-        if clearance >= AREA_CLEARANCE * half {
-            let sum: f64 =
-                self.nodes.iter().zip(&self.weights).map(|(x, w)| w * (self.tension(mid + half * x).0 - t)).sum();
-            half * sum
-        } else {
-            let e = |l: f64| homogeneous(self.material, self.gamma, l)[0];
-            e(c) - e(a) - t * (c - a)
-        }
+        let e = |l: f64| homogeneous(self.material, self.gamma, l)[0];
+        e(c) - e(a) - t * (c - a)
     }
 
     /// The coexistence, starting the outer Newton from `tension_guess` and the roots from
@@ -393,6 +397,165 @@ impl<'a> Binodals<'a> {
     }
 }
 
+/// A Gauss-Legendre rule on `[0, 1]`.
+struct UnitRule {
+    nodes: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+impl UnitRule {
+    fn new(n: usize) -> Self {
+        let (x, w) = gauss_legendre(n);
+        Self { nodes: x.iter().map(|x| 0.5 * (x + 1.0)).collect(), weights: w.iter().map(|w| 0.5 * w).collect() }
+    }
+
+    fn integrate(&self, f: impl Fn(f64) -> f64) -> f64 {
+        self.nodes.iter().zip(&self.weights).map(|(&t, &w)| w * f(t)).sum()
+    }
+}
+
+/// The near-critical solve of the module documentation: differences from the critical point
+/// formed by quadrature, never by subtraction.
+struct NearCritical<'a> {
+    material: &'a Material,
+    critical: CriticalPoint,
+    gamma: f64,
+    eps: f64,
+    /// `G'(lambda_c)` (zero up to rounding; kept so the Taylor form is exact).
+    slope_at_critical: f64,
+    inner: UnitRule,
+    outer: UnitRule,
+}
+
+impl<'a> NearCritical<'a> {
+    fn new(material: &'a Material, critical: CriticalPoint, gamma: f64, eps: f64) -> Self {
+        Self {
+            material,
+            critical,
+            gamma,
+            eps,
+            slope_at_critical: spinodal_gamma(material, critical.stretch)[1],
+            inner: UnitRule::new(INNER_POINTS),
+            outer: UnitRule::new(AREA_POINTS),
+        }
+    }
+
+    /// `g = G(lambda) - Gamma_c` and `G'(lambda)`.
+    fn g(&self, l: f64) -> (f64, f64) {
+        let lc = self.critical.stretch;
+        let x = l - lc;
+        let remainder = self.inner.integrate(|t| (1.0 - t) * spinodal_gamma(self.material, lc + t * x)[2]);
+        (self.slope_at_critical * x + x * x * remainder, spinodal_gamma(self.material, l)[1])
+    }
+
+    /// `e''(lambda)` to relative precision.
+    fn stiffness(&self, l: f64) -> f64 {
+        (self.g(l).0 - self.eps) / (2.0 * l * l.sqrt())
+    }
+
+    /// `T(lambda) - T(lambda_c)` and its derivative `e''(lambda)`.
+    fn tension_difference(&self, l: f64) -> (f64, f64) {
+        let lc = self.critical.stretch;
+        let x = l - lc;
+        (x * self.inner.integrate(|u| self.stiffness(lc + u * x)), self.stiffness(l))
+    }
+
+    fn spinodals(&self, range: &StretchRange) -> Spinodals {
+        let lc = self.critical.stretch;
+        let (guess_minus, guess_plus) = self.critical.spinodals(self.eps);
+        let mut outer = lc;
+        while self.g(outer).0 <= self.eps && outer > range.lower {
+            outer = step_down(range, outer);
+        }
+        let lambda_minus = newton_bracketed(
+            |l| {
+                let (g, d) = self.g(l);
+                (self.eps - g, -d)
+            },
+            outer,
+            lc,
+            guess_minus,
+            1e-16,
+            0.0,
+        )
+        .x;
+        let mut outer = lc;
+        while self.g(outer).0 <= self.eps && outer < range.upper {
+            outer = step_up(range, outer);
+        }
+        let lambda_plus = newton_bracketed(
+            |l| {
+                let (g, d) = self.g(l);
+                (g - self.eps, d)
+            },
+            lc,
+            outer,
+            guess_plus,
+            1e-16,
+            0.0,
+        )
+        .x;
+        Spinodals { lambda_minus, lambda_plus }
+    }
+
+    /// The bead and string roots of `T - T(lambda_c) = tau`.
+    fn roots(&self, range: &StretchRange, sp: &Spinodals, tau: f64, guess: (f64, f64)) -> (f64, f64) {
+        let f = |l: f64| {
+            let (d, k) = self.tension_difference(l);
+            (d - tau, k)
+        };
+        // T - T(lambda_c) falls below tau somewhere left of lambda_-: step out until it does.
+        let mut lo = step_down(range, sp.lambda_minus);
+        while f(lo).0 >= 0.0 && lo > range.lower {
+            lo = step_down(range, lo);
+        }
+        let bead = newton_bracketed(f, lo, sp.lambda_minus, guess.0, 1e-16, 0.0).x;
+        let mut hi = step_up(range, sp.lambda_plus);
+        while f(hi).0 <= 0.0 && hi < range.upper {
+            hi = step_up(range, hi);
+        }
+        let string = newton_bracketed(f, sp.lambda_plus, hi, guess.1, 1e-16, 0.0).x;
+        (bead, string)
+    }
+
+    /// `F = -int_a^c (lambda - a) e'' dlambda`.
+    fn area(&self, a: f64, c: f64) -> f64 {
+        let h = c - a;
+        -h * h * self.outer.integrate(|t| t * self.stiffness(a + t * h))
+    }
+
+    fn solve(&self, range: &StretchRange) -> (Spinodals, Coexistence) {
+        let sp = self.spinodals(range);
+        let lo = self.tension_difference(sp.lambda_plus).0;
+        let hi = self.tension_difference(sp.lambda_minus).0;
+        let mut roots = self.critical.binodals(self.eps);
+        // T* - T(lambda_c; Gamma) -> 0 faster than the bracket: start in its middle.
+        let outer = newton_bracketed(
+            |tau| {
+                roots = self.roots(range, &sp, tau, roots);
+                let (a, c) = roots;
+                (-self.area(a, c), c - a)
+            },
+            lo,
+            hi,
+            0.5 * (lo + hi),
+            1e-16,
+            0.0,
+        );
+        let tau = outer.x;
+        let (a, c) = self.roots(range, &sp, tau, roots);
+        let tension_critical = homogeneous(self.material, self.gamma, self.critical.stretch)[1];
+        let (sa, sc) = (a.sqrt(), c.sqrt());
+        let co = Coexistence {
+            lambda1: a,
+            lambda2: c,
+            tension: tension_critical + tau,
+            amplitude: (c - a) / (sa * sc * (sa + sc)),
+        };
+        (sp, co)
+    }
+}
+
 /// Spinodals and coexistence of `material` at `Gamma = Gamma_c + eps`, `eps > 0`.
 pub fn phase_separation(
     material: &Material,
@@ -400,6 +563,11 @@ pub fn phase_separation(
     gamma: f64,
     eps: f64,
 ) -> (Spinodals, Coexistence) {
+    let range = material.uniaxial_range();
+    let clearance = (critical.stretch - range.lower).min(range.upper - critical.stretch);
+    if eps >= EPS_ASYMPTOTIC && clearance >= NEAR_CLEARANCE * critical.binodal_half_gap(eps) {
+        return NearCritical::new(material, *critical, gamma, eps).solve(&range);
+    }
     let spinodals = spinodals(material, critical, gamma, eps);
     if eps < EPS_ASYMPTOTIC {
         let (lambda1, lambda2) = critical.binodals(eps);

@@ -429,7 +429,9 @@ mod tests {
                 .collect();
             for l in stretches {
                 let jet = law.uniaxial(l);
-                let h = 1e-5 * l;
+                // Small enough for Gent's locking singularity (its scale is ~0.25 at Jm = 20,
+                // lambda = 4.5): truncation ~(h / 0.25)^2 ~ 1e-9.
+                let h = 2e-6 * l;
                 let (up, down) = (law.uniaxial(l + h), law.uniaxial(l - h));
                 for k in 0..4 {
                     let numeric = (up[k] - down[k]) / (2.0 * h);
@@ -458,8 +460,14 @@ mod tests {
     #[test]
     fn invariant_derivatives_match_central_differences() {
         for law in laws() {
-            for (i1, i2) in [(3.0, 3.0), (3.4, 3.2), (5.0, 4.1), (9.5, 5.0)] {
+            for (i1, i2) in [(3.0, 3.0), (3.1, 3.05), (3.4, 3.2), (5.0, 4.1), (9.5, 5.0)] {
                 let d = law.invariants(i1, i2);
+                if let Material::Gent(g) = law
+                    && i1 - 3.0 > 0.9 * g.jm()
+                {
+                    assert!(d.w.is_finite() == (i1 - 3.0 < g.jm()));
+                    continue;
+                }
                 let h = 1e-6;
                 let at = |a: f64, b: f64| law.invariants(a, b);
                 let pairs = [
@@ -496,8 +504,14 @@ mod tests {
                         b[k]
                     );
                 }
+                // M = 1/2 + O(f / lambda) + O(1/Jm); its derivatives scale like 1/lambda^2, 1/lambda^3.
                 let (ma, mb) = (law.gradient_modulus(l), nh.gradient_modulus(l));
-                assert!((ma[0] - mb[0]).abs() <= 1e-10 && ma[1].abs() <= 1e-10 && ma[2].abs() <= 1e-10);
+                assert!(
+                    (ma[0] - mb[0]).abs() <= 1e-10 * (1.0 + 1.0 / l)
+                        && ma[1].abs() <= 1e-10 / (l * l)
+                        && ma[2].abs() <= 1e-10 / (l * l * l),
+                    "{law} lambda {l}: M {ma:?} vs neo-Hookean {mb:?} [mu]"
+                );
             }
         }
         assert_eq!(Material::mooney_rivlin(0.0).unwrap().uniaxial(1.7), nh.uniaxial(1.7));
@@ -515,7 +529,7 @@ mod tests {
             assert!(lower < 1.0 && upper > 1.0);
             assert!(gent.uniaxial(upper * (1.0 + 1e-12)).iter().all(|v| v.is_nan()));
             assert!(gent.uniaxial(0.5 * (1.0 + upper)).iter().all(|v| v.is_finite()));
-            assert!(gent.invariants(3.0 + jm, 3.0).w.is_nan());
+            assert!(gent.invariants(3.0 + jm * (1.0 + 1e-9), 3.0).w.is_nan());
         }
         // Jm = 2: lambda^3 - 5 lambda + 2 = (lambda - 2)(lambda^2 + 2 lambda - 1).
         let r = Gent::new(2.0).unwrap().locking_stretches();

@@ -380,7 +380,22 @@ impl Theory {
         }
         let gamma = check_gamma(gamma)?;
         let critical = law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
-        Ok(Self::build_for(gamma, material, critical))
+        Ok(Self::build_for(gamma, gamma - critical.gamma, material, critical))
+    }
+
+    /// The theory of `material` at `Gamma = Gamma_c + eps`, `eps > 0` given exactly: near the
+    /// critical point an f64 `Gamma` (and the f64 `Gamma_c`) would limit the binodals' gap to
+    /// `~1e-16 Gamma_c / eps` relative (see [`Theory::from_eps`] for neo-Hookean, which this is).
+    pub fn with_material_from_eps(eps: f64, material: Material) -> Result<Self, TheoryError> {
+        if material.is_neo_hookean() {
+            return Self::from_eps(eps);
+        }
+        if !(eps.is_finite() && eps > 0.0) {
+            return Err(TheoryError::InvalidEps { value: eps });
+        }
+        let critical = law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
+        let gamma = check_gamma(critical.gamma + eps)?;
+        Ok(Self::build_for(gamma, eps, material, critical))
     }
 
     /// [`Theory::with_material`] with the law's numerical solve even for neo-Hookean (the tests
@@ -388,11 +403,10 @@ impl Theory {
     pub fn with_material_numerical(gamma: f64, material: Material) -> Result<Self, TheoryError> {
         let gamma = check_gamma(gamma)?;
         let critical = law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
-        Ok(Self::build_for(gamma, material, critical))
+        Ok(Self::build_for(gamma, gamma - critical.gamma, material, critical))
     }
 
-    fn build_for(gamma: f64, material: Material, critical: CriticalPoint) -> Self {
-        let eps = gamma - critical.gamma;
+    fn build_for(gamma: f64, eps: f64, material: Material, critical: CriticalPoint) -> Self {
         let (spinodals, coexistence) = if eps > 0.0 {
             let (sp, co) = law_theory::phase_separation(&material, &critical, gamma, eps);
             (Some(sp), Some(co))
