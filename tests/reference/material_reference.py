@@ -169,7 +169,7 @@ def solve_law(law, crit_guess, gammas_far):
     prev = None
     for kind, value, G in targets:
         eps = G - gc
-        if prev is None:
+        if prev is None or eps <= mpf("0.01"):
             d = sqrt(3 * eps / (A * lc ** mpf(1.5)))
             guess = (lc - d, lc + d)
             sol = binodals(law, G, guess)
