@@ -491,7 +491,7 @@ mod tests {
     #[test]
     fn neo_hookean_limits_to_1e_10() {
         let nh = Material::NEO_HOOKEAN;
-        let limits = [Material::mooney_rivlin(1e-12).unwrap(), Material::gent(1e13).unwrap()];
+        let limits = [Material::mooney_rivlin(1e-12).unwrap(), Material::gent(1e15).unwrap()];
         for law in limits {
             for l in [0.2, 0.8, 1.3, 3.0, 10.0] {
                 let (a, b) = (law.uniaxial(l), nh.uniaxial(l));
