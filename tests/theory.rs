@@ -617,3 +617,24 @@ fn gent_hysteresis_loop_and_its_locking_limit() {
     }
     println!("{}", rig.step(lock).unwrap_err());
 }
+
+#[test]
+fn a_law_theory_is_built_in_microseconds_far_and_about_a_millisecond_near_critical() {
+    // Timing, printed (not a bench: the machine is shared); the bound only catches a regression
+    // by orders of magnitude.
+    for material in [Material::mooney_rivlin(0.5).unwrap(), Material::gent(10.0).unwrap()] {
+        let gc = Theory::with_material(6.5, material).unwrap().critical().gamma;
+        for (band, gammas) in [
+            ("near-critical", stretch_rig::plot::logspace(1e-6, 1e-2, 200).map(|e| gc + e).collect::<Vec<_>>()),
+            ("far", stretch_rig::plot::logspace(gc + 0.5, 100.0, 200).collect()),
+        ] {
+            let start = std::time::Instant::now();
+            for &g in &gammas {
+                std::hint::black_box(Theory::with_material(g, material).unwrap());
+            }
+            let us = start.elapsed().as_secs_f64() * 1e6 / gammas.len() as f64;
+            println!("{material}: {band}: {us:.1} us per Theory::with_material");
+            assert!(us < 5000.0, "{material} {band}: {us} us");
+        }
+    }
+}

@@ -3,7 +3,7 @@
 //! their units (`cargo test --release --test wall1d -- --nocapture`).
 
 use stretch_rig::physics::hysteresis::Phase;
-use stretch_rig::physics::theory::{GAMMA_CRITICAL, GradientCoefficient, Theory, near_critical};
+use stretch_rig::physics::theory::{GAMMA_CRITICAL, GradientCoefficient, Theory, TheoryError, near_critical};
 use stretch_rig::physics::wall1d::{WallConfig, WallError, WallReport, solve};
 
 fn rel(value: f64, reference: f64) -> f64 {
@@ -452,4 +452,49 @@ fn a_law_without_separation_at_this_gamma_says_so_with_its_critical_gamma() {
     let e = solve(&WallConfig { material, ..WallConfig::new(5.9) }).unwrap_err();
     let message = e.to_string();
     assert!(matches!(e, WallError::NoPhaseSeparationFor { .. }) && message.contains("5.96"), "{message}");
+}
+
+#[test]
+fn a_gent_cylinder_as_a_rig_fidelity_traces_its_own_loop_below_locking() {
+    use stretch_rig::physics::model::{ModelError, RigModel};
+    use stretch_rig::physics::wall1d::Wall1dModel;
+    let (gamma, material) = (10.0, Material::gent(20.0).unwrap());
+    let theory = Theory::with_material(gamma, material).unwrap();
+    let (co, sp) = (theory.coexistence().unwrap(), theory.spinodals().unwrap());
+    let lock = material.uniaxial_range().upper;
+    let top = 0.5 * (co.lambda2 + lock);
+    let mut protocol: Vec<f64> =
+        (0..=80).map(|i| theory.lambda_min() + (top - theory.lambda_min()) * i as f64 / 80.0).collect();
+    let back: Vec<f64> = protocol.iter().rev().skip(1).copied().collect();
+    protocol.extend(back);
+    let mut model =
+        Wall1dModel::with_material(gamma, 40.0, GradientCoefficient::NeoHookean, material, 1e-7).unwrap();
+    let answers: Vec<_> = protocol.iter().map(|&s| model.step(s).unwrap()).collect();
+    let turn = protocol.len() / 2;
+    let first = |range: std::ops::Range<usize>| range.clone().find(|&i| answers[i].phase == Phase::Separated).unwrap();
+    let load_jump = answers[first(0..turn)].stretch;
+    let unload_jump = answers[first(turn..protocol.len())].stretch;
+    println!(
+        "{material}, Gamma 10, L = 40 a: separates at {load_jump:.3} on loading (lambda_- = {:.3}), at \
+         {unload_jump:.3} on unloading (lambda_+ = {:.3}); lambda2 = {:.3}, locking at {lock:.3}",
+        sp.lambda_minus, sp.lambda_plus, co.lambda2
+    );
+    assert!(load_jump > sp.lambda_minus && load_jump < sp.lambda_minus + 0.15);
+    assert!(unload_jump < sp.lambda_plus && unload_jump > sp.lambda_plus - 0.15);
+    let mid = answers
+        .iter()
+        .filter(|a| a.phase == Phase::Separated)
+        .min_by(|a, b| (a.stretch - 0.5 * (co.lambda1 + co.lambda2)).abs().total_cmp(&(b.stretch - 0.5 * (co.lambda1 + co.lambda2)).abs()))
+        .unwrap();
+    println!("mid-plateau: T = {} vs T* = {} [pi mu a^2], A = {} vs {} [a]", mid.tension, co.tension, mid.amplitude, co.amplitude);
+    assert!(rel(mid.tension, co.tension) < 1e-3 && rel(mid.amplitude, co.amplitude) < 0.08);
+    // Every profile stays below locking; a command at the locking stretch is refused, state kept.
+    for a in &answers {
+        assert!(a.profile.as_ref().unwrap().stretch.iter().all(|&l| material.uniaxial_range().contains(l)));
+    }
+    let before = model.stretch();
+    let error = model.step(lock).unwrap_err();
+    assert!(matches!(error, ModelError::Invalid(TheoryError::StretchBeyondLocking { .. })), "{error}");
+    assert!(error.to_string().contains("locking"), "{error}");
+    assert_eq!(model.stretch(), before);
 }
