@@ -356,7 +356,9 @@ fn data_rows(text: &str) -> Vec<Vec<&str>> {
 fn every_law_matches_its_60_digit_reference_to_1e_12() {
     let rows = data_rows(include_str!("data/material_reference.csv"));
     assert!(rows.len() >= 80, "{} rows", rows.len());
-    println!("law            param  kind   input     eps       worst relative error per quantity (dimensionless)");
+    println!(
+        "law            param  kind   input     eps       worst relative error per quantity (dimensionless)"
+    );
     let (mut worst, mut worst_closest) = (0.0f64, 0.0f64);
     for row in &rows {
         let material = law(row[0], row[1].parse().unwrap());
@@ -394,15 +396,22 @@ fn every_law_matches_its_60_digit_reference_to_1e_12() {
         // Taylor form of G - Gamma_c) times x ~ sqrt(eps) against eps leaves ~1e-12 in the gap.
         let (bound, band) = if th.eps() >= 1e-6 { (1e-12, &mut worst) } else { (1e-11, &mut worst_closest) };
         *band = band.max(max);
-        assert!(max <= bound, "{material} Gamma {gamma}: relative errors {errors:?} (worst {max:e} > {bound:e})");
+        assert!(
+            max <= bound,
+            "{material} Gamma {gamma}: relative errors {errors:?} (worst {max:e} > {bound:e})"
+        );
     }
-    println!("worst relative error over all laws: {worst:.2e} (eps >= 1e-6), {worst_closest:.2e} (eps = 1e-8)");
+    println!(
+        "worst relative error over all laws: {worst:.2e} (eps >= 1e-6), {worst_closest:.2e} (eps = 1e-8)"
+    );
 }
 
 #[test]
 fn critical_points_match_the_reference_and_never_exceed_six() {
     let rows = data_rows(include_str!("data/material_critical.csv"));
-    println!("law            parameter  Gamma_c            lambda_c           rel errors (Gamma_c lambda_c e'''' M)");
+    println!(
+        "law            parameter  Gamma_c            lambda_c           rel errors (Gamma_c lambda_c e'''' M)"
+    );
     for row in &rows {
         let material = law(row[0], row[1].parse().unwrap());
         let reference: Vec<f64> = row[2..].iter().map(|v| v.parse().unwrap()).collect();
@@ -421,7 +430,11 @@ fn critical_points_match_the_reference_and_never_exceed_six() {
         assert!(c.gamma < 6.0 && c.stretch > 1.0, "{material}: Gamma_c {}", c.gamma);
         // e'' = e''' = 0 there (in pi mu a^2, relative to the terms).
         let th = Theory::with_material(c.gamma, material).unwrap();
-        assert!(th.stiffness(c.stretch).abs() < 1e-13 * c.gamma, "{material}: e'' {}", th.stiffness(c.stretch));
+        assert!(
+            th.stiffness(c.stretch).abs() < 1e-13 * c.gamma,
+            "{material}: e'' {}",
+            th.stiffness(c.stretch)
+        );
         // e''' vanishes to the rounding of lambda_c times e'''' (e'''' ~ 1/Jm for a stiff Gent).
         let third = th.higher_derivatives(c.stretch).0;
         assert!(third.abs() < 1e-12 * (c.gamma + c.quartic), "{material}: e''' = {third} [pi mu a^2]");
@@ -433,11 +446,18 @@ fn gent_critical_gamma_rises_to_six_as_jm_falls_and_mooney_rivlin_falls_to_zero_
     // Gent: Gamma_c(Jm) increases monotonically as Jm falls, with 6 - Gamma_c = Jm/24 + O(Jm^2)
     // (docs/theory.md): no finite Jm stops the separation.
     let mut previous = GAMMA_CRITICAL;
-    println!("Jm        Gamma_c             (6 - Gamma_c) / (Jm / 24)   lambda_c - 1     (lambda_c - 1) / (Jm / 36)");
+    println!(
+        "Jm        Gamma_c             (6 - Gamma_c) / (Jm / 24)   lambda_c - 1     (lambda_c - 1) / (Jm / 36)"
+    );
     for jm in [1e6, 1e4, 1e3, 100.0, 30.0, 10.0, 3.0, 1.0, 0.3, 0.1, 1e-2, 1e-3, 1e-4] {
         let c = Theory::with_material(6.5, Material::gent(jm).unwrap()).unwrap().critical();
         let ratio = (6.0 - c.gamma) / (jm / 24.0);
-        println!("{jm:<9.0e} {:<19.15} {ratio:<27.6} {:<16.6e} {:.6}", c.gamma, c.stretch - 1.0, (c.stretch - 1.0) / (jm / 36.0));
+        println!(
+            "{jm:<9.0e} {:<19.15} {ratio:<27.6} {:<16.6e} {:.6}",
+            c.gamma,
+            c.stretch - 1.0,
+            (c.stretch - 1.0) / (jm / 36.0)
+        );
         assert!(c.gamma > previous && c.gamma < 6.0, "Jm {jm}: Gamma_c {} after {previous}", c.gamma);
         previous = c.gamma;
         if jm <= 1e-2 {
@@ -446,7 +466,9 @@ fn gent_critical_gamma_rises_to_six_as_jm_falls_and_mooney_rivlin_falls_to_zero_
     }
     // Jm -> oo: neo-Hookean.
     let c = Theory::with_material(6.5, Material::gent(1e12).unwrap()).unwrap().critical();
-    assert!(relative_error(c.gamma, GAMMA_CRITICAL) < 1e-10 && relative_error(c.stretch, LAMBDA_CRITICAL) < 1e-6);
+    assert!(
+        relative_error(c.gamma, GAMMA_CRITICAL) < 1e-10 && relative_error(c.stretch, LAMBDA_CRITICAL) < 1e-6
+    );
     // Mooney-Rivlin: Gamma_c falls with f, to 0 like (16/5) 5^(3/8) f^(3/8) (1-f)^(5/8) as f -> 1.
     let mut previous = GAMMA_CRITICAL;
     println!("f          Gamma_c            Gamma_c / asymptote");
@@ -516,8 +538,11 @@ fn every_laws_neo_hookean_limit_reproduces_todays_results_to_1e_10() {
         let today = Theory::new(gamma).unwrap();
         for material in [Material::mooney_rivlin(1e-14).unwrap(), Material::gent(1e14).unwrap()] {
             let th = Theory::with_material(gamma, material).unwrap();
-            let worst =
-                computed(&today).iter().zip(computed(&th)).map(|(&a, b)| relative_error(b, a)).fold(0.0, f64::max);
+            let worst = computed(&today)
+                .iter()
+                .zip(computed(&th))
+                .map(|(&a, b)| relative_error(b, a))
+                .fold(0.0, f64::max);
             assert!(worst <= 1e-10, "{material} Gamma {gamma}: {worst:e}");
             for l in [0.3, 1.0, 2.0, 4.0] {
                 let (e, t) = (th.energy(l), th.tension(l));
@@ -541,12 +566,19 @@ fn every_law_is_a_common_tangent_inside_its_range() {
             let th = Theory::with_material(gamma, material).unwrap();
             let (sp, co) = (th.spinodals().unwrap(), th.coexistence().unwrap());
             let range = material.uniaxial_range();
-            assert!(range.contains(co.lambda1) && range.contains(co.lambda2), "{material} Gamma {gamma}: {co:?}");
+            assert!(
+                range.contains(co.lambda1) && range.contains(co.lambda2),
+                "{material} Gamma {gamma}: {co:?}"
+            );
             assert!(th.lambda_min() < co.lambda1 && co.lambda1 < sp.lambda_minus);
             assert!(sp.lambda_minus < th.bead_string_divide() && th.bead_string_divide() < sp.lambda_plus);
             assert!(sp.lambda_plus < co.lambda2);
             let chord = (th.energy(co.lambda2) - th.energy(co.lambda1)) / (co.lambda2 - co.lambda1);
-            for (what, t) in [("T(lambda1)", th.tension(co.lambda1)), ("T(lambda2)", th.tension(co.lambda2)), ("chord", chord)] {
+            for (what, t) in [
+                ("T(lambda1)", th.tension(co.lambda1)),
+                ("T(lambda2)", th.tension(co.lambda2)),
+                ("chord", chord),
+            ] {
                 let allowed = if what == "chord" { 1e-11 / th.eps().min(1.0) } else { 1e-12 };
                 assert!(
                     relative_error(t, co.tension) < allowed,
@@ -575,10 +607,16 @@ fn near_critical_laws_of_every_law_converge_at_their_predicted_order() {
             dt.push((c.plateau_tension(e) - co.tension).abs());
         }
         let orders = [observed_order(&eps, &dl), observed_order(&eps, &da), observed_order(&eps, &dt)];
-        println!("{material}: orders in eps of |d lambda| {:.3?}, rel d A {:.3?}, |d T*| {:.3?}", orders[0], orders[1], orders[2]);
+        println!(
+            "{material}: orders in eps of |d lambda| {:.3?}, rel d A {:.3?}, |d T*| {:.3?}",
+            orders[0], orders[1], orders[2]
+        );
         for (order, expected) in orders.iter().zip([1.0, 1.0, 2.0]) {
             let last = order[order.len() - 1];
-            assert!((last - expected).abs() < 0.05, "{material}: observed order {last} vs {expected}: {order:?}");
+            assert!(
+                (last - expected).abs() < 0.05,
+                "{material}: observed order {last} vs {expected}: {order:?}"
+            );
         }
     }
 }
@@ -589,7 +627,10 @@ fn gent_hysteresis_loop_and_its_locking_limit() {
     let th = Theory::with_material(10.0, material).unwrap();
     let (sp, co) = (th.spinodals().unwrap(), th.coexistence().unwrap());
     let nh = Theory::new(10.0).unwrap().coexistence().unwrap();
-    println!("Gamma 10: Gent Jm = 20 lambda1 {} lambda2 {} T* {} A {}; neo-Hookean lambda2 {}", co.lambda1, co.lambda2, co.tension, co.amplitude, nh.lambda2);
+    println!(
+        "Gamma 10: Gent Jm = 20 lambda1 {} lambda2 {} T* {} A {}; neo-Hookean lambda2 {}",
+        co.lambda1, co.lambda2, co.tension, co.amplitude, nh.lambda2
+    );
     // Stiffening shortens the string and raises the plateau.
     assert!(co.lambda2 < nh.lambda2 && co.tension > nh.tension);
     let lock = material.uniaxial_range().upper;
@@ -625,7 +666,10 @@ fn a_law_theory_is_built_in_microseconds_far_and_about_a_millisecond_near_critic
     for material in [Material::mooney_rivlin(0.5).unwrap(), Material::gent(10.0).unwrap()] {
         let gc = Theory::with_material(6.5, material).unwrap().critical().gamma;
         for (band, gammas) in [
-            ("near-critical", stretch_rig::plot::logspace(1e-6, 1e-2, 200).map(|e| gc + e).collect::<Vec<_>>()),
+            (
+                "near-critical",
+                stretch_rig::plot::logspace(1e-6, 1e-2, 200).map(|e| gc + e).collect::<Vec<_>>(),
+            ),
             ("far", stretch_rig::plot::logspace(gc + 0.5, 100.0, 200).collect()),
         ] {
             let start = std::time::Instant::now();

@@ -352,7 +352,9 @@ fn critical_gamma(material: Material) -> f64 {
 
 #[test]
 fn every_laws_plateaus_and_tension_match_its_theory_on_a_long_cylinder() {
-    println!("law                      Gamma    L [a]    dofs  |d lambda1|/l1  |d lambda2|/l2  |d T|/T*  l_wall FE vs exact");
+    println!(
+        "law                      Gamma    L [a]    dofs  |d lambda1|/l1  |d lambda2|/l2  |d T|/T*  l_wall FE vs exact"
+    );
     for material in laws() {
         let gc = critical_gamma(material);
         for gamma in [gc + 0.3, 8.0, 10.0] {
@@ -360,8 +362,13 @@ fn every_laws_plateaus_and_tension_match_its_theory_on_a_long_cylinder() {
             let co = Theory::with_material(gamma, material).unwrap().coexistence().unwrap();
             assert_eq!(r.theory, co);
             let w = r.separated.wall.expect("a wall at mid-plateau");
-            let errors = [rel(w.lambda_bead, co.lambda1), rel(w.lambda_string, co.lambda2), rel(r.tension, co.tension)];
-            let exact = ContinuumWall::with_material(gamma, GradientCoefficient::NeoHookean, material).unwrap();
+            let errors = [
+                rel(w.lambda_bead, co.lambda1),
+                rel(w.lambda_string, co.lambda2),
+                rel(r.tension, co.tension),
+            ];
+            let exact =
+                ContinuumWall::with_material(gamma, GradientCoefficient::NeoHookean, material).unwrap();
             let dl = rel(w.l_wall, exact.l_wall);
             println!(
                 "{:<24} {gamma:<8.4} {:<8.1} {:<5} {:<15.1e} {:<15.1e} {:<9.1e} {dl:.1e}",
@@ -433,7 +440,10 @@ fn every_laws_near_critical_wall_approaches_its_tanh_law() {
                 let ratio = w.l_wall / critical.wall_length(r.eps, gradient);
                 let energy_ratio = w.energy / critical.wall_energy(r.eps, gradient);
                 assert!(rel(r.l_wall_asymptotic, critical.wall_length(r.eps, gradient)) < 1e-15);
-                println!("{:<24} {gradient:<13?} {eps:<8.0e} {ratio:<14.6} {energy_ratio:.6}", material.to_string());
+                println!(
+                    "{:<24} {gradient:<13?} {eps:<8.0e} {ratio:<14.6} {energy_ratio:.6}",
+                    material.to_string()
+                );
                 ratios.push((ratio, energy_ratio));
             }
             for pair in ratios.windows(2) {
@@ -471,7 +481,9 @@ fn a_gent_cylinder_as_a_rig_fidelity_traces_its_own_loop_below_locking() {
         Wall1dModel::with_material(gamma, 40.0, GradientCoefficient::NeoHookean, material, 1e-7).unwrap();
     let answers: Vec<_> = protocol.iter().map(|&s| model.step(s).unwrap()).collect();
     let turn = protocol.len() / 2;
-    let first = |range: std::ops::Range<usize>| range.clone().find(|&i| answers[i].phase == Phase::Separated).unwrap();
+    let first = |range: std::ops::Range<usize>| {
+        range.clone().find(|&i| answers[i].phase == Phase::Separated).unwrap()
+    };
     let load_jump = answers[first(0..turn)].stretch;
     let unload_jump = answers[first(turn..protocol.len())].stretch;
     println!(
@@ -484,9 +496,16 @@ fn a_gent_cylinder_as_a_rig_fidelity_traces_its_own_loop_below_locking() {
     let mid = answers
         .iter()
         .filter(|a| a.phase == Phase::Separated)
-        .min_by(|a, b| (a.stretch - 0.5 * (co.lambda1 + co.lambda2)).abs().total_cmp(&(b.stretch - 0.5 * (co.lambda1 + co.lambda2)).abs()))
+        .min_by(|a, b| {
+            (a.stretch - 0.5 * (co.lambda1 + co.lambda2))
+                .abs()
+                .total_cmp(&(b.stretch - 0.5 * (co.lambda1 + co.lambda2)).abs())
+        })
         .unwrap();
-    println!("mid-plateau: T = {} vs T* = {} [pi mu a^2], A = {} vs {} [a]", mid.tension, co.tension, mid.amplitude, co.amplitude);
+    println!(
+        "mid-plateau: T = {} vs T* = {} [pi mu a^2], A = {} vs {} [a]",
+        mid.tension, co.tension, mid.amplitude, co.amplitude
+    );
     assert!(rel(mid.tension, co.tension) < 1e-3 && rel(mid.amplitude, co.amplitude) < 0.08);
     // Every profile stays below locking; a command at the locking stretch is refused, state kept.
     for a in &answers {

@@ -168,7 +168,9 @@ mod tests {
         // Mooney-Rivlin at f = 0 is neo-Hookean.
         let mr = density_for(&Material::mooney_rivlin(0.0).unwrap(), 7.0, 8.0, 1.3, 0.4);
         let nh = density(7.0, 8.0, 1.3, 0.4);
-        for (a, b) in [(mr.f, nh.f), (mr.f_l, nh.f_l), (mr.f_s, nh.f_s), (mr.f_ll, nh.f_ll), (mr.f_ss, nh.f_ss)] {
+        for (a, b) in
+            [(mr.f, nh.f), (mr.f_l, nh.f_l), (mr.f_s, nh.f_s), (mr.f_ll, nh.f_ll), (mr.f_ss, nh.f_ss)]
+        {
             assert!((a - b).abs() <= 1e-14 * (1.0 + b.abs()), "{a} vs {b}");
         }
         // Homogeneous limit: the density is the theory's energy.

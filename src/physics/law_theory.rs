@@ -135,7 +135,8 @@ impl CriticalPoint {
     /// `M(lambda_c) / (c lambda_c^3) + Gamma_c / (4 lambda_c^(9/2))` (bulk plus surface).
     pub fn gradient_stiffness(&self, gradient: GradientCoefficient) -> f64 {
         let l = self.stretch;
-        self.gradient_modulus / (gradient.denominator() * l * l * l) + self.gamma / (4.0 * l.powi(4) * l.sqrt())
+        self.gradient_modulus / (gradient.denominator() * l * l * l)
+            + self.gamma / (4.0 * l.powi(4) * l.sqrt())
     }
 
     /// The tanh wall's half-width `sqrt(24 K / A) / Delta`, in `a`.
@@ -187,7 +188,11 @@ fn step_down(range: &StretchRange, x: f64) -> f64 {
 fn spinodal_gamma(material: &Material, l: f64) -> [f64; 3] {
     let w = material.uniaxial(l);
     let s = l.sqrt();
-    [2.0 * l * s * w[2], 3.0 * s * w[2] + 2.0 * l * s * w[3], 1.5 * w[2] / s + 6.0 * s * w[3] + 2.0 * l * s * w[4]]
+    [
+        2.0 * l * s * w[2],
+        3.0 * s * w[2] + 2.0 * l * s * w[3],
+        1.5 * w[2] / s + 6.0 * s * w[3] + 2.0 * l * s * w[4],
+    ]
 }
 
 /// The critical point of `material` (see the module documentation).
@@ -406,7 +411,10 @@ struct UnitRule {
 impl UnitRule {
     fn new(n: usize) -> Self {
         let (x, w) = gauss_legendre(n);
-        Self { nodes: x.iter().map(|x| 0.5 * (x + 1.0)).collect(), weights: w.iter().map(|w| 0.5 * w).collect() }
+        Self {
+            nodes: x.iter().map(|x| 0.5 * (x + 1.0)).collect(),
+            weights: w.iter().map(|w| 0.5 * w).collect(),
+        }
     }
 
     fn integrate(&self, f: impl Fn(f64) -> f64) -> f64 {

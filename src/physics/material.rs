@@ -26,6 +26,24 @@
 //! Every value is formed without cancellation near the reference state (`I1 - 3 =
 //! (lambda - 1)^2 (lambda + 2) / lambda`, `I2 - 3 = (lambda - 1)^2 (2 lambda + 1) / lambda^2`).
 //!
+//! # For the axisymmetric FEM element (not wired yet)
+//!
+//! `fem::element` evaluates, per Gauss point, `v = (a, b, c, d, h)` (`F = [[a, b, 0], [c, d, 0],
+//! [0, 0, h]]`) and the density `f = I1 - 3 - 2 p (J - 1)`, i.e. `2 W - 2 p (J - 1)` for
+//! neo-Hookean. For any law it becomes `f = 2 W(I1, I2) - 2 p (J - 1)` with
+//!
+//! ```text
+//! I1 = a^2 + b^2 + c^2 + d^2 + h^2,           dI1/dv = 2 v,   d2I1/dv2 = 2 Id
+//! I2 = (a d - b c)^2 + h^2 (a^2 + b^2 + c^2 + d^2)        (det C2 + h^2 tr C2)
+//! f_v  = 2 (W_1 I1_v + W_2 I2_v) - 2 p J_v
+//! f_vv = 2 (W_11 I1_v I1_v^T + W_12 (I1_v I2_v^T + I2_v I1_v^T) + W_22 I2_v I2_v^T
+//!           + W_1 I1_vv + W_2 I2_vv) - 2 p J_vv
+//! ```
+//!
+//! from one [`Hyperelastic::invariants`] call per point (neo-Hookean: `W_1 = 1/2`, the rest 0,
+//! which reproduces today's `f_v = 2 v - 2 p J_v` bit for bit). A non-finite `w` (Gent beyond
+//! locking, `I1 - 3 >= Jm`) must be reported like an inverted element so the line search backs off.
+//!
 //! # Why an enum over trait types
 //!
 //! [`Material`] is a `Copy` enum with one variant per law type, each variant holding a type that
@@ -267,7 +285,14 @@ impl Hyperelastic for Gent {
             return InvariantDerivatives { w: nan, w1: nan, w2: 0.0, w11: nan, w12: 0.0, w22: 0.0 };
         }
         let half = 0.5 * self.jm / u;
-        InvariantDerivatives { w: self.log_energy(q, u), w1: half, w2: 0.0, w11: half / u, w12: 0.0, w22: 0.0 }
+        InvariantDerivatives {
+            w: self.log_energy(q, u),
+            w1: half,
+            w2: 0.0,
+            w11: half / u,
+            w12: 0.0,
+            w22: 0.0,
+        }
     }
 
     fn uniaxial(&self, stretch: f64) -> UniaxialJet {
@@ -479,7 +504,10 @@ mod tests {
                     (d.w22, (at(i1, i2 + h).w2 - at(i1, i2 - h).w2) / (2.0 * h), "W_22"),
                 ];
                 for (exact, numeric, name) in pairs {
-                    assert!(close(exact, numeric, 1e-7), "{law} I1 {i1} I2 {i2}: {name} {exact} vs {numeric} [mu]");
+                    assert!(
+                        close(exact, numeric, 1e-7),
+                        "{law} I1 {i1} I2 {i2}: {name} {exact} vs {numeric} [mu]"
+                    );
                 }
             }
             // Small-strain shear modulus 1: W_uni''(1) = 3 mu (Young's modulus), for every law.

@@ -379,7 +379,8 @@ impl Theory {
             return Self::new(gamma);
         }
         let gamma = check_gamma(gamma)?;
-        let critical = law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
+        let critical =
+            law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
         Ok(Self::build_for(gamma, gamma - critical.gamma, material, critical))
     }
 
@@ -393,7 +394,8 @@ impl Theory {
         if !(eps.is_finite() && eps > 0.0) {
             return Err(TheoryError::InvalidEps { value: eps });
         }
-        let critical = law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
+        let critical =
+            law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
         let gamma = check_gamma(critical.gamma + eps)?;
         Ok(Self::build_for(gamma, eps, material, critical))
     }
@@ -402,7 +404,8 @@ impl Theory {
     /// check that solve against the closed-form one).
     pub fn with_material_numerical(gamma: f64, material: Material) -> Result<Self, TheoryError> {
         let gamma = check_gamma(gamma)?;
-        let critical = law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
+        let critical =
+            law_theory::critical_point(&material).map_err(|_| TheoryError::NoCriticalPoint { material })?;
         Ok(Self::build_for(gamma, gamma - critical.gamma, material, critical))
     }
 

@@ -140,7 +140,8 @@ impl Discretisation {
                 if l.is_nan() || l <= 0.0 {
                     return None;
                 }
-                energy += self.basis.weights[q] * jac * density_for(&self.material, self.gamma, self.c, l, s).f;
+                energy +=
+                    self.basis.weights[q] * jac * density_for(&self.material, self.gamma, self.c, l, s).f;
             }
         }
         energy.is_finite().then_some(energy)
@@ -305,7 +306,8 @@ mod tests {
     #[test]
     fn tangent_matches_finite_differences_of_the_gradient() {
         let bounds = graded_bounds(10.0, 4.0, 0.5, 3.0, 1.5);
-        let disc = Discretisation::new(8.0, Material::NEO_HOOKEAN, GradientCoefficient::NeoHookean, bounds, 3);
+        let disc =
+            Discretisation::new(8.0, Material::NEO_HOOKEAN, GradientCoefficient::NeoHookean, bounds, 3);
         let lambda: Vec<f64> =
             disc.z.iter().map(|z| 1.0 + 0.8 * (z / 3.0).tanh() + 0.05 * (z * 2.0).sin()).collect();
         let a = disc.assemble(&lambda);

@@ -5,8 +5,8 @@ use super::measure::crossing;
 use super::newton::NewtonSettings;
 use super::{ContinuumWall, WallError};
 use crate::physics::hysteresis::Phase;
-use crate::physics::model::{AxialProfile, Checkpoint, ModelError, RigModel, StepAnswer};
 use crate::physics::material::Material;
+use crate::physics::model::{AxialProfile, Checkpoint, ModelError, RigModel, StepAnswer};
 use crate::physics::theory::{Coexistence, GradientCoefficient, Theory};
 
 /// Size of the imperfection of every start, in `lambda2 - lambda1` (see [`Wall1dModel`]).

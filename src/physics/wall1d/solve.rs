@@ -11,8 +11,8 @@ use super::measure::{WallMeasurement, measure_wall};
 use super::newton::{NewtonReport, NewtonSettings};
 use super::{ContinuumWall, Profile, WallError};
 use crate::physics::effective_energy::density_for;
-use crate::physics::material::Material;
 use crate::physics::hysteresis::Phase;
+use crate::physics::material::Material;
 use crate::physics::theory::{Coexistence, GradientCoefficient, Theory};
 
 /// The graded mesh of [`solve`]: this many elements across the expected wall ...
