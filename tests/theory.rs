@@ -657,6 +657,15 @@ fn gent_hysteresis_loop_and_its_locking_limit() {
         assert_eq!(rig.prediction(), before);
     }
     println!("{}", rig.step(lock).unwrap_err());
+    // The same through the rig's model seam.
+    use stretch_rig::physics::model::{RigModel, TheoryModel};
+    let mut model = TheoryModel::with_material(10.0, material).unwrap();
+    let answer = model.step(0.5 * (co.lambda1 + co.lambda2)).unwrap();
+    assert_eq!(answer.phase, Phase::Separated);
+    assert_eq!(answer.tension, co.tension);
+    let before = model.stretch();
+    assert!(model.step(lock).unwrap_err().to_string().contains("locking"));
+    assert_eq!(model.stretch(), before);
 }
 
 #[test]

@@ -125,6 +125,15 @@ impl TheoryModel {
     pub fn new(gamma: f64) -> Result<Self, ModelError> {
         Ok(Self { predictor: HysteresisPredictor::new(Theory::new(gamma)?) })
     }
+
+    /// The theory of a cylinder of `material` (a stretch at or beyond a locking stretch is an
+    /// error that keeps the state).
+    pub fn with_material(
+        gamma: f64,
+        material: crate::physics::material::Material,
+    ) -> Result<Self, ModelError> {
+        Ok(Self { predictor: HysteresisPredictor::new(Theory::with_material(gamma, material)?) })
+    }
 }
 
 impl RigModel for TheoryModel {
