@@ -391,6 +391,51 @@ fn fem_model_cycle_at_gamma_8_shows_the_hysteresis_loop() {
     check_cycle(8.0, 0.2);
 }
 
+/// The direct separation from the continuum wall lands on the state the arc-length continuation
+/// reaches: the same answers, command by command, over the cycle (the loading and unloading
+/// separations, the early drop, the bead vanishing).
+#[test]
+fn direct_separation_lands_where_the_continuation_does() {
+    use stretch_rig::physics::fem::rig::FemModel;
+    use stretch_rig::physics::model::RigModel;
+    for gamma in [8.0, 10.0] {
+        let up: Vec<f64> = (0..=23).map(|i| 0.3 + 0.2 * i as f64).collect();
+        let commands: Vec<f64> = up.iter().chain(up.iter().rev().skip(1)).copied().collect();
+        let run = |direct: bool| {
+            let mut model =
+                FemModel::new(FemConfig::new(gamma, 40.0, 2, 40)).unwrap().with_direct_jumps(direct);
+            let mut direct_jumps = 0;
+            let answers: Vec<_> = commands
+                .iter()
+                .map(|&s| {
+                    let a = model.step(s).unwrap_or_else(|e| panic!("Gamma {gamma}, {s}: {e}"));
+                    direct_jumps += model.last_report().unwrap().direct_jumps;
+                    a
+                })
+                .collect();
+            (answers, direct_jumps)
+        };
+        let t0 = std::time::Instant::now();
+        let (direct, count) = run(true);
+        let t_direct = t0.elapsed().as_secs_f64();
+        let t0 = std::time::Instant::now();
+        let (followed, none) = run(false);
+        let t_followed = t0.elapsed().as_secs_f64();
+        let (mut worst_t, mut worst_a): (f64, f64) = (0.0, 0.0);
+        for ((a, b), s) in direct.iter().zip(&followed).zip(&commands) {
+            assert_eq!(a.phase, b.phase, "Gamma {gamma}, stretch {s}");
+            worst_t = worst_t.max(rel(a.tension, b.tension));
+            worst_a = worst_a.max((a.amplitude - b.amplitude).abs());
+        }
+        println!(
+            "Gamma {gamma}: {count} direct separations ({t_direct:.2} s) vs the continuation ({t_followed:.2} s): \
+             largest difference T {worst_t:.1e} (relative), A {worst_a:.1e} a"
+        );
+        assert!(count >= 2 && none == 0, "{count} direct separations");
+        assert!(worst_t < 1e-9 && worst_a < 1e-8, "T {worst_t:e}, A {worst_a:e}");
+    }
+}
+
 #[test]
 fn fem_model_below_the_critical_point_never_separates() {
     // Acceptance (e): Gamma < sqrt(32) = 5.657 has a convex energy; 5.6 is just below the

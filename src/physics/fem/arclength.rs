@@ -61,7 +61,7 @@ const MAX_ARC_STEPS: usize = 400;
 const MAX_CORRECTOR_ITERATIONS: usize = 10;
 /// Relative residual of the intermediate points of the curve (the end point is solved to
 /// [`TOLERANCE`](super::TOLERANCE) on the perfect problem).
-const ARC_TOLERANCE: f64 = 1e-9;
+const ARC_TOLERANCE: f64 = 1e-7;
 /// Smallest cosine between consecutive secants of an accepted step.
 const MIN_TURN_COSINE: f64 = 0.8;
 

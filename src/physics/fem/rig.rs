@@ -11,7 +11,14 @@
 //! 2. tests the converged state for stability ([`Cylinder::is_stable`], the sparse Cholesky of
 //!    the penalty-condensed stiffness); a stable state is the answer — this is what keeps a
 //!    homogeneous cylinder homogeneous (metastable) past `lambda1` on loading, the hysteresis;
-//! 3. if it is unstable (the branch has passed the finite cylinder's spinodal), or the branch has
+//! 3. a homogeneous state that has lost stability inside the plateau is separated directly: the
+//!    1-D model's continuum wall placed by the lever rule, on a mesh fitted to it, solved by
+//!    Newton and accepted if stable with the bead at the mirror plane
+//!    ([`FemModel::separate_from_wall`]: the state the continuation below reaches, to 1e-14 in
+//!    the cycles of tests/fem.rs, at a fraction of its cost); a separated branch that cannot be
+//!    followed where the homogeneous state is unstable is the mesh pinning the wall, and the
+//!    adaptive mesh retries the command on a finer one;
+//! 4. otherwise, if it is unstable (the branch has passed the finite cylinder's spinodal), or the branch has
 //!    ended (a fold, e.g. near `lambda2` where the finite wall no longer fits: Newton fails however
 //!    small the sub-step), the state goes back to the last stable state and follows the
 //!    equilibrium curve from there ([`Cylinder::continue_to_stable`]: pseudo-arclength
@@ -19,7 +26,7 @@
 //!    stable state of the *perfect* problem at the sub-step's stretch — see [`super::arclength`]).
 //!    That is where the cylinder snaps to; no guess of the new state is involved, and the answer
 //!    does not depend on the imperfection's size.
-//! 4. only if the continuation fails, the old ansatz jump is tried: candidates solved from the
+//! 5. only if the continuation fails, the old ansatz jump is tried: candidates solved from the
 //!    slowly-varying ansatz (the 1-D model's continuum wall, then tanh walls, placed by the lever
 //!    rule; or the homogeneous state when a separated branch ended), the first stable one taken.
 //!    [`FemCommandReport::ansatz_jumps`] counts these; the Gamma 8 and 10 cycles need none.
@@ -51,6 +58,9 @@ pub struct FemCommandReport {
     pub substeps: usize,
     /// Sub-steps at which the carried branch was unstable or ended and the state jumped.
     pub jumps: usize,
+    /// Of those, separations solved directly from the 1-D model's continuum wall
+    /// ([`FemModel::separate_from_wall`]), without following the curve.
+    pub direct_jumps: usize,
     /// Of those, jumps the arc-length continuation could not make, solved from the ansatz.
     pub ansatz_jumps: usize,
     /// Points of the equilibrium curve the arc-length continuation passed through.
@@ -77,6 +87,9 @@ pub struct FemModel {
     /// `None`: answers carry no error estimate (for benchmarks of the bare fixed mesh).
     estimator: Option<Estimator>,
     last_estimate: Option<FemEstimate>,
+    /// Whether a homogeneous cylinder that loses stability is separated directly from the
+    /// continuum wall ([`Self::separate_from_wall`]) before the continuation is tried.
+    direct_jumps: bool,
 }
 
 /// Rounds of refinement within one command before the best answer is given with its estimate.
@@ -106,6 +119,7 @@ impl FemModel {
             adaptive: None,
             estimator: Some(Estimator::default()),
             last_estimate: None,
+            direct_jumps: true,
         })
     }
 
@@ -132,6 +146,13 @@ impl FemModel {
         if self.adaptive.is_none() {
             self.estimator = on.then(Estimator::default);
         }
+        self
+    }
+
+    /// Separations by the arc-length continuation only (`false`): the reference the direct
+    /// separation is checked against.
+    pub fn with_direct_jumps(mut self, on: bool) -> Self {
+        self.direct_jumps = on;
         self
     }
 
@@ -220,7 +241,15 @@ impl FemModel {
                 // The ansatz fallback only on the last try: a continuation that fails on a
                 // coarse mesh succeeds on a finer one at a fraction of the fallback's cost.
                 None => match self.command(target, retry.is_none()) {
-                    Ok(report) => report,
+                    Ok(report) => {
+                        // A direct separation fits the mesh to its wall (and the string's aspect
+                        // bound), which may change the axial count.
+                        mesh.set_counts((
+                            self.cylinder.config.radial_elements,
+                            self.cylinder.config.axial_elements,
+                        ));
+                        report
+                    }
                     Err(e) => {
                         let Some(next) = retry else { return Err(e) };
                         mesh.record_insufficient(mesh.axial);
@@ -373,6 +402,53 @@ impl FemModel {
         radius_spread(&self.cylinder) > self.separation_threshold()
     }
 
+    /// The phase-separated state a homogeneous cylinder that has lost stability at `stretch`
+    /// snaps to, solved directly from the 1-D model's continuum wall placed by the lever rule:
+    /// `Some` if Newton converges from it to a stable state with the bead at the mirror plane.
+    /// Inside the plateau that state is the cylinder's one stable separated state with its bead
+    /// there (the wall's place is fixed by the lever rule and the finite-`L` wall energy), the
+    /// same state the arc-length continuation reaches at the end of its path (the cycles of
+    /// tests/fem.rs land on the same tension to 1e-9 either way); the continuation remains where
+    /// this fails. At Gamma 20 the continuation took 299 points of the curve (2,273 corrector
+    /// iterations) for the unloading jump. On failure the state is left as it was.
+    fn separate_from_wall(&mut self, stretch: f64) -> Option<FemStep> {
+        let co = self.coexistence?;
+        let wall = self.continuum.clone()?;
+        if !(stretch > co.lambda1 && stretch < co.lambda2) {
+            return None;
+        }
+        let half = 0.5 * self.cylinder.config.length;
+        let bead = (co.lambda2 - stretch) / (co.lambda2 - co.lambda1) * half;
+        let profile = move |z: f64| wall.stretch_at(z - bead);
+        // The mesh fitted to the ansatz (its wall, and the aspect bound in the string), as the
+        // adaptive mesh would fit it to the separated state: on the homogeneous state's uniform
+        // mesh a wall of Gamma 20 (0.48 a) spans two elements and Newton does not converge.
+        let (nr, nz) = (self.cylinder.config.radial_elements, self.cylinder.config.axial_elements);
+        let mut fitted = if self.adaptive.is_some() {
+            let samples = 1000;
+            let axis: Vec<(f64, f64)> = (0..samples)
+                .map(|i| {
+                    let z = (i as f64 + 0.5) * half / samples as f64;
+                    (z, stretch * profile(z))
+                })
+                .collect();
+            let z_bounds = swept_bounds(&axis, 0.0, half, nz, nr);
+            let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
+            self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder)).ok()?
+        } else {
+            self.cylinder.clone()
+        };
+        let solved = fitted.solve_from_ansatz(stretch, profile).ok()?;
+        let landed = fitted.verdict(&solved.newton).unwrap_or(false)
+            && fitted.mode_amplitude(&fitted.state) > 0.0
+            && self.separated(&solved);
+        landed.then(|| {
+            fitted.previous = None;
+            self.cylinder = fitted;
+            solved
+        })
+    }
+
     /// Whether the homogeneous state at `stretch` is stable on the current mesh (the state is
     /// left as it was).
     fn homogeneous_stable_at(&mut self, stretch: f64) -> Result<bool, FemError> {
@@ -467,11 +543,12 @@ impl FemModel {
     }
 
     /// One command: sub-steps with stability checks (see the module docs); `ansatz`: whether a
-    /// jump the continuation cannot make is tried from the ansatz (step 4).
+    /// jump the continuation cannot make is tried from the ansatz (step 5).
     fn command(&mut self, target: f64, ansatz: bool) -> Result<FemCommandReport, FemError> {
         let from = self.cylinder.stretch;
         let count = (((target / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
         let mut jumps = 0;
+        let mut direct_jumps = 0;
         let mut ansatz_jumps = 0;
         let mut arc_steps = 0;
         let mut arcs = Vec::new();
@@ -513,7 +590,8 @@ impl FemModel {
                         return Err(FemError::NoStableState {
                             stretch,
                             reason: format!(
-                                "the separated branch could not be followed on {} x {} elements ({}) where                                  the homogeneous state is unstable: the mesh pins the wall",
+                                "the separated branch could not be followed on {} x {} elements ({}) where the \
+                                 homogeneous state is unstable: the mesh pins the wall",
                                 self.cylinder.config.radial_elements,
                                 self.cylinder.config.axial_elements,
                                 branch_ended.map_or("it lost stability".into(), |e| e.to_string())
@@ -521,6 +599,15 @@ impl FemModel {
                         });
                     }
                     jumps += 1;
+                    if self.direct_jumps
+                        && !from_separated
+                        && let Some(step) = self.separate_from_wall(stretch)
+                    {
+                        direct_jumps += 1;
+                        newton_iterations += step.newton.iterations;
+                        last = Some(step);
+                        continue;
+                    }
                     match self.cylinder.continue_to_stable(stretch, IMPERFECTION) {
                         Ok((step, arc)) => {
                             arc_steps += arc.steps;
@@ -559,6 +646,7 @@ impl FemModel {
         Ok(FemCommandReport {
             substeps: count,
             jumps,
+            direct_jumps,
             ansatz_jumps,
             arc_steps,
             arcs,
