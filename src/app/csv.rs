@@ -131,8 +131,7 @@ impl<'a> StateRow<'a> {
     }
 }
 
-/// A CSV writer of state rows in one column layout (RFC 4180: a field is quoted when it holds a
-/// comma, a quote or a line break).
+/// A CSV writer of state rows in one column layout.
 pub struct StateCsv<W: Write> {
     out: W,
     columns: &'static [Column],
@@ -141,14 +140,12 @@ pub struct StateCsv<W: Write> {
 impl<W: Write> StateCsv<W> {
     /// Writes the header.
     pub fn new(mut out: W, columns: &'static [Column]) -> std::io::Result<Self> {
-        let names: Vec<&str> = columns.iter().map(|c| c.name()).collect();
-        writeln!(out, "{}", names.join(","))?;
+        write_record(&mut out, columns.iter().map(|c| c.name()))?;
         Ok(Self { out, columns })
     }
 
     pub fn row(&mut self, row: &StateRow) -> std::io::Result<()> {
-        let fields: Vec<String> = self.columns.iter().map(|&c| csv_field(&row.field(c))).collect();
-        writeln!(self.out, "{}", fields.join(","))
+        write_record(&mut self.out, self.columns.iter().map(|&c| row.field(c)))
     }
 
     pub fn flush(&mut self) -> std::io::Result<()> {
@@ -162,13 +159,37 @@ impl<W: Write> StateCsv<W> {
     }
 }
 
-/// A CSV field, quoted (RFC 4180) when it holds a comma, a quote or a line break.
-pub fn csv_field(text: &str) -> String {
-    if text.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text.to_owned()
+/// Writes one record with csv-core's writer (the `csv` crate's core: RFC 4180, a field quoted
+/// when it holds a comma, a quote or a line break, quotes doubled; `\n` ends the record). The
+/// `csv` crate itself is not used: it would turn on features of `serde_core` that the Rerun SDK's
+/// crates build with, and so rebuild them.
+fn write_record<S: AsRef<str>>(out: &mut impl Write, fields: impl Iterator<Item = S>) -> std::io::Result<()> {
+    use csv_core::WriteResult;
+    // Every call gets room for its worst case, so none can run out of output.
+    fn append(bytes: &mut Vec<u8>, room: usize, write: impl FnOnce(&mut [u8]) -> (WriteResult, usize)) {
+        let start = bytes.len();
+        bytes.resize(start + room, 0);
+        let (result, written) = write(&mut bytes[start..]);
+        debug_assert_eq!(result, WriteResult::InputEmpty);
+        bytes.truncate(start + written);
     }
+    let mut writer = csv_core::Writer::new();
+    let mut bytes = Vec::new();
+    for (i, field) in fields.enumerate() {
+        let field = field.as_ref().as_bytes();
+        if i > 0 {
+            // A closing quote and the comma.
+            append(&mut bytes, 2, |o| writer.delimiter(o));
+        }
+        // Opening and closing quotes, every byte doubled.
+        append(&mut bytes, 2 + 2 * field.len(), |o| {
+            let (result, _, written) = writer.field(field, o);
+            (result, written)
+        });
+    }
+    // A closing quote (or `""` for an empty record) and the line break.
+    append(&mut bytes, 4, |o| writer.terminator(o));
+    out.write_all(&bytes)
 }
 
 /// The rows of a run on stdout (and into the scene's CSV file), one per answer, written and
@@ -207,5 +228,23 @@ impl CsvOut {
         if let Some(file) = self.file.as_mut() {
             self.failed |= file.row(&row).is_err() || file.flush().is_err();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(fields: &[&str]) -> String {
+        let mut out = Vec::new();
+        write_record(&mut out, fields.iter()).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
+    #[test]
+    fn fields_are_quoted_where_rfc_4180_needs_it() {
+        assert_eq!(record(&["1", "0.5", ""]), "1,0.5,\n");
+        assert_eq!(record(&["a,b", "say \"x\"", "two\nlines"]), "\"a,b\",\"say \"\"x\"\"\",\"two\nlines\"\n");
+        assert_eq!(record(&["\"\""]), "\"\"\"\"\"\"\n");
     }
 }

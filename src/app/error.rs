@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitStatus;
 
 use crate::record::BagError;
+use crate::record::player::PlayError;
 use crate::record::recorder::RecordError;
 use crate::report::ReportError;
 use crate::rig::core::CoreError;
@@ -40,15 +41,19 @@ pub enum AppError {
     Resolved(#[source] serde_json::Error),
 
     // Run time.
-    /// A node could not run (its `Config` kind is the user's input).
+    /// A node could not run (a bad name or environment is the user's input).
     #[error(transparent)]
     Ros(#[from] RosError),
+    /// A bag could not be replayed (a bad rate or a bag this build cannot replay is the
+    /// user's input).
+    #[error(transparent)]
+    Play(#[from] PlayError),
     /// A model that validated could not be built (e.g. a FEM set-up that did not converge).
     #[error(transparent)]
     Model(#[from] ModelBuildError),
     #[error(transparent)]
     Bag(#[from] BagError),
-    /// The recorder failed (its `Ros(Config)` kind is the user's input).
+    /// The recorder failed (a bad name or environment is the user's input).
     #[error(transparent)]
     Record(#[from] RecordError),
     #[error(transparent)]
@@ -92,10 +97,10 @@ impl AppError {
             | Self::Wait(_)
             | Self::Core(_)
             | Self::Resolved(_)
-            | Self::Ros(RosError::Config(_))
-            | Self::Record(RecordError::Ros(RosError::Config(_)))
             | Self::Model(ModelBuildError::Spec(_))
             | Self::Viz(VizError::NotBuilt) => true,
+            Self::Ros(e) | Self::Record(RecordError::Ros(e)) => e.is_usage(),
+            Self::Play(e) => e.is_usage(),
             _ => false,
         }
     }

@@ -2,8 +2,6 @@
 
 mod bag;
 mod bench;
-mod bench_accuracy;
-mod bench_stiff;
 mod report;
 mod ros;
 pub mod ros_args;
@@ -151,6 +149,7 @@ macro_rules! through_app {
 
 through_app!(
     stretch_rig::ros::RosError,
+    stretch_rig::record::player::PlayError,
     stretch_rig::viz::VizError,
     stretch_rig::record::BagError,
     stretch_rig::report::ReportError,

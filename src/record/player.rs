@@ -3,6 +3,7 @@
 
 use std::time::Duration;
 
+use ros2_client::names::NameError;
 use ros2_client::{Context, MessageTypeName, Name, Publisher, QosProfile};
 use tokio::sync::watch;
 
@@ -35,6 +36,31 @@ pub fn check_rate(rate: f64) -> Result<f64, RateError> {
 )]
 pub struct RateError {
     pub value: f64,
+}
+
+/// Why a bag could not be replayed.
+#[derive(Debug, thiserror::Error)]
+pub enum PlayError {
+    #[error(transparent)]
+    Ros(#[from] RosError),
+    #[error(transparent)]
+    Rate(#[from] RateError),
+    /// A recorded topic name ROS 2 does not accept (a damaged or foreign bag).
+    #[error("the bag's topic '{topic}' is not a ROS name: {source}")]
+    TopicName { topic: String, source: NameError },
+    #[error("cannot replay {topic}: its type {type_name} is not one this build knows")]
+    UnknownType { topic: String, type_name: String },
+}
+
+impl PlayError {
+    /// Whether the failure is the user's input to fix (a rate, a bag that cannot be replayed,
+    /// a node name or the environment).
+    pub fn is_usage(&self) -> bool {
+        match self {
+            Self::Ros(e) => e.is_usage(),
+            Self::Rate(_) | Self::TopicName { .. } | Self::UnknownType { .. } => true,
+        }
+    }
 }
 
 /// How to replay.
@@ -112,7 +138,7 @@ fn make_publisher(
     node: &mut ros2_client::Node,
     topic: &str,
     type_name: &str,
-) -> Result<AnyPublisher, RosError> {
+) -> Result<AnyPublisher, PlayError> {
     fn typed<M: RosMessage>(
         node: &mut ros2_client::Node,
         name: &Name,
@@ -123,8 +149,7 @@ fn make_publisher(
             .map_err(|e| RosError::dds("creating a topic", e))?;
         node.create_publisher(&topic, Some(qos.clone())).map_err(|e| RosError::dds("creating a publisher", e))
     }
-    let name = Name::parse(topic)
-        .map_err(|e| RosError::Config(format!("the bag's topic '{topic}' is not a ROS name: {e:?}")))?;
+    let name = Name::parse(topic).map_err(|source| PlayError::TopicName { topic: topic.to_owned(), source })?;
     let qos = reliable_qos(LOSSLESS_DEPTH);
     Ok(if type_name == StretchCommand::type_name() {
         AnyPublisher::Command(typed(node, &name, &qos)?)
@@ -135,9 +160,7 @@ fn make_publisher(
     } else if type_name == Float64::type_name() {
         AnyPublisher::Scalar(typed(node, &name, &qos)?)
     } else {
-        return Err(RosError::Config(format!(
-            "cannot replay {topic}: its type {type_name} is not one this build knows"
-        )));
+        return Err(PlayError::UnknownType { topic: topic.to_owned(), type_name: type_name.to_owned() });
     })
 }
 
@@ -148,9 +171,9 @@ pub async fn play(
     bag: &BagContents,
     options: &PlayOptions,
     mut shutdown: watch::Receiver<bool>,
-) -> Result<PlayReport, RosError> {
+) -> Result<PlayReport, PlayError> {
     if let Some(rate) = options.rate {
-        check_rate(rate).map_err(|e| RosError::Config(e.to_string()))?;
+        check_rate(rate)?;
     }
     let mut node = SpinningNode::start(context, identity)?;
     let mut publishers: Vec<(String, AnyPublisher)> = Vec::new();
@@ -170,7 +193,7 @@ pub async fn play(
         }
         let all_matched = futures::future::join_all(publishers.iter().map(|(_, p)| p.matched(&node.node)));
         tokio::select! {
-            _ = shutdown.wait_for(|s| *s) => return Err(RosError::Interrupted { answered: 0, total: bag.messages.len() }),
+            _ = shutdown.wait_for(|s| *s) => return Err(RosError::Interrupted { answered: 0, total: bag.messages.len() }.into()),
             _ = tokio::time::timeout(options.wait_for_subscribers, all_matched) => {}
         }
         let matched_topics = publishers.iter().filter(|(_, p)| p.has_subscriber(&node.node)).count();

@@ -35,10 +35,7 @@ impl ParticipantOptions {
             None | Some("SUBNET") | Some("SYSTEM_DEFAULT") => false,
             Some("LOCALHOST") => true,
             Some(other) => {
-                return Err(RosError::Config(format!(
-                    "ROS_AUTOMATIC_DISCOVERY_RANGE={other} is not supported \
-                     (use LOCALHOST, SUBNET or SYSTEM_DEFAULT)"
-                )));
+                return Err(RosError::DiscoveryRange { value: other.to_owned() });
             }
         };
         let legacy_localhost = var("ROS_LOCALHOST_ONLY").as_deref() == Some("1");
@@ -50,9 +47,7 @@ impl ParticipantOptions {
 pub fn parse_domain_id(text: &str) -> Result<u16, RosError> {
     match text.trim().parse::<u16>() {
         Ok(id) if id <= MAX_DOMAIN_ID => Ok(id),
-        _ => Err(RosError::Config(format!(
-            "ROS_DOMAIN_ID must be an integer from 0 to {MAX_DOMAIN_ID}, got '{text}'"
-        ))),
+        _ => Err(RosError::DomainId { value: text.to_owned() }),
     }
 }
 

@@ -23,6 +23,7 @@ use std::fmt::Debug;
 use std::time::Duration;
 
 use ros2_client::Context;
+use ros2_client::names::NameError;
 use ros2_client::{
     MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
     qos::{Durability, History, WhenFull},
@@ -54,12 +55,23 @@ pub const PROFILE_DEPTH: usize = 10;
 /// bridge) and of the player's writers: ten times the deepest publisher's.
 pub const LOSSLESS_DEPTH: usize = 10 * COMMAND_STATE_DEPTH;
 
-/// Why a node could not run.
+/// Why a node could not run. The first four kinds are the user's to fix
+/// ([`RosError::is_usage`]): a name or an environment variable that ROS 2 does not accept.
 #[derive(Debug, thiserror::Error)]
 pub enum RosError {
-    /// Bad configuration (names, environment, arguments): the user's to fix.
-    #[error("{0}")]
-    Config(String),
+    #[error(
+        "invalid node name '{name}' in namespace '{namespace}': {source} (the namespace starts \
+         with '/', the name is letters, digits and single underscores)"
+    )]
+    NodeName { namespace: String, name: String, source: NameError },
+    #[error("bad topic name '{name}': {source}")]
+    TopicName { name: String, source: NameError },
+    #[error("ROS_DOMAIN_ID must be an integer from 0 to {max}, got '{value}'", max = context::MAX_DOMAIN_ID)]
+    DomainId { value: String },
+    #[error(
+        "ROS_AUTOMATIC_DISCOVERY_RANGE={value} is not supported (use LOCALHOST, SUBNET or SYSTEM_DEFAULT)"
+    )]
+    DiscoveryRange { value: String },
     #[error("{what}: {detail}")]
     Dds { what: String, detail: String },
     #[error(
@@ -75,12 +87,20 @@ pub enum RosError {
     #[error("interrupted after {answered} of {total} commands")]
     Interrupted { answered: usize, total: usize },
     #[error("the async runtime failed: {0}")]
-    Runtime(String),
+    Runtime(#[source] std::io::Error),
     #[error("the recorder did not match every rig topic within {seconds} s; nothing was sent")]
     RecorderNotReady { seconds: f64 },
 }
 
 impl RosError {
+    /// Whether the failure is the user's input to fix (a name or the environment).
+    pub fn is_usage(&self) -> bool {
+        matches!(
+            self,
+            Self::NodeName { .. } | Self::TopicName { .. } | Self::DomainId { .. } | Self::DiscoveryRange { .. }
+        )
+    }
+
     pub fn dds(what: &str, error: impl Debug) -> Self {
         Self::Dds { what: what.to_owned(), detail: format!("{error:?}") }
     }
@@ -99,12 +119,10 @@ impl NodeIdentity {
     }
 
     pub fn node_name(&self) -> Result<NodeName, RosError> {
-        NodeName::new(&self.namespace, &self.name).map_err(|e| {
-            RosError::Config(format!(
-                "invalid node name '{}' in namespace '{}': {e:?} (the namespace starts with '/', \
-                 the name is letters, digits and single underscores)",
-                self.name, self.namespace
-            ))
+        NodeName::new(&self.namespace, &self.name).map_err(|source| RosError::NodeName {
+            namespace: self.namespace.clone(),
+            name: self.name.clone(),
+            source,
         })
     }
 
@@ -140,7 +158,7 @@ fn topic<M: RosMessage>(
     name: &str,
     qos: &QosProfile,
 ) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
-    let name = Name::new("", name).map_err(|e| RosError::Config(format!("bad topic name {name}: {e:?}")))?;
+    let name = Name::new("", name).map_err(|source| RosError::TopicName { name: name.to_owned(), source })?;
     node.create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
         .map_err(|e| RosError::dds("creating a topic", e))
 }
@@ -218,5 +236,5 @@ pub fn runtime() -> Result<tokio::runtime::Runtime, RosError> {
     tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
-        .map_err(|e| RosError::Runtime(e.to_string()))
+        .map_err(RosError::Runtime)
 }

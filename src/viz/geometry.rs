@@ -5,6 +5,9 @@
 //! Coordinates of the 3-D scene: the cylinder's axis is `x` (current axial position `z`, in the
 //! reference radius `a`), its cross-section is the `y`-`z` plane, `z` up.
 
+use plotters::style::RGBColor;
+use plotters::style::colors::colormaps::ViridisRGB;
+
 use crate::physics::hysteresis::{HysteresisPredictor, cycle_protocol};
 use crate::physics::theory::Theory;
 use crate::ros::msgs::{CylinderProfile, RigState};
@@ -203,26 +206,13 @@ pub fn revolve(z: &[f64], radius: &[f64], colors: &[[u8; 4]], segments: usize) -
     mesh
 }
 
-/// A perceptually ordered colour map (viridis, 9 stops, linearly interpolated): `lo` is dark
-/// blue-violet, `hi` yellow. Values outside clamp; a degenerate or NaN range gives the middle.
+/// The viridis colour map (plotters' `ViridisRGB`, matplotlib's default): `lo` is dark
+/// blue-violet, `hi` yellow. Values outside clamp; a degenerate or NaN range gives the middle
+/// (plotters itself would panic on a NaN).
 pub fn colormap(value: f64, lo: f64, hi: f64) -> [u8; 4] {
-    const STOPS: [[f64; 3]; 9] = [
-        [68.0, 1.0, 84.0],
-        [71.0, 44.0, 122.0],
-        [59.0, 81.0, 139.0],
-        [44.0, 113.0, 142.0],
-        [33.0, 144.0, 141.0],
-        [39.0, 173.0, 129.0],
-        [92.0, 200.0, 99.0],
-        [170.0, 220.0, 50.0],
-        [253.0, 231.0, 37.0],
-    ];
     let t = if hi > lo && value.is_finite() { ((value - lo) / (hi - lo)).clamp(0.0, 1.0) } else { 0.5 };
-    let x = t * (STOPS.len() - 1) as f64;
-    let k = (x.floor() as usize).min(STOPS.len() - 2);
-    let f = x - k as f64;
-    let c = |m: usize| (STOPS[k][m] + f * (STOPS[k + 1][m] - STOPS[k][m])).round() as u8;
-    [c(0), c(1), c(2), 255]
+    let RGBColor(r, g, b) = ViridisRGB::get_color(t);
+    [r, g, b, 255]
 }
 
 /// A running colour range, so one run's frames share one scale.
@@ -553,7 +543,7 @@ mod tests {
     #[test]
     fn colormap_ends_and_clamps() {
         assert_eq!(colormap(0.0, 0.0, 1.0), [68, 1, 84, 255]);
-        assert_eq!(colormap(1.0, 0.0, 1.0), [253, 231, 37, 255]);
+        assert_eq!(colormap(1.0, 0.0, 1.0), [254, 232, 37, 255]);
         assert_eq!(colormap(-5.0, 0.0, 1.0), colormap(0.0, 0.0, 1.0));
         assert_eq!(colormap(f64::NAN, 0.0, 1.0), colormap(0.5, 0.0, 1.0));
         assert_eq!(colormap(3.0, 1.0, 1.0), colormap(0.5, 0.0, 1.0));

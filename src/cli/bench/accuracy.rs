@@ -14,7 +14,7 @@ use stretch_rig::physics::theory::{GradientCoefficient, Theory};
 use stretch_rig::physics::wall1d::Wall1dModel;
 use stretch_rig::plot::{Legend, PALETTE, Panel, Series, Stroke, render_png};
 
-use super::CliError;
+use crate::cli::CliError;
 
 pub struct Settings {
     pub gamma: f64,
@@ -55,7 +55,7 @@ fn run_cycle<M: RigModel>(mut model: M, commands: &[f64]) -> (Cycle, M) {
         millis.push(t0.elapsed().as_secs_f64() * 1e3);
         answers.push(answer);
     }
-    (Cycle { answers, millis, largest_mesh: None, peak_rss: super::bench::peak_rss() }, model)
+    (Cycle { answers, millis, largest_mesh: None, peak_rss: super::peak_rss() }, model)
 }
 
 /// [`run_cycle`] of the FEM, with the largest mesh the adaptive solver used.

@@ -1,6 +1,9 @@
 //! `stretch-rig bench`: speed measurements that print numbers (targets are checked by reading
 //! them, never by a timed test that could flake on a busy machine).
 
+mod accuracy;
+mod stiff;
+
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -148,7 +151,7 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
             return bench_fem(gamma, length, meshes, cycle_meshes, step, long, long_mesh);
         }
         BenchCommand::Stiff { ref gammas, accuracy, commands, budget, ref groups } => {
-            return super::bench_stiff::run(&super::bench_stiff::Settings {
+            return stiff::run(&stiff::Settings {
                 gammas: gammas.clone(),
                 accuracy,
                 commands: commands.max(1),
@@ -167,7 +170,7 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
             step,
             ref plot,
         } => {
-            return super::bench_accuracy::run(&super::bench_accuracy::Settings {
+            return accuracy::run(&accuracy::Settings {
                 gamma,
                 length,
                 accuracies: accuracies.clone(),

@@ -15,7 +15,7 @@ use stretch_rig::physics::model::{RigModel, StepAnswer, TheoryModel};
 use stretch_rig::physics::theory::{GradientCoefficient, Theory};
 use stretch_rig::physics::wall1d::ContinuumWall;
 
-use super::CliError;
+use crate::cli::CliError;
 
 pub struct Settings {
     pub gammas: Vec<f64>,
@@ -217,6 +217,6 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
             println!("    failed at {f}");
         }
     }
-    println!("peak RSS {:.1} MiB", super::bench::peak_rss() as f64 / (1024.0 * 1024.0));
+    println!("peak RSS {:.1} MiB", super::peak_rss() as f64 / (1024.0 * 1024.0));
     Ok(())
 }
