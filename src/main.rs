@@ -7,6 +7,11 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
+    // Log lines (this program's, RustDDS's, ros2-client's) on stderr, filtered by RUST_LOG.
+    if let Err(error) = stretch_rig::app::console::init_logging() {
+        eprintln!("stretch-rig: error: {error}");
+        return ExitCode::from(2);
+    }
     // `--ros-args -r __ns:=... -r __node:=...`, as ROS 2 launch tools pass them.
     let argv = match cli::ros_args::expand(std::env::args_os().collect()) {
         Ok(argv) => argv,

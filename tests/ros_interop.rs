@@ -44,6 +44,18 @@ fn peer(domain_id: u16, args: &[String]) -> Output {
         .expect("cannot run bash")
 }
 
+/// `stretch-rig solver ARGS` on loopback in `domain_id`, its stderr piped.
+fn solver(domain_id: u16, args: &[&str]) -> std::process::Child {
+    Command::new(BIN)
+        .arg("solver")
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain_id.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 fn field<'a>(line: &'a str, key: &str) -> &'a str {
     let start =
         line.find(&format!("\"{key}\": ")).unwrap_or_else(|| panic!("no {key} in {line}")) + key.len() + 4;
@@ -62,13 +74,7 @@ fn an_rclpy_node_drives_the_rust_solver_and_receives_its_tension() {
         return;
     }
     let domain_id = 41;
-    let mut solver = Command::new(BIN)
-        .args(["solver", "--gamma", "10"])
-        .env("ROS_DOMAIN_ID", domain_id.to_string())
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut solver = solver(domain_id, &["--gamma", "10"]);
     let stretches = ["1.0", "1.5", "nan", "3.0", "0.9"];
     let mut args = vec!["drive".to_owned(), "/rig".to_owned()];
     args.extend(stretches.iter().map(|s| s.to_string()));
@@ -324,4 +330,55 @@ fn type_hashes_match_the_installed_type_descriptions() {
             );
         }
     }
+}
+
+/// Issue 16: the solver's settings are ROS 2 parameters, served by ros2-client's parameter
+/// services. rclpy's parameter client lists and gets them (`-p` on the command line set one),
+/// sets `max_jump_ratio` (taken: the next command's jump of x4.5, inside the start's x8, is
+/// refused), and is refused a read-only `gamma` and an out-of-range ratio, each with its reason;
+/// the rejection's log line reaches `/rosout` under the node's logger name.
+#[test]
+fn an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters() {
+    if !isolated_with_venv("an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters") {
+        return;
+    }
+    let domain_id = 43;
+    let solver = solver(domain_id, &["--gamma", "10", "--ros-args", "-p", "max_jump_ratio:=8", "-p", "model:=theory"]);
+    let output = peer(domain_id, &["params".into(), "/rig".into(), "solver".into()]);
+    let _ = Command::new("kill").args(["-TERM", &solver.id().to_string()]).status();
+    let solver_out = solver.wait_with_output().unwrap();
+    let solver_err = String::from_utf8_lossy(&solver_out.stderr);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "rclpy peer failed:\n{stdout}\n{}\nsolver: {solver_err}", String::from_utf8_lossy(&output.stderr));
+    assert!(solver_out.status.success(), "{solver_err}");
+    let seen: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON object");
+    println!("parameter get round trip {:.2} ms, sets {}", seen["get_round_trip_ms"], seen["sets"]);
+    let names: Vec<&str> = seen["names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+    for name in ["gamma", "model", "max_jump_ratio", "publish_profile", "use_sim_time"] {
+        assert!(names.contains(&name), "{name} not in {names:?}");
+    }
+    assert_eq!(seen["values"]["gamma"], 10.0);
+    assert_eq!(seen["values"]["model"], "theory");
+    assert_eq!(seen["values"]["max_jump_ratio"], 8.0, "set by -p max_jump_ratio:=8");
+    assert_eq!(seen["gamma_type"], 3, "a double");
+    let sets = seen["sets"].as_array().unwrap();
+    assert_eq!(sets[0]["successful"], true, "{sets:?}");
+    assert_eq!(sets[1]["successful"], false, "{sets:?}");
+    assert!(sets[1]["reason"].as_str().unwrap().contains("gamma is read-only while the node runs"), "{sets:?}");
+    assert_eq!(sets[2]["successful"], false, "{sets:?}");
+    assert!(sets[2]["reason"].as_str().unwrap().contains("max_jump_ratio must be in (1, 1e200], got 0.5"), "{sets:?}");
+    assert_eq!(seen["after"]["gamma"], 10.0);
+    assert_eq!(seen["after"]["max_jump_ratio"], 4.0);
+    let answers = seen["answers"].as_array().unwrap();
+    assert_eq!(answers[0]["phase"], 0, "0.5 (x2.3 from rest) is answered, homogeneous on loading: {answers:?}");
+    assert_eq!(answers[1]["phase"], 255, "0.5 -> 2.25, x4.5, is beyond the new limit x4: {answers:?}");
+    assert!(answers[1]["error"].as_str().unwrap().contains("jump"), "{answers:?}");
+    let rosout = seen["rosout"].as_array().unwrap();
+    assert!(
+        rosout.iter().any(|m| m["name"] == "rig.solver"
+            && m["level"] == 30
+            && m["msg"].as_str().unwrap().contains("rejected command seq 2")),
+        "{rosout:?}"
+    );
+    assert!(rosout.iter().any(|m| m["msg"].as_str().unwrap().contains("max_jump_ratio = 4")), "{rosout:?}");
 }

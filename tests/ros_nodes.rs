@@ -131,7 +131,7 @@ fn cli_run_prints_the_default_cycle_as_csv() {
         return;
     }
     let output = common::cli(24)
-        .args(["run", "--model", "theory", "--settle", "0.3", "--no-record", "--no-report"])
+        .args(["run", "--model", "theory", "--settle", "0.3", "--no-record", "--no-report", "--csv", "-"])
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
@@ -142,6 +142,15 @@ fn cli_run_prints_the_default_cycle_as_csv() {
     assert_eq!(lines.len(), 1 + parse_protocol(DEFAULT_PROTOCOL, 10.0).unwrap().len());
     assert!(stdout.contains(",separated,theory,"));
     assert!(stderr.contains("0 rejected"), "{stderr}");
+    // Issue 16: without --csv, no data on stdout; the summary on stderr.
+    let output = common::cli(24)
+        .args(["run", "--model", "theory", "--settle", "0.3", "--no-record", "--no-report", "--protocol", "steps:1,2"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(output.stdout.is_empty(), "{}", String::from_utf8_lossy(&output.stdout));
+    assert!(stderr.contains("rig: 2 commands answered (0 rejected)"), "{stderr}");
 }
 
 #[test]
@@ -157,7 +166,7 @@ fn cli_solver_and_rig_as_separate_processes() {
         .spawn()
         .unwrap();
     let output = common::cli(25)
-        .args(["rig", "--namespace", "/lab", "--protocol", "steps:1,1.2", "--protocol", "hold:1"])
+        .args(["rig", "--namespace", "/lab", "--protocol", "steps:1,1.2", "--protocol", "hold:1", "--csv", "-"])
         .output()
         .unwrap();
     // SIGTERM: the solver shuts down cleanly and says what it did.
@@ -227,6 +236,8 @@ fn cli_launch_runs_both_nodes_as_processes() {
             "ramp:1:2:0.25",
             "--settle",
             "0.3",
+            "--csv",
+            "-",
         ])
         .output()
         .unwrap();
@@ -295,7 +306,7 @@ fn two_rig_processes_on_one_solver_each_get_only_their_own_answers() {
     let solver = common::cli(30).args(["solver", "--gamma", "10"]).stderr(Stdio::piped()).spawn().unwrap();
     let rig = |protocol: &str, name: &str| {
         common::cli(30)
-            .args(["rig", "--protocol", protocol, "--rig-name", name, "--settle", "0.5"])
+            .args(["rig", "--protocol", protocol, "--rig-name", name, "--settle", "0.5", "--csv", "-"])
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()

@@ -430,7 +430,8 @@ fn a_theory_scene_runs_end_to_end_with_its_bag_and_report() {
     let output = cli(71, temp.path()).args(["run", "short_theory.toml"]).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
-    assert_eq!(String::from_utf8_lossy(&output.stdout).lines().count(), n + 1);
+    // The CSV goes where the scene says (below), and stdout stays empty (issue 16).
+    assert!(output.stdout.is_empty(), "{}", String::from_utf8_lossy(&output.stdout));
     assert!(stderr.contains(&format!("recorder: {} messages", 3 * n)), "{stderr}");
     // bags/<scene>-<UTC timestamp>/<scene>_0.mcap, with only the listed topics.
     let bag = only_entry(&temp.path().join("bags"));
@@ -489,7 +490,7 @@ fn a_short_fem_scene_runs_under_launch_with_the_launchers_recorder() {
                 [model]\nkind = \"fem\"\nradial = 2\naxial = 40\n[protocol]\nspec = \"steps:0.5,1.0,1.5\"\n\
                 [outputs]\nprofile = true\nreport = \"report\"\n[ros]\nsettle_s = 0.3\n";
     std::fs::write(temp.path().join("short_fem.toml"), text).unwrap();
-    let output = cli(72, temp.path()).args(["launch", "short_fem.toml"]).output().unwrap();
+    let output = cli(72, temp.path()).args(["launch", "short_fem.toml", "--csv", "-"]).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
     let stdout = String::from_utf8_lossy(&output.stdout);

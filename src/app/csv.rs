@@ -1,5 +1,5 @@
 //! The answers as CSV: one row type, [`StateRow`], for the rows `run` and `rig`
-//! print as the answers arrive and the rows `bag export` writes from a bag, each in its own
+//! write as the answers arrive (with `--csv FILE`, or `--csv -` for stdout) and the rows `bag export` writes from a bag, each in its own
 //! column layout ([`RUN_COLUMNS`], [`EXPORT_COLUMNS`]).
 
 use std::io::Write;
@@ -192,19 +192,22 @@ fn write_record<S: AsRef<str>>(out: &mut impl Write, fields: impl Iterator<Item 
     out.write_all(&bytes)
 }
 
-/// The rows of a run on stdout (and into the scene's CSV file), one per answer, written and
-/// flushed as they arrive.
+/// The `--csv` / `[outputs] csv` value that means stdout.
+pub const STDOUT: &str = "-";
+
+/// The rows of a run, one per answer, written and flushed as they arrive: into a file, or on
+/// stdout for [`STDOUT`]; nowhere when not asked for.
 pub struct CsvOut {
-    out: StateCsv<std::io::Stdout>,
-    file: Option<StateCsv<std::fs::File>>,
+    out: Option<StateCsv<Box<dyn Write>>>,
     failed: bool,
 }
 
 impl CsvOut {
     /// Creates the CSV file (and its folder) first: an unwritable path fails before any node.
-    pub fn new(file: Option<&Path>) -> Result<Self, AppError> {
-        let file = match file {
+    pub fn new(target: Option<&Path>) -> Result<Self, AppError> {
+        let out: Option<Box<dyn Write>> = match target {
             None => None,
+            Some(path) if path.as_os_str() == STDOUT => Some(Box::new(std::io::stdout())),
             Some(path) => {
                 if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
                     std::fs::create_dir_all(parent)
@@ -212,21 +215,17 @@ impl CsvOut {
                 }
                 let created = std::fs::File::create(path)
                     .map_err(|source| AppError::CsvFile { path: path.to_owned(), source })?;
-                let mut csv = StateCsv::new(created, RUN_COLUMNS)?;
-                csv.flush()?;
-                Some(csv)
+                Some(Box::new(created))
             }
         };
-        let mut out = StateCsv::new(std::io::stdout(), RUN_COLUMNS)?;
-        let failed = out.flush().is_err();
-        Ok(Self { out, file, failed })
+        let mut out = out.map(|w| StateCsv::new(w, RUN_COLUMNS)).transpose()?;
+        let failed = out.as_mut().is_some_and(|o| o.flush().is_err());
+        Ok(Self { out, failed })
     }
 
     pub fn row(&mut self, answer: &Answer) {
-        let row = StateRow::answer(answer);
-        self.failed |= self.out.row(&row).is_err() || self.out.flush().is_err();
-        if let Some(file) = self.file.as_mut() {
-            self.failed |= file.row(&row).is_err() || file.flush().is_err();
+        if let Some(out) = self.out.as_mut() {
+            self.failed |= out.row(&StateRow::answer(answer)).is_err() || out.flush().is_err();
         }
     }
 }

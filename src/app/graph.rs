@@ -32,7 +32,7 @@ pub struct SceneRun {
 impl SceneRun {
     pub fn prepare(scene: Scene, sink: Option<RerunSink>) -> Result<Self, AppError> {
         for note in &scene.notes {
-            eprintln!("scene: {note}");
+            log::info!("scene: {note}");
         }
         if sink.is_some() && !cfg!(feature = "rerun") {
             return Err(VizError::NotBuilt.into());

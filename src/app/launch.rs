@@ -79,7 +79,7 @@ pub fn launch_scene(run: &SceneRun) -> Result<(), AppError> {
     // The bridge sees the solver's first answer: the rig starts once it has matched the solver.
     if let Some(bridge) = &bridge {
         if !rt.block_on(wait_until_open(Some(bridge.ready()), rig_options.discovery_timeout)) {
-            eprintln!("launch: the Rerun bridge has not seen the solver yet; starting the rig anyway");
+            log::warn!("launch: the Rerun bridge has not seen the solver yet; starting the rig anyway");
         }
     }
     let mut rig = match (ChildNode { subcommand: "rig", config: &rig_config }).spawn(&program, domain) {
@@ -89,7 +89,7 @@ pub fn launch_scene(run: &SceneRun) -> Result<(), AppError> {
             return Err(e);
         }
     };
-    eprintln!("launch: solver pid {}, rig pid {}", solver.id(), rig.id());
+    log::info!("launch: solver pid {}, rig pid {}", solver.id(), rig.id());
     let outcome = rt.block_on(async {
         let recorder_context = match &bag {
             Some(_) => match make_context(participant) {
@@ -160,7 +160,7 @@ pub fn launch_scene(run: &SceneRun) -> Result<(), AppError> {
     match (&scene.outputs.report, bag_dir) {
         (Some(_), Some(dir)) => run.write_report(super::report::from_bag(&dir)?)?,
         (Some(_), None) => {
-            eprintln!(
+            log::info!(
                 "launch: no report: the scene does not record, and the answers stay in the rig process"
             );
         }
@@ -192,7 +192,7 @@ fn stop_children(children: &mut [&mut Child]) -> Vec<Option<ExitStatus>> {
                         std::thread::sleep(Duration::from_millis(20))
                     }
                     Ok(None) => {
-                        eprintln!(
+                        log::warn!(
                             "launch: pid {} did not stop within {} s; killing it",
                             child.id(),
                             CHILD_STOP_TIMEOUT.as_secs()

@@ -6,6 +6,7 @@
 //! measures the graph's round trip. Errors are [`AppError`], whose kind decides the exit status.
 
 pub mod bench;
+pub mod console;
 pub mod csv;
 pub mod error;
 pub mod graph;

@@ -15,13 +15,15 @@ use crate::rig::core::SolverCore;
 use crate::rig::model::ModelSpec;
 use crate::rig::options::RigOptions;
 use crate::rig::protocol::Protocol;
-use crate::ros::rig::run_rig_gated;
-use crate::ros::solver::{SolverReport, run_solver};
+use crate::rig::params::Declared;
+use crate::ros::rig::run_rig_with;
+use crate::ros::solver::{SolverReport, run_solver_with};
 use crate::ros::{NodeIdentity, ParticipantOptions, make_context, runtime, termination_signal};
 
 use super::AppError;
+use super::console::Progress;
 use super::csv::CsvOut;
-use super::summary::{print_record_report, summarize};
+use super::summary::{print_record_report, step_message, summarize};
 
 /// Where a node lives on the graph: its namespace and network range (the domain comes from
 /// `ROS_DOMAIN_ID`).
@@ -67,6 +69,27 @@ impl SolverConfig {
         Ok(())
     }
 
+    /// The node's ROS 2 parameters (see [`crate::rig::params`]): what it runs with.
+    pub fn parameters(&self) -> Declared {
+        use crate::rig::params::*;
+        let mut declared = vec![
+            (GAMMA, ParamValue::Double(self.gamma)),
+            (MODEL, ParamValue::String(self.model.kind().name().to_owned())),
+        ];
+        if let Some(length) = self.model.length() {
+            declared.push((LENGTH, ParamValue::Double(length)));
+        }
+        if let ModelSpec::Fem { config, accuracy } = &self.model {
+            declared.push((RADIAL, ParamValue::Integer(config.radial_elements as i64)));
+            declared.push((AXIAL, ParamValue::Integer(config.axial_elements as i64)));
+            declared.push((GRADING, ParamValue::Double(config.axial_grading)));
+            declared.push((ACCURACY, ParamValue::Double(accuracy.unwrap_or(0.0))));
+        }
+        declared.push((MAX_JUMP_RATIO, ParamValue::Double(self.max_jump_ratio)));
+        declared.push((PUBLISH_PROFILE, ParamValue::Bool(self.profile && self.model.resolves_shape())));
+        declared
+    }
+
     /// The solver's command handling: the first cylinder is built now (so a model that cannot be
     /// built fails before any node starts), one more for each further rig (see `SolverCore`).
     pub fn core(&self) -> Result<SolverCore, AppError> {
@@ -92,7 +115,7 @@ pub struct RigConfig {
     pub discovery_timeout_s: f64,
     pub answer_timeout_s: f64,
     pub settle_s: f64,
-    /// Also write the CSV rows into this file.
+    /// Write the answers as CSV into this file (`-`: stdout).
     pub csv: Option<PathBuf>,
     /// Wait until a recorder too subscribes to the commands (`launch` records in the launcher).
     pub wait_for_recorder: bool,
@@ -104,6 +127,18 @@ pub const RIG_WAIT_FLAGS: [&str; 3] = ["--discovery-timeout", "--answer-timeout"
 impl RigConfig {
     pub fn identity(&self) -> NodeIdentity {
         self.graph.identity(&self.name)
+    }
+
+    /// The node's ROS 2 parameters (see [`crate::rig::params`]): what it runs with.
+    pub fn parameters(&self) -> Declared {
+        use crate::rig::params::*;
+        vec![
+            (GAMMA, ParamValue::Double(self.gamma)),
+            (PROTOCOL, ParamValue::String(self.protocol.to_string())),
+            (DISCOVERY_TIMEOUT, ParamValue::Double(self.discovery_timeout_s)),
+            (ANSWER_TIMEOUT, ParamValue::Double(self.answer_timeout_s)),
+            (SETTLE, ParamValue::Double(self.settle_s)),
+        ]
     }
 
     /// The validated plan: the protocol's stretches and the rig's waits (`names` are what the
@@ -136,15 +171,9 @@ pub fn run_solver_node(config: &SolverConfig) -> Result<SolverReport, AppError> 
     let rt = runtime()?;
     let report = rt.block_on(async {
         let context = make_context(participant)?;
-        eprintln!(
-            "solver: {} model, Gamma = {}, node {} on domain {}{}; Ctrl-C stops it",
-            core.model_name(),
-            core.gamma(),
-            identity.topic_path(&identity.name),
-            context.domain_id(),
-            if participant.localhost_only { ", localhost only" } else { "" },
-        );
-        let report = run_solver(&context, &identity, core, shutdown_on_signal()).await;
+        log::info!("solver: Ctrl-C stops it");
+        let report =
+            run_solver_with(&context, &identity, core, &config.parameters(), shutdown_on_signal(), None).await;
         drop(context);
         report
     })?;
@@ -158,6 +187,7 @@ pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
     let identity = config.identity();
     let (stretches, options) = config.plan(RIG_WAIT_FLAGS)?;
     let mut out = CsvOut::new(config.csv.as_deref())?;
+    let progress = Progress::new(stretches.len() as u64, "commands");
     let rt = runtime()?;
     let answers = rt.block_on(async {
         let context = make_context(participant)?;
@@ -165,14 +195,16 @@ pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
         // wait for (an open gate makes the rig wait for both).
         let gate = config.wait_for_recorder.then(|| watch::channel(true).1);
         let answers =
-            run_rig_gated(&context, &identity, &stretches, &options, shutdown_on_signal(), gate, |a| {
-                out.row(a)
+            run_rig_with(&context, &identity, &stretches, &options, &config.parameters(), shutdown_on_signal(), gate, |a| {
+                out.row(a);
+                progress.step(|| step_message(a));
             })
             .await;
         drop(context);
         answers
-    })?;
-    summarize(&answers, None)
+    });
+    drop(progress);
+    summarize(&answers?, None)
 }
 
 /// `stretch-rig record`: the recorder node alone, until Ctrl-C / SIGTERM.
@@ -192,7 +224,7 @@ pub fn run_record_node(config: &RecordConfig) -> Result<RecordReport, AppError> 
     let options =
         BagOptions { parent: config.bag_dir.clone(), scene: config.scene.clone(), run_config: None };
     let bag = BagWriter::create(&options, &topics)?;
-    eprintln!("recorder: recording {} topics into {}; Ctrl-C stops it", topics.len(), bag.dir().display());
+    log::info!("recorder: recording {} topics into {}; Ctrl-C stops it", topics.len(), bag.dir().display());
     let rt = runtime()?;
     let report = rt.block_on(async {
         let context = make_context(participant)?;

@@ -7,15 +7,16 @@ use std::sync::Arc;
 use tokio::sync::watch;
 
 use crate::report::RunRecord;
-use crate::ros::rig::run_rig_gated;
-use crate::ros::solver::run_solver_lingering;
+use crate::ros::rig::run_rig_with;
+use crate::ros::solver::run_solver_with;
 use crate::ros::{RosError, make_context, runtime, termination_signal};
 use crate::viz::{BridgeHandle, wait_until_open};
 
 use super::AppError;
+use super::console::Progress;
 use super::csv::CsvOut;
 use super::graph::{RecorderLink, SceneRun, recorder};
-use super::summary::{discard_empty_bag, print_record_report, summarize};
+use super::summary::{discard_empty_bag, print_record_report, step_message, summarize};
 
 /// Runs the scene; prints the answers as CSV, writes its bag and report. Rejected commands fail
 /// the run (exit 1), after the report that lists them.
@@ -25,6 +26,7 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
     let solver_config = run.solver_config();
     let rig_config = run.rig_config();
     let (rig_identity, solver_identity) = (rig_config.identity(), solver_config.identity());
+    let (rig_parameters, solver_parameters) = (rig_config.parameters(), solver_config.parameters());
     let recorder_identity = run.recorder_identity();
     rig_identity.node_name()?;
     solver_identity.node_name()?;
@@ -35,6 +37,7 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
     let core = solver_config.core()?.with_expected_readers(run.expected_readers());
     // The CSV file next (cheap, and it prints the header), the Rerun sink, the bag last.
     let mut out = CsvOut::new(scene.outputs.csv.as_deref())?;
+    let progress = Progress::new(stretches.len() as u64, "commands");
     let bridge = run.start_bridge(participant)?;
     let bag = run.create_bag()?;
     let bag_dir = bag.as_ref().map(|b| b.dir().to_owned());
@@ -66,7 +69,8 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
         let stop_recorder = &stop_recorder;
         let solver = async {
             let report =
-                run_solver_lingering(&solver_context, &solver_identity, core, stopped, Some(released)).await;
+                run_solver_with(&solver_context, &solver_identity, core, &solver_parameters, stopped, Some(released))
+                    .await;
             let _ = stop_recorder.send(true);
             report
         };
@@ -74,8 +78,9 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
             // The Rerun bridge has matched the solver's writers before the first command.
             wait_until_open(bridge_ready, options.discovery_timeout).await;
             let answers =
-                run_rig_gated(&rig_context, &rig_identity, &stretches, &options, interrupted, gate, |a| {
-                    out.row(a)
+                run_rig_with(&rig_context, &rig_identity, &stretches, &options, &rig_parameters, interrupted, gate, |a| {
+                    out.row(a);
+                    progress.step(|| step_message(a));
                 })
                 .await;
             let _ = stop.send(true);
@@ -90,6 +95,7 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
         Ok::<_, RosError>((answers, report, recorded))
     });
     // The bridge drains and closes its sink whatever happened to the nodes.
+    drop(progress);
     let drawn = bridge.map(BridgeHandle::finish);
     let (answers, report, recorded) = outcome?;
     drawn.transpose()?;

@@ -15,6 +15,16 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
+/// What the progress bar says after an answer: the stretch and the phase (or "rejected").
+pub fn step_message(answer: &Answer) -> String {
+    let state = &answer.state;
+    if state.is_error() {
+        format!("stretch {}: rejected", crate::numfmt::Short(answer.commanded))
+    } else {
+        format!("stretch {}: {}", crate::numfmt::Short(state.stretch), state.phase_name())
+    }
+}
+
 /// Prints the answers' round trips (and the solver's counts); rejected commands fail the run.
 pub fn summarize(answers: &[Answer], report: Option<SolverReport>) -> Result<(), AppError> {
     use std::io::Write;
@@ -53,7 +63,7 @@ pub fn print_record_report(report: &RecordReport) {
 /// first command leaves nothing behind; a bag with messages is kept: it shows what happened).
 pub fn discard_empty_bag(report: &RecordReport) {
     if report.total() == 0 && std::fs::remove_dir_all(&report.bag).is_ok() {
-        eprintln!("recorder: removed the empty bag {} of the failed run", report.bag.display());
+        log::info!("recorder: removed the empty bag {} of the failed run", report.bag.display());
     }
 }
 

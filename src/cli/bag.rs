@@ -103,6 +103,7 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
         contents.info.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let bridge = args.rerun.start(participant, &bag_namespace(&contents), &recording, BridgeTopics::All)?;
     let rt = runtime()?;
+    let progress = stretch_rig::app::console::Progress::new(contents.messages.len() as u64, "messages");
     let report = rt.block_on(async {
         let context = make_context(participant)?;
         let (stop, stopped) = tokio::sync::watch::channel(false);
@@ -110,11 +111,12 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
             termination_signal().await;
             let _ = stop.send(true);
         });
-        let report = play(&context, &identity, &contents, &options, stopped).await;
+        let report = play(&context, &identity, &contents, &options, stopped, || progress.step(String::new)).await;
         signals.abort();
         drop(context);
         report
     });
+    drop(progress);
     let drawn = bridge.map(|b| b.finish());
     let report = report?;
     drawn.transpose()?;

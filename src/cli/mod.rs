@@ -45,12 +45,13 @@ pub enum Command {
     },
     /// The ROS 2 solver node: answers each /rig/stretch_command with one quasi-static step.
     Solver(ros::SolverCommandArgs),
-    /// The ROS 2 rig node: runs a stretch protocol against a solver, prints the answers as CSV.
+    /// The ROS 2 rig node: runs a stretch protocol against a solver; a summary on stderr, the
+    /// answers as CSV with --csv FILE (or --csv - for stdout).
     Rig(ros::RigCommandArgs),
     /// Run a scene (TOML; default: the embedded Gamma = 10 FEM hysteresis cycle): the solver,
     /// the rig and, when the scene records, the recorder in this process (one DDS participant
-    /// each); prints the answers as CSV. `--dry-run` prints what it would start. Flags override
-    /// the scene.
+    /// each); a progress bar on a terminal and a summary on stderr, the answers as CSV with --csv.
+    /// `--dry-run` prints what it would start. Flags override the scene.
     Run(ros::SceneRunArgs),
     /// Run a scene with the solver and the rig as child processes (the recorder, if any, in
     /// this one), stopped cleanly on Ctrl-C / SIGTERM.

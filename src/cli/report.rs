@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
+use stretch_rig::app::console::Progress;
 use stretch_rig::app::report::{PROGRESS_INTERVAL, from_bag, run_in_process_with_progress};
 use stretch_rig::report::{RunRecord, write};
 use stretch_rig::rig::messages::RigState;
@@ -37,18 +38,24 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
         from_bag(input)?
     } else {
         let scene = load_scene(Some(input), &Overrides::default())?;
-        eprintln!(
+        log::info!(
             "report: running scene {} in this process ({} commands, {} model; no ROS)",
             scene.name,
             scene.stretches.len(),
             scene.model.kind()
         );
-        run_in_process_with_progress(&scene, PROGRESS_INTERVAL, |p| {
-            eprintln!(
-                "report: {} of {} commands ({} failed), {:.1} s",
-                p.done, p.total, p.failed, p.elapsed_s
-            )
-        })?
+        // A bar on a terminal (a step per command), else a line every PROGRESS_INTERVAL.
+        let bar = Progress::new(scene.stretches.len() as u64, "commands");
+        let every = if bar.is_shown() { std::time::Duration::ZERO } else { PROGRESS_INTERVAL };
+        let record = run_in_process_with_progress(&scene, every, |p| {
+            if bar.is_shown() {
+                bar.step(|| format!("{} failed", p.failed));
+            } else {
+                log::info!("report: {} of {} commands ({} failed), {:.1} s", p.done, p.total, p.failed, p.elapsed_s)
+            }
+        })?;
+        drop(bar);
+        record
     };
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/report").join(&record.scene));
     let written = write(&record, &out)?;

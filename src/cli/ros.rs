@@ -15,6 +15,7 @@ use stretch_rig::rig::model::{
     DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING, DEFAULT_FEM_RADIAL, DEFAULT_GAMMA, DEFAULT_LENGTH, ModelKind,
     ModelSpec,
 };
+use stretch_rig::rig::params;
 use stretch_rig::rig::options::{DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_DISCOVERY_TIMEOUT_S, DEFAULT_SETTLE_S};
 use stretch_rig::rig::protocol::{DEFAULT_PROTOCOL, Protocol};
 use stretch_rig::ros::{DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE};
@@ -54,7 +55,7 @@ impl GraphArgs {
 #[derive(Debug, Clone, clap::Args)]
 pub struct GammaArg {
     #[arg(long, short = 'g', value_name = "G", value_parser = parse_gamma, allow_negative_numbers = true,
-          help = with_default("Elastocapillary number Gamma = gamma/(mu a)", DEFAULT_GAMMA))]
+          help = with_default(params::GAMMA.description, DEFAULT_GAMMA))]
     pub gamma: Option<f64>,
 }
 
@@ -72,10 +73,7 @@ pub struct SolverArgs {
         ModelKind::default(),
     ))]
     pub model: Option<ModelKind>,
-    #[arg(long, value_name = "RATIO", help = with_default(
-        "Largest stretch change of one command, as a factor either way; bigger jumps are rejected",
-        DEFAULT_MAX_JUMP_RATIO,
-    ))]
+    #[arg(long, value_name = "RATIO", help = with_default(params::MAX_JUMP_RATIO.description, DEFAULT_MAX_JUMP_RATIO))]
     pub max_jump_ratio: Option<f64>,
     #[arg(long, value_name = "NAME", help = with_default("Node name of the solver", DEFAULT_SOLVER_NODE))]
     pub solver_name: Option<String>,
@@ -84,16 +82,13 @@ pub struct SolverArgs {
 /// The model's cylinder and mesh (`solver`; a scene has them as `[cylinder]` and `[model]` keys).
 #[derive(Debug, Clone, clap::Args)]
 pub struct MeshArgs {
-    #[arg(long, value_name = "L", help = with_default("Reference length L/a of the wall1d and fem cylinders", DEFAULT_LENGTH))]
+    #[arg(long, value_name = "L", help = with_default(params::LENGTH.description, DEFAULT_LENGTH))]
     pub length: Option<f64>,
-    #[arg(long, value_name = "N", help = with_default("FEM elements across the radius", DEFAULT_FEM_RADIAL))]
+    #[arg(long, value_name = "N", help = with_default(params::RADIAL.description, DEFAULT_FEM_RADIAL))]
     pub radial: Option<usize>,
-    #[arg(long, value_name = "N", help = with_default("FEM elements along L/2", DEFAULT_FEM_AXIAL))]
+    #[arg(long, value_name = "N", help = with_default(params::AXIAL.description, DEFAULT_FEM_AXIAL))]
     pub axial: Option<usize>,
-    #[arg(long, value_name = "G", help = with_default(
-        "FEM axial grading (ratio of consecutive element lengths from the bead centre out)",
-        DEFAULT_FEM_GRADING,
-    ))]
+    #[arg(long, value_name = "G", help = with_default(params::GRADING.description, DEFAULT_FEM_GRADING))]
     pub grading: Option<f64>,
     /// FEM: relative error target of tension and amplitude; the solver chooses and adapts the
     /// mesh (--radial, --axial and --grading are then unused).
@@ -131,17 +126,11 @@ pub struct RigArgs {
     pub protocol: Vec<String>,
     #[arg(long, value_name = "NAME", help = with_default("Node name of the rig", DEFAULT_RIG_NODE))]
     pub rig_name: Option<String>,
-    #[arg(long, value_name = "S", help = with_default(
-        "Seconds to wait for the solver to be discovered",
-        DEFAULT_DISCOVERY_TIMEOUT_S,
-    ))]
+    #[arg(long, value_name = "S", help = with_default(params::DISCOVERY_TIMEOUT.description, DEFAULT_DISCOVERY_TIMEOUT_S))]
     pub discovery_timeout: Option<f64>,
-    #[arg(long, value_name = "S", help = with_default("Seconds to wait for each answer", DEFAULT_ANSWER_TIMEOUT_S))]
+    #[arg(long, value_name = "S", help = with_default(params::ANSWER_TIMEOUT.description, DEFAULT_ANSWER_TIMEOUT_S))]
     pub answer_timeout: Option<f64>,
-    #[arg(long, value_name = "S", help = with_default(
-        "Seconds to wait after discovery before the first command",
-        DEFAULT_SETTLE_S,
-    ))]
+    #[arg(long, value_name = "S", help = with_default(params::SETTLE.description, DEFAULT_SETTLE_S))]
     pub settle: Option<f64>,
 }
 
@@ -221,7 +210,7 @@ impl SolverCommandArgs {
 pub struct RigNodeArgs {
     #[command(flatten)]
     pub rig: RigArgs,
-    /// Also write the CSV rows into FILE.
+    /// Write the answers as CSV into FILE, `-` for stdout (default: no CSV; the summary is on stderr).
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
 }
@@ -302,6 +291,9 @@ pub struct OverrideArgs {
     /// Write no report (replaces [outputs] report).
     #[arg(long)]
     pub no_report: bool,
+    /// Write the answers as CSV into FILE, `-` for stdout (replaces [outputs] csv; default: no CSV).
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
 }
 
 impl OverrideArgs {
@@ -322,6 +314,7 @@ impl OverrideArgs {
             bag_dir: self.bag_dir.clone(),
             name: self.scene_name.clone(),
             no_report: self.no_report,
+            csv: self.csv.clone(),
         }
     }
 }

@@ -164,13 +164,15 @@ fn make_publisher(
     })
 }
 
-/// Republishes `bag` (in log-time order) until done or `shutdown` turns true.
+/// Republishes `bag` (in log-time order) until done or `shutdown` turns true; `on_published`
+/// is called after each message (a progress bar).
 pub async fn play(
     context: &Context,
     identity: &NodeIdentity,
     bag: &BagContents,
     options: &PlayOptions,
     mut shutdown: watch::Receiver<bool>,
+    mut on_published: impl FnMut(),
 ) -> Result<PlayReport, PlayError> {
     if let Some(rate) = options.rate {
         check_rate(rate)?;
@@ -228,6 +230,7 @@ pub async fn play(
                 .await
                 .map_err(|e| RosError::dds(&format!("republishing on {}", message.topic), e))?;
             published += 1;
+            on_published();
         }
         Ok(PlayReport { published, matched_topics, topics: publishers.len() })
     }

@@ -191,7 +191,9 @@ pub async fn run_recorder(
                         bag.write(index, log, publish, &bytes)?;
                         draining.message();
                     }
-                    Some((index, Err(e))) => eprintln!("recorder: dropped an unreadable message on topic #{index}: {e}"),
+                    Some((index, Err(e))) => {
+                        crate::node_log!(node.logger, Warn, "recorder: dropped an unreadable message on topic #{index}: {e}")
+                    }
                     None => break,
                 },
             }

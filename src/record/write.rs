@@ -462,7 +462,7 @@ impl BagWriter {
                     message_count: total,
                 }],
                 custom_data: BTreeMap::from([("recorder".to_owned(), "stretch-rig".to_owned())]),
-                ros_distro: "kilted".into(),
+                ros_distro: crate::ros::ROS_DISTRO.into(),
             },
         }
     }

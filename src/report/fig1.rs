@@ -323,7 +323,7 @@ pub fn write_figures(dir: &Path) -> Result<Fig1Output, ReportError> {
         write_gallery_rrd(&rrd, "fig1_shapes", &gallery, &caption).map_err(ReportError::Gallery)?;
         written.push(rrd);
     } else {
-        eprintln!("report: fig1: {rrd_note}");
+        log::info!("report: fig1: {rrd_note}");
     }
     Ok(Fig1Output { written, shapes, markdown: caption })
 }

@@ -189,6 +189,21 @@ impl SolverCore {
         })
     }
 
+    /// A new jump limit, checked as in [`new`](Self::new); it applies from the next command on,
+    /// for every rig's cylinder.
+    pub fn set_max_jump_ratio(&mut self, max_jump_ratio: f64) -> Result<(), CoreError> {
+        if !(max_jump_ratio.is_finite() && max_jump_ratio > 1.0) {
+            return Err(CoreError::JumpRatio { value: max_jump_ratio });
+        }
+        self.max_jump_ratio = max_jump_ratio;
+        Ok(())
+    }
+
+    /// The jump limit in force.
+    pub fn max_jump_ratio(&self) -> f64 {
+        self.max_jump_ratio
+    }
+
     /// Serves up to [`MAX_SESSIONS`] rigs at once, each on a cylinder `factory` builds.
     pub fn with_factory(mut self, factory: ModelFactory) -> Self {
         self.factory = Some(factory);

@@ -12,4 +12,5 @@ pub mod core;
 pub mod messages;
 pub mod model;
 pub mod options;
+pub mod params;
 pub mod protocol;

@@ -15,7 +15,9 @@
 pub mod context;
 pub mod drain;
 pub mod msgs;
+pub mod params;
 pub mod rig;
+pub mod rosout;
 pub mod solver;
 pub mod type_hash;
 
@@ -31,6 +33,11 @@ use ros2_client::{
 
 pub use context::{ParticipantOptions, make_context};
 use msgs::RosMessage;
+
+/// The ROS 2 distribution the nodes speak (ros2-client's cargo feature, `kilted` in
+/// Cargo.toml: the one place it is chosen), written into the bags' metadata; the interop tests
+/// run the same distribution's rclpy.
+pub const ROS_DISTRO: &str = ros2_client::distributions::COMPILED_ROS_DISTRO.as_str();
 
 /// Default namespace of both nodes (so the topics are `/rig/...`).
 pub const DEFAULT_NAMESPACE: &str = "/rig";
@@ -142,14 +149,10 @@ pub fn reliable_qos(depth: usize) -> QosProfile {
         .history(History::KeepLast { depth })
 }
 
-/// A node with lean options: no rosout, no parameter services (neither is used, and each
-/// parameter service is six more DDS endpoints to discover).
-pub fn create_node(context: &Context, identity: &NodeIdentity) -> Result<Node, RosError> {
+/// A node that logs to `/rosout` (see [`rosout`]), with `options`' parameters.
+pub fn create_node(context: &Context, identity: &NodeIdentity, options: NodeOptions) -> Result<Node, RosError> {
     context
-        .new_node(
-            identity.node_name()?,
-            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
-        )
+        .new_node(identity.node_name()?, options.enable_rosout(true))
         .map_err(|e| RosError::dds("creating the node", e))
 }
 
@@ -185,31 +188,43 @@ pub fn subscription<M: RosMessage>(
 /// match counts that `wait_for_subscription` and friends read, so it starts with the node.
 pub struct SpinningNode {
     pub node: Node,
+    /// The node's log lines (stderr and `/rosout`).
+    pub logger: rosout::NodeLogger,
     spinner: tokio::task::JoinHandle<()>,
 }
 
 impl SpinningNode {
+    /// A node without parameters of its own (no parameter services: each is two more DDS
+    /// endpoints to discover, and there is nothing to serve).
     pub fn start(context: &Context, identity: &NodeIdentity) -> Result<Self, RosError> {
-        let mut node = create_node(context, identity)?;
-        let spinner = node.spinner().map_err(|e| RosError::dds("starting the spinner", e))?;
-        let spinner = tokio::spawn(async move {
-            if let Err(e) = spinner.spin().await {
-                eprintln!("ros: the spinner failed: {e:?}");
-            }
-        });
-        Ok(Self { node, spinner })
+        Self::start_with(context, identity, NodeOptions::new().start_parameter_services(false))
     }
 
-    /// The clean shutdown: stop the spinner and wait for it, then drop the node's publishers and
-    /// subscriptions (`drop_entities`), then the node. The caller drops the context after this;
-    /// in that order peers are told the node left and RustDDS reports no errors.
+    /// A node with `options` (e.g. declared parameters and their services).
+    pub fn start_with(context: &Context, identity: &NodeIdentity, options: NodeOptions) -> Result<Self, RosError> {
+        let mut node = create_node(context, identity, options)?;
+        let logger = rosout::NodeLogger::new(&node);
+        let spinner = node.spinner().map_err(|e| RosError::dds("starting the spinner", e))?;
+        let spinner_logger = logger.clone();
+        let spinner = tokio::spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                crate::node_log!(spinner_logger, Error, "ros: the spinner failed: {e:?}");
+            }
+        });
+        Ok(Self { node, logger, spinner })
+    }
+
+    /// The clean shutdown: drop the node's publishers and subscriptions (`drop_entities`), then
+    /// the node (which tells its spinner to stop: once, so ros2-client logs no "cannot notify"
+    /// error, as it does when `stop_spinner` came first), then wait for the spinner. The caller
+    /// drops the context after this; in that order peers are told the node left.
     pub async fn stop(self, drop_entities: impl FnOnce()) {
-        self.node.stop_spinner();
-        if tokio::time::timeout(Duration::from_secs(5), self.spinner).await.is_err() {
-            eprintln!("ros: the spinner did not stop within 5 s");
-        }
+        let name = self.logger.name().to_owned();
         drop_entities();
         drop(self.node);
+        if tokio::time::timeout(Duration::from_secs(5), self.spinner).await.is_err() {
+            log::warn!("ros: the spinner of {name} did not stop within 5 s");
+        }
     }
 }
 

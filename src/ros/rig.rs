@@ -18,6 +18,7 @@ use super::{
     subscription,
 };
 use crate::rig::options::RigOptions;
+use crate::rig::params::Declared;
 
 /// The `rig_id` of one rig run: `<namespace>/<node name>#<16 hex digits>`, the digits random
 /// per call (so two runs of one rig name, or a restarted rig, are told apart too).
@@ -62,13 +63,36 @@ pub async fn run_rig_gated(
     identity: &NodeIdentity,
     stretches: &[f64],
     options: &RigOptions,
+    shutdown: watch::Receiver<bool>,
+    gate: Option<watch::Receiver<bool>>,
+    on_answer: impl FnMut(&Answer),
+) -> Result<Vec<Answer>, RosError> {
+    run_rig_with(context, identity, stretches, options, &Vec::new(), shutdown, gate, on_answer).await
+}
+
+/// [`run_rig_gated`] whose node declares and serves `parameters` (none: no parameter services);
+/// the rig's are all read-only while it runs (see [`crate::rig::params`]).
+#[allow(clippy::too_many_arguments)]
+pub async fn run_rig_with(
+    context: &Context,
+    identity: &NodeIdentity,
+    stretches: &[f64],
+    options: &RigOptions,
+    parameters: &Declared,
     mut shutdown: watch::Receiver<bool>,
     gate: Option<watch::Receiver<bool>>,
     mut on_answer: impl FnMut(&Answer),
 ) -> Result<Vec<Answer>, RosError> {
     let window = options.window.clamp(1, COMMAND_STATE_DEPTH);
     let rig_id = rig_id(identity);
-    let mut node = SpinningNode::start(context, identity)?;
+    let mut node = if parameters.is_empty() {
+        SpinningNode::start(context, identity)?
+    } else {
+        let (options, runtime) = super::params::node_options(parameters);
+        let node = SpinningNode::start_with(context, identity, options)?;
+        runtime.node_started();
+        node
+    };
     let commands: Publisher<StretchCommand> =
         publisher(&mut node.node, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH)?;
     let states = subscription::<RigState>(&mut node.node, TOPIC_STATE, COMMAND_STATE_DEPTH)?;
@@ -156,7 +180,7 @@ pub async fn run_rig_gated(
                         answers.push(answer);
                     }
                 }
-                Some(Err(e)) => eprintln!("rig: dropped an unreadable state: {e:?}"),
+                Some(Err(e)) => crate::node_log!(node.logger, Warn, "rig: dropped an unreadable state: {e:?}"),
                 None => return Err(RosError::dds("reading states", "the subscription stream ended")),
             }
         }

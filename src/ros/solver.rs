@@ -7,8 +7,11 @@ use futures::StreamExt;
 use ros2_client::{Context, Publisher};
 use tokio::sync::watch;
 
+use crate::node_log;
 use crate::rig::core::{ExpectedReaders, READER_WAIT, SolverCore};
+use crate::rig::params::{Declared, MAX_JUMP_RATIO, ParamValue};
 
+use super::params;
 use super::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
 use super::{
     COMMAND_STATE_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
@@ -29,7 +32,7 @@ pub async fn run_solver(
     core: SolverCore,
     shutdown: watch::Receiver<bool>,
 ) -> Result<SolverReport, RosError> {
-    run_solver_lingering(context, identity, core, shutdown, None).await
+    run_solver_with(context, identity, core, &Vec::new(), shutdown, None).await
 }
 
 /// The longest a stopped solver keeps its writers for [`run_solver_lingering`]'s `release`.
@@ -42,11 +45,32 @@ pub const LINGER_MAX: std::time::Duration = std::time::Duration::from_secs(8);
 pub async fn run_solver_lingering(
     context: &Context,
     identity: &NodeIdentity,
+    core: SolverCore,
+    shutdown: watch::Receiver<bool>,
+    release: Option<watch::Receiver<bool>>,
+) -> Result<SolverReport, RosError> {
+    run_solver_with(context, identity, core, &Vec::new(), shutdown, release).await
+}
+
+/// [`run_solver_lingering`] whose node declares and serves `parameters` (none: no parameter
+/// services); a `max_jump_ratio` set on the running node applies from the next command on, the
+/// others are refused with their reason (see [`crate::rig::params`]).
+pub async fn run_solver_with(
+    context: &Context,
+    identity: &NodeIdentity,
     mut core: SolverCore,
+    parameters: &Declared,
     mut shutdown: watch::Receiver<bool>,
     release: Option<watch::Receiver<bool>>,
 ) -> Result<SolverReport, RosError> {
-    let mut node = SpinningNode::start(context, identity)?;
+    let (mut node, changes) = if parameters.is_empty() {
+        (SpinningNode::start(context, identity)?, None)
+    } else {
+        let (options, runtime) = params::node_options(parameters);
+        let node = SpinningNode::start_with(context, identity, options)?;
+        runtime.node_started();
+        (node, Some(runtime.changes))
+    };
     let commands =
         subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH)?;
     let states: Publisher<RigState> = publisher(&mut node.node, TOPIC_STATE, COMMAND_STATE_DEPTH)?;
@@ -57,6 +81,15 @@ pub async fn run_solver_lingering(
     } else {
         None
     };
+    node_log!(
+        node.logger,
+        Info,
+        "solver: {} model, Gamma = {}, node {} on domain {}",
+        core.model_name(),
+        core.gamma(),
+        identity.topic_path(&identity.name),
+        context.domain_id(),
+    );
     let mut report = SolverReport::default();
     let expected = core.expected_readers();
     let mut readers_checked = expected == ExpectedReaders::default();
@@ -68,7 +101,7 @@ pub async fn run_solver_lingering(
                 item = stream.next() => match item {
                     Some(Ok((command, _info))) => command,
                     Some(Err(e)) => {
-                        eprintln!("solver: dropped an unreadable command: {e:?}");
+                        node_log!(node.logger, Warn, "solver: dropped an unreadable command: {e:?}");
                         continue;
                     }
                     None => break,
@@ -77,13 +110,29 @@ pub async fn run_solver_lingering(
             if !readers_checked {
                 readers_checked = true;
                 let all_matched = async {
+                    // ros2-client knows a writer's readers only from its first match on (a count
+                    // before that is logged as an error): wait for the first reader of each
+                    // writer that expects one, then count.
+                    if expected.state > 0 {
+                        states.wait_for_subscription(&node.node).await;
+                    }
+                    if expected.tension > 0 {
+                        tensions.wait_for_subscription(&node.node).await;
+                    }
+                    if expected.amplitude > 0 {
+                        amplitudes.wait_for_subscription(&node.node).await;
+                    }
+                    if let Some(profiles) = profiles.as_ref().filter(|_| expected.profile > 0) {
+                        profiles.wait_for_subscription(&node.node).await;
+                    }
                     loop {
-                        let profile_readers =
-                            profiles.as_ref().map_or(usize::MAX, |p| p.get_subscription_count(&node.node));
-                        if states.get_subscription_count(&node.node) >= expected.state
-                            && tensions.get_subscription_count(&node.node) >= expected.tension
-                            && amplitudes.get_subscription_count(&node.node) >= expected.amplitude
-                            && profile_readers >= expected.profile
+                        let enough = |expected: usize, count: &dyn Fn() -> usize| expected == 0 || count() >= expected;
+                        if enough(expected.state, &|| states.get_subscription_count(&node.node))
+                            && enough(expected.tension, &|| tensions.get_subscription_count(&node.node))
+                            && enough(expected.amplitude, &|| amplitudes.get_subscription_count(&node.node))
+                            && enough(expected.profile, &|| {
+                                profiles.as_ref().map_or(usize::MAX, |p| p.get_subscription_count(&node.node))
+                            })
                         {
                             break;
                         }
@@ -91,23 +140,33 @@ pub async fn run_solver_lingering(
                     }
                 };
                 if tokio::time::timeout(READER_WAIT, all_matched).await.is_err() {
-                    eprintln!(
+                    node_log!(
+                        node.logger,
+                        Warn,
                         "solver: not every expected reader ({expected:?}) matched within {} s; answering anyway",
                         READER_WAIT.as_secs()
                     );
                 }
             }
+            for (def, value) in changes.as_ref().map(|c| c.take()).unwrap_or_default() {
+                if let (true, ParamValue::Double(ratio)) = (def.name == MAX_JUMP_RATIO.name, &value) {
+                    match core.set_max_jump_ratio(*ratio) {
+                        Ok(()) => node_log!(node.logger, Info, "solver: max_jump_ratio = {ratio} from seq {} on", command.seq),
+                        Err(e) => node_log!(node.logger, Warn, "solver: max_jump_ratio not changed: {e}"),
+                    }
+                }
+            }
             let (state, profile) = core.answer(&command);
             if state.is_error() {
                 report.rejected += 1;
-                eprintln!("solver: rejected command seq {}: {}", state.seq, state.error);
+                node_log!(node.logger, Warn, "solver: rejected command seq {}: {}", state.seq, state.error);
             } else {
                 report.answered += 1;
             }
             let (tension, amplitude, ok) = (state.tension, state.amplitude, !state.is_error());
             // The state goes first: it is what the rig waits for.
             if let Err(e) = states.async_publish(state).await {
-                eprintln!("solver: could not publish the state of seq {}: {e:?}", command.seq);
+                node_log!(node.logger, Error, "solver: could not publish the state of seq {}: {e:?}", command.seq);
             }
             if ok {
                 let _ = tensions.async_publish(Float64 { data: tension }).await;

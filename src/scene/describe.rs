@@ -93,7 +93,11 @@ impl Scene {
             self.outputs
                 .csv
                 .as_ref()
-                .map_or("stdout only".into(), |p| format!("{} (and stdout)", p.display()))
+                .map_or("none (--csv FILE, or --csv - for stdout)".into(), |p| if p.as_os_str() == "-" {
+                    "stdout".into()
+                } else {
+                    p.display().to_string()
+                })
         ));
         line(format!(
             "  report:  {}",

@@ -30,7 +30,7 @@
 //! bag_dir = "bags"
 //! rerun = "off"                          # off | connect | connect=URL | save=FILE
 //! profile = false                        # publish /rig/profile
-//! csv = "out/run.csv"                    # the answers as CSV
+//! csv = "out/run.csv"                    # the answers as CSV ("-": stdout; default: none)
 //! report = "out/report"                  # figures + error table (stretch-rig report)
 //! figures = ["fig3"]                     # paper figures the report adds: fig1, fig2, fig3, fig4
 //!

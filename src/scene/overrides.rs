@@ -30,6 +30,8 @@ pub struct Overrides {
     pub name: Option<String>,
     /// Write no report.
     pub no_report: bool,
+    /// Where the answers go as CSV (`-`: stdout).
+    pub csv: Option<PathBuf>,
 }
 
 impl Overrides {
@@ -106,6 +108,10 @@ impl Overrides {
             file.outputs.report = None;
             file.outputs.figures = None;
             applied.push("report=none".into());
+        }
+        if let Some(csv) = &self.csv {
+            file.outputs.csv = Some(csv.display().to_string());
+            applied.push(format!("csv={}", csv.display()));
         }
         if let Some(name) = &self.name {
             file.scene.name = Some(over(name.clone()));

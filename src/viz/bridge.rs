@@ -101,7 +101,7 @@ pub struct Painter {
 
 fn warn_log(result: Result<(), rerun::RecordingStreamError>) {
     if let Err(e) = result {
-        eprintln!("rerun: warning: could not log: {e}");
+        log::warn!("rerun: warning: could not log: {e}");
     }
 }
 
@@ -210,7 +210,7 @@ impl Painter {
     fn reject(&mut self, reason: String) {
         self.report.rejected += 1;
         if self.report.first_rejection.is_none() {
-            eprintln!("rerun: warning: not drawn: {reason}");
+            log::warn!("rerun: warning: not drawn: {reason}");
             self.report.first_rejection = Some(reason);
         }
     }
@@ -363,7 +363,7 @@ impl Painter {
         }
         self.finishing.store(true, Ordering::Relaxed);
         if let Err(e) = self.rec.flush_with_timeout(FINISH_TIMEOUT) {
-            eprintln!("rerun: warning: the recording was not fully flushed: {e}");
+            log::warn!("rerun: warning: the recording was not fully flushed: {e}");
         }
         self.report
     }
@@ -477,7 +477,7 @@ async fn run_node(
                             break; // the drawing thread is gone
                         }
                     }
-                    Some(Err(e)) => eprintln!("rerun bridge: dropped an unreadable message: {e}"),
+                    Some(Err(e)) => log::warn!("rerun bridge: dropped an unreadable message: {e}"),
                     None => break,
                 },
             }
@@ -545,7 +545,7 @@ impl Running {
         let mut report = match self.done.recv_timeout(FINISH_TIMEOUT + Duration::from_secs(5)) {
             Ok(report) => report,
             Err(_) => {
-                eprintln!(
+                log::warn!(
                     "rerun: warning: the recording did not close within {} s; giving up on it",
                     FINISH_TIMEOUT.as_secs() + 5
                 );

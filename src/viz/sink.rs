@@ -59,7 +59,7 @@ impl GuardedGrpcSink {
     fn warn(&self, text: String) {
         let mut warning = self.warning.lock().unwrap_or_else(|e| e.into_inner());
         if warning.is_none() {
-            eprintln!("rerun: warning: {text}");
+            log::warn!("rerun: warning: {text}");
             *warning = Some(text);
         }
     }
