@@ -231,7 +231,7 @@ mod with_sdk {
         let mut child = common::cli(72)
             // The theory model, as when this test was written (the default scene is now the FEM's,
             // which takes minutes for these 19,145 commands).
-            .args(["run", "--settle", "0.3", "--no-record"])
+            .args(["run", "--csv", "-", "--settle", "0.3", "--no-record"])
             .args(["--model", "theory", "--protocol", "cycle:min:5:0.0005"])
             .args(["--rerun", "connect=rerun+http://127.0.0.1:9876/proxy"])
             .stdout(File::create(&out).unwrap())

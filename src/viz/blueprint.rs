@@ -28,14 +28,25 @@ pub fn default_blueprint() -> Blueprint {
         TimeSeriesView::new("solve time [ms]").with_origin(SOLVER_TIME).into(),
         TextLogView::new("errors").with_origin(ERRORS).into(),
     ]);
+    // One quantity and unit per panel (on one axis, the tension's ~10 flattened the rest).
+    let quantity = |title: &str, name: &str| TimeSeriesView::new(title).with_origin(format!("{SERIES}/{name}")).into();
     let series = Vertical::new([
-        TimeSeriesView::new("tension, amplitude, bead fraction").with_origin(SERIES).into(),
-        TimeSeriesView::new("error estimate: tension [pi mu a^2], amplitude [a]")
-            .with_origin(ERROR_ESTIMATE)
-            .into(),
+        quantity("tension [pi mu a^2]", "tension"),
+        quantity("amplitude [a]", "amplitude"),
+        quantity("bead fraction", "bead_fraction"),
+        quantity("tension vs theory (relative)", "error_vs_theory"),
+        Tabs::new([
+            TimeSeriesView::new("error estimate: tension [pi mu a^2]")
+                .with_origin(format!("{ERROR_ESTIMATE}/tension"))
+                .into(),
+            TimeSeriesView::new("error estimate: amplitude [a]")
+                .with_origin(format!("{ERROR_ESTIMATE}/amplitude"))
+                .into(),
+        ])
+        .into(),
         diagnostics.into(),
     ])
-    .with_row_shares([2.0f32, 1.0, 2.0]);
+    .with_row_shares([1.0f32, 1.0, 1.0, 1.0, 1.0, 1.5]);
     Blueprint::new(
         Horizontal::new([shape.into(), loops.into(), series.into()]).with_column_shares([1.2f32, 1.0, 1.0]),
     )
