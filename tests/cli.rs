@@ -225,3 +225,36 @@ fn plot_walls_writes_the_figure() {
     let (w, h) = png_size(&dir.path().join("fig4_walls.png"));
     assert!(w >= 1000 && h >= 500);
 }
+
+/// Issue 16: a RUST_LOG that is not a filter, and ROS 2 parameters that are not the node's,
+/// are the user's input: exit 2, naming the value, before any node starts. Parameters from
+/// `-p` and `--params-file` are checked as their flags (the dry run shows them applied).
+#[test]
+fn bad_log_filters_and_parameters_exit_2_and_good_ones_apply() {
+    let bad_filter = Command::new(env!("CARGO_BIN_EXE_stretch-rig"))
+        .args(["theory", "--gamma", "10"])
+        .env("RUST_LOG", "stretch_rig=loud")
+        .output()
+        .unwrap();
+    assert_eq!(bad_filter.status.code(), Some(2), "{}", stderr(&bad_filter));
+    assert!(stderr(&bad_filter).contains("RUST_LOG=\"stretch_rig=loud\" is not a log filter"), "{}", stderr(&bad_filter));
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("params.yaml");
+    std::fs::write(&file, "/**:\n  ros__parameters:\n    gamma: 8\n    protocol: \"steps:1,2,3\"\n").unwrap();
+    let file = file.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["solver", "--ros-args", "-p", "gamma:=x"], "gamma is a Double parameter, got x"),
+        (vec!["solver", "--ros-args", "-p", "gamma:=-1"], "--gamma"),
+        (vec!["solver", "--ros-args", "-p", "speed:=3"], "no parameter 'speed'"),
+        (vec!["rig", "--ros-args", "--params-file", "/no/such.yaml"], "--params-file /no/such.yaml"),
+        (vec!["run", "--ros-args", "-p", "radial:=4"], "`run` has no parameter 'radial'"),
+    ] {
+        let out = stretch_rig(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        assert!(stderr(&out).contains(needle), "{args:?}: {}", stderr(&out));
+        assert!(!stderr(&out).contains("panicked"), "{}", stderr(&out));
+    }
+    let out = stretch_rig(&["run", "--dry-run", "--ros-args", "--params-file", file, "-p", "max_jump_ratio:=4"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stdout(&out).contains("overrides: gamma=8, max_jump_ratio=4, protocol=steps:1,2,3"), "{}", stdout(&out));
+}
