@@ -29,7 +29,7 @@ use super::entities::{
     SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
 };
 use super::geometry::{
-    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap,
+    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror, mirror_z,
     revolve, simplify, theory_loop, theory_loop_end, theory_profile,
 };
 use super::sink::GuardedGrpcSink;
@@ -308,7 +308,13 @@ impl Painter {
         };
         range.include(all_values);
         let colors: Vec<[u8; 4]> = values.iter().map(|&v| colormap(v, range.lo, range.hi)).collect();
-        let mesh = revolve(&profile.z, &profile.radius, &colors, DEFAULT_SEGMENTS);
+        // The whole cylinder, bead in the middle: the computed half and its mirror image.
+        let mesh = revolve(
+            &mirror_z(&profile.z),
+            &mirror(&profile.z, &profile.radius),
+            &mirror(&profile.z, &colors),
+            DEFAULT_SEGMENTS,
+        );
         warn_log(self.rec.log(format!("{CYLINDER}/surface"), &arch::mesh(&mesh)));
 
         let (z0, z1) = (profile.z[0], *profile.z.last().unwrap_or(&profile.z[0]));

@@ -206,6 +206,20 @@ pub fn revolve(z: &[f64], radius: &[f64], colors: &[[u8; 4]], segments: usize) -
     mesh
 }
 
+/// The whole cylinder's values from the computed half's (`z >= 0`, from the bead centre): the
+/// half mirrored to `z < 0` ahead of it, so the bead sits in the middle. A node at `z = 0` is not
+/// doubled. `mirror(z, z)` with the sign flipped gives the positions: see [`mirror_z`].
+pub fn mirror<T: Copy>(z: &[f64], values: &[T]) -> Vec<T> {
+    let skip = usize::from(z.first() == Some(&0.0));
+    values.iter().skip(skip).rev().chain(values.iter()).copied().collect()
+}
+
+/// The positions of [`mirror`]: `-z` reversed, then `z`.
+pub fn mirror_z(z: &[f64]) -> Vec<f64> {
+    let skip = usize::from(z.first() == Some(&0.0));
+    z.iter().skip(skip).rev().map(|&v| -v).chain(z.iter().copied()).collect()
+}
+
 /// The viridis colour map (plotters' `ViridisRGB`, matplotlib's default): `lo` is dark
 /// blue-violet, `hi` yellow. Values outside clamp; a degenerate or NaN range gives the middle
 /// (plotters itself would panic on a NaN).
@@ -538,6 +552,19 @@ mod tests {
         assert_eq!(ColourBy::for_profile(&p), ColourBy::Stretch);
         p.pressure = vec![0.5, 0.7];
         assert_eq!(ColourBy::for_profile(&p), ColourBy::Pressure);
+    }
+
+    #[test]
+    fn the_mirrored_cylinder_has_the_bead_in_the_middle() {
+        let (z, r) = ([0.0, 1.0, 3.0], [1.5, 1.2, 0.5]);
+        assert_eq!(mirror_z(&z), [-3.0, -1.0, 0.0, 1.0, 3.0]);
+        assert_eq!(mirror(&z, &r), [0.5, 1.2, 1.5, 1.2, 0.5]);
+        // A half that does not start on the bead centre keeps every node.
+        assert_eq!(mirror_z(&[0.5, 1.0]), [-1.0, -0.5, 0.5, 1.0]);
+        let mesh = revolve(&mirror_z(&z), &mirror(&z, &r), &[[0, 0, 0, 255]; 5], 8);
+        let xs: Vec<f32> = mesh.positions.iter().map(|p| p[0]).collect();
+        assert_eq!(xs.iter().copied().fold(f32::MAX, f32::min), -3.0);
+        assert_eq!(xs.iter().copied().fold(f32::MIN, f32::max), 3.0);
     }
 
     #[test]
