@@ -18,10 +18,12 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// What the progress bar says after an answer: the stretch and the phase (or "rejected").
 pub fn step_message(answer: &Answer) -> String {
     let state = &answer.state;
+    // Four significant digits: the bar's line stays short.
+    let short = |x: f64| if (1e-3..1e4).contains(&x.abs()) { format!("{x:.4}") } else { format!("{x:.3e}") };
     if state.is_error() {
-        format!("stretch {}: rejected", crate::numfmt::Short(answer.commanded))
+        format!("stretch {}: rejected", short(answer.commanded))
     } else {
-        format!("stretch {}: {}", crate::numfmt::Short(state.stretch), state.phase_name())
+        format!("stretch {}: {}", short(state.stretch), state.phase_name())
     }
 }
 
