@@ -15,7 +15,9 @@
 pub mod context;
 pub mod drain;
 pub mod msgs;
+pub mod params;
 pub mod rig;
+pub mod rosout;
 pub mod solver;
 pub mod type_hash;
 
@@ -23,6 +25,7 @@ use std::fmt::Debug;
 use std::time::Duration;
 
 use ros2_client::Context;
+use ros2_client::names::NameError;
 use ros2_client::{
     MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription,
     qos::{Durability, History, WhenFull},
@@ -30,6 +33,11 @@ use ros2_client::{
 
 pub use context::{ParticipantOptions, make_context};
 use msgs::RosMessage;
+
+/// The ROS 2 distribution the nodes speak (ros2-client's cargo feature, `kilted` in
+/// Cargo.toml: the one place it is chosen), written into the bags' metadata; the interop tests
+/// run the same distribution's rclpy.
+pub const ROS_DISTRO: &str = ros2_client::distributions::COMPILED_ROS_DISTRO.as_str();
 
 /// Default namespace of both nodes (so the topics are `/rig/...`).
 pub const DEFAULT_NAMESPACE: &str = "/rig";
@@ -54,12 +62,23 @@ pub const PROFILE_DEPTH: usize = 10;
 /// bridge) and of the player's writers: ten times the deepest publisher's.
 pub const LOSSLESS_DEPTH: usize = 10 * COMMAND_STATE_DEPTH;
 
-/// Why a node could not run.
+/// Why a node could not run. The first four kinds are the user's to fix
+/// ([`RosError::is_usage`]): a name or an environment variable that ROS 2 does not accept.
 #[derive(Debug, thiserror::Error)]
 pub enum RosError {
-    /// Bad configuration (names, environment, arguments): the user's to fix.
-    #[error("{0}")]
-    Config(String),
+    #[error(
+        "invalid node name '{name}' in namespace '{namespace}': {source} (the namespace starts \
+         with '/', the name is letters, digits and single underscores)"
+    )]
+    NodeName { namespace: String, name: String, source: NameError },
+    #[error("bad topic name '{name}': {source}")]
+    TopicName { name: String, source: NameError },
+    #[error("ROS_DOMAIN_ID must be an integer from 0 to {max}, got '{value}'", max = context::MAX_DOMAIN_ID)]
+    DomainId { value: String },
+    #[error(
+        "ROS_AUTOMATIC_DISCOVERY_RANGE={value} is not supported (use LOCALHOST, SUBNET or SYSTEM_DEFAULT)"
+    )]
+    DiscoveryRange { value: String },
     #[error("{what}: {detail}")]
     Dds { what: String, detail: String },
     #[error(
@@ -75,12 +94,20 @@ pub enum RosError {
     #[error("interrupted after {answered} of {total} commands")]
     Interrupted { answered: usize, total: usize },
     #[error("the async runtime failed: {0}")]
-    Runtime(String),
+    Runtime(#[source] std::io::Error),
     #[error("the recorder did not match every rig topic within {seconds} s; nothing was sent")]
     RecorderNotReady { seconds: f64 },
 }
 
 impl RosError {
+    /// Whether the failure is the user's input to fix (a name or the environment).
+    pub fn is_usage(&self) -> bool {
+        matches!(
+            self,
+            Self::NodeName { .. } | Self::TopicName { .. } | Self::DomainId { .. } | Self::DiscoveryRange { .. }
+        )
+    }
+
     pub fn dds(what: &str, error: impl Debug) -> Self {
         Self::Dds { what: what.to_owned(), detail: format!("{error:?}") }
     }
@@ -99,12 +126,10 @@ impl NodeIdentity {
     }
 
     pub fn node_name(&self) -> Result<NodeName, RosError> {
-        NodeName::new(&self.namespace, &self.name).map_err(|e| {
-            RosError::Config(format!(
-                "invalid node name '{}' in namespace '{}': {e:?} (the namespace starts with '/', \
-                 the name is letters, digits and single underscores)",
-                self.name, self.namespace
-            ))
+        NodeName::new(&self.namespace, &self.name).map_err(|source| RosError::NodeName {
+            namespace: self.namespace.clone(),
+            name: self.name.clone(),
+            source,
         })
     }
 
@@ -124,14 +149,10 @@ pub fn reliable_qos(depth: usize) -> QosProfile {
         .history(History::KeepLast { depth })
 }
 
-/// A node with lean options: no rosout, no parameter services (neither is used, and each
-/// parameter service is six more DDS endpoints to discover).
-pub fn create_node(context: &Context, identity: &NodeIdentity) -> Result<Node, RosError> {
+/// A node that logs to `/rosout` (see [`rosout`]), with `options`' parameters.
+pub fn create_node(context: &Context, identity: &NodeIdentity, options: NodeOptions) -> Result<Node, RosError> {
     context
-        .new_node(
-            identity.node_name()?,
-            NodeOptions::new().enable_rosout(false).start_parameter_services(false),
-        )
+        .new_node(identity.node_name()?, options.enable_rosout(true))
         .map_err(|e| RosError::dds("creating the node", e))
 }
 
@@ -140,7 +161,7 @@ fn topic<M: RosMessage>(
     name: &str,
     qos: &QosProfile,
 ) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
-    let name = Name::new("", name).map_err(|e| RosError::Config(format!("bad topic name {name}: {e:?}")))?;
+    let name = Name::new("", name).map_err(|source| RosError::TopicName { name: name.to_owned(), source })?;
     node.create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
         .map_err(|e| RosError::dds("creating a topic", e))
 }
@@ -167,31 +188,43 @@ pub fn subscription<M: RosMessage>(
 /// match counts that `wait_for_subscription` and friends read, so it starts with the node.
 pub struct SpinningNode {
     pub node: Node,
+    /// The node's log lines (stderr and `/rosout`).
+    pub logger: rosout::NodeLogger,
     spinner: tokio::task::JoinHandle<()>,
 }
 
 impl SpinningNode {
+    /// A node without parameters of its own (no parameter services: each is two more DDS
+    /// endpoints to discover, and there is nothing to serve).
     pub fn start(context: &Context, identity: &NodeIdentity) -> Result<Self, RosError> {
-        let mut node = create_node(context, identity)?;
-        let spinner = node.spinner().map_err(|e| RosError::dds("starting the spinner", e))?;
-        let spinner = tokio::spawn(async move {
-            if let Err(e) = spinner.spin().await {
-                eprintln!("ros: the spinner failed: {e:?}");
-            }
-        });
-        Ok(Self { node, spinner })
+        Self::start_with(context, identity, NodeOptions::new().start_parameter_services(false))
     }
 
-    /// The clean shutdown: stop the spinner and wait for it, then drop the node's publishers and
-    /// subscriptions (`drop_entities`), then the node. The caller drops the context after this;
-    /// in that order peers are told the node left and RustDDS reports no errors.
+    /// A node with `options` (e.g. declared parameters and their services).
+    pub fn start_with(context: &Context, identity: &NodeIdentity, options: NodeOptions) -> Result<Self, RosError> {
+        let mut node = create_node(context, identity, options)?;
+        let logger = rosout::NodeLogger::new(&node);
+        let spinner = node.spinner().map_err(|e| RosError::dds("starting the spinner", e))?;
+        let spinner_logger = logger.clone();
+        let spinner = tokio::spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                crate::node_log!(spinner_logger, Error, "ros: the spinner failed: {e:?}");
+            }
+        });
+        Ok(Self { node, logger, spinner })
+    }
+
+    /// The clean shutdown: drop the node's publishers and subscriptions (`drop_entities`), then
+    /// the node (which tells its spinner to stop: once, so ros2-client logs no "cannot notify"
+    /// error, as it does when `stop_spinner` came first), then wait for the spinner. The caller
+    /// drops the context after this; in that order peers are told the node left.
     pub async fn stop(self, drop_entities: impl FnOnce()) {
-        self.node.stop_spinner();
-        if tokio::time::timeout(Duration::from_secs(5), self.spinner).await.is_err() {
-            eprintln!("ros: the spinner did not stop within 5 s");
-        }
+        let name = self.logger.name().to_owned();
         drop_entities();
         drop(self.node);
+        if tokio::time::timeout(Duration::from_secs(5), self.spinner).await.is_err() {
+            log::warn!("ros: the spinner of {name} did not stop within 5 s");
+        }
     }
 }
 
@@ -218,5 +251,5 @@ pub fn runtime() -> Result<tokio::runtime::Runtime, RosError> {
     tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
-        .map_err(|e| RosError::Runtime(e.to_string()))
+        .map_err(RosError::Runtime)
 }

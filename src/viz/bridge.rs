@@ -29,7 +29,7 @@ use super::entities::{
     SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
 };
 use super::geometry::{
-    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap,
+    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror, mirror_z,
     revolve, simplify, theory_loop, theory_loop_end, theory_profile,
 };
 use super::sink::GuardedGrpcSink;
@@ -101,7 +101,7 @@ pub struct Painter {
 
 fn warn_log(result: Result<(), rerun::RecordingStreamError>) {
     if let Err(e) = result {
-        eprintln!("rerun: warning: could not log: {e}");
+        log::warn!("rerun: warning: could not log: {e}");
     }
 }
 
@@ -210,7 +210,7 @@ impl Painter {
     fn reject(&mut self, reason: String) {
         self.report.rejected += 1;
         if self.report.first_rejection.is_none() {
-            eprintln!("rerun: warning: not drawn: {reason}");
+            log::warn!("rerun: warning: not drawn: {reason}");
             self.report.first_rejection = Some(reason);
         }
     }
@@ -308,7 +308,13 @@ impl Painter {
         };
         range.include(all_values);
         let colors: Vec<[u8; 4]> = values.iter().map(|&v| colormap(v, range.lo, range.hi)).collect();
-        let mesh = revolve(&profile.z, &profile.radius, &colors, DEFAULT_SEGMENTS);
+        // The whole cylinder, bead in the middle: the computed half and its mirror image.
+        let mesh = revolve(
+            &mirror_z(&profile.z),
+            &mirror(&profile.z, &profile.radius),
+            &mirror(&profile.z, &colors),
+            DEFAULT_SEGMENTS,
+        );
         warn_log(self.rec.log(format!("{CYLINDER}/surface"), &arch::mesh(&mesh)));
 
         let (z0, z1) = (profile.z[0], *profile.z.last().unwrap_or(&profile.z[0]));
@@ -363,7 +369,7 @@ impl Painter {
         }
         self.finishing.store(true, Ordering::Relaxed);
         if let Err(e) = self.rec.flush_with_timeout(FINISH_TIMEOUT) {
-            eprintln!("rerun: warning: the recording was not fully flushed: {e}");
+            log::warn!("rerun: warning: the recording was not fully flushed: {e}");
         }
         self.report
     }
@@ -477,7 +483,7 @@ async fn run_node(
                             break; // the drawing thread is gone
                         }
                     }
-                    Some(Err(e)) => eprintln!("rerun bridge: dropped an unreadable message: {e}"),
+                    Some(Err(e)) => log::warn!("rerun bridge: dropped an unreadable message: {e}"),
                     None => break,
                 },
             }
@@ -545,7 +551,7 @@ impl Running {
         let mut report = match self.done.recv_timeout(FINISH_TIMEOUT + Duration::from_secs(5)) {
             Ok(report) => report,
             Err(_) => {
-                eprintln!(
+                log::warn!(
                     "rerun: warning: the recording did not close within {} s; giving up on it",
                     FINISH_TIMEOUT.as_secs() + 5
                 );
