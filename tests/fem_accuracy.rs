@@ -148,10 +148,11 @@ fn trace() {
     let step: f64 = std::env::var("TRACE_STEP").ok().and_then(|s| s.parse().ok()).unwrap_or(0.2);
     let to: f64 = std::env::var("TRACE_TO").ok().and_then(|s| s.parse().ok()).unwrap_or(5.0);
     let length: f64 = std::env::var("TRACE_LENGTH").ok().and_then(|s| s.parse().ok()).unwrap_or(40.0);
+    let from: f64 = std::env::var("TRACE_FROM").ok().and_then(|s| s.parse().ok()).unwrap_or(0.3);
     let slow_ms: f64 = std::env::var("TRACE_MS").ok().and_then(|s| s.parse().ok()).unwrap_or(100.0);
     let mut model = FemModel::adaptive(gamma, length, accuracy).unwrap();
-    let n = ((to - 0.3) / step).round() as usize;
-    let up: Vec<f64> = (0..=n).map(|i| 0.3 + step * i as f64).collect();
+    let n = ((to - from) / step).round() as usize;
+    let up: Vec<f64> = (0..=n).map(|i| from + step * i as f64).collect();
     let t_all = std::time::Instant::now();
     for s in up.iter().chain(up.iter().rev().skip(1)) {
         let t0 = std::time::Instant::now();
