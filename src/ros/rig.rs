@@ -101,11 +101,20 @@ pub async fn run_rig_with(
             commands.wait_for_subscription(&node.node).await;
             states.wait_for_publisher(&node.node).await;
         };
+        let discovered = async {
+            if options.discovery_timeout.is_zero() {
+                // No wait: only a solver matched already counts. (A zero tokio timeout races the
+                // match: its timer fires only when the runtime next turns its timer wheel.)
+                futures::FutureExt::now_or_never(matched).is_some()
+            } else {
+                tokio::time::timeout(options.discovery_timeout, matched).await.is_ok()
+            }
+        };
         tokio::select! {
             _ = shutdown.wait_for(|stop| *stop) => {
                 return Err(RosError::Interrupted { answered: 0, total: stretches.len() });
             }
-            found = tokio::time::timeout(options.discovery_timeout, matched) => if found.is_err() {
+            found = discovered => if !found {
                 return Err(RosError::NoSolver {
                     topic: identity.topic_path(TOPIC_STRETCH_COMMAND),
                     seconds: options.discovery_timeout.as_secs_f64(),
