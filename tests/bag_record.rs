@@ -24,7 +24,19 @@ fn repo() -> PathBuf {
 fn wall1d_run_command(domain_id: u16, settle: &str, protocol: &str, bag_dir: &Path) -> std::process::Command {
     let mut command = common::cli(domain_id);
     command
-        .args(["run", "--scene", "run", "--no-report", "--csv", "-", "--settle", settle, "--model", "wall1d", "--protocol"])
+        .args([
+            "run",
+            "--scene",
+            "run",
+            "--no-report",
+            "--csv",
+            "-",
+            "--settle",
+            settle,
+            "--model",
+            "wall1d",
+            "--protocol",
+        ])
         .arg(protocol)
         .arg("--bag-dir")
         .arg(bag_dir);

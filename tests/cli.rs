@@ -237,7 +237,11 @@ fn bad_log_filters_and_parameters_exit_2_and_good_ones_apply() {
         .output()
         .unwrap();
     assert_eq!(bad_filter.status.code(), Some(2), "{}", stderr(&bad_filter));
-    assert!(stderr(&bad_filter).contains("RUST_LOG=\"stretch_rig=loud\" is not a log filter"), "{}", stderr(&bad_filter));
+    assert!(
+        stderr(&bad_filter).contains("RUST_LOG=\"stretch_rig=loud\" is not a log filter"),
+        "{}",
+        stderr(&bad_filter)
+    );
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("params.yaml");
     std::fs::write(&file, "/**:\n  ros__parameters:\n    gamma: 8\n    protocol: \"steps:1,2,3\"\n").unwrap();
@@ -254,7 +258,12 @@ fn bad_log_filters_and_parameters_exit_2_and_good_ones_apply() {
         assert!(stderr(&out).contains(needle), "{args:?}: {}", stderr(&out));
         assert!(!stderr(&out).contains("panicked"), "{}", stderr(&out));
     }
-    let out = stretch_rig(&["run", "--dry-run", "--ros-args", "--params-file", file, "-p", "max_jump_ratio:=4"]);
+    let out =
+        stretch_rig(&["run", "--dry-run", "--ros-args", "--params-file", file, "-p", "max_jump_ratio:=4"]);
     assert!(out.status.success(), "{}", stderr(&out));
-    assert!(stdout(&out).contains("overrides: gamma=8, max_jump_ratio=4, protocol=steps:1,2,3"), "{}", stdout(&out));
+    assert!(
+        stdout(&out).contains("overrides: gamma=8, max_jump_ratio=4, protocol=steps:1,2,3"),
+        "{}",
+        stdout(&out)
+    );
 }

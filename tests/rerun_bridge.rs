@@ -118,7 +118,18 @@ mod with_sdk {
         // solver rejects (an error state, drawn as a TextLog).
         let protocol = "cycle:min:5:0.1;ramp:min:2.5:0.1;steps:40";
         let output = common::cli(71)
-            .args(["run", "--csv", "-", "--settle", "0.3", "--model", "wall1d", "--protocol", protocol, "--bag-dir"])
+            .args([
+                "run",
+                "--csv",
+                "-",
+                "--settle",
+                "0.3",
+                "--model",
+                "wall1d",
+                "--protocol",
+                protocol,
+                "--bag-dir",
+            ])
             .arg(&bags)
             .arg("--rerun")
             .arg(format!("save={}", live.display()))

@@ -22,7 +22,17 @@ mod with_sdk {
         for (domain, model, expected_rows) in [(75, "theory", true), (76, "wall1d", false)] {
             let rrd = temp.path().join(format!("{model}.rrd"));
             let output = common::cli(domain)
-                .args(["run", "--csv", "-", "--settle", "0.3", "--no-record", "--no-report", "--model", model])
+                .args([
+                    "run",
+                    "--csv",
+                    "-",
+                    "--settle",
+                    "0.3",
+                    "--no-record",
+                    "--no-report",
+                    "--model",
+                    model,
+                ])
                 .args(["--protocol", "ramp:1:2:0.25", "--rerun"])
                 .arg(format!("save={}", rrd.display()))
                 .output()

@@ -343,13 +343,18 @@ fn an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters() {
         return;
     }
     let domain_id = 43;
-    let solver = solver(domain_id, &["--gamma", "10", "--ros-args", "-p", "max_jump_ratio:=8", "-p", "model:=theory"]);
+    let solver =
+        solver(domain_id, &["--gamma", "10", "--ros-args", "-p", "max_jump_ratio:=8", "-p", "model:=theory"]);
     let output = peer(domain_id, &["params".into(), "/rig".into(), "solver".into()]);
     let _ = Command::new("kill").args(["-TERM", &solver.id().to_string()]).status();
     let solver_out = solver.wait_with_output().unwrap();
     let solver_err = String::from_utf8_lossy(&solver_out.stderr);
     let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(output.status.success(), "rclpy peer failed:\n{stdout}\n{}\nsolver: {solver_err}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "rclpy peer failed:\n{stdout}\n{}\nsolver: {solver_err}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     assert!(solver_out.status.success(), "{solver_err}");
     let seen: serde_json::Value = serde_json::from_str(stdout.trim()).expect("one JSON object");
     println!("parameter get round trip {:.2} ms, sets {}", seen["get_round_trip_ms"], seen["sets"]);
@@ -364,13 +369,22 @@ fn an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters() {
     let sets = seen["sets"].as_array().unwrap();
     assert_eq!(sets[0]["successful"], true, "{sets:?}");
     assert_eq!(sets[1]["successful"], false, "{sets:?}");
-    assert!(sets[1]["reason"].as_str().unwrap().contains("gamma is read-only while the node runs"), "{sets:?}");
+    assert!(
+        sets[1]["reason"].as_str().unwrap().contains("gamma is read-only while the node runs"),
+        "{sets:?}"
+    );
     assert_eq!(sets[2]["successful"], false, "{sets:?}");
-    assert!(sets[2]["reason"].as_str().unwrap().contains("max_jump_ratio must be in (1, 1e200], got 0.5"), "{sets:?}");
+    assert!(
+        sets[2]["reason"].as_str().unwrap().contains("max_jump_ratio must be in (1, 1e200], got 0.5"),
+        "{sets:?}"
+    );
     assert_eq!(seen["after"]["gamma"], 10.0);
     assert_eq!(seen["after"]["max_jump_ratio"], 4.0);
     let answers = seen["answers"].as_array().unwrap();
-    assert_eq!(answers[0]["phase"], 0, "0.5 (x2.3 from rest) is answered, homogeneous on loading: {answers:?}");
+    assert_eq!(
+        answers[0]["phase"], 0,
+        "0.5 (x2.3 from rest) is answered, homogeneous on loading: {answers:?}"
+    );
     assert_eq!(answers[1]["phase"], 255, "0.5 -> 2.25, x4.5, is beyond the new limit x4: {answers:?}");
     assert!(answers[1]["error"].as_str().unwrap().contains("jump"), "{answers:?}");
     let rosout = seen["rosout"].as_array().unwrap();

@@ -144,7 +144,17 @@ fn cli_run_prints_the_default_cycle_as_csv() {
     assert!(stderr.contains("0 rejected"), "{stderr}");
     // Issue 16: without --csv, no data on stdout; the summary on stderr.
     let output = common::cli(24)
-        .args(["run", "--model", "theory", "--settle", "0.3", "--no-record", "--no-report", "--protocol", "steps:1,2"])
+        .args([
+            "run",
+            "--model",
+            "theory",
+            "--settle",
+            "0.3",
+            "--no-record",
+            "--no-report",
+            "--protocol",
+            "steps:1,2",
+        ])
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
@@ -166,7 +176,17 @@ fn cli_solver_and_rig_as_separate_processes() {
         .spawn()
         .unwrap();
     let output = common::cli(25)
-        .args(["rig", "--namespace", "/lab", "--protocol", "steps:1,1.2", "--protocol", "hold:1", "--csv", "-"])
+        .args([
+            "rig",
+            "--namespace",
+            "/lab",
+            "--protocol",
+            "steps:1,1.2",
+            "--protocol",
+            "hold:1",
+            "--csv",
+            "-",
+        ])
         .output()
         .unwrap();
     // SIGTERM: the solver shuts down cleanly and says what it did.

@@ -34,7 +34,9 @@ const ROSOUT_ECHO_OFF: &str = "ros2_client::rosout=off";
 
 /// `RUST_LOG` that does not parse as a filter.
 #[derive(Debug, thiserror::Error)]
-#[error("RUST_LOG={value:?} is not a log filter ({source}); e.g. RUST_LOG=info or RUST_LOG=warn,stretch_rig=debug")]
+#[error(
+    "RUST_LOG={value:?} is not a log filter ({source}); e.g. RUST_LOG=info or RUST_LOG=warn,stretch_rig=debug"
+)]
 pub struct LogFilterError {
     pub value: String,
     pub source: tracing_subscriber::filter::ParseError,

@@ -14,8 +14,8 @@ use crate::record::{BagOptions, BagWriter};
 use crate::rig::core::SolverCore;
 use crate::rig::model::ModelSpec;
 use crate::rig::options::RigOptions;
-use crate::rig::protocol::Protocol;
 use crate::rig::params::Declared;
+use crate::rig::protocol::Protocol;
 use crate::ros::rig::run_rig_with;
 use crate::ros::solver::{SolverReport, run_solver_with};
 use crate::ros::{NodeIdentity, ParticipantOptions, make_context, runtime, termination_signal};
@@ -173,7 +173,8 @@ pub fn run_solver_node(config: &SolverConfig) -> Result<SolverReport, AppError> 
         let context = make_context(participant)?;
         log::info!("solver: Ctrl-C stops it");
         let report =
-            run_solver_with(&context, &identity, core, &config.parameters(), shutdown_on_signal(), None).await;
+            run_solver_with(&context, &identity, core, &config.parameters(), shutdown_on_signal(), None)
+                .await;
         drop(context);
         report
     })?;
@@ -194,12 +195,20 @@ pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
         // Under `launch` with recording, the launcher's recorder is the second subscriber to
         // wait for (an open gate makes the rig wait for both).
         let gate = config.wait_for_recorder.then(|| watch::channel(true).1);
-        let answers =
-            run_rig_with(&context, &identity, &stretches, &options, &config.parameters(), shutdown_on_signal(), gate, |a| {
+        let answers = run_rig_with(
+            &context,
+            &identity,
+            &stretches,
+            &options,
+            &config.parameters(),
+            shutdown_on_signal(),
+            gate,
+            |a| {
                 out.row(a);
                 progress.step(|| step_message(a));
-            })
-            .await;
+            },
+        )
+        .await;
         drop(context);
         answers
     });

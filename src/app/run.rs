@@ -68,21 +68,35 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
         let bridge_ready = bridge.as_ref().map(|b| b.ready());
         let stop_recorder = &stop_recorder;
         let solver = async {
-            let report =
-                run_solver_with(&solver_context, &solver_identity, core, &solver_parameters, stopped, Some(released))
-                    .await;
+            let report = run_solver_with(
+                &solver_context,
+                &solver_identity,
+                core,
+                &solver_parameters,
+                stopped,
+                Some(released),
+            )
+            .await;
             let _ = stop_recorder.send(true);
             report
         };
         let rig = async {
             // The Rerun bridge has matched the solver's writers before the first command.
             wait_until_open(bridge_ready, options.discovery_timeout).await;
-            let answers =
-                run_rig_with(&rig_context, &rig_identity, &stretches, &options, &rig_parameters, interrupted, gate, |a| {
+            let answers = run_rig_with(
+                &rig_context,
+                &rig_identity,
+                &stretches,
+                &options,
+                &rig_parameters,
+                interrupted,
+                gate,
+                |a| {
                     out.row(a);
                     progress.step(|| step_message(a));
-                })
-                .await;
+                },
+            )
+            .await;
             let _ = stop.send(true);
             let _ = stop_recorder.send(true);
             answers

@@ -111,7 +111,8 @@ pub fn play(args: &PlayArgs) -> Result<(), CliError> {
             termination_signal().await;
             let _ = stop.send(true);
         });
-        let report = play(&context, &identity, &contents, &options, stopped, || progress.step(String::new)).await;
+        let report =
+            play(&context, &identity, &contents, &options, stopped, || progress.step(String::new)).await;
         signals.abort();
         drop(context);
         report

@@ -51,7 +51,13 @@ pub fn run(args: &ReportArgs) -> Result<(), CliError> {
             if bar.is_shown() {
                 bar.step(|| format!("{} failed", p.failed));
             } else {
-                log::info!("report: {} of {} commands ({} failed), {:.1} s", p.done, p.total, p.failed, p.elapsed_s)
+                log::info!(
+                    "report: {} of {} commands ({} failed), {:.1} s",
+                    p.done,
+                    p.total,
+                    p.failed,
+                    p.elapsed_s
+                )
             }
         })?;
         drop(bar);

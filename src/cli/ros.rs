@@ -15,8 +15,8 @@ use stretch_rig::rig::model::{
     DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING, DEFAULT_FEM_RADIAL, DEFAULT_GAMMA, DEFAULT_LENGTH, ModelKind,
     ModelSpec,
 };
-use stretch_rig::rig::params;
 use stretch_rig::rig::options::{DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_DISCOVERY_TIMEOUT_S, DEFAULT_SETTLE_S};
+use stretch_rig::rig::params;
 use stretch_rig::rig::protocol::{DEFAULT_PROTOCOL, Protocol};
 use stretch_rig::ros::{DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE};
 use stretch_rig::scene::{DEFAULT_BAG_DIR, Overrides, Scene};

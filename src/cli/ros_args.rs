@@ -149,7 +149,11 @@ fn as_flag(def: &ParamDef, value: &ParamValue) -> Result<Vec<OsString>, String> 
     Ok(match (def.kind, &value) {
         // `--no-X` for false, nothing (the default) for true.
         (ParamType::Bool, ParamValue::Bool(on)) => {
-            if *on { vec![] } else { vec![def.flag.into()] }
+            if *on {
+                vec![]
+            } else {
+                vec![def.flag.into()]
+            }
         }
         _ => vec![def.flag.into(), value.to_string().into()],
     })
@@ -159,13 +163,18 @@ fn as_flag(def: &ParamDef, value: &ParamValue) -> Result<Vec<OsString>, String> 
 /// namespace and names on the command line so far (`argv`).
 fn node_keys(subcommand: &str, argv: &[OsString]) -> Vec<String> {
     let after = |flag: &str| {
-        argv.iter().rposition(|a| a == flag).and_then(|i| argv.get(i + 1)).and_then(|v| v.to_str()).map(str::to_owned)
+        argv.iter()
+            .rposition(|a| a == flag)
+            .and_then(|i| argv.get(i + 1))
+            .and_then(|v| v.to_str())
+            .map(str::to_owned)
     };
     let namespace = after("--namespace").unwrap_or_else(|| stretch_rig::ros::DEFAULT_NAMESPACE.to_owned());
     let namespace = format!("/{}", namespace.trim_matches('/'));
     let mut names = Vec::new();
     if matches!(subcommand, "solver" | "run" | "launch") {
-        names.push(after("--solver-name").unwrap_or_else(|| stretch_rig::ros::DEFAULT_SOLVER_NODE.to_owned()));
+        names
+            .push(after("--solver-name").unwrap_or_else(|| stretch_rig::ros::DEFAULT_SOLVER_NODE.to_owned()));
     }
     if matches!(subcommand, "rig" | "run" | "launch") {
         names.push(after("--rig-name").unwrap_or_else(|| stretch_rig::ros::DEFAULT_RIG_NODE.to_owned()));
@@ -204,7 +213,9 @@ fn params_file(
             .and_then(Value::as_mapping)
             .ok_or_else(|| format!("--params-file {shown}: `{node}` has no `ros__parameters:` mapping"))?;
         for (name, value) in values {
-            let name = name.as_str().ok_or_else(|| format!("--params-file {shown}: a parameter name is not text"))?;
+            let name = name
+                .as_str()
+                .ok_or_else(|| format!("--params-file {shown}: a parameter name is not text"))?;
             let value = from_yaml(value)
                 .ok_or_else(|| format!("--params-file {shown}: {node}: {name} is not a single value"))?;
             parameters.push((name.to_owned(), value));

@@ -149,7 +149,8 @@ fn make_publisher(
             .map_err(|e| RosError::dds("creating a topic", e))?;
         node.create_publisher(&topic, Some(qos.clone())).map_err(|e| RosError::dds("creating a publisher", e))
     }
-    let name = Name::parse(topic).map_err(|source| PlayError::TopicName { topic: topic.to_owned(), source })?;
+    let name =
+        Name::parse(topic).map_err(|source| PlayError::TopicName { topic: topic.to_owned(), source })?;
     let qos = reliable_qos(LOSSLESS_DEPTH);
     Ok(if type_name == StretchCommand::type_name() {
         AnyPublisher::Command(typed(node, &name, &qos)?)

@@ -254,7 +254,9 @@ pub fn for_subcommand(subcommand: &str) -> &'static [ParamDef] {
     match subcommand {
         "solver" => SOLVER,
         "rig" => RIG,
-        "run" | "launch" => &[GAMMA, MODEL, MAX_JUMP_RATIO, PROTOCOL, DISCOVERY_TIMEOUT, ANSWER_TIMEOUT, SETTLE],
+        "run" | "launch" => {
+            &[GAMMA, MODEL, MAX_JUMP_RATIO, PROTOCOL, DISCOVERY_TIMEOUT, ANSWER_TIMEOUT, SETTLE]
+        }
         _ => &[],
     }
 }

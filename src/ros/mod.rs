@@ -104,7 +104,10 @@ impl RosError {
     pub fn is_usage(&self) -> bool {
         matches!(
             self,
-            Self::NodeName { .. } | Self::TopicName { .. } | Self::DomainId { .. } | Self::DiscoveryRange { .. }
+            Self::NodeName { .. }
+                | Self::TopicName { .. }
+                | Self::DomainId { .. }
+                | Self::DiscoveryRange { .. }
         )
     }
 
@@ -150,7 +153,11 @@ pub fn reliable_qos(depth: usize) -> QosProfile {
 }
 
 /// A node that logs to `/rosout` (see [`rosout`]), with `options`' parameters.
-pub fn create_node(context: &Context, identity: &NodeIdentity, options: NodeOptions) -> Result<Node, RosError> {
+pub fn create_node(
+    context: &Context,
+    identity: &NodeIdentity,
+    options: NodeOptions,
+) -> Result<Node, RosError> {
     context
         .new_node(identity.node_name()?, options.enable_rosout(true))
         .map_err(|e| RosError::dds("creating the node", e))
@@ -201,7 +208,11 @@ impl SpinningNode {
     }
 
     /// A node with `options` (e.g. declared parameters and their services).
-    pub fn start_with(context: &Context, identity: &NodeIdentity, options: NodeOptions) -> Result<Self, RosError> {
+    pub fn start_with(
+        context: &Context,
+        identity: &NodeIdentity,
+        options: NodeOptions,
+    ) -> Result<Self, RosError> {
         let mut node = create_node(context, identity, options)?;
         let logger = rosout::NodeLogger::new(&node);
         let spinner = node.spinner().map_err(|e| RosError::dds("starting the spinner", e))?;
@@ -248,8 +259,5 @@ pub async fn termination_signal() {
 /// The runtime the nodes run on. Current-thread: RustDDS does its I/O on its own threads, and
 /// one executor thread keeps the command -> state path free of cross-thread task hand-offs.
 pub fn runtime() -> Result<tokio::runtime::Runtime, RosError> {
-    tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(RosError::Runtime)
+    tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(RosError::Runtime)
 }

@@ -189,7 +189,9 @@ pub async fn run_rig_with(
                         answers.push(answer);
                     }
                 }
-                Some(Err(e)) => crate::node_log!(node.logger, Warn, "rig: dropped an unreadable state: {e:?}"),
+                Some(Err(e)) => {
+                    crate::node_log!(node.logger, Warn, "rig: dropped an unreadable state: {e:?}")
+                }
                 None => return Err(RosError::dds("reading states", "the subscription stream ended")),
             }
         }

@@ -36,7 +36,13 @@ impl NodeLogger {
             return;
         }
         log::logger().log(
-            &log::Record::builder().args(args).level(level).target(target).file_static(Some(file)).line(Some(line)).build(),
+            &log::Record::builder()
+                .args(args)
+                .level(level)
+                .target(target)
+                .file_static(Some(file))
+                .line(Some(line))
+                .build(),
         );
         let ros_level = match level {
             log::Level::Error => LogLevel::Error,

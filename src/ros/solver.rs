@@ -11,8 +11,8 @@ use crate::node_log;
 use crate::rig::core::{ExpectedReaders, READER_WAIT, SolverCore};
 use crate::rig::params::{Declared, MAX_JUMP_RATIO, ParamValue};
 
-use super::params;
 use super::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
+use super::params;
 use super::{
     COMMAND_STATE_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
     TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, publisher, subscription,
@@ -126,7 +126,8 @@ pub async fn run_solver_with(
                         profiles.wait_for_subscription(&node.node).await;
                     }
                     loop {
-                        let enough = |expected: usize, count: &dyn Fn() -> usize| expected == 0 || count() >= expected;
+                        let enough =
+                            |expected: usize, count: &dyn Fn() -> usize| expected == 0 || count() >= expected;
                         if enough(expected.state, &|| states.get_subscription_count(&node.node))
                             && enough(expected.tension, &|| tensions.get_subscription_count(&node.node))
                             && enough(expected.amplitude, &|| amplitudes.get_subscription_count(&node.node))
@@ -151,7 +152,12 @@ pub async fn run_solver_with(
             for (def, value) in changes.as_ref().map(|c| c.take()).unwrap_or_default() {
                 if let (true, ParamValue::Double(ratio)) = (def.name == MAX_JUMP_RATIO.name, &value) {
                     match core.set_max_jump_ratio(*ratio) {
-                        Ok(()) => node_log!(node.logger, Info, "solver: max_jump_ratio = {ratio} from seq {} on", command.seq),
+                        Ok(()) => node_log!(
+                            node.logger,
+                            Info,
+                            "solver: max_jump_ratio = {ratio} from seq {} on",
+                            command.seq
+                        ),
                         Err(e) => node_log!(node.logger, Warn, "solver: max_jump_ratio not changed: {e}"),
                     }
                 }
@@ -166,7 +172,12 @@ pub async fn run_solver_with(
             let (tension, amplitude, ok) = (state.tension, state.amplitude, !state.is_error());
             // The state goes first: it is what the rig waits for.
             if let Err(e) = states.async_publish(state).await {
-                node_log!(node.logger, Error, "solver: could not publish the state of seq {}: {e:?}", command.seq);
+                node_log!(
+                    node.logger,
+                    Error,
+                    "solver: could not publish the state of seq {}: {e:?}",
+                    command.seq
+                );
             }
             if ok {
                 let _ = tensions.async_publish(Float64 { data: tension }).await;

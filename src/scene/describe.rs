@@ -90,14 +90,9 @@ impl Scene {
         line(format!("  rerun:   {}", self.outputs.rerun.describe()));
         line(format!(
             "  csv:     {}",
-            self.outputs
-                .csv
-                .as_ref()
-                .map_or("none (--csv FILE, or --csv - for stdout)".into(), |p| if p.as_os_str() == "-" {
-                    "stdout".into()
-                } else {
-                    p.display().to_string()
-                })
+            self.outputs.csv.as_ref().map_or("none (--csv FILE, or --csv - for stdout)".into(), |p| {
+                if p.as_os_str() == "-" { "stdout".into() } else { p.display().to_string() }
+            })
         ));
         line(format!(
             "  report:  {}",

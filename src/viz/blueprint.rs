@@ -29,7 +29,8 @@ pub fn default_blueprint() -> Blueprint {
         TextLogView::new("errors").with_origin(ERRORS).into(),
     ]);
     // One quantity and unit per panel (on one axis, the tension's ~10 flattened the rest).
-    let quantity = |title: &str, name: &str| TimeSeriesView::new(title).with_origin(format!("{SERIES}/{name}")).into();
+    let quantity =
+        |title: &str, name: &str| TimeSeriesView::new(title).with_origin(format!("{SERIES}/{name}")).into();
     let series = Vertical::new([
         quantity("tension [pi mu a^2]", "tension"),
         quantity("amplitude [a]", "amplitude"),

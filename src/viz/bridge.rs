@@ -29,8 +29,8 @@ use super::entities::{
     SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
 };
 use super::geometry::{
-    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror, mirror_z,
-    revolve, simplify, theory_loop, theory_loop_end, theory_profile,
+    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror,
+    mirror_z, revolve, simplify, theory_loop, theory_loop_end, theory_profile,
 };
 use super::sink::GuardedGrpcSink;
 use super::{

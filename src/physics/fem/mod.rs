@@ -108,6 +108,7 @@ mod linear;
 pub mod rig;
 pub mod transfer;
 
+use super::solver_settings::LineSearch;
 use std::sync::Arc;
 
 use faer::sparse::SparseColMat;
@@ -408,6 +409,11 @@ const MAX_HALVINGS: usize = 6;
 const PSEUDO_TRANSIENT_ITERATIONS: usize = 200;
 /// Largest diagonal shift `sigma` of the pseudo-transient continuation.
 const MAX_SHIFT: f64 = 1e8;
+/// Newton's backtracking on the Euclidean residual norm (the Lagrangian of a saddle point is no
+/// merit), in the settings group the 1-D model's line search uses. `full_step_slope` is 0 (never
+/// by slope): here the full step is taken below [`ROUNDING_FLOOR`] instead.
+const LINE_SEARCH: LineSearch =
+    LineSearch { sufficient_decrease: 1e-4, backtrack: 0.5, min_step: 1e-6, full_step_slope: 0.0 };
 
 /// The inverse of a symmetric positive 3 x 3 matrix by cofactors; `None` if singular.
 fn invert3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
@@ -859,7 +865,10 @@ impl Cylinder {
                     }
                 }
                 match self.assemble(&trial, false) {
-                    Ok(a) if self.free_norm(&a.residual) <= (1.0 - 1e-4 * alpha) * norm => {
+                    Ok(a)
+                        if self.free_norm(&a.residual)
+                            <= (1.0 - LINE_SEARCH.sufficient_decrease * alpha) * norm =>
+                    {
                         break Some((trial, a));
                     }
                     // Within a few orders of the rounding floor the norm no longer decreases
@@ -868,8 +877,8 @@ impl Cylinder {
                     Ok(_) => {}
                     Err(e) => last_error = Some(e),
                 }
-                alpha *= 0.5;
-                if alpha < 1e-6 {
+                alpha *= LINE_SEARCH.backtrack;
+                if alpha < LINE_SEARCH.min_step {
                     break None;
                 }
             };
