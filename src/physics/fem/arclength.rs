@@ -166,7 +166,7 @@ impl Cylinder {
         target: f64,
         epsilon: f64,
     ) -> Result<(FemStep, ArcReport), FemError> {
-        let target = super::check_stretch(target)?;
+        let target = self.check_stretch(target)?;
         if !(epsilon.is_finite() && epsilon > 0.0) {
             return Err(FemError::InvalidImperfection { value: epsilon });
         }

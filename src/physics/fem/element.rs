@@ -1,4 +1,4 @@
-//! The Q2 / P1-discontinuous element of the axisymmetric incompressible neo-Hookean cylinder:
+//! The Q2 / P1-discontinuous element of the axisymmetric incompressible hyperelastic cylinder:
 //! pointwise kinematics, the Lagrangian density and its first and second derivatives, and the
 //! element residual and tangent (bulk and the lateral-surface edge).
 //!
@@ -24,12 +24,31 @@
 //! `f_p = -2 (J - 1)`, `f_vp = -2 J_v`, and the element residual and tangent are
 //! `G^T f_v`, `G^T f_vv G`, `G^T f_vp q^T` and `f_p q` weighted by `w R` at each Gauss point.
 //!
+//! # Any law `W(I1, I2)`
+//!
+//! For a [`Material`] other than neo-Hookean the density is `f = 2 W(I1, I2) - 2 p (J - 1)`,
+//! with `I2 = (a d - b c)^2 + h^2 (a^2 + b^2 + c^2 + d^2)` (`det C2 + h^2 tr C2`, which is
+//! `tr C^-1` at `J = 1`), one [`Hyperelastic::invariants`] call per Gauss point, and
+//!
+//! ```text
+//! f_v  = 2 (W_1 I1_v + W_2 I2_v) - 2 p J_v
+//! f_vv = 2 (W_11 I1_v I1_v^T + W_12 (I1_v I2_v^T + I2_v I1_v^T) + W_22 I2_v I2_v^T
+//!           + 2 W_1 Id + W_2 I2_vv) - 2 p J_vv
+//! I2_v  = 2 det det_v + 2 h^2 (a, b, c, d, 0) + (0, 0, 0, 0, 2 h s),  s = a^2 + b^2 + c^2 + d^2
+//! I2_vv = 2 det_v det_v^T + 2 det det_vv + 2 h^2 Id_4 + 4 h (v_k e_h^T + e_h v_k^T) + 2 s e_h e_h^T
+//! ```
+//!
+//! Neo-Hookean keeps its own path (`W_1 = 1/2`, the rest zero: the same numbers, without the
+//! `I2` algebra). A Gauss point where the law's `W` or a derivative is not finite (Gent at or
+//! beyond locking, `I1 - 3 >= Jm`) is reported as [`Inverted`], so the line search backs off.
+//!
 //! # The surface edge
 //!
 //! On `R = 1` the meridian is `(r(Z), z(Z))` with `r, z` quadratic per element; the surface energy
 //! per unit `Z`, in the same units, is `g = 2 Gamma r S` with `S = sqrt(r'^2 + z'^2)` (the current
 //! arc length per unit `Z`). Its variables `s = (r, r', z')` are again linear in the nodal values.
 
+use super::super::material::{Hyperelastic, Material};
 use super::super::quadrature::{gauss_legendre, lagrange_values};
 
 /// Displacement nodes per element (biquadratic, 3 x 3).
@@ -116,7 +135,8 @@ pub struct Geometry {
 }
 
 /// Why an element cannot be evaluated: a quadrature point with `J <= 0`, `dr/dR <= 0` or a
-/// non-positive hoop stretch (or a non-finite value). Carries the reference point.
+/// non-positive hoop stretch (or a non-finite value, or a state the law does not admit: Gent at
+/// or beyond locking). Carries the reference point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inverted {
     pub r: f64,
@@ -166,11 +186,79 @@ fn jacobian(v: &[f64; 5]) -> (f64, [f64; 5], [[f64; 5]; 5]) {
     (det * h, dj, d2)
 }
 
+/// A general law's share of the density at one Gauss point (see the module docs): `2 W`,
+/// `2 (W_1 I1_v + W_2 I2_v)`, the magnitude of its terms, and its Hessian in `v`.
+struct LawTerms {
+    two_w: f64,
+    fv: [f64; 5],
+    fv_scale: [f64; 5],
+    fvv: [[f64; 5]; 5],
+}
+
+/// [`LawTerms`] of `material` at `v` with `I1 = i1`; `None` where the law's `W` or a derivative is
+/// not finite (beyond Gent's locking).
+fn general_law(material: &Material, v: &[f64; 5], i1: f64, with_tangent: bool) -> Option<LawTerms> {
+    let [a, b, c, d, h] = *v;
+    let det = a * d - b * c;
+    let s = a * a + b * b + c * c + d * d;
+    let h2 = h * h;
+    let i2 = det * det + h2 * s;
+    let m = material.invariants(i1, i2);
+    if ![m.w, m.w1, m.w2, m.w11, m.w12, m.w22].iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let ddet = [d, -c, -b, a, 0.0];
+    let i1v = [2.0 * a, 2.0 * b, 2.0 * c, 2.0 * d, 2.0 * h];
+    let i2v = [
+        2.0 * det * d + 2.0 * h2 * a,
+        -2.0 * det * c + 2.0 * h2 * b,
+        -2.0 * det * b + 2.0 * h2 * c,
+        2.0 * det * a + 2.0 * h2 * d,
+        2.0 * h * s,
+    ];
+    let mut fv = [0.0; 5];
+    let mut fv_scale = [0.0; 5];
+    for k in 0..5 {
+        fv[k] = 2.0 * (m.w1 * i1v[k] + m.w2 * i2v[k]);
+        fv_scale[k] = 2.0 * ((m.w1 * i1v[k]).abs() + (m.w2 * i2v[k]).abs());
+    }
+    let mut fvv = [[0.0; 5]; 5];
+    if with_tangent {
+        // I2_vv: 2 det_v det_v^T + 2 det det_vv + 2 h^2 Id_4, the h row/column 4 h v_k, 2 s.
+        let mut i2vv = [[0.0; 5]; 5];
+        for k in 0..4 {
+            for l in 0..4 {
+                i2vv[k][l] = 2.0 * ddet[k] * ddet[l] + if k == l { 2.0 * h2 } else { 0.0 };
+            }
+            i2vv[k][4] = 4.0 * h * v[k];
+            i2vv[4][k] = 4.0 * h * v[k];
+        }
+        i2vv[4][4] = 2.0 * s;
+        // det_vv: d2(ad - bc)/da dd = 1, d2/db dc = -1.
+        i2vv[0][3] += 2.0 * det;
+        i2vv[3][0] += 2.0 * det;
+        i2vv[1][2] -= 2.0 * det;
+        i2vv[2][1] -= 2.0 * det;
+        for k in 0..5 {
+            for l in 0..5 {
+                let second = m.w11 * i1v[k] * i1v[l]
+                    + m.w12 * (i1v[k] * i2v[l] + i2v[k] * i1v[l])
+                    + m.w22 * i2v[k] * i2v[l]
+                    + m.w2 * i2vv[k][l]
+                    + if k == l { 2.0 * m.w1 } else { 0.0 };
+                fvv[k][l] = 2.0 * second;
+            }
+        }
+    }
+    Some(LawTerms { two_w: 2.0 * m.w, fv, fv_scale, fvv })
+}
+
 /// Evaluates one element at local unknowns `x` (`[r_0, z_0, ..., r_8, z_8, p_0, p_1, p_2]`).
 pub fn evaluate(
     reference: &Reference,
     geometry: &Geometry,
     gamma: f64,
+    material: &Material,
     x: &[f64; LOCAL],
     with_tangent: bool,
 ) -> Result<ElementOutput, Inverted> {
@@ -212,7 +300,22 @@ pub fn evaluate(
             return Err(Inverted { r: radius, z: height, jacobian: j, dr_dr: v[0], hoop: v[4] });
         }
         let i1: f64 = v.iter().map(|v| v * v).sum();
-        out.lagrangian += w * (i1 - 3.0 - 2.0 * p * (j - 1.0));
+        // The law's part of the density: `2 W`, `2 (W_1 I1_v + W_2 I2_v)` and its scale, and
+        // (with the tangent) its Hessian; `None` for neo-Hookean (`I1 - 3`, `2 v`, `2 Id`).
+        let law = match material {
+            Material::NeoHookean(_) => None,
+            law => {
+                let law = general_law(law, &v, i1, with_tangent);
+                match law {
+                    Some(law) => Some(law),
+                    None => {
+                        return Err(Inverted { r: radius, z: height, jacobian: j, dr_dr: v[0], hoop: v[4] });
+                    }
+                }
+            }
+        };
+        let two_w = law.as_ref().map_or(i1 - 3.0, |l| l.two_w);
+        out.lagrangian += w * (two_w - 2.0 * p * (j - 1.0));
         out.max_j_error = out.max_j_error.max((j - 1.0).abs());
         out.volume_change += w * (j - 1.0);
         out.volume += w;
@@ -223,9 +326,19 @@ pub fn evaluate(
         }
         let mut fv = [0.0; 5];
         let mut fv_scale = [0.0; 5];
-        for k in 0..5 {
-            fv[k] = 2.0 * v[k] - 2.0 * p * dj[k];
-            fv_scale[k] = 2.0 * v[k].abs() + 2.0 * (p * dj[k]).abs();
+        match &law {
+            None => {
+                for k in 0..5 {
+                    fv[k] = 2.0 * v[k] - 2.0 * p * dj[k];
+                    fv_scale[k] = 2.0 * v[k].abs() + 2.0 * (p * dj[k]).abs();
+                }
+            }
+            Some(l) => {
+                for k in 0..5 {
+                    fv[k] = l.fv[k] - 2.0 * p * dj[k];
+                    fv_scale[k] = l.fv_scale[k] + 2.0 * (p * dj[k]).abs();
+                }
+            }
         }
         for i in 0..2 * NODES {
             for k in 0..5 {
@@ -242,9 +355,20 @@ pub fn evaluate(
             // unknown (c, d) = rows (2, 3), so each 2 x 2 node block is a few short dot
             // products of f_vv G's columns (no sparse 5 x 18 products).
             let mut fvv = [[0.0; 5]; 5];
-            for k in 0..5 {
-                for l in 0..5 {
-                    fvv[k][l] = -2.0 * p * d2j[k][l] + if k == l { 2.0 } else { 0.0 };
+            match &law {
+                None => {
+                    for k in 0..5 {
+                        for l in 0..5 {
+                            fvv[k][l] = -2.0 * p * d2j[k][l] + if k == l { 2.0 } else { 0.0 };
+                        }
+                    }
+                }
+                Some(law) => {
+                    for k in 0..5 {
+                        for l in 0..5 {
+                            fvv[k][l] = -2.0 * p * d2j[k][l] + law.fvv[k][l];
+                        }
+                    }
                 }
             }
             let mut gr = [[0.0; 3]; NODES];

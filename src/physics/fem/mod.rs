@@ -1,5 +1,8 @@
-//! Axisymmetric finite elements for the incompressible neo-Hookean cylinder with surface
+//! Axisymmetric finite elements for the incompressible hyperelastic cylinder with surface
 //! energy: the first-principles model the theory and the 1-D wall model are approximations of.
+//! Written below for the neo-Hookean law (the default); any [`Material`] (Mooney-Rivlin, Gent)
+//! replaces `I1 - 3` by `2 W(I1, I2)` ([`FemConfig::with_material`], [`element`],
+//! [`homogeneous_pressure_for`]; docs/fem.md, "Material laws").
 //!
 //! # The problem
 //!
@@ -50,7 +53,7 @@
 //! per-element volume constraint *is* exact conservation of each element's volume of revolution
 //! (checked independently by `pi int r^2 dz` along the surface, [`Cylinder::volume`]).
 //! A homogeneous stretch `r = R / sqrt(lambda)`, `z = lambda Z`, `p = 1/lambda + Gamma
-//! sqrt(lambda)` is in the discrete space and, with constant stresses, satisfies the discrete
+//! sqrt(lambda)` (any law: [`homogeneous_pressure_for`]) is in the discrete space and, with constant stresses, satisfies the discrete
 //! equations exactly (the quadrature integrates them exactly), so homogeneous states are
 //! reproduced to rounding: the patch test of this problem.
 //!
@@ -113,6 +116,7 @@ use std::sync::Arc;
 use faer::sparse::SparseColMat;
 use serde::Serialize;
 
+use super::material::{Hyperelastic, Material};
 use super::theory::{TheoryError, check_gamma, check_stretch};
 use element::{Geometry, Inverted, LOCAL, NODES, Reference};
 use linear::{Condensed, System};
@@ -131,11 +135,20 @@ pub struct FemConfig {
     /// Ratio of consecutive axial element lengths, from the mirror plane outwards (1: uniform;
     /// `> 1`: finer at the bead centre).
     pub axial_grading: f64,
+    /// The hyperelastic law (neo-Hookean unless set by [`FemConfig::with_material`]).
+    pub material: Material,
 }
 
 impl FemConfig {
+    /// A neo-Hookean cylinder on a uniform mesh.
     pub fn new(gamma: f64, length: f64, radial_elements: usize, axial_elements: usize) -> Self {
-        Self { gamma, length, radial_elements, axial_elements, axial_grading: 1.0 }
+        Self { gamma, length, radial_elements, axial_elements, axial_grading: 1.0, material: Material::NEO_HOOKEAN }
+    }
+
+    /// The same cylinder of another law (its parameters are checked where the law is made:
+    /// [`Material::gent`], [`Material::mooney_rivlin`]).
+    pub fn with_material(self, material: Material) -> Self {
+        Self { material, ..self }
     }
 }
 
@@ -429,14 +442,48 @@ fn invert3(m: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     Some(inv)
 }
 
-/// Homogeneous pressure at stretch `lambda`, in `mu`: the radial balance
-/// `mu/lambda - p = -gamma sqrt(lambda)/a` at the surface.
+/// Homogeneous pressure of the neo-Hookean cylinder at stretch `lambda`, in `mu`: the radial
+/// balance `mu/lambda - p = -gamma sqrt(lambda)/a` at the surface.
 pub fn homogeneous_pressure(gamma: f64, stretch: f64) -> f64 {
     1.0 / stretch + gamma * stretch.sqrt()
 }
 
+/// Homogeneous pressure (the element's multiplier `p`) of a cylinder of `material` at stretch
+/// `lambda`, in `mu`. The element's stress is `sigma = 2 W_1 B + 2 W_2 (I1 B - B^2) - p I`
+/// (`I2 = (I1^2 - tr C^2)/2`); with `B = diag(1/lambda, 1/lambda, lambda^2)` the radial stress is
+/// `2 W_1 / lambda + 2 W_2 (lambda + 1/lambda^2) - p`, and the radial balance at the surface,
+/// `sigma_rr = -gamma sqrt(lambda) / a`, gives
+///
+/// ```text
+/// p = 2 W_1 / lambda + 2 W_2 (lambda + 1/lambda^2) + Gamma sqrt(lambda)
+/// ```
+///
+/// at the uniaxial invariants (neo-Hookean: `1/lambda + Gamma sqrt(lambda)`, exactly
+/// [`homogeneous_pressure`]). NaN beyond a locking stretch.
+pub fn homogeneous_pressure_for(material: &Material, gamma: f64, stretch: f64) -> f64 {
+    if material.is_neo_hookean() {
+        return homogeneous_pressure(gamma, stretch);
+    }
+    let l = stretch;
+    let m = material.invariants(l * l + 2.0 / l, 2.0 * l + 1.0 / (l * l));
+    2.0 * m.w1 / l + 2.0 * m.w2 * (l + 1.0 / (l * l)) + gamma * l.sqrt()
+}
+
+/// Checks a stretch for `material`: [`check_stretch`], and strictly inside the law's locking
+/// stretches (the error names them).
+pub fn check_stretch_for(material: &Material, stretch: f64) -> Result<f64, TheoryError> {
+    let stretch = check_stretch(stretch)?;
+    let range = material.uniaxial_range();
+    if range.contains(stretch) {
+        Ok(stretch)
+    } else {
+        Err(TheoryError::StretchBeyondLocking { value: stretch, material: *material, range })
+    }
+}
+
 impl Cylinder {
-    /// A cylinder at stretch 1 in its homogeneous equilibrium (`r = R`, `z = Z`, `p = 1 + Gamma`).
+    /// A cylinder at stretch 1 in its homogeneous equilibrium (`r = R`, `z = Z`, `p = 1 + Gamma`
+    /// for neo-Hookean, [`homogeneous_pressure_for`] in general).
     pub fn new(config: FemConfig) -> Result<Self, FemError> {
         check_gamma(config.gamma)?;
         if !(config.length.is_finite() && config.length > 0.0) {
@@ -478,7 +525,7 @@ impl Cylinder {
             state[2 * k + 1] = mesh.node_z[k];
         }
         for e in 0..mesh.elements() {
-            state[2 * mesh.nodes() + 3 * e] = homogeneous_pressure(config.gamma, 1.0);
+            state[2 * mesh.nodes() + 3 * e] = homogeneous_pressure_for(&config.material, config.gamma, 1.0);
         }
         Ok(Self {
             config,
@@ -496,6 +543,22 @@ impl Cylinder {
 
     pub fn config(&self) -> &FemConfig {
         &self.config
+    }
+
+    /// The cylinder's law.
+    pub fn material(&self) -> Material {
+        self.config.material
+    }
+
+    /// The homogeneous pressure of this cylinder's law at `stretch` ([`homogeneous_pressure_for`]).
+    pub fn homogeneous_pressure(&self, stretch: f64) -> f64 {
+        homogeneous_pressure_for(&self.config.material, self.config.gamma, stretch)
+    }
+
+    /// Checks a stretch for this cylinder's law ([`check_stretch_for`]: Gent's locking stretches
+    /// are refused, naming them).
+    pub fn check_stretch(&self, stretch: f64) -> Result<f64, FemError> {
+        Ok(check_stretch_for(&self.config.material, stretch)?)
     }
 
     pub fn stretch(&self) -> f64 {
@@ -600,7 +663,8 @@ impl Cylinder {
 
     /// How far the current state is from the homogeneous stretch at its grip stretch: the largest
     /// node displacement from `r = R / sqrt(lambda)`, `z = lambda Z` over the grip's height, and
-    /// the largest pressure coefficient's difference from `1/lambda + Gamma sqrt(lambda)` over
+    /// the largest pressure coefficient's difference from the law's homogeneous pressure
+    /// (`1/lambda + Gamma sqrt(lambda)` for neo-Hookean, [`homogeneous_pressure_for`]) over
     /// that pressure (dimensionless). Homogeneous states are exact solutions on every mesh (the
     /// patch test), so a state within rounding of one needs no error estimate.
     pub fn homogeneity_defect(&self) -> f64 {
@@ -613,7 +677,7 @@ impl Cylinder {
             let dz = self.state[2 * k + 1] - lambda * self.mesh.node_z[k];
             worst = worst.max(dr.abs().max(dz.abs()) / height);
         }
-        let p = homogeneous_pressure(self.config.gamma, lambda);
+        let p = self.homogeneous_pressure(lambda);
         for (i, &value) in self.state[2 * self.mesh.nodes()..].iter().enumerate() {
             let expected = if i % 3 == 0 { p } else { 0.0 };
             worst = worst.max((value - expected).abs() / p.abs().max(1.0));
@@ -683,6 +747,7 @@ impl Cylinder {
                 &self.reference,
                 &self.mesh.geometry(e),
                 self.config.gamma,
+                &self.config.material,
                 &x,
                 with_tangent,
             )?;
@@ -905,7 +970,7 @@ impl Cylinder {
             state[2 * k] *= radial;
             state[2 * k + 1] *= axial;
         }
-        let dp = homogeneous_pressure(self.config.gamma, to) - homogeneous_pressure(self.config.gamma, from);
+        let dp = self.homogeneous_pressure(to) - self.homogeneous_pressure(from);
         for e in 0..self.mesh.elements() {
             state[2 * self.mesh.nodes() + 3 * e] += dp;
         }
@@ -966,7 +1031,7 @@ impl Cylinder {
         stretch: f64,
         lambda: impl Fn(f64) -> f64,
     ) -> Result<FemStep, FemError> {
-        let stretch = check_stretch(stretch)?;
+        let stretch = self.check_stretch(stretch)?;
         let rows = 2 * self.mesh.nz + 1;
         let cols = self.mesh.cols();
         let row_z: Vec<f64> = (0..rows).map(|j| self.mesh.node_z[j * cols]).collect();
@@ -1004,7 +1069,7 @@ impl Cylinder {
             let ez = e / self.mesh.nr;
             let zc = 0.5 * (self.mesh.z_bounds[ez] + self.mesh.z_bounds[ez + 1]);
             let base = 2 * self.mesh.nodes() + 3 * e;
-            state[base] = homogeneous_pressure(self.config.gamma, scale * lambda(zc));
+            state[base] = self.homogeneous_pressure(scale * lambda(zc));
             state[base + 1] = 0.0;
             state[base + 2] = 0.0;
         }
@@ -1137,7 +1202,7 @@ impl Cylinder {
 
     /// [`Cylinder::step_to`] with a given number of halvings of the increment.
     pub fn step_to_with(&mut self, stretch: f64, max_halvings: usize) -> Result<FemStep, FemError> {
-        let target = check_stretch(stretch)?;
+        let target = self.check_stretch(stretch)?;
         let from = self.stretch;
         let mut state = self.state.clone();
         let mut at = from;

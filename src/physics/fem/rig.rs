@@ -30,10 +30,9 @@ use serde::Serialize;
 
 use super::super::continuum_wall::ContinuumWall;
 use super::super::hysteresis::Phase;
+use super::super::material::Material;
 use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, RigModel, StepAnswer};
-use super::super::theory::{
-    Coexistence, GradientCoefficient, Theory, check_stretch, homogeneous_bead_fraction,
-};
+use super::super::theory::{Coexistence, GradientCoefficient, Theory};
 use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, swept_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
 use super::estimate::{Estimator, FemEstimate, radius_spread};
@@ -90,11 +89,12 @@ const REMESH_THRESHOLD: f64 = 0.2;
 impl FemModel {
     /// A cylinder at rest (zero tension, homogeneous) on the given mesh.
     pub fn new(config: FemConfig) -> Result<Self, FemError> {
-        let theory = Theory::new(config.gamma)?;
+        let theory = Theory::with_material(config.gamma, config.material)?;
         let mut cylinder = Cylinder::new(config)?;
         cylinder.step_to(theory.lambda_min())?;
         // The exact continuum wall of the 1-D model (where there is phase separation).
-        let continuum = ContinuumWall::new(config.gamma, GradientCoefficient::NeoHookean).ok();
+        let continuum =
+            ContinuumWall::with_material(config.gamma, GradientCoefficient::NeoHookean, config.material).ok();
         let wall_half_width = continuum.as_ref().map_or(1.0, |w| (0.5 * w.l_wall).clamp(0.2, 5.0));
         Ok(Self {
             cylinder,
@@ -113,6 +113,16 @@ impl FemModel {
     /// every answer's estimated relative error in tension and amplitude is at most `accuracy`
     /// (see [`super::adapt`]).
     pub fn adaptive(gamma: f64, length: f64, accuracy: f64) -> Result<Self, FemError> {
+        Self::adaptive_with_material(gamma, length, accuracy, Material::NEO_HOOKEAN)
+    }
+
+    /// [`FemModel::adaptive`] for a cylinder of `material`.
+    pub fn adaptive_with_material(
+        gamma: f64,
+        length: f64,
+        accuracy: f64,
+        material: Material,
+    ) -> Result<Self, FemError> {
         if !(accuracy.is_finite() && (ACCURACY_RANGE.0..=ACCURACY_RANGE.1).contains(&accuracy)) {
             return Err(FemError::InvalidAccuracy {
                 value: accuracy,
@@ -120,9 +130,10 @@ impl FemModel {
                 max: ACCURACY_RANGE.1,
             });
         }
-        let l_wall = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).ok().map(|w| w.l_wall);
+        let l_wall =
+            ContinuumWall::with_material(gamma, GradientCoefficient::NeoHookean, material).ok().map(|w| w.l_wall);
         let mesh = AdaptiveMesh::new(accuracy, length, l_wall);
-        let mut model = Self::new(FemConfig::new(gamma, length, mesh.radial, mesh.axial))?;
+        let mut model = Self::new(FemConfig::new(gamma, length, mesh.radial, mesh.axial).with_material(material))?;
         model.adaptive = Some(mesh);
         Ok(model)
     }
@@ -579,7 +590,7 @@ impl FemModel {
                 (w[0].0 + t * (w[1].0 - w[0].0)) / half
             })
         } else {
-            homogeneous_bead_fraction(self.theory.gamma(), step.stretch)
+            self.theory.homogeneous_bead_fraction(step.stretch)
         };
         let surface = self.cylinder.surface();
         // On-axis stretch at the surface nodes' heights (the axis difference quotients sit at
@@ -642,7 +653,7 @@ impl RigModel for FemModel {
     }
 
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
-        let stretch = check_stretch(stretch)?;
+        let stretch = self.theory.check_stretch(stretch)?;
         let saved = (self.cylinder.clone(), self.adaptive);
         match self.solve_command(stretch) {
             Ok((report, estimate)) => {
