@@ -274,7 +274,9 @@ fn locking_inside_an_element_is_reported_like_an_inverted_element() {
     assert!(nh.is_ok(), "{:?}", nh.err());
 }
 
-/// Cost of one element evaluation with the tangent per law (`-- --ignored --nocapture`).
+/// Cost of one element evaluation per law, the minimum over 9 trials of 20000 evaluations (the
+/// machine is shared), and the neo-Hookean residual and tangent of a distorted state written to
+/// (or, when present, compared bit for bit with) `$FEM_BITS` (`-- --ignored --nocapture`).
 #[test]
 #[ignore]
 fn element_cost_per_law() {
@@ -292,17 +294,46 @@ fn element_cost_per_law() {
     x[18] = 2.0;
     for law in laws() {
         for with_tangent in [false, true] {
-            let runs = 200_000;
-            let t0 = std::time::Instant::now();
+            let runs = 20_000;
+            let mut best = f64::INFINITY;
             let mut sum = 0.0;
-            for _ in 0..runs {
-                let out =
-                    element::evaluate(&reference, &geometry, 10.0, &law, std::hint::black_box(&x), with_tangent)
-                        .unwrap();
-                sum += out.lagrangian;
+            for _ in 0..9 {
+                let t0 = std::time::Instant::now();
+                for _ in 0..runs {
+                    let out = element::evaluate(
+                        &reference,
+                        &geometry,
+                        10.0,
+                        &law,
+                        std::hint::black_box(&x),
+                        with_tangent,
+                    )
+                    .unwrap();
+                    sum += out.lagrangian;
+                }
+                best = best.min(t0.elapsed().as_secs_f64() * 1e6 / runs as f64);
             }
-            let us = t0.elapsed().as_secs_f64() * 1e6 / runs as f64;
-            println!("{law}: tangent {with_tangent}: {us:.3} us per element ({sum:.3})");
+            println!("{law}: tangent {with_tangent}: {best:.3} us per element ({sum:.3})");
+        }
+    }
+    if let Ok(path) = std::env::var("FEM_BITS") {
+        let c = distorted(Material::NEO_HOOKEAN);
+        let bits: Vec<String> = c
+            .residual()
+            .unwrap()
+            .iter()
+            .chain(c.tangent_dense().unwrap().iter().flatten())
+            .map(|v| format!("{:016x}", v.to_bits()))
+            .collect();
+        match std::fs::read_to_string(&path) {
+            Ok(before) => {
+                let before: Vec<&str> = before.lines().collect();
+                let differing = before.iter().zip(&bits).filter(|(a, b)| **a != b.as_str()).count();
+                println!("neo-Hookean residual and tangent vs {path}: {differing} of {} values differ", bits.len());
+                assert_eq!(before.len(), bits.len());
+                assert_eq!(differing, 0);
+            }
+            Err(_) => std::fs::write(&path, bits.join("\n")).unwrap(),
         }
     }
 }
