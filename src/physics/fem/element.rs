@@ -196,7 +196,9 @@ struct LawTerms {
 }
 
 /// [`LawTerms`] of `material` at `v` with `I1 = i1`; `None` where the law's `W` or a derivative is
-/// not finite (beyond Gent's locking).
+/// not finite (beyond Gent's locking). Not inlined: the neo-Hookean loop stays as compact as it
+/// was without the general laws.
+#[inline(never)]
 fn general_law(material: &Material, v: &[f64; 5], i1: f64, with_tangent: bool) -> Option<LawTerms> {
     let [a, b, c, d, h] = *v;
     let det = a * d - b * c;
