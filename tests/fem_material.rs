@@ -338,10 +338,9 @@ fn element_cost_per_law() {
     }
 }
 
-/// The plateau of a long Gent cylinder (L = 100 a, Jm = 20, Gamma 10) against the law's theory.
-/// Slow (about a minute on the 2-core machine): `-- --ignored --nocapture`.
+/// The plateau of a long Gent cylinder (L = 100 a, Jm = 20, Gamma 10, mid-plateau from a tanh
+/// ansatz) against the law's theory (about 0.3 s).
 #[test]
-#[ignore]
 fn gent_plateau_on_a_long_cylinder_matches_the_law_theory() {
     let gamma = 10.0;
     let gent = Material::gent(20.0).unwrap();
