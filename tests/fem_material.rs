@@ -5,7 +5,9 @@
 //! --nocapture`).
 
 use stretch_rig::physics::fem::element::{self, Geometry, LOCAL, Reference};
-use stretch_rig::physics::fem::{Cylinder, FemConfig, FemError, homogeneous_pressure, homogeneous_pressure_for};
+use stretch_rig::physics::fem::{
+    Cylinder, FemConfig, FemError, homogeneous_pressure, homogeneous_pressure_for,
+};
 use stretch_rig::physics::material::{Hyperelastic, Material};
 use stretch_rig::physics::theory::Theory;
 
@@ -98,7 +100,8 @@ fn homogeneous_states_reproduce_the_law_tension_per_law() {
     for law in laws() {
         let range = law.uniaxial_range();
         for gamma in [3.0, 10.0] {
-            let config = FemConfig { axial_grading: 1.1, ..FemConfig::new(gamma, 8.0, 2, 5) }.with_material(law);
+            let config =
+                FemConfig { axial_grading: 1.1, ..FemConfig::new(gamma, 8.0, 2, 5) }.with_material(law);
             let cylinder = Cylinder::new(config).unwrap();
             // At rest (stretch 1) the state is already the homogeneous equilibrium.
             assert!(cylinder.homogeneity_defect() == 0.0);
@@ -109,7 +112,9 @@ fn homogeneous_states_reproduce_the_law_tension_per_law() {
                 // two of them would not: Newton would then stop at its tolerance): its residual
                 // must already be zero to rounding, with the law's pressure.
                 let mut cylinder = Cylinder::new(config).unwrap();
-                cylinder.step_to(stretch).unwrap_or_else(|e| panic!("{law} Gamma {gamma} lambda {stretch}: {e}"));
+                cylinder
+                    .step_to(stretch)
+                    .unwrap_or_else(|e| panic!("{law} Gamma {gamma} lambda {stretch}: {e}"));
                 assert_eq!(cylinder.stretch(), stretch);
                 let residual = cylinder.residual().unwrap().iter().fold(0.0f64, |m, r| m.max(r.abs()));
                 let defect = cylinder.homogeneity_defect();
@@ -126,10 +131,16 @@ fn homogeneous_states_reproduce_the_law_tension_per_law() {
                     "{:<24} {gamma:<5} {stretch:<7} {dt:<10.2e} {residual:<10.2e} {defect:<10.2e} {newton:?} (|dT|/T {back:.1e})",
                     law.to_string()
                 );
-                assert!(dt < 1e-12, "{law} Gamma {gamma} lambda {stretch}: T {tension} vs e' {expected} [pi mu a^2]");
+                assert!(
+                    dt < 1e-12,
+                    "{law} Gamma {gamma} lambda {stretch}: T {tension} vs e' {expected} [pi mu a^2]"
+                );
                 assert!(residual < 1e-12 * (1.0 + gamma), "{law}: residual {residual:e} [pi mu a^2]");
                 assert!(defect < 1e-13, "{law}: homogeneity defect {defect:e}");
-                assert!(newton.is_ok() && back < 1e-9, "{law} Gamma {gamma} lambda {stretch}: relaxed {newton:?}, |dT|/T {back:e}");
+                assert!(
+                    newton.is_ok() && back < 1e-9,
+                    "{law} Gamma {gamma} lambda {stretch}: relaxed {newton:?}, |dT|/T {back:e}"
+                );
                 worst_tension = worst_tension.max(dt);
             }
         }
@@ -228,7 +239,11 @@ fn bad_input_is_a_clear_error_and_keeps_the_state() {
             let text = e.to_string();
             println!("lambda {beyond}: {text}");
             assert!(matches!(e, FemError::Invalid(_)), "{e:?}");
-            assert!(text.contains("locking") && text.contains(&format!("{}", stretch_rig::numfmt::Short(range.upper))), "{text}");
+            assert!(
+                text.contains("locking")
+                    && text.contains(&format!("{}", stretch_rig::numfmt::Short(range.upper))),
+                "{text}"
+            );
         }
         assert!(cylinder.step_to(beyond).is_err());
         assert_eq!(cylinder.stretch(), 2.0);
@@ -237,7 +252,8 @@ fn bad_input_is_a_clear_error_and_keeps_the_state() {
     // The same through the rig fidelity: refused with the state kept.
     use stretch_rig::physics::fem::rig::FemModel;
     use stretch_rig::physics::model::RigModel;
-    let mut model = FemModel::new(FemConfig::new(3.0, 8.0, 2, 4).with_material(gent)).unwrap().with_estimates(false);
+    let mut model =
+        FemModel::new(FemConfig::new(3.0, 8.0, 2, 4).with_material(gent)).unwrap().with_estimates(false);
     model.step(2.0).unwrap();
     let e = model.step(6.0).unwrap_err().to_string();
     println!("rig: {e}");
@@ -329,7 +345,10 @@ fn element_cost_per_law() {
             Ok(before) => {
                 let before: Vec<&str> = before.lines().collect();
                 let differing = before.iter().zip(&bits).filter(|(a, b)| **a != b.as_str()).count();
-                println!("neo-Hookean residual and tangent vs {path}: {differing} of {} values differ", bits.len());
+                println!(
+                    "neo-Hookean residual and tangent vs {path}: {differing} of {} values differ",
+                    bits.len()
+                );
                 assert_eq!(before.len(), bits.len());
                 assert_eq!(differing, 0);
             }

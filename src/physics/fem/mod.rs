@@ -142,7 +142,14 @@ pub struct FemConfig {
 impl FemConfig {
     /// A neo-Hookean cylinder on a uniform mesh.
     pub fn new(gamma: f64, length: f64, radial_elements: usize, axial_elements: usize) -> Self {
-        Self { gamma, length, radial_elements, axial_elements, axial_grading: 1.0, material: Material::NEO_HOOKEAN }
+        Self {
+            gamma,
+            length,
+            radial_elements,
+            axial_elements,
+            axial_grading: 1.0,
+            material: Material::NEO_HOOKEAN,
+        }
     }
 
     /// The same cylinder of another law (its parameters are checked where the law is made:

@@ -130,10 +130,12 @@ impl FemModel {
                 max: ACCURACY_RANGE.1,
             });
         }
-        let l_wall =
-            ContinuumWall::with_material(gamma, GradientCoefficient::NeoHookean, material).ok().map(|w| w.l_wall);
+        let l_wall = ContinuumWall::with_material(gamma, GradientCoefficient::NeoHookean, material)
+            .ok()
+            .map(|w| w.l_wall);
         let mesh = AdaptiveMesh::new(accuracy, length, l_wall);
-        let mut model = Self::new(FemConfig::new(gamma, length, mesh.radial, mesh.axial).with_material(material))?;
+        let mut model =
+            Self::new(FemConfig::new(gamma, length, mesh.radial, mesh.axial).with_material(material))?;
         model.adaptive = Some(mesh);
         Ok(model)
     }
