@@ -118,23 +118,7 @@ impl Cylinder {
         for k in self.mesh.grip_nodes() {
             next[2 * k + 1] = to * half;
         }
-        let np = 2 * self.mesh.nodes();
-        let (x, w) = gauss_legendre(3);
-        for e in 0..self.mesh.elements() {
-            let g = self.mesh.geometry(e);
-            let mut p = [0.0; 3];
-            for (j, &eta) in x.iter().enumerate() {
-                for (i, &xi) in x.iter().enumerate() {
-                    let z = (g.z0 + 0.5 * g.hz * (eta + 1.0) - shift).abs().min(half);
-                    let value = self.pressure_in(state, g.r0 + 0.5 * g.hr * (xi + 1.0), z);
-                    let weight = w[i] * w[j];
-                    p[0] += 0.25 * weight * value;
-                    p[1] += 0.75 * weight * value * xi;
-                    p[2] += 0.75 * weight * value * eta;
-                }
-            }
-            next[np + 3 * e..np + 3 * e + 3].copy_from_slice(&p);
-        }
+        self.project_pressure(&mut next, |r, z| self.pressure_in(state, r, (z - shift).abs().min(half)));
         next.iter().all(|v| v.is_finite()).then_some(next)
     }
 
@@ -188,6 +172,27 @@ impl Cylinder {
         self.on_mesh(split(&self.mesh.r_bounds, radial), split(&self.mesh.z_bounds, axial), like)
     }
 
+    /// Sets every element's linear pressure in `state` to the `L2` projection (on the element's
+    /// reference square, 3 x 3 Gauss points) of `pressure(R, Z)`.
+    fn project_pressure(&self, state: &mut [f64], pressure: impl Fn(f64, f64) -> f64) {
+        let np = 2 * self.mesh.nodes();
+        let (x, w) = gauss_legendre(3);
+        for e in 0..self.mesh.elements() {
+            let g = self.mesh.geometry(e);
+            let mut p = [0.0; 3];
+            for (j, &eta) in x.iter().enumerate() {
+                for (i, &xi) in x.iter().enumerate() {
+                    let value = pressure(g.r0 + 0.5 * g.hr * (xi + 1.0), g.z0 + 0.5 * g.hz * (eta + 1.0));
+                    let weight = w[i] * w[j];
+                    p[0] += 0.25 * weight * value;
+                    p[1] += 0.75 * weight * value * xi;
+                    p[2] += 0.75 * weight * value * eta;
+                }
+            }
+            state[np + 3 * e..np + 3 * e + 3].copy_from_slice(&p);
+        }
+    }
+
     /// Sets this cylinder's state (and stretch) from `source`'s, which covers the same domain.
     fn transfer_from(&mut self, source: &Cylinder) {
         let np = 2 * self.mesh.nodes();
@@ -210,22 +215,9 @@ impl Cylinder {
                 };
             }
         }
-        let (x, w) = gauss_legendre(3);
-        for e in 0..self.mesh.elements() {
-            let g = self.mesh.geometry(e);
-            let mut p = [0.0; 3];
-            for (j, &eta) in x.iter().enumerate() {
-                for (i, &xi) in x.iter().enumerate() {
-                    let value =
-                        source.pressure_at(g.r0 + 0.5 * g.hr * (xi + 1.0), g.z0 + 0.5 * g.hz * (eta + 1.0));
-                    let weight = w[i] * w[j];
-                    p[0] += 0.25 * weight * value;
-                    p[1] += 0.75 * weight * value * xi;
-                    p[2] += 0.75 * weight * value * eta;
-                }
-            }
-            self.state[np + 3 * e..np + 3 * e + 3].copy_from_slice(&p);
-        }
+        let mut state = std::mem::take(&mut self.state);
+        self.project_pressure(&mut state, |r, z| source.pressure_at(r, z));
+        self.state = state;
         self.stretch = source.stretch;
         self.previous = None;
     }
