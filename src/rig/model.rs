@@ -57,8 +57,8 @@ pub const DEFAULT_FEM_RADIAL: usize = 2;
 pub const DEFAULT_FEM_AXIAL: usize = 40;
 /// Default FEM axial grading (uniform).
 pub const DEFAULT_FEM_GRADING: f64 = 1.0;
-/// The most FEM elements across the radius or along `L/2`.
-pub const MAX_FEM_ELEMENTS: usize = 100_000;
+/// The most FEM elements across the radius or along `L/2` (the FEM's own bound).
+pub const MAX_FEM_ELEMENTS: usize = crate::physics::fem::MAX_ELEMENTS;
 /// The FEM axial gradings taken (ratio of consecutive axial element lengths).
 pub const FEM_GRADING_RANGE: (f64, f64) = (0.5, 2.0);
 /// The shortest cylinder of the wall1d and FEM models, in `a`: shorter ones have elements far

@@ -257,8 +257,9 @@ pub(super) fn parse_mesh(text: &str) -> Result<(usize, usize), CliError> {
     let bad = || CliError::Usage(format!("mesh must be RADIALxAXIAL (e.g. 2x40), got {text:?}"));
     let (r, z) = text.split_once('x').ok_or_else(bad)?;
     let (r, z): (usize, usize) = (r.trim().parse().map_err(|_| bad())?, z.trim().parse().map_err(|_| bad())?);
-    if !(1..=100_000).contains(&r) || !(1..=100_000).contains(&z) {
-        return Err(CliError::Usage(format!("element counts must be between 1 and 100000, got {text:?}")));
+    let max = stretch_rig::rig::model::MAX_FEM_ELEMENTS;
+    if !(1..=max).contains(&r) || !(1..=max).contains(&z) {
+        return Err(CliError::Usage(format!("element counts must be between 1 and {max}, got {text:?}")));
     }
     Ok((r, z))
 }
