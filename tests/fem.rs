@@ -2,6 +2,8 @@
 //! tangent, homogeneous states against the theory, volume conservation, and bad input. Errors are
 //! printed with their units (`cargo test --release --test fem -- --nocapture`).
 
+mod fem_support;
+
 use stretch_rig::physics::fem::{Cylinder, FemConfig, FemError, FemStep};
 use stretch_rig::physics::theory;
 
@@ -30,28 +32,8 @@ fn tangent_matches_central_differences_of_the_residual_on_a_distorted_state() {
         *v += 0.01 * ((i as f64) * 0.7).sin();
     }
     cylinder.set_free_values(&x);
-    let tangent = cylinder.tangent_dense().unwrap();
     let n = x.len();
-    let h = 1e-6;
-    let mut worst: f64 = 0.0;
-    let mut asymmetry: f64 = 0.0;
-    let scale = tangent.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-    for j in 0..n {
-        let mut plus = x.clone();
-        plus[j] += h;
-        cylinder.set_free_values(&plus);
-        let rp = cylinder.residual().unwrap();
-        let mut minus = x.clone();
-        minus[j] -= h;
-        cylinder.set_free_values(&minus);
-        let rm = cylinder.residual().unwrap();
-        for i in 0..n {
-            let fd = (rp[i] - rm[i]) / (2.0 * h);
-            worst = worst.max((tangent[i][j] - fd).abs());
-            asymmetry = asymmetry.max((tangent[i][j] - tangent[j][i]).abs());
-        }
-    }
-    cylinder.set_free_values(&x);
+    let (worst, asymmetry, scale) = fem_support::tangent_errors(&mut cylinder);
     println!(
         "{n} free unknowns: max |K - K_fd| = {worst:.2e}, max |K - K^T| = {asymmetry:.2e} \
          (entries up to {scale:.2e}; in pi mu a)"

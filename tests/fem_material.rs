@@ -4,6 +4,8 @@
 //! printed with their units (`cargo test --release --features rerun --test fem_material --
 //! --nocapture`).
 
+mod fem_support;
+
 use stretch_rig::physics::fem::element::{self, Geometry, LOCAL, Reference};
 use stretch_rig::physics::fem::{
     Cylinder, FemConfig, FemError, homogeneous_pressure, homogeneous_pressure_for,
@@ -53,29 +55,7 @@ fn tangent_matches_central_differences_of_the_residual_per_law() {
     println!("law                      max|K - K_fd|  max|K - K^T|  max|K|    [pi mu a]");
     for law in laws() {
         let mut cylinder = distorted(law);
-        let x = cylinder.free_values();
-        let tangent = cylinder.tangent_dense().unwrap();
-        let n = x.len();
-        let h = 1e-6;
-        let mut worst: f64 = 0.0;
-        let mut asymmetry: f64 = 0.0;
-        let scale = tangent.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-        for j in 0..n {
-            let mut plus = x.clone();
-            plus[j] += h;
-            cylinder.set_free_values(&plus);
-            let rp = cylinder.residual().unwrap();
-            let mut minus = x.clone();
-            minus[j] -= h;
-            cylinder.set_free_values(&minus);
-            let rm = cylinder.residual().unwrap();
-            for i in 0..n {
-                let fd = (rp[i] - rm[i]) / (2.0 * h);
-                worst = worst.max((tangent[i][j] - fd).abs());
-                asymmetry = asymmetry.max((tangent[i][j] - tangent[j][i]).abs());
-            }
-        }
-        cylinder.set_free_values(&x);
+        let (worst, asymmetry, scale) = fem_support::tangent_errors(&mut cylinder);
         println!("{:<24} {worst:<14.2e} {asymmetry:<13.2e} {scale:.2e}", law.to_string());
         assert!(worst < 1e-7 * scale, "{law}: tangent vs central differences: {worst:e} (scale {scale:e})");
         assert!(asymmetry < 1e-12 * scale, "{law}: tangent not symmetric: {asymmetry:e}");

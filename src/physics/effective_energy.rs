@@ -49,8 +49,8 @@ pub(crate) struct Density {
     pub(crate) f_ss: f64,
 }
 
-pub(crate) fn density(gamma: f64, c: f64, l: f64, s: f64) -> Density {
-    // Surface: 2 Gamma sqrt(p) with p = lambda + s^2 / (4 lambda^4).
+/// The surface term `2 Gamma sqrt(p)`, `p = lambda + s^2 / (4 lambda^4)`, and its derivatives.
+fn surface(gamma: f64, l: f64, s: f64) -> Density {
     let l2 = l * l;
     let l4 = l2 * l2;
     let s2 = s * s;
@@ -61,18 +61,30 @@ pub(crate) fn density(gamma: f64, c: f64, l: f64, s: f64) -> Density {
     let p_ls = -2.0 * s / (l4 * l);
     let p_ss = 0.5 / l4;
     let root = p.sqrt();
-    let g = 2.0 * gamma * root;
     let g1 = gamma / root; // d(2 Gamma sqrt p)/dp
     let g2 = -0.5 * gamma / (p * root); // d2/dp2
-    // Bulk: 1/lambda + lambda^2/2 + s^2 / (2 c lambda^3).
-    let l3 = l2 * l;
     Density {
-        f: g + 1.0 / l + 0.5 * l2 + s2 / (2.0 * c * l3),
-        f_l: g1 * p_l - 1.0 / l2 + l - 1.5 * s2 / (c * l4),
-        f_s: g1 * p_s + s / (c * l3),
-        f_ll: g1 * p_ll + g2 * p_l * p_l + 2.0 / l3 + 1.0 + 6.0 * s2 / (c * l4 * l),
-        f_ls: g1 * p_ls + g2 * p_l * p_s - 3.0 * s / (c * l4),
-        f_ss: g1 * p_ss + g2 * p_s * p_s + 1.0 / (c * l3),
+        f: 2.0 * gamma * root,
+        f_l: g1 * p_l,
+        f_s: g1 * p_s,
+        f_ll: g1 * p_ll + g2 * p_l * p_l,
+        f_ls: g1 * p_ls + g2 * p_l * p_s,
+        f_ss: g1 * p_ss + g2 * p_s * p_s,
+    }
+}
+
+pub(crate) fn density(gamma: f64, c: f64, l: f64, s: f64) -> Density {
+    let g = surface(gamma, l, s);
+    // Bulk: 1/lambda + lambda^2/2 + s^2 / (2 c lambda^3).
+    let (l2, s2) = (l * l, s * s);
+    let (l3, l4) = (l2 * l, l2 * l2);
+    Density {
+        f: g.f + 1.0 / l + 0.5 * l2 + s2 / (2.0 * c * l3),
+        f_l: g.f_l - 1.0 / l2 + l - 1.5 * s2 / (c * l4),
+        f_s: g.f_s + s / (c * l3),
+        f_ll: g.f_ll + 2.0 / l3 + 1.0 + 6.0 * s2 / (c * l4 * l),
+        f_ls: g.f_ls - 3.0 * s / (c * l4),
+        f_ss: g.f_ss + 1.0 / (c * l3),
     }
 }
 
@@ -81,20 +93,9 @@ pub(crate) fn density_for(material: &Material, gamma: f64, c: f64, l: f64, s: f6
     if material.is_neo_hookean() {
         return density(gamma, c, l, s);
     }
-    // Surface: 2 Gamma sqrt(p) with p = lambda + s^2 / (4 lambda^4), as in `density`.
-    let l2 = l * l;
+    let g = surface(gamma, l, s);
+    let (l2, s2) = (l * l, s * s);
     let l4 = l2 * l2;
-    let s2 = s * s;
-    let p = l + s2 / (4.0 * l4);
-    let p_l = 1.0 - s2 / (l4 * l);
-    let p_s = s / (2.0 * l4);
-    let p_ll = 5.0 * s2 / (l4 * l2);
-    let p_ls = -2.0 * s / (l4 * l);
-    let p_ss = 0.5 / l4;
-    let root = p.sqrt();
-    let g = 2.0 * gamma * root;
-    let g1 = gamma / root;
-    let g2 = -0.5 * gamma / (p * root);
     // Bulk: W_uni + 3/2 + k(lambda) s^2 with k = M / (c lambda^3).
     let h = homogeneous(material, 0.0, l);
     let [m, m1, m2] = material.gradient_modulus(l);
@@ -103,12 +104,12 @@ pub(crate) fn density_for(material: &Material, gamma: f64, c: f64, l: f64, s: f6
     let k1 = m1 / (c * l3) - 3.0 * m / (c * l4);
     let k2 = m2 / (c * l3) - 6.0 * m1 / (c * l4) + 12.0 * m / (c * l4 * l);
     Density {
-        f: g + h[0] + k * s2,
-        f_l: g1 * p_l + h[1] + k1 * s2,
-        f_s: g1 * p_s + 2.0 * k * s,
-        f_ll: g1 * p_ll + g2 * p_l * p_l + h[2] + k2 * s2,
-        f_ls: g1 * p_ls + g2 * p_l * p_s + 2.0 * k1 * s,
-        f_ss: g1 * p_ss + g2 * p_s * p_s + 2.0 * k,
+        f: g.f + h[0] + k * s2,
+        f_l: g.f_l + h[1] + k1 * s2,
+        f_s: g.f_s + 2.0 * k * s,
+        f_ll: g.f_ll + h[2] + k2 * s2,
+        f_ls: g.f_ls + 2.0 * k1 * s,
+        f_ss: g.f_ss + 2.0 * k,
     }
 }
 

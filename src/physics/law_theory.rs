@@ -297,18 +297,31 @@ pub fn spinodals(material: &Material, critical: &CriticalPoint, gamma: f64, eps:
         let (lambda_minus, lambda_plus) = critical.spinodals(eps);
         return Spinodals { lambda_minus, lambda_plus };
     }
-    let range = material.uniaxial_range();
-    let g = |l: f64| spinodal_gamma(material, l);
-    let lc = critical.stretch;
-    let (guess_minus, guess_plus) = critical.spinodals(eps);
+    let g = |l: f64| {
+        let v = spinodal_gamma(material, l);
+        (v[0], v[1])
+    };
+    roots_around(g, gamma, critical.stretch, &material.uniaxial_range(), critical.spinodals(eps))
+}
+
+/// The two roots of `g(lambda) = level` on either side of `lc`, where `g` (value and derivative)
+/// has its minimum and is monotone on each side: each bracketed by stepping out from `lc` within
+/// `range`, then solved by bracketed Newton from its guess.
+fn roots_around(
+    g: impl Fn(f64) -> (f64, f64),
+    level: f64,
+    lc: f64,
+    range: &StretchRange,
+    (guess_minus, guess_plus): (f64, f64),
+) -> Spinodals {
     let mut outer = lc;
-    while g(outer)[0] <= gamma && outer > 0.0 {
-        outer = step_down(&range, outer);
+    while g(outer).0 <= level && outer > range.lower {
+        outer = step_down(range, outer);
     }
     let lambda_minus = newton_bracketed(
         |l| {
-            let v = g(l);
-            (gamma - v[0], -v[1])
+            let (v, d) = g(l);
+            (level - v, -d)
         },
         outer,
         lc,
@@ -318,13 +331,13 @@ pub fn spinodals(material: &Material, critical: &CriticalPoint, gamma: f64, eps:
     )
     .x;
     let mut outer = lc;
-    while g(outer)[0] <= gamma && outer.is_finite() {
-        outer = step_up(&range, outer);
+    while g(outer).0 <= level && outer < range.upper {
+        outer = step_up(range, outer);
     }
     let lambda_plus = newton_bracketed(
         |l| {
-            let v = g(l);
-            (v[0] - gamma, v[1])
+            let (v, d) = g(l);
+            (v - level, d)
         },
         lc,
         outer,
@@ -469,41 +482,7 @@ impl<'a> NearCritical<'a> {
     }
 
     fn spinodals(&self, range: &StretchRange) -> Spinodals {
-        let lc = self.critical.stretch;
-        let (guess_minus, guess_plus) = self.critical.spinodals(self.eps);
-        let mut outer = lc;
-        while self.g(outer).0 <= self.eps && outer > range.lower {
-            outer = step_down(range, outer);
-        }
-        let lambda_minus = newton_bracketed(
-            |l| {
-                let (g, d) = self.g(l);
-                (self.eps - g, -d)
-            },
-            outer,
-            lc,
-            guess_minus,
-            1e-16,
-            0.0,
-        )
-        .x;
-        let mut outer = lc;
-        while self.g(outer).0 <= self.eps && outer < range.upper {
-            outer = step_up(range, outer);
-        }
-        let lambda_plus = newton_bracketed(
-            |l| {
-                let (g, d) = self.g(l);
-                (g - self.eps, d)
-            },
-            lc,
-            outer,
-            guess_plus,
-            1e-16,
-            0.0,
-        )
-        .x;
-        Spinodals { lambda_minus, lambda_plus }
+        roots_around(|l| self.g(l), self.eps, self.critical.stretch, range, self.critical.spinodals(self.eps))
     }
 
     /// The bead and string roots of `T - T(lambda_c) = tau`.

@@ -1,0 +1,33 @@
+//! Shared by the FEM test binaries (tests/fem.rs, tests/fem_material.rs).
+
+use stretch_rig::physics::fem::Cylinder;
+
+/// The analytic tangent of `cylinder`'s free unknowns against central differences of its residual
+/// (step `1e-6`): the largest difference, the largest asymmetry `|K - K^T|` and the largest entry,
+/// all in `pi mu a`. The state is left as it was.
+pub fn tangent_errors(cylinder: &mut Cylinder) -> (f64, f64, f64) {
+    let x = cylinder.free_values();
+    let tangent = cylinder.tangent_dense().unwrap();
+    let n = x.len();
+    let h = 1e-6;
+    let mut worst: f64 = 0.0;
+    let mut asymmetry: f64 = 0.0;
+    let scale = tangent.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    for j in 0..n {
+        let mut plus = x.clone();
+        plus[j] += h;
+        cylinder.set_free_values(&plus);
+        let rp = cylinder.residual().unwrap();
+        let mut minus = x.clone();
+        minus[j] -= h;
+        cylinder.set_free_values(&minus);
+        let rm = cylinder.residual().unwrap();
+        for i in 0..n {
+            let fd = (rp[i] - rm[i]) / (2.0 * h);
+            worst = worst.max((tangent[i][j] - fd).abs());
+            asymmetry = asymmetry.max((tangent[i][j] - tangent[j][i]).abs());
+        }
+    }
+    cylinder.set_free_values(&x);
+    (worst, asymmetry, scale)
+}
