@@ -37,6 +37,13 @@ fn absurd_flags_exit_2_naming_the_flag_and_the_limit() {
         (&["solver", "--gamma", "1e300"], "above 100000000"),
         (&["run", "--settle", "1e300", "--dry-run"], "settle_s must be a number of seconds from 0 to 60"),
         (&["launch", "--answer-timeout", "1e20", "--no-record"], "answer_timeout_s must be a number"),
+        (&["bench", "stiff", "--accuracy", "nan"], "--accuracy must be finite and in [1e-8, 1e-1], got NaN"),
+        (&["bench", "stiff", "--commands", "0"], "--commands must be at least 1"),
+        (
+            &["bench", "accuracy", "--accuracies", "1e-3,1e-12"],
+            "--accuracies must be finite and in [1e-8, 1e-1]",
+        ),
+        (&["bench", "accuracy", "--meshes", "0x5"], "element counts must be between 1 and 100000"),
     ] {
         let output = cli_in(temp.path(), args);
         let stderr = String::from_utf8_lossy(&output.stderr);

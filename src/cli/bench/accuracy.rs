@@ -123,6 +123,11 @@ fn compare(cycle: &Cycle, reference: &Cycle) -> Errors {
 pub fn run(settings: &Settings) -> Result<(), CliError> {
     let &Settings { gamma, length, reference, step, .. } = settings;
     let usage = |m: String| CliError::Usage(m);
+    // The user's input is checked before the first (long) cycle runs.
+    super::check_accuracy("--reference", reference)?;
+    for &accuracy in &settings.accuracies {
+        super::check_accuracy("--accuracies", accuracy)?;
+    }
     let theory = Theory::new(gamma).map_err(|e| usage(e.to_string()))?;
     let co = theory.coexistence().ok_or_else(|| usage(format!("Gamma {gamma} has no phase separation")))?;
     let from = if settings.from > 0.0 { settings.from } else { theory.lambda_min() };

@@ -154,7 +154,7 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
             return stiff::run(&stiff::Settings {
                 gammas: gammas.clone(),
                 accuracy,
-                commands: commands.max(1),
+                commands,
                 budget,
                 groups: groups.clone(),
             });
@@ -250,6 +250,17 @@ fn bench_theory(count: usize, repeats: usize) {
         println!("{:<32} {:>12.3} {:>12.3}", name, per_solve[0], per_solve[repeats / 2]);
     }
     println!("target: < 5 us per Gamma");
+}
+
+/// An adaptive accuracy given as `flag`: finite and within the FEM's accepted range, or a usage
+/// error naming the flag and the range.
+pub(super) fn check_accuracy(flag: &str, accuracy: f64) -> Result<(), CliError> {
+    let (lo, hi) = stretch_rig::physics::fem::adapt::ACCURACY_RANGE;
+    if accuracy.is_finite() && (lo..=hi).contains(&accuracy) {
+        Ok(())
+    } else {
+        Err(CliError::Usage(format!("{flag} must be finite and in [{lo:e}, {hi:e}], got {accuracy}")))
+    }
 }
 
 /// `RADIALxAXIAL` as element counts.

@@ -71,6 +71,11 @@ fn jumps(answers: &[(f64, Result<StepAnswer, String>, f64)], turn: usize) -> (Op
 
 pub fn run(settings: &Settings) -> Result<(), CliError> {
     let accuracy = settings.accuracy;
+    // The user's input is checked before any case runs.
+    super::check_accuracy("--accuracy", accuracy)?;
+    if settings.commands == 0 {
+        return Err(CliError::Usage("--commands must be at least 1".into()));
+    }
     let wants = |g: &str| settings.groups.iter().any(|x| x == g || x == "all");
     let mut cases = Vec::new();
     let cycle = |gamma: f64, n: usize| -> Result<Vec<f64>, CliError> {
