@@ -124,6 +124,9 @@ mod with_sdk {
                 "-",
                 "--settle",
                 "0.3",
+                // Discovery of the recorder's readers took over 15 s once on a busy machine.
+                "--discovery-timeout",
+                "60",
                 "--model",
                 "wall1d",
                 "--protocol",
