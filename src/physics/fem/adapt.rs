@@ -74,8 +74,8 @@ pub const AMPLITUDE_FLOOR: f64 = 1e-2;
 /// on-axis stretch `axis` (pairs `(Z, lambda)` ordered along the axis, e.g.
 /// [`super::Cylinder::axis_stretch`]) over `nz` elements, uniform when `lambda` is constant, and
 /// keep every element within [`MAX_ASPECT`] of the radial size `1/nr` in the current
-/// configuration (`h_Z lambda <= MAX_ASPECT h_R / sqrt(lambda)`); where that needs more than
-/// `nz` elements, `n` is larger.
+/// configuration (`h_Z lambda <= MAX_ASPECT h_R / sqrt(lambda)`); where that asks for more
+/// elements than the monitor's `nz` put there, they are added (`n >= nz`).
 pub fn equidistributed_bounds(axis: &[(f64, f64)], half: f64, nz: usize, nr: usize) -> Vec<f64> {
     swept_bounds(axis, 0.0, half, nz, nr)
 }
@@ -145,11 +145,14 @@ pub fn swept_bounds(axis: &[(f64, f64)], sweep: f64, half: f64, nz: usize, nr: u
         let wall_total: f64 = wall.iter().sum::<f64>() * dz;
         wall.iter().map(|w| (1.0 - WALL_SHARE) / half + WALL_SHARE * w / wall_total).collect()
     };
-    // Elements per unit length max(c monitor, floor), c such that they add up to the count.
+    // Elements per unit length max(c monitor, floor), c such that they add up to the count:
+    // `nz` elements distributed by the monitor, and the elements the aspect floor adds where it
+    // asks for more (a string growing along the plateau takes its elements from the floor, not
+    // from the walls).
     let count_for =
         |c: f64| -> f64 { monitor.iter().zip(&floor).map(|(d, f)| (c * d).max(*f)).sum::<f64>() * dz };
-    let floor_total = count_for(0.0);
-    let n = axial_count(nz.max((floor_total.ceil() as usize) + 1));
+    // (The monitor alone sums to `nz` up to rounding, which must not add an element.)
+    let n = axial_count(nz.max((count_for(nz as f64) * (1.0 - 1e-9)).ceil() as usize));
     let (mut lo, mut hi) = (0.0, n as f64);
     // 2^-60 of the bracket: far below an element boundary's rounding.
     for _ in 0..60 {
@@ -200,10 +203,13 @@ pub struct AdaptiveMesh {
     /// Relative error target on tension and amplitude.
     pub accuracy: f64,
     pub radial: usize,
+    /// Axial elements distributed by the monitor; the aspect floor adds its own where it asks
+    /// for more ([`swept_bounds`]), so the cylinder may have more. The error estimate's axial
+    /// share scales this count (it measures the walls' resolution).
     pub axial: usize,
     pub min_radial: usize,
     pub min_axial: usize,
-    /// The largest counts used so far (radial, axial).
+    /// The largest element counts of the cylinder so far (radial, axial).
     pub largest: (usize, usize),
     /// The largest axial count that missed the accuracy (or failed a command) within the last
     /// [`COARSEN_MEMORY`] commands, and how many commands ago: coarsening stays above it.
@@ -261,9 +267,13 @@ impl AdaptiveMesh {
             self.insufficient.and_then(|(n, age)| (age + 1 < COARSEN_MEMORY).then_some((n, age + 1)));
     }
 
-    /// Switches to `nr` x `nz` elements.
+    /// Switches to `nr` radial elements and `nz` axial ones distributed by the monitor.
     pub fn set_counts(&mut self, (nr, nz): (usize, usize)) {
         (self.radial, self.axial) = (nr, nz);
+    }
+
+    /// Records that a mesh of `nr` x `nz` elements was used (with the aspect floor's elements).
+    pub fn note_elements(&mut self, (nr, nz): (usize, usize)) {
         self.largest = (self.largest.0.max(nr), self.largest.1.max(nz));
     }
 

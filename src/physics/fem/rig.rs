@@ -17,7 +17,10 @@
 //!    ([`FemModel::separate_from_wall`]: the state the continuation below reaches, to 1e-14 in
 //!    the cycles of tests/fem.rs, at a fraction of its cost); a separated branch that cannot be
 //!    followed where the homogeneous state is unstable is the mesh pinning the wall, and the
-//!    adaptive mesh retries the command on a finer one;
+//!    adaptive mesh retries the command on a finer one; one that ends where the homogeneous
+//!    state is stable (its fold near either end of the plateau) lands on the homogeneous state
+//!    ([`FemModel::homogenise`]) — again where the continuation lands (the same cycles), without
+//!    following the curve;
 //! 4. otherwise, if it is unstable (the branch has passed the finite cylinder's spinodal), or the branch has
 //!    ended (a fold, e.g. near `lambda2` where the finite wall no longer fits: Newton fails however
 //!    small the sub-step), the state goes back to the last stable state and follows the
@@ -57,8 +60,9 @@ pub struct FemCommandReport {
     pub substeps: usize,
     /// Sub-steps at which the carried branch was unstable or ended and the state jumped.
     pub jumps: usize,
-    /// Of those, separations solved directly from the 1-D model's continuum wall
-    /// ([`FemModel::separate_from_wall`]), without following the curve.
+    /// Of those, solved directly (separations from the 1-D model's continuum wall,
+    /// [`FemModel::separate_from_wall`]; ends of a separated branch on the homogeneous state,
+    /// [`FemModel::homogenise`]), without following the curve.
     pub direct_jumps: usize,
     /// Of those, jumps the arc-length continuation could not make, solved from the ansatz.
     pub ansatz_jumps: usize,
@@ -181,8 +185,8 @@ impl FemModel {
 
     /// Moves the cylinder onto an `nr` x `nz` mesh fitted to its current state (uniform in `R`,
     /// axial boundaries from the monitor, more of them where the aspect bound at the command's
-    /// `target` stretch asks) and re-solves it there; `mesh` takes the counts used. `None` when the
-    /// mesh already fits (same counts, boundaries within [`REMESH_THRESHOLD`]).
+    /// `target` stretch asks) and re-solves it there; `mesh` takes `nr` and the monitor's `nz`.
+    /// `None` when the mesh already fits (same counts, boundaries within [`REMESH_THRESHOLD`]).
     fn fit_mesh(
         &mut self,
         mesh: &mut AdaptiveMesh,
@@ -205,8 +209,9 @@ impl FemModel {
             _ => 0.0,
         };
         let z_bounds = swept_bounds(&axis, sweep, half, nz, nr);
-        let nz = z_bounds.len() - 1;
         mesh.set_counts((nr, nz));
+        mesh.note_elements((nr, z_bounds.len() - 1));
+        let nz = z_bounds.len() - 1;
         let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
         let (old_r, old_z) = self.cylinder.bounds();
         if old_r.len() == r_bounds.len() && old_z.len() == z_bounds.len() {
@@ -256,8 +261,8 @@ impl FemModel {
                 None => match self.command(target, retry.is_none()) {
                     Ok(report) => {
                         // A direct separation fits the mesh to its wall (and the string's aspect
-                        // bound), which may change the axial count.
-                        mesh.set_counts((
+                        // bound), which may change the element count.
+                        mesh.note_elements((
                             self.cylinder.config.radial_elements,
                             self.cylinder.config.axial_elements,
                         ));
@@ -375,8 +380,7 @@ impl FemModel {
             // The start interpolated onto the refitted nodes did not re-solve: the nested
             // refinement of its own mesh carries it exactly (`after_failure` doubles the axial
             // count), a closer start.
-            let (nr, nz) = (start.config().radial_elements, start.config().axial_elements);
-            if next != (nr, 2 * nz) {
+            if next.0 != start.config().radial_elements {
                 return Err(FemError::NoStableState {
                     stretch: start.stretch(),
                     reason: "the command's start did not re-solve on a finer mesh".into(),
@@ -384,6 +388,7 @@ impl FemModel {
             }
             let mut nested = start.refined(false, true, None)?;
             nested.relax()?;
+            mesh.note_elements((nested.config.radial_elements, nested.config.axial_elements));
             self.cylinder = nested;
         }
         *start = self.cylinder.clone();
@@ -436,8 +441,9 @@ impl FemModel {
         // The mesh fitted to the ansatz (its wall, and the aspect bound in the string), as the
         // adaptive mesh would fit it to the separated state: on the homogeneous state's uniform
         // mesh a wall of Gamma 20 (0.48 a) spans two elements and Newton does not converge.
-        let (nr, nz) = (self.cylinder.config.radial_elements, self.cylinder.config.axial_elements);
-        let mut fitted = if self.adaptive.is_some() {
+        let nr = self.cylinder.config.radial_elements;
+        let mut fitted = if let Some(mesh) = self.adaptive {
+            let nz = mesh.axial;
             let samples = 1000;
             let axis: Vec<(f64, f64)> = (0..samples)
                 .map(|i| {
@@ -460,6 +466,22 @@ impl FemModel {
             self.cylinder = fitted;
             solved
         })
+    }
+
+    /// The homogeneous state at `stretch` if it is stable (on the current mesh); `None` leaves
+    /// the state as it was.
+    fn homogenise(&mut self, stretch: f64) -> Option<FemStep> {
+        let kept = (self.cylinder.state.clone(), self.cylinder.stretch);
+        self.cylinder.previous = None;
+        match self.cylinder.solve_from_ansatz(stretch, |_| 1.0) {
+            Ok(step) if self.cylinder.verdict(&step.newton).unwrap_or(false) && !self.separated(&step) => {
+                Some(step)
+            }
+            _ => {
+                (self.cylinder.state, self.cylinder.stretch) = kept;
+                None
+            }
+        }
     }
 
     /// Whether the homogeneous state at `stretch` is stable on the current mesh (the state is
@@ -599,7 +621,8 @@ impl FemModel {
                     // discrete branch that the continuum one does not have). A finer mesh follows
                     // it for a fraction of the continuation's cost, and without the pinning's
                     // error in the answer.
-                    if !ansatz && from_separated && !self.homogeneous_stable_at(stretch)? {
+                    let homogeneous_stable = from_separated && self.homogeneous_stable_at(stretch)?;
+                    if !ansatz && from_separated && !homogeneous_stable {
                         return Err(FemError::NoStableState {
                             stretch,
                             reason: format!(
@@ -615,6 +638,20 @@ impl FemModel {
                     if self.direct_jumps
                         && !from_separated
                         && let Some(step) = self.separate_from_wall(stretch)
+                    {
+                        direct_jumps += 1;
+                        newton_iterations += step.newton.iterations;
+                        last = Some(step);
+                        continue;
+                    }
+                    // A separated branch that ends where the homogeneous state is stable (its
+                    // fold near either end of the plateau; Newton from the translated wall found
+                    // no separated state at this stretch): the homogeneous state, which is where
+                    // the continuation lands. (Newton from the continuum wall as a second opinion
+                    // fails there too, and its pseudo-transient fallback cost 12 s at Gamma 10.)
+                    if self.direct_jumps
+                        && homogeneous_stable
+                        && let Some(step) = self.homogenise(stretch)
                     {
                         direct_jumps += 1;
                         newton_iterations += step.newton.iterations;
