@@ -143,6 +143,9 @@ impl RigModel for Faulty {
     fn gamma(&self) -> f64 {
         10.0
     }
+    fn material(&self) -> stretch_rig::physics::material::Material {
+        stretch_rig::physics::material::Material::NEO_HOOKEAN
+    }
     fn stretch(&self) -> f64 {
         self.stretch
     }

@@ -5,11 +5,13 @@
 use std::path::PathBuf;
 use std::process::ExitStatus;
 
+use crate::physics::theory::TheoryError;
 use crate::record::BagError;
 use crate::record::player::PlayError;
 use crate::record::recorder::RecordError;
 use crate::report::ReportError;
 use crate::rig::core::CoreError;
+use crate::rig::material::MaterialSpecError;
 use crate::rig::model::{ModelBuildError, ModelSpecError};
 use crate::rig::options::WaitError;
 use crate::rig::protocol::ProtocolError;
@@ -30,6 +32,11 @@ pub enum AppError {
     Scene(#[from] SceneError),
     #[error(transparent)]
     ModelSpec(#[from] ModelSpecError),
+    #[error(transparent)]
+    Material(#[from] MaterialSpecError),
+    /// Gamma or a stretch the theory of the cylinder's law refuses.
+    #[error(transparent)]
+    Theory(#[from] TheoryError),
     #[error(transparent)]
     Protocol(#[from] ProtocolError),
     #[error(transparent)]
@@ -93,6 +100,8 @@ impl AppError {
         match self {
             Self::Scene(_)
             | Self::ModelSpec(_)
+            | Self::Material(_)
+            | Self::Theory(_)
             | Self::Protocol(_)
             | Self::Wait(_)
             | Self::Core(_)

@@ -66,7 +66,7 @@ pub fn launch_scene(run: &SceneRun) -> Result<(), AppError> {
     let rig_options = run.rig_options()?;
     solver_config.validate()?;
     rig_config.plan(RIG_WAIT_FLAGS)?;
-    model_core(scene.model, scene.gamma, scene.max_jump_ratio)?;
+    model_core(scene.model, scene.gamma, scene.material, scene.max_jump_ratio)?;
     let recorder_identity = run.recorder_identity();
     // The Rerun bridge runs in the launcher, like the recorder (no extra process).
     let bridge = run.start_bridge(participant)?;

@@ -7,11 +7,14 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 use tokio::sync::watch;
 
+use crate::physics::material::Material;
+use crate::physics::theory::Theory;
 use crate::record::recorder::{
     DEFAULT_RECORDER_NODE, RecordReport, RecorderOptions, rig_topics, run_recorder,
 };
 use crate::record::{BagOptions, BagWriter};
 use crate::rig::core::SolverCore;
+use crate::rig::material::{LawKind, MaterialData};
 use crate::rig::model::ModelSpec;
 use crate::rig::options::RigOptions;
 use crate::rig::params::Declared;
@@ -51,6 +54,9 @@ pub struct SolverConfig {
     pub graph: Graph,
     pub name: String,
     pub gamma: f64,
+    /// The law of the cylinders (absent from a configuration: neo-Hookean).
+    #[serde(with = "crate::rig::material::serde_form", default)]
+    pub material: Material,
     pub model: ModelSpec,
     pub max_jump_ratio: f64,
     /// Publish `/rig/profile`.
@@ -65,7 +71,7 @@ impl SolverConfig {
     /// The checks of the user's input: the node name and the model's options.
     pub fn validate(&self) -> Result<(), AppError> {
         self.identity().node_name()?;
-        self.model.validate(self.gamma)?;
+        self.model.validate(self.gamma, self.material)?;
         Ok(())
     }
 
@@ -76,6 +82,7 @@ impl SolverConfig {
             (GAMMA, ParamValue::Double(self.gamma)),
             (MODEL, ParamValue::String(self.model.kind().name().to_owned())),
         ];
+        declared.extend(material_parameters(&self.material));
         if let Some(length) = self.model.length() {
             declared.push((LENGTH, ParamValue::Double(length)));
         }
@@ -93,14 +100,34 @@ impl SolverConfig {
     /// The solver's command handling: the first cylinder is built now (so a model that cannot be
     /// built fails before any node starts), one more for each further rig (see `SolverCore`).
     pub fn core(&self) -> Result<SolverCore, AppError> {
-        model_core(self.model, self.gamma, self.max_jump_ratio).map(|core| core.with_profile(self.profile))
+        model_core(self.model, self.gamma, self.material, self.max_jump_ratio)
+            .map(|core| core.with_profile(self.profile))
     }
 }
 
-/// A solver core for `spec` at `gamma` (see [`SolverConfig::core`]).
-pub fn model_core(spec: ModelSpec, gamma: f64, max_jump_ratio: f64) -> Result<SolverCore, AppError> {
-    let model = spec.build(gamma)?;
-    Ok(SolverCore::new(model, max_jump_ratio)?.with_factory(Box::new(move || spec.build(gamma))))
+/// The law's ROS 2 parameters: `law`, and its parameter if it has one.
+fn material_parameters(material: &Material) -> Declared {
+    use crate::rig::params::*;
+    let mut declared = vec![(LAW, ParamValue::String(LawKind::of(material).name().to_owned()))];
+    match MaterialData::from(*material) {
+        MaterialData::NeoHookean => {}
+        MaterialData::MooneyRivlin { i2_fraction } => {
+            declared.push((I2_FRACTION, ParamValue::Double(i2_fraction)))
+        }
+        MaterialData::Gent { jm } => declared.push((JM, ParamValue::Double(jm))),
+    }
+    declared
+}
+
+/// A solver core for `spec` at `gamma` for cylinders of `material` (see [`SolverConfig::core`]).
+pub fn model_core(
+    spec: ModelSpec,
+    gamma: f64,
+    material: Material,
+    max_jump_ratio: f64,
+) -> Result<SolverCore, AppError> {
+    let model = spec.build(gamma, material)?;
+    Ok(SolverCore::new(model, max_jump_ratio)?.with_factory(Box::new(move || spec.build(gamma, material))))
 }
 
 /// The rig node's configuration.
@@ -111,6 +138,10 @@ pub struct RigConfig {
     pub name: String,
     /// Resolves `min` in the protocol.
     pub gamma: f64,
+    /// With Gamma, resolves `min` (the law's zero-tension stretch) and bounds the stretches
+    /// (Gent's locking); absent from a configuration: neo-Hookean.
+    #[serde(with = "crate::rig::material::serde_form", default)]
+    pub material: Material,
     pub protocol: Protocol,
     pub discovery_timeout_s: f64,
     pub answer_timeout_s: f64,
@@ -132,20 +163,24 @@ impl RigConfig {
     /// The node's ROS 2 parameters (see [`crate::rig::params`]): what it runs with.
     pub fn parameters(&self) -> Declared {
         use crate::rig::params::*;
-        vec![
-            (GAMMA, ParamValue::Double(self.gamma)),
+        let mut declared = vec![(GAMMA, ParamValue::Double(self.gamma))];
+        declared.extend(material_parameters(&self.material));
+        declared.extend([
             (PROTOCOL, ParamValue::String(self.protocol.to_string())),
             (DISCOVERY_TIMEOUT, ParamValue::Double(self.discovery_timeout_s)),
             (ANSWER_TIMEOUT, ParamValue::Double(self.answer_timeout_s)),
             (SETTLE, ParamValue::Double(self.settle_s)),
-        ]
+        ]);
+        declared
     }
 
     /// The validated plan: the protocol's stretches and the rig's waits (`names` are what the
     /// caller calls the three waits, for the messages).
     pub fn plan(&self, names: [&'static str; 3]) -> Result<(Vec<f64>, RigOptions), AppError> {
         self.identity().node_name()?;
-        let stretches = self.protocol.stretches(self.gamma)?;
+        // Gamma and the law were checked where they were typed; the theory says `min`.
+        let theory = Theory::with_material(self.gamma, self.material)?;
+        let stretches = self.protocol.stretches_for(&theory)?;
         let options =
             RigOptions::from_seconds(self.discovery_timeout_s, self.answer_timeout_s, self.settle_s, names)?;
         Ok((stretches, options))

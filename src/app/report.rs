@@ -4,10 +4,12 @@
 
 use std::path::Path;
 
+use crate::physics::material::Material;
 use crate::record::read::read_attachment;
 use crate::record::read_bag;
 use crate::report::RunRecord;
 use crate::rig::core::SolverCore;
+use crate::rig::material::parse_model_field;
 use crate::rig::messages::{RigState, StretchCommand};
 use crate::ros::msgs::from_cdr;
 use crate::scene::{Overrides, SCENE_ATTACHMENT, Scene};
@@ -41,7 +43,7 @@ pub fn run_in_process_with_progress(
     mut progress: impl FnMut(Progress),
 ) -> Result<RunRecord, AppError> {
     let started = std::time::Instant::now();
-    let model = scene.model.build(scene.gamma)?;
+    let model = scene.model.build(scene.gamma, scene.material)?;
     let mut core = SolverCore::new(model, scene.max_jump_ratio)?.with_profile(false);
     let total = scene.stretches.len();
     let mut states: Vec<RigState> = Vec::with_capacity(total);
@@ -66,6 +68,7 @@ pub fn run_in_process_with_progress(
             scene.origin
         ),
         gamma: scene.gamma,
+        material: scene.material,
         model: scene.model.kind().name().to_owned(),
         model_detail: Some(scene.model.describe()),
         states,
@@ -92,7 +95,13 @@ pub fn from_bag(path: &Path) -> Result<RunRecord, AppError> {
     states.sort_by_key(|s| s.seq);
     states.dedup_by_key(|s| s.seq);
     let first = &states[0];
-    let (gamma, model) = (first.gamma, first.model.clone());
+    // `RigState.model` carries the law after the fidelity (see `rig::material::model_field`); a
+    // field that is not one (a foreign bag) is taken as the fidelity of a neo-Hookean run.
+    let (model, material) = match parse_model_field(&first.model) {
+        Some((fidelity, material)) => (fidelity.to_owned(), material),
+        None => (first.model.clone(), Material::NEO_HOOKEAN),
+    };
+    let gamma = first.gamma;
     let stem = contents.info.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let mut scene_name = stem.strip_suffix("_0").unwrap_or(&stem).to_owned();
     let mut figures = Vec::new();
@@ -109,6 +118,7 @@ pub fn from_bag(path: &Path) -> Result<RunRecord, AppError> {
         scene: scene_name,
         source: format!("bag {}", contents.info.path.display()),
         gamma,
+        material,
         model,
         model_detail,
         states,

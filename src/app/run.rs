@@ -142,6 +142,7 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
             None => format!("ROS run of scene {} (`stretch-rig run`)", scene.origin),
         },
         gamma: scene.gamma,
+        material: scene.material,
         model: scene.model.kind().name().to_owned(),
         model_detail: Some(scene.model.describe()),
         states: answers.iter().map(|a| a.state.clone()).collect(),

@@ -72,7 +72,8 @@ pub enum Command {
 
 #[derive(Debug, Subcommand)]
 pub enum PlotCommand {
-    /// The theory's figures (like the paper's Figs. 2a-c, 3a-b and the Fig. 3c loop).
+    /// The theory's figures (like the paper's Figs. 2a-c, 3a-b and the Fig. 3c loop), for the
+    /// paper's neo-Hookean law or, with --law, another (its files named after it).
     Theory {
         /// Folder the PNGs go to (created if missing).
         #[arg(long, value_name = "DIR", default_value = "out/figures")]
@@ -80,6 +81,15 @@ pub enum PlotCommand {
         /// Gradient coefficient used for the asymptotic wall length.
         #[arg(long, value_enum, default_value_t)]
         gradient: GradientCoefficient,
+        #[command(flatten)]
+        material: ros::MaterialArgs,
+    },
+    /// The laws' phase diagram: where a cylinder beads (Gamma > Gamma_c) against Gent's Jm and
+    /// Mooney-Rivlin's I2 fraction, shaded by the theory's amplitude (phase_diagram.png).
+    PhaseDiagram {
+        /// Folder the PNG goes to (created if missing).
+        #[arg(long, value_name = "DIR", default_value = "out/figures")]
+        out: PathBuf,
     },
     /// The 1-D wall model's figure (like the paper's Fig. 4b-c): wall profiles against the tanh
     /// law, and l_wall against Gamma (finite elements, exact, asymptotic).
@@ -163,8 +173,11 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Command::Wall(wall_args) => wall::run(&wall_args),
         Command::Plot { figure } => {
             let written = match figure {
-                PlotCommand::Theory { out, gradient } => {
-                    stretch_rig::plot::theory::write_figures(&out, gradient)?
+                PlotCommand::Theory { out, gradient, material } => {
+                    stretch_rig::plot::theory::write_law_figures(&out, gradient, material.material()?)?
+                }
+                PlotCommand::PhaseDiagram { out } => {
+                    vec![stretch_rig::plot::phase::write_phase_diagram(&out)?]
                 }
                 PlotCommand::Walls { out } => stretch_rig::plot::walls::write_figures(&out)?,
             };

@@ -10,7 +10,9 @@ use stretch_rig::app::launch::launch_scene;
 use stretch_rig::app::nodes::{Graph, RecordConfig, RigConfig, SolverConfig};
 use stretch_rig::app::run::run_scene;
 use stretch_rig::app::{AppError, nodes};
+use stretch_rig::physics::material::Material;
 use stretch_rig::rig::core::DEFAULT_MAX_JUMP_RATIO;
+use stretch_rig::rig::material::{LawKind, material_from};
 use stretch_rig::rig::model::{
     DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING, DEFAULT_FEM_RADIAL, DEFAULT_GAMMA, DEFAULT_LENGTH, ModelKind,
     ModelSpec,
@@ -62,6 +64,29 @@ pub struct GammaArg {
 impl GammaArg {
     fn gamma(&self) -> f64 {
         self.gamma.unwrap_or(DEFAULT_GAMMA)
+    }
+}
+
+/// The cylinder's law and its parameter (`solver`, `rig`, `theory`, and the overrides of `run` /
+/// `launch`; a scene's `[material]`), checked by the one check of the scene's keys.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MaterialArgs {
+    #[arg(long, value_enum, help = with_default(
+        "Hyperelastic law of the cylinder (replaces a scene's [material] law, whose parameter is then \
+         dropped)",
+        LawKind::default(),
+    ))]
+    pub law: Option<LawKind>,
+    #[arg(long, value_name = "F", allow_negative_numbers = true, help = params::I2_FRACTION.description)]
+    pub i2_fraction: Option<f64>,
+    #[arg(long, value_name = "JM", allow_negative_numbers = true, help = params::JM.description)]
+    pub jm: Option<f64>,
+}
+
+impl MaterialArgs {
+    /// The law (neo-Hookean unless given), checked as the scene's `[material]` is.
+    pub fn material(&self) -> Result<Material, AppError> {
+        Ok(material_from(self.law.unwrap_or_default(), self.i2_fraction, self.jm)?)
     }
 }
 
@@ -157,6 +182,8 @@ pub struct NodeArgs<T: clap::Args> {
     #[command(flatten)]
     pub gamma: GammaArg,
     #[command(flatten)]
+    pub material: MaterialArgs,
+    #[command(flatten)]
     pub node: T,
     #[command(flatten)]
     pub resolved: ResolvedArg,
@@ -164,14 +191,14 @@ pub struct NodeArgs<T: clap::Args> {
 
 impl<T: clap::Args> NodeArgs<T> {
     /// The node's configuration: the one `launch` handed over, else `from_flags` of the graph,
-    /// Gamma and the node's flags (with the library's defaults).
+    /// Gamma, the law and the node's flags (with the library's defaults).
     fn config<C: serde::de::DeserializeOwned>(
         &self,
-        from_flags: impl FnOnce(Graph, f64, &T) -> Result<C, AppError>,
+        from_flags: impl FnOnce(Graph, f64, Material, &T) -> Result<C, AppError>,
     ) -> Result<C, AppError> {
         match self.resolved.config()? {
             Some(config) => Ok(config),
-            None => from_flags(self.graph.graph(), self.gamma.gamma(), &self.node),
+            None => from_flags(self.graph.graph(), self.gamma.gamma(), self.material.material()?, &self.node),
         }
     }
 }
@@ -192,11 +219,12 @@ pub type SolverCommandArgs = NodeArgs<SolverNodeArgs>;
 
 impl SolverCommandArgs {
     pub fn solver_config(&self) -> Result<SolverConfig, AppError> {
-        self.config(|graph, gamma, args| {
+        self.config(|graph, gamma, material, args| {
             Ok(SolverConfig {
                 graph,
                 name: args.solver.solver_name.clone().unwrap_or_else(|| DEFAULT_SOLVER_NODE.to_owned()),
                 gamma,
+                material,
                 model: args.mesh.model_spec(args.solver.model.unwrap_or_default(), gamma),
                 max_jump_ratio: args.solver.max_jump_ratio.unwrap_or(DEFAULT_MAX_JUMP_RATIO),
                 profile: !args.no_profile,
@@ -219,7 +247,7 @@ pub type RigCommandArgs = NodeArgs<RigNodeArgs>;
 
 impl RigCommandArgs {
     pub fn rig_config(&self) -> Result<RigConfig, AppError> {
-        self.config(|graph, gamma, args| {
+        self.config(|graph, gamma, material, args| {
             let rig = &args.rig;
             let protocol =
                 if rig.protocol.is_empty() { DEFAULT_PROTOCOL.to_owned() } else { rig.protocol.join(";") };
@@ -227,6 +255,7 @@ impl RigCommandArgs {
                 graph,
                 name: rig.rig_name.clone().unwrap_or_else(|| DEFAULT_RIG_NODE.to_owned()),
                 gamma,
+                material,
                 protocol: Protocol::parse(&protocol)?,
                 discovery_timeout_s: rig.discovery_timeout.unwrap_or(DEFAULT_DISCOVERY_TIMEOUT_S),
                 answer_timeout_s: rig.answer_timeout.unwrap_or(DEFAULT_ANSWER_TIMEOUT_S),
@@ -276,6 +305,8 @@ pub struct OverrideArgs {
     #[command(flatten)]
     pub gamma: GammaArg,
     #[command(flatten)]
+    pub material: MaterialArgs,
+    #[command(flatten)]
     pub solver: SolverArgs,
     #[command(flatten)]
     pub rig: RigArgs,
@@ -300,6 +331,9 @@ impl OverrideArgs {
     fn overrides(&self) -> Overrides {
         Overrides {
             gamma: self.gamma.gamma,
+            law: self.material.law,
+            i2_fraction: self.material.i2_fraction,
+            jm: self.material.jm,
             model: self.solver.model,
             max_jump_ratio: self.solver.max_jump_ratio,
             protocol: self.rig.protocol.clone(),

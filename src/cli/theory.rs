@@ -6,7 +6,9 @@ use serde::Serialize;
 
 use stretch_rig::physics::hysteresis::{HysteresisPredictor, cycle_protocol};
 use stretch_rig::physics::theory::{GradientCoefficient, Theory};
+use stretch_rig::rig::material::{MaterialData, law_words};
 
+use super::ros::MaterialArgs;
 use super::{CliError, parse_gamma};
 
 #[derive(Debug, clap::Args)]
@@ -23,12 +25,21 @@ pub struct TheoryArgs {
     /// Gradient coefficient of the 1-D wall theory used for l_wall_asymptotic.
     #[arg(long, value_enum, default_value_t)]
     pub gradient: GradientCoefficient,
+    #[command(flatten)]
+    pub material: MaterialArgs,
 }
 
 /// The summary printed by `theory` (text and JSON share it, so the keys are the same).
 #[derive(Debug, Serialize)]
 pub struct TheorySummary {
     pub gamma: f64,
+    /// The law and its parameter (absent for neo-Hookean: the output is as before the laws).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub material: Option<MaterialData>,
+    /// The law's critical Gamma (absent for neo-Hookean, whose is sqrt(32)).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gamma_critical: Option<f64>,
+    /// `Gamma - Gamma_c`.
     pub eps: f64,
     pub phase_separates: bool,
     pub lambda_min: f64,
@@ -46,8 +57,11 @@ impl TheorySummary {
     pub fn new(theory: &Theory, gradient: GradientCoefficient) -> Self {
         let sp = theory.spinodals();
         let co = theory.coexistence();
+        let neo_hookean = theory.material().is_neo_hookean();
         Self {
             gamma: theory.gamma(),
+            material: (!neo_hookean).then(|| theory.material().into()),
+            gamma_critical: (!neo_hookean).then(|| theory.critical().gamma),
             eps: theory.eps(),
             phase_separates: theory.phase_separates(),
             lambda_min: theory.lambda_min(),
@@ -64,11 +78,16 @@ impl TheorySummary {
 }
 
 pub fn run(args: &TheoryArgs) -> Result<(), CliError> {
-    let theory = Theory::new(args.gamma).map_err(|e| CliError::Usage(e.to_string()))?;
+    let material = args.material.material()?;
+    let theory = Theory::with_material(args.gamma, material).map_err(|e| CliError::Usage(e.to_string()))?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     if let Some((from, to, step)) = args.cycle {
         let stretches = cycle_protocol(from, to, step).map_err(|e| CliError::Usage(e.to_string()))?;
+        // Every stretch inside the law's range before any line is printed (Gent's locking).
+        for &stretch in &stretches {
+            theory.check_stretch(stretch).map_err(|e| CliError::Usage(format!("--cycle: {e}")))?;
+        }
         let mut predictor = HysteresisPredictor::new(theory);
         writeln!(out, "stretch,branch,tension,amplitude,phase,bead_fraction")?;
         for stretch in stretches {
@@ -94,10 +113,24 @@ pub fn run(args: &TheoryArgs) -> Result<(), CliError> {
     }
     let show = |value: Option<f64>| value.map_or_else(|| "none".to_string(), |v| format!("{v}"));
     writeln!(out, "gamma              {}    (Gamma = gamma/(mu a))", summary.gamma)?;
-    writeln!(out, "eps                {}    (Gamma - sqrt(32))", summary.eps)?;
+    match summary.gamma_critical {
+        None => writeln!(out, "eps                {}    (Gamma - sqrt(32))", summary.eps)?,
+        Some(critical) => {
+            writeln!(out, "law                {}", law_words(&material))?;
+            writeln!(out, "gamma_critical     {critical}    (the law's critical point)")?;
+            writeln!(out, "eps                {}    (Gamma - gamma_critical)", summary.eps)?;
+        }
+    }
     writeln!(out, "lambda_min         {}    (zero tension)", summary.lambda_min)?;
     if !summary.phase_separates {
-        writeln!(out, "no phase separation: Gamma <= sqrt(32) = 5.656854..., the energy is convex")?;
+        match summary.gamma_critical {
+            None => {
+                writeln!(out, "no phase separation: Gamma <= sqrt(32) = 5.656854..., the energy is convex")?
+            }
+            Some(c) => {
+                writeln!(out, "no phase separation: Gamma <= gamma_critical = {c}, the energy is convex")?
+            }
+        }
         return Ok(());
     }
     writeln!(out, "lambda_minus       {}    (spinodal, loading jump)", show(summary.lambda_minus))?;

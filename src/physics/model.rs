@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::numfmt::Short;
 
 use super::hysteresis::{HysteresisPredictor, Phase};
+use super::material::Material;
 use super::theory::{Theory, TheoryError};
 
 /// The answer to one stretch command.
@@ -96,6 +97,8 @@ pub trait RigModel: Send {
     /// `theory`, `wall1d` or `fem`.
     fn name(&self) -> &'static str;
     fn gamma(&self) -> f64;
+    /// The law of the cylinder (the solver's theory reference is built for the same one).
+    fn material(&self) -> Material;
     /// The current imposed stretch (the state the next step starts from).
     fn stretch(&self) -> f64;
     /// One quasi-static step to `stretch`, carrying the state (this is what makes hysteresis).
@@ -128,10 +131,7 @@ impl TheoryModel {
 
     /// The theory of a cylinder of `material` (a stretch at or beyond a locking stretch is an
     /// error that keeps the state).
-    pub fn with_material(
-        gamma: f64,
-        material: crate::physics::material::Material,
-    ) -> Result<Self, ModelError> {
+    pub fn with_material(gamma: f64, material: Material) -> Result<Self, ModelError> {
         Ok(Self { predictor: HysteresisPredictor::new(Theory::with_material(gamma, material)?) })
     }
 }
@@ -143,6 +143,10 @@ impl RigModel for TheoryModel {
 
     fn gamma(&self) -> f64 {
         self.predictor.theory().gamma()
+    }
+
+    fn material(&self) -> Material {
+        self.predictor.theory().material()
     }
 
     fn stretch(&self) -> f64 {

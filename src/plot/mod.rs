@@ -1,6 +1,7 @@
 //! PNG figures: a small declarative layer (panels of line series) over plotters, with an
 //! embedded DejaVu Sans so no system font library is needed.
 
+pub mod phase;
 pub mod theory;
 pub mod walls;
 
@@ -27,6 +28,9 @@ pub enum Stroke {
     Dashed,
     /// Circles at the points, no line.
     Markers,
+    /// Filled squares of this many pixels across centred on the points (a shaded map on a grid
+    /// of points; the legend shows the colour).
+    Cells(u32),
 }
 
 /// One curve of a panel.
@@ -188,6 +192,14 @@ where
                     chart.draw_series(DashedLineSeries::new(shifted(offsets[0]), 8, 5, style))
                 }
                 Stroke::Markers => chart.draw_series(run.iter().map(|&p| Circle::new(p, 3, color.filled()))),
+                Stroke::Cells(size) => {
+                    let (lo, hi) = (-(size as i32) / 2, (size as i32 + 1) / 2);
+                    chart.draw_series(
+                        run.iter().map(|&p| {
+                            EmptyElement::at(p) + Rectangle::new([(lo, lo), (hi, hi)], color.filled())
+                        }),
+                    )
+                }
             }
             .map_err(|e| e.to_string())?;
             if i == 0 && !series.label.is_empty() {

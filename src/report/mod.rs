@@ -15,6 +15,7 @@ use std::path::{Path, PathBuf};
 
 use crate::numfmt::Short;
 use crate::physics::hysteresis::{HysteresisPredictor, Phase};
+use crate::physics::material::Material;
 use crate::physics::theory::{GradientCoefficient, Theory, TheoryError};
 use crate::plot::{Legend, PALETTE, Panel, PlotError, Series, Stroke, render_png};
 use crate::rig::messages::RigState;
@@ -73,6 +74,9 @@ pub struct RunRecord {
     /// How the answers were obtained (a bag, a ROS run, an in-process run).
     pub source: String,
     pub gamma: f64,
+    /// The cylinder's law (the theory beside the run is this law's).
+    pub material: Material,
+    /// The fidelity (`theory`, `wall1d`, `fem`).
     pub model: String,
     /// The model's description (mesh, length), when known.
     pub model_detail: Option<String>,
@@ -136,12 +140,14 @@ pub struct Summary {
     pub solve_max_s: f64,
     /// The tension scale of the errors (T*, or the largest theory tension).
     pub tension_scale: f64,
+    /// Whether the theory separates at the run's Gamma and law (the scale is then T*).
+    pub phase_separates: bool,
 }
 
 /// Feeds the theory the run's accepted commands, in order (rejected commands leave both
 /// untouched), and compares.
 pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportError> {
-    let theory = Theory::new(record.gamma)?;
+    let theory = Theory::with_material(record.gamma, record.material)?;
     let mut predictor = HysteresisPredictor::new(theory);
     let mut rows = Vec::with_capacity(record.states.len());
     let mut predictions = Vec::with_capacity(record.states.len());
@@ -207,6 +213,7 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
         solve_median_s: solves.get(solves.len() / 2).copied().unwrap_or(f64::NAN),
         solve_max_s: solves.last().copied().unwrap_or(f64::NAN),
         tension_scale,
+        phase_separates: theory.phase_separates(),
     };
     Ok((rows, summary))
 }
@@ -235,14 +242,15 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
     );
     let _ = writeln!(
         md,
-        "* Gamma = {}; reference: the infinite-cylinder theory with its hysteresis predictor, fed the same commands",
-        record.gamma
+        "* Gamma = {}{}; reference: the infinite-cylinder theory with its hysteresis predictor, fed the same commands",
+        record.gamma,
+        if record.material.is_neo_hookean() { String::new() } else { format!(", {} law", record.material) }
     );
     let _ = writeln!(
         md,
         "* tension errors are `(T - T_theory) / {}` with {} = {:.9} pi mu a^2; amplitude errors `A - A_theory` in a\n",
-        if record.gamma > crate::physics::theory::GAMMA_CRITICAL { "T*" } else { "T_max" },
-        if record.gamma > crate::physics::theory::GAMMA_CRITICAL { "T*" } else { "T_max" },
+        if summary.phase_separates { "T*" } else { "T_max" },
+        if summary.phase_separates { "T*" } else { "T_max" },
         summary.tension_scale
     );
     let _ = writeln!(md, "## Summary\n\n| quantity | value |\n|---|---|");
@@ -352,8 +360,8 @@ fn table_text(text: &str) -> String {
 /// jump, found by ramping through 20 sub-steps per command, so the jumps sit where the theory puts
 /// them (and the steep homogeneous branches stay as command-long segments, which draw cleanly):
 /// `(stretch, tension, amplitude)`.
-fn theory_loop(gamma: f64, states: &[RigState]) -> Vec<(f64, f64, f64)> {
-    let Ok(theory) = Theory::new(gamma) else { return Vec::new() };
+pub fn theory_loop(gamma: f64, material: Material, states: &[RigState]) -> Vec<(f64, f64, f64)> {
+    let Ok(theory) = Theory::with_material(gamma, material) else { return Vec::new() };
     let mut predictor = HysteresisPredictor::new(theory);
     let mut points = Vec::new();
     let mut previous: Option<f64> = None;
@@ -376,6 +384,11 @@ fn theory_loop(gamma: f64, states: &[RigState]) -> Vec<(f64, f64, f64)> {
     points
 }
 
+/// `, gent (Jm = 20)` after a figure's Gamma; nothing for neo-Hookean (its titles as before).
+fn law_title(material: &Material) -> String {
+    if material.is_neo_hookean() { String::new() } else { format!(", {material}") }
+}
+
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
@@ -393,7 +406,7 @@ pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Write { path: dir.to_owned(), source })?;
     let mut written = Vec::new();
     let good: Vec<&RigState> = record.states.iter().filter(|s| !s.is_error()).collect();
-    let curve = theory_loop(record.gamma, &record.states);
+    let curve = theory_loop(record.gamma, record.material, &record.states);
     let x_range = range(good.iter().map(|s| s.stretch).chain(curve.iter().map(|c| c.0)));
     let label = format!("{} (run)", record.model);
     let tension_panel = {
@@ -412,7 +425,7 @@ pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError
             ),
         ];
         Panel {
-            title: format!("Tension, Γ = {}", record.gamma),
+            title: format!("Tension, Γ = {}{}", record.gamma, law_title(&record.material)),
             x_label: "stretch λ".into(),
             y_label: "T [π μ a²]".into(),
             x_range,
@@ -439,7 +452,7 @@ pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError
             ),
         ];
         Panel {
-            title: format!("Amplitude, Γ = {}", record.gamma),
+            title: format!("Amplitude, Γ = {}{}", record.gamma, law_title(&record.material)),
             x_label: "stretch λ".into(),
             y_label: "A [a]".into(),
             x_range,
@@ -474,4 +487,63 @@ pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError
     std::fs::write(&md_path, md).map_err(|source| ReportError::Write { path: md_path.clone(), source })?;
     written.push(md_path);
     Ok(written)
+}
+
+/// Writes `loops.png` into `dir`: the tension and amplitude loops of several runs (a Gent
+/// cylinder's beside a neo-Hookean one at the same Gamma, say), each run's answers as markers
+/// with its own law's theory loop along the same protocol as a line of the same colour.
+pub fn write_comparison(records: &[RunRecord], dir: &Path) -> Result<PathBuf, ReportError> {
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Write { path: dir.to_owned(), source })?;
+    let mut tension = Vec::new();
+    let mut amplitude = Vec::new();
+    for (i, record) in records.iter().enumerate() {
+        let color = PALETTE[(2 * i) % PALETTE.len()];
+        let theory_color = PALETTE[(2 * i + 1) % PALETTE.len()];
+        let curve = theory_loop(record.gamma, record.material, &record.states);
+        let good: Vec<&RigState> = record.states.iter().filter(|s| !s.is_error()).collect();
+        let name = format!("{}, Γ = {}, {}", record.scene, record.gamma, record.material);
+        for (panel, value) in [(&mut tension, 0), (&mut amplitude, 1)] {
+            let pick = |s: &RigState| if value == 0 { s.tension } else { s.amplitude };
+            let pick_curve = |c: &(f64, f64, f64)| if value == 0 { c.1 } else { c.2 };
+            panel.push(Series::new(
+                format!("theory, {}", record.material),
+                curve.iter().map(|c| (c.0, pick_curve(c))).collect(),
+                theory_color,
+                Stroke::Solid,
+            ));
+            panel.push(Series::new(
+                format!("{} ({})", name, record.model),
+                good.iter().map(|s| (s.stretch, pick(s))).collect(),
+                color,
+                Stroke::Markers,
+            ));
+        }
+    }
+    let x_range = range(tension.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
+    let panel = |title: &str, y_label: &str, series: Vec<Series>, legend| {
+        let (lo, hi) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).chain([0.0]));
+        Panel {
+            title: title.into(),
+            x_label: "stretch λ".into(),
+            y_label: y_label.into(),
+            x_range,
+            // Headroom above the curves for the legend.
+            y_range: (lo, hi + 0.45 * (hi - lo)),
+            log_x: false,
+            log_y: false,
+            series,
+            legend,
+        }
+    };
+    let png = dir.join("loops.png");
+    render_png(
+        &png,
+        &[
+            panel("Tension loops", "T [π μ a²]", tension, Legend::UpperLeft),
+            panel("Amplitude loops", "A [a]", amplitude, Legend::UpperMiddle),
+        ],
+        2,
+        (1400, 600),
+    )?;
+    Ok(png)
 }

@@ -14,9 +14,11 @@ use std::collections::{HashMap, VecDeque};
 use std::time::Instant;
 
 use crate::numfmt::Short;
+use crate::physics::material::Material;
 use crate::physics::model::{AxialProfile, ModelError, RigModel, TheoryModel};
 use crate::physics::theory::{STRETCH_MAX, STRETCH_MIN, TheoryError, check_stretch};
 
+use super::material::model_field;
 use super::messages::{CylinderProfile, RigState, StretchCommand};
 use super::model::ModelBuildError;
 
@@ -113,7 +115,12 @@ pub struct SolverCore {
     /// Commands handled so far (orders the sessions by last use).
     clock: u64,
     name: &'static str,
+    /// `RigState.model`: the fidelity and, unless neo-Hookean, the law (see
+    /// [`model_field`]).
+    model_field: String,
     gamma: f64,
+    /// The law of every cylinder (the factory's are the first one's) and of their references.
+    material: Material,
     max_jump_ratio: f64,
     /// Whether answers carry the shape for `/rig/profile` (off: no profile publisher at all).
     publish_profile: bool,
@@ -174,10 +181,13 @@ impl SolverCore {
         if !(max_jump_ratio.is_finite() && max_jump_ratio > 1.0) {
             return Err(CoreError::JumpRatio { value: max_jump_ratio });
         }
-        TheoryModel::new(model.gamma())?;
+        let material = model.material();
+        TheoryModel::with_material(model.gamma(), material)?;
         Ok(Self {
             name: model.name(),
+            model_field: model_field(model.name(), &material),
             gamma: model.gamma(),
+            material,
             sessions: HashMap::new(),
             first: Some(model),
             factory: None,
@@ -237,6 +247,16 @@ impl SolverCore {
         self.name
     }
 
+    /// What the states' `model` says: the fidelity, and the law unless neo-Hookean.
+    pub fn model_field(&self) -> &str {
+        &self.model_field
+    }
+
+    /// The law of the cylinders.
+    pub fn material(&self) -> Material {
+        self.material
+    }
+
     pub fn gamma(&self) -> f64 {
         self.gamma
     }
@@ -269,7 +289,7 @@ impl SolverCore {
                     command.seq,
                     command.stretch,
                     self.gamma,
-                    self.name,
+                    &self.model_field,
                     refusal.to_string(),
                 );
                 state.solve_time = started.elapsed().as_secs_f64();
@@ -295,7 +315,7 @@ impl SolverCore {
                     return Err(Refusal::OneRigOnly { rig_id: rig_id.to_owned(), serving });
                 }
             };
-            let reference = TheoryModel::new(model.gamma())
+            let reference = TheoryModel::with_material(model.gamma(), self.material)
                 .map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?;
             if self.sessions.len() >= MAX_SESSIONS
                 && let Some(idle) =
@@ -324,6 +344,7 @@ impl SolverCore {
         }
         let (gamma, name, max_ratio, publish_profile) =
             (self.gamma, self.name, self.max_jump_ratio, self.publish_profile);
+        let field = self.model_field.clone();
         let session = self.session(&command.rig_id)?;
         let from = session.model.stretch();
         // Both are within the models' stretch range, so the quotient is finite.
@@ -342,7 +363,7 @@ impl SolverCore {
         let solve_time = start.elapsed().as_secs_f64();
         let error_vs_theory =
             (answer.tension - theory.tension) / theory.tension.abs().max(TENSION_SCALE_FLOOR);
-        let state = RigState::from_answer(command.seq, &answer, gamma, name, solve_time, error_vs_theory);
+        let state = RigState::from_answer(command.seq, &answer, gamma, &field, solve_time, error_vs_theory);
         let profile = answer
             .profile
             .as_ref()

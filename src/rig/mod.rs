@@ -3,12 +3,14 @@
 //! [`core`] answers one command with one quasi-static step of a
 //! [`RigModel`](crate::physics::model::RigModel) (one session, a cylinder, per rig),
 //! [`messages`] is the data the two exchange, [`model`] says which model the solver runs (its
-//! options, defaults and limits) and [`options`] holds how the rig waits.
+//! options, defaults and limits), [`material`] which law its cylinder is made of, and
+//! [`options`] holds how the rig waits.
 //!
 //! Nothing here knows about DDS, bags or the viewer: [`crate::ros`] puts the core and the
 //! protocol on the graph, and the report runs the same core in-process.
 
 pub mod core;
+pub mod material;
 pub mod messages;
 pub mod model;
 pub mod options;

@@ -12,8 +12,9 @@ use crate::numfmt::Short;
 use crate::physics::fem::adapt::ACCURACY_RANGE;
 use crate::physics::fem::rig::FemModel;
 use crate::physics::fem::{FemConfig, FemError, TOLERANCE as FEM_TOLERANCE};
+use crate::physics::material::Material;
 use crate::physics::model::{ModelError, RigModel, TheoryModel};
-use crate::physics::theory::{GAMMA_CRITICAL, GradientCoefficient, Theory};
+use crate::physics::theory::{GradientCoefficient, Theory};
 use crate::physics::wall1d::{ContinuumWall, Wall1dModel, WallError};
 
 /// The fidelity the solver runs (more as they land; the node code does not change).
@@ -109,9 +110,10 @@ pub enum ModelSpecError {
     #[error(transparent)]
     Length(#[from] LengthError),
     #[error(
-        "kind = \"wall1d\" needs phase separation, Gamma > sqrt(32) = {GAMMA_CRITICAL:.6}; got Gamma = {gamma}"
+        "kind = \"wall1d\" needs phase separation, Gamma > Gamma_c = {critical:.6} for the {material} \
+         law; got Gamma = {gamma}"
     )]
-    NoPhaseSeparation { gamma: f64 },
+    NoPhaseSeparation { gamma: f64, critical: f64, material: Material },
     #[error("{key} must be 1 to {MAX_FEM_ELEMENTS} elements, got {value}")]
     Elements { key: &'static str, value: usize },
     #[error(
@@ -190,18 +192,23 @@ impl ModelSpec {
         }
     }
 
-    /// Checks every option against its limits at `gamma` (already a valid Gamma), in the order
-    /// length, kind, mesh: the one validation of the `solver` flags and the scene's keys.
-    pub fn validate(&self, gamma: f64) -> Result<(), ModelSpecError> {
+    /// Checks every option against its limits at `gamma` (already a valid Gamma) for a cylinder
+    /// of `material` (already a valid law), in the order length, kind, mesh: the one validation
+    /// of the `solver` flags and the scene's keys.
+    pub fn validate(&self, gamma: f64, material: Material) -> Result<(), ModelSpecError> {
         if let Some(length) = self.length() {
             check_length(length)?;
         }
         match self {
             Self::Theory => Ok(()),
-            Self::Wall1d { .. } => {
-                let separates = Theory::new(gamma).is_ok_and(|theory| theory.phase_separates());
-                if separates { Ok(()) } else { Err(ModelSpecError::NoPhaseSeparation { gamma }) }
-            }
+            Self::Wall1d { .. } => match Theory::with_material(gamma, material) {
+                Ok(theory) if !theory.phase_separates() => Err(ModelSpecError::NoPhaseSeparation {
+                    gamma,
+                    critical: theory.critical().gamma,
+                    material,
+                }),
+                _ => Ok(()),
+            },
             Self::Fem { config, accuracy } => {
                 for (key, value) in [("radial", config.radial_elements), ("axial", config.axial_elements)] {
                     if !(1..=MAX_FEM_ELEMENTS).contains(&value) {
@@ -222,7 +229,9 @@ impl ModelSpec {
                     return Ok(());
                 }
                 // A wall must span at least two axial elements, or the mesh cannot represent it.
-                if let Ok(wall) = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean) {
+                if let Ok(wall) =
+                    ContinuumWall::with_material(gamma, GradientCoefficient::NeoHookean, material)
+                {
                     let config = FemConfig { gamma, ..*config };
                     let largest = largest_axial_element(&config);
                     if largest > 0.5 * wall.l_wall {
@@ -240,19 +249,26 @@ impl ModelSpec {
         }
     }
 
-    /// Builds the model (for the FEM: the mesh and its factorisation).
-    pub fn build(&self, gamma: f64) -> Result<Box<dyn RigModel>, ModelBuildError> {
+    /// Builds the model of a cylinder of `material` (for the FEM: the mesh and its
+    /// factorisation).
+    pub fn build(&self, gamma: f64, material: Material) -> Result<Box<dyn RigModel>, ModelBuildError> {
         if let Some(length) = self.length() {
             check_length(length).map_err(ModelSpecError::from)?;
         }
         Ok(match *self {
-            Self::Theory => Box::new(TheoryModel::new(gamma)?),
-            Self::Wall1d { length } => {
-                Box::new(Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean)?)
+            Self::Theory => Box::new(TheoryModel::with_material(gamma, material)?),
+            Self::Wall1d { length } => Box::new(Wall1dModel::with_material(
+                gamma,
+                length,
+                GradientCoefficient::NeoHookean,
+                material,
+                crate::physics::wall1d::rig::IMPERFECTION,
+            )?),
+            Self::Fem { config, accuracy: None } => {
+                Box::new(FemModel::new(FemConfig { gamma, ..config }.with_material(material))?)
             }
-            Self::Fem { config, accuracy: None } => Box::new(FemModel::new(FemConfig { gamma, ..config })?),
             Self::Fem { config, accuracy: Some(accuracy) } => {
-                Box::new(FemModel::adaptive(gamma, config.length, accuracy)?)
+                Box::new(FemModel::adaptive_with_material(gamma, config.length, accuracy, material)?)
             }
         })
     }

@@ -130,6 +130,37 @@ pub const MODEL: ParamDef = ParamDef {
     above_min: false,
     on_set: OnSet::Refused(RESTART),
 };
+pub const LAW: ParamDef = ParamDef {
+    name: "law",
+    flag: "--law",
+    scene_key: "[material] law",
+    kind: ParamType::String,
+    description: "Hyperelastic law of the cylinder: neo-hookean, mooney-rivlin (--i2-fraction) or gent (--jm)",
+    range: None,
+    above_min: false,
+    on_set: OnSet::Refused(RESTART),
+};
+pub const I2_FRACTION: ParamDef = ParamDef {
+    name: "i2_fraction",
+    flag: "--i2-fraction",
+    scene_key: "[material] i2_fraction",
+    kind: ParamType::Double,
+    description: "Mooney-Rivlin: fraction f of the I2 term, W = (1-f)/2 (I1-3) + f/2 (I2-3), f in [0, 1)",
+    // [0, 1): the open end is checked by the law itself (the message names it).
+    range: Some((0.0, 1.0)),
+    above_min: false,
+    on_set: OnSet::Refused(RESTART),
+};
+pub const JM: ParamDef = ParamDef {
+    name: "jm",
+    flag: "--jm",
+    scene_key: "[material] jm",
+    kind: ParamType::Double,
+    description: "Gent: locking parameter Jm > 0, W = -(Jm/2) ln(1 - (I1-3)/Jm)",
+    range: Some((0.0, f64::MAX)),
+    above_min: true,
+    on_set: OnSet::Refused(RESTART),
+};
 pub const LENGTH: ParamDef = ParamDef {
     name: "length",
     flag: "--length",
@@ -243,10 +274,23 @@ pub const SETTLE: ParamDef = ParamDef {
 };
 
 /// The solver node's parameters.
-pub const SOLVER: &[ParamDef] =
-    &[GAMMA, MODEL, LENGTH, RADIAL, AXIAL, GRADING, ACCURACY, MAX_JUMP_RATIO, PUBLISH_PROFILE];
-/// The rig node's parameters.
-pub const RIG: &[ParamDef] = &[GAMMA, PROTOCOL, DISCOVERY_TIMEOUT, ANSWER_TIMEOUT, SETTLE];
+pub const SOLVER: &[ParamDef] = &[
+    GAMMA,
+    LAW,
+    I2_FRACTION,
+    JM,
+    MODEL,
+    LENGTH,
+    RADIAL,
+    AXIAL,
+    GRADING,
+    ACCURACY,
+    MAX_JUMP_RATIO,
+    PUBLISH_PROFILE,
+];
+/// The rig node's parameters (the law with Gamma: `min` is its zero-tension stretch).
+pub const RIG: &[ParamDef] =
+    &[GAMMA, LAW, I2_FRACTION, JM, PROTOCOL, DISCOVERY_TIMEOUT, ANSWER_TIMEOUT, SETTLE];
 
 /// The parameters `-p` and `--params-file` may set on `subcommand`: the node's, or for `run` and
 /// `launch` (two nodes, overrides of a scene) those a flag of theirs overrides.
@@ -254,9 +298,18 @@ pub fn for_subcommand(subcommand: &str) -> &'static [ParamDef] {
     match subcommand {
         "solver" => SOLVER,
         "rig" => RIG,
-        "run" | "launch" => {
-            &[GAMMA, MODEL, MAX_JUMP_RATIO, PROTOCOL, DISCOVERY_TIMEOUT, ANSWER_TIMEOUT, SETTLE]
-        }
+        "run" | "launch" => &[
+            GAMMA,
+            LAW,
+            I2_FRACTION,
+            JM,
+            MODEL,
+            MAX_JUMP_RATIO,
+            PROTOCOL,
+            DISCOVERY_TIMEOUT,
+            ANSWER_TIMEOUT,
+            SETTLE,
+        ],
         _ => &[],
     }
 }

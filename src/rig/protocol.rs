@@ -15,7 +15,7 @@
 use std::fmt;
 
 use crate::physics::hysteresis::cycle_protocol;
-use crate::physics::theory::{check_stretch, zero_tension_stretch};
+use crate::physics::theory::{Theory, check_stretch, zero_tension_stretch};
 
 /// The protocol `stretch-rig run` and `stretch-rig rig` use when none is given.
 pub const DEFAULT_PROTOCOL: &str = "cycle:min:5:0.05";
@@ -42,8 +42,14 @@ impl StretchPoint {
     /// The stretch at `gamma`, checked as the solver checks a command (finite, > 0, within the
     /// models' range).
     pub fn at(self, gamma: f64) -> Result<f64, String> {
+        self.at_rest(zero_tension_stretch(gamma))
+    }
+
+    /// The stretch with `min` the given zero-tension stretch (a law's own, see
+    /// [`Protocol::stretches_for`]), checked as [`at`](Self::at).
+    fn at_rest(self, rest: f64) -> Result<f64, String> {
         let value = match self {
-            Self::Min => zero_tension_stretch(gamma),
+            Self::Min => rest,
             Self::Value(value) => value,
         };
         check_stretch(value).map_err(|e| e.to_string())
@@ -111,23 +117,23 @@ impl Segment {
         }
     }
 
-    /// Appends this segment's stretches at `gamma` to `stretches`.
-    fn extend(&self, gamma: f64, stretches: &mut Vec<f64>) -> Result<(), String> {
+    /// Appends this segment's stretches to `stretches`, `min` resolved to `rest`.
+    fn extend(&self, rest: f64, stretches: &mut Vec<f64>) -> Result<(), String> {
         match self {
             Self::Cycle { from, to, step } => {
-                let cycle = cycle_protocol(from.at(gamma)?, to.at(gamma)?, *step)
+                let cycle = cycle_protocol(from.at_rest(rest)?, to.at_rest(rest)?, *step)
                     .map_err(|e| format!("cycle {e}"))?;
                 stretches.extend(cycle);
             }
             Self::Ramp { from, to, step } => {
-                let cycle =
-                    cycle_protocol(from.at(gamma)?, to.at(gamma)?, *step).map_err(|e| format!("ramp {e}"))?;
+                let cycle = cycle_protocol(from.at_rest(rest)?, to.at_rest(rest)?, *step)
+                    .map_err(|e| format!("ramp {e}"))?;
                 // The loading half of the cycle is the ramp.
                 stretches.extend(&cycle[..cycle.len() / 2 + 1]);
             }
             Self::Steps(list) => {
                 for point in list {
-                    stretches.push(point.at(gamma)?);
+                    stretches.push(point.at_rest(rest)?);
                 }
             }
             Self::Hold(count) => {
@@ -188,10 +194,29 @@ impl Protocol {
 
     /// The commanded stretches at `gamma` (which resolves `min`), each checked.
     pub fn stretches(&self, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
+        self.stretches_resting_at(zero_tension_stretch(gamma), |_| Ok(()))
+    }
+
+    /// The commanded stretches of the cylinder of `theory` (any law): `min` is its law's
+    /// zero-tension stretch, and each stretch is checked by the law too (inside Gent's locking
+    /// stretches). Neo-Hookean: the same as [`stretches`](Self::stretches) at its Gamma.
+    pub fn stretches_for(&self, theory: &Theory) -> Result<Vec<f64>, ProtocolError> {
+        self.stretches_resting_at(theory.lambda_min(), |s| {
+            theory.check_stretch(s).map(|_| ()).map_err(|e| e.to_string())
+        })
+    }
+
+    fn stretches_resting_at(
+        &self,
+        rest: f64,
+        check: impl Fn(f64) -> Result<(), String>,
+    ) -> Result<Vec<f64>, ProtocolError> {
         let mut stretches = Vec::new();
         for (segment, text) in &self.segments {
+            let from = stretches.len();
             segment
-                .extend(gamma, &mut stretches)
+                .extend(rest, &mut stretches)
+                .and_then(|()| stretches[from..].iter().try_for_each(|&s| check(s)))
                 .map_err(|reason| ProtocolError { segment: text.clone(), reason })?;
         }
         Ok(stretches)

@@ -85,7 +85,7 @@ pub async fn run_solver_with(
         node.logger,
         Info,
         "solver: {} model, Gamma = {}, node {} on domain {}",
-        core.model_name(),
+        core.model_field(),
         core.gamma(),
         identity.topic_path(&identity.name),
         context.domain_id(),

@@ -5,6 +5,21 @@ use crate::ros::{
 };
 
 use super::Scene;
+use crate::physics::material::{Hyperelastic, Material};
+
+/// The law, its critical Gamma and, for a law that locks, its locking stretches.
+pub(crate) fn describe_material(material: &Material) -> String {
+    let critical = crate::physics::law_theory::critical_point(material)
+        .map(|c| format!(", Gamma_c = {:.6}", c.gamma))
+        .unwrap_or_default();
+    let range = material.uniaxial_range();
+    let locking = if range.is_bounded() {
+        format!(", locks at stretch {:.4} (compression) and {:.4} (tension)", range.lower, range.upper)
+    } else {
+        String::new()
+    };
+    format!("{material}{critical}{locking}")
+}
 
 impl Scene {
     /// What `--dry-run` prints: the nodes, topics, model and outputs a run would start.
@@ -27,6 +42,7 @@ impl Scene {
             self.gamma,
             self.model.length().map(|l| format!(", L = {l} a")).unwrap_or_default()
         ));
+        line(format!("material: {}", describe_material(&self.material)));
         line(format!("model:    {}", self.model.describe()));
         line(format!(
             "protocol: {} ({} commands, stretch {:.4} .. {:.4})",

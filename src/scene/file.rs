@@ -5,6 +5,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use crate::report::PaperFigure;
+use crate::rig::material::LawKind;
 use crate::rig::model::ModelKind;
 
 #[derive(Debug, Default, Deserialize)]
@@ -14,6 +15,8 @@ pub(super) struct SceneFile {
     pub(super) scene: SceneSection,
     #[serde(default)]
     pub(super) cylinder: CylinderSection,
+    #[serde(default)]
+    pub(super) material: MaterialSection,
     #[serde(default)]
     pub(super) model: ModelSection,
     #[serde(default)]
@@ -39,6 +42,15 @@ pub(super) struct CylinderSection {
     pub(super) mu: Option<Spanned<f64>>,
     pub(super) radius: Option<Spanned<f64>>,
     pub(super) length: Option<Spanned<f64>>,
+}
+
+/// `[material]`: the law and its parameter (neo-Hookean when the section is absent).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct MaterialSection {
+    pub(super) law: Option<Spanned<Choice<LawKind>>>,
+    pub(super) i2_fraction: Option<Spanned<f64>>,
+    pub(super) jm: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Default, Deserialize)]

@@ -11,6 +11,11 @@
 //! gamma = 10.0                           # or gamma_si (N/m), mu (Pa), radius (m)
 //! length = 40.0                          # L/a, for wall1d and fem
 //!
+//! [material]                             # default: law = "neo-hookean"
+//! law = "gent"                           # neo-hookean | mooney-rivlin | gent
+//! jm = 20.0                              # gent: locking parameter Jm > 0
+//! # i2_fraction = 0.3                    # mooney-rivlin: I2 fraction f in [0, 1)
+//!
 //! [model]
 //! kind = "fem"                           # theory | wall1d | fem
 //! radial = 2                             # fem: elements across the radius
@@ -54,7 +59,10 @@ mod sections;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use crate::physics::material::Material;
+use crate::physics::theory::Theory;
 use crate::report::PaperFigure;
+use crate::rig::material::material_json;
 use crate::rig::model::ModelSpec;
 use crate::rig::protocol::Protocol;
 use crate::ros::{TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION};
@@ -144,6 +152,8 @@ pub struct Scene {
     pub gamma: f64,
     /// `(gamma [N/m], mu [Pa], radius [m])` when the cylinder was given in SI units.
     pub gamma_si: Option<(f64, f64, f64)>,
+    /// The law of the cylinder (`[material]`; neo-Hookean without one).
+    pub material: Material,
     pub model: ModelSpec,
     pub max_jump_ratio: f64,
     /// The protocol, and its stretches.
@@ -190,8 +200,12 @@ impl Scene {
         let mut notes = Vec::new();
         let name = sections::scene_name(&check, &file.scene, default_name)?;
         let cylinder = sections::cylinder(&check, &file.cylinder, &mut notes)?;
-        let (model, max_jump_ratio) = sections::model(&check, &file.model, &cylinder, &mut notes)?;
-        let (protocol, stretches) = sections::protocol(&check, &file.protocol, cylinder.gamma)?;
+        let material = sections::material(&check, &file.material)?;
+        let (model, max_jump_ratio) = sections::model(&check, &file.model, &cylinder, material, &mut notes)?;
+        // Both were checked: the law has a critical point, and Gamma is in range.
+        let theory = Theory::with_material(cylinder.gamma, material)
+            .or_else(|e| check.invalid(None, e.to_string()))?;
+        let (protocol, stretches) = sections::protocol(&check, &file.protocol, &theory)?;
         let ros = sections::ros(&check, &file.ros)?;
         let outputs = sections::outputs(&check, &file.outputs, &ros, &model, &mut notes)?;
         Ok(Self {
@@ -201,6 +215,7 @@ impl Scene {
             description: file.scene.description.clone(),
             gamma: cylinder.gamma,
             gamma_si: cylinder.gamma_si,
+            material,
             model,
             max_jump_ratio,
             protocol,
@@ -226,6 +241,7 @@ impl Scene {
             "solver": {
                 "gamma": self.gamma,
                 "gamma_si": self.gamma_si.map(|(g, mu, a)| serde_json::json!({"gamma_n_per_m": g, "mu_pa": mu, "radius_m": a})),
+                "material": material_json(&self.material),
                 "model": self.model.kind().name(),
                 "model_options": model,
                 "max_jump_ratio": self.max_jump_ratio,

@@ -4,6 +4,7 @@
 
 use std::path::PathBuf;
 
+use crate::rig::material::{I2_FRACTION_KEY, JM_KEY, LawKind};
 use crate::rig::model::ModelKind;
 
 use super::check::over;
@@ -13,6 +14,10 @@ use super::file::{Choice, CylinderSection, ProtocolSection, SceneFile};
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     pub gamma: Option<f64>,
+    /// The law; a law other than the scene's drops the scene's law parameters.
+    pub law: Option<LawKind>,
+    pub i2_fraction: Option<f64>,
+    pub jm: Option<f64>,
     pub model: Option<ModelKind>,
     pub max_jump_ratio: Option<f64>,
     /// Joined with `;` when given several times.
@@ -43,6 +48,30 @@ impl Overrides {
                 ..Default::default()
             };
             applied.push(format!("gamma={g}"));
+        }
+        let material = &mut file.material;
+        if let Some(law) = self.law {
+            let same = match material.law.as_ref().map(|l| l.get_ref()) {
+                None => law == LawKind::default(),
+                Some(Choice::Known(previous)) => *previous == law,
+                Some(Choice::Unknown(_)) => false,
+            };
+            if !same {
+                // The parameters belong to the scene's law, not the one asked for.
+                material.i2_fraction = None;
+                material.jm = None;
+            }
+            material.law = Some(over(Choice::Known(law)));
+            applied.push(format!("law={law}"));
+        }
+        for (target, value, key) in [
+            (&mut material.i2_fraction, self.i2_fraction, I2_FRACTION_KEY),
+            (&mut material.jm, self.jm, JM_KEY),
+        ] {
+            if let Some(v) = value {
+                *target = Some(over(v));
+                applied.push(format!("{key}={v}"));
+            }
         }
         if let Some(kind) = self.model {
             let same = match file.model.kind.as_ref().map(|k| k.get_ref()) {

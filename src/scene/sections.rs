@@ -8,9 +8,11 @@ use std::path::PathBuf;
 use toml::Spanned;
 
 use crate::numfmt::Short;
+use crate::physics::material::Material;
 use crate::physics::theory::{Theory, check_gamma};
 use crate::report::PaperFigure;
 use crate::rig::core::{DEFAULT_MAX_JUMP_RATIO, MAX_JUMP_RATIO_LIMIT};
+use crate::rig::material::{I2_FRACTION_KEY, JM_KEY, LawKind, material_from};
 use crate::rig::model::{
     DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING, DEFAULT_FEM_RADIAL, DEFAULT_LENGTH, ModelKind, ModelSpec,
     ModelSpecError, check_length,
@@ -26,8 +28,8 @@ use crate::ros::{DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeI
 
 use super::check::Checker;
 use super::file::{
-    Choice, CylinderSection, ModelSection, OutputsSection, ProtocolSection, RosSection, SceneSection,
-    Segment, StretchValue, names, quoted_names,
+    Choice, CylinderSection, MaterialSection, ModelSection, OutputsSection, ProtocolSection, RosSection,
+    SceneSection, Segment, StretchValue, names, quoted_names,
 };
 use super::rerun::RerunOutput;
 use super::{ALL_TOPICS, DEFAULT_BAG_DIR, Outputs, RosSettings, SceneError};
@@ -130,11 +132,36 @@ pub(super) fn cylinder(
     Ok(Cylinder { gamma, gamma_si, length })
 }
 
-/// `[model]`: the model and its options, and the jump limit.
+/// `[material]`: the law and its parameter, checked by [`material_from`] (the flags' check).
+pub(super) fn material(check: &Checker, m: &MaterialSection) -> Result<Material, SceneError> {
+    let law_span = m.law.as_ref().map(|l| l.span());
+    let law = match m.law.as_ref().map(|l| l.get_ref()) {
+        None => LawKind::default(),
+        Some(Choice::Known(law)) => *law,
+        Some(Choice::Unknown(other)) => {
+            return check.invalid(
+                law_span.as_ref(),
+                format!("[material] law = \"{other}\" is not one of {}", quoted_names::<LawKind>()),
+            );
+        }
+    };
+    let value = |v: &Option<Spanned<f64>>| v.as_ref().map(|v| *v.get_ref());
+    material_from(law, value(&m.i2_fraction), value(&m.jm)).or_else(|e| {
+        let span = match e.key() {
+            key if key == I2_FRACTION_KEY => m.i2_fraction.as_ref().map(|v| v.span()),
+            key if key == JM_KEY => m.jm.as_ref().map(|v| v.span()),
+            _ => None,
+        };
+        check.invalid(span.or(law_span).as_ref(), format!("[material] {e}"))
+    })
+}
+
+/// `[model]`: the model and its options for a cylinder of `material`, and the jump limit.
 pub(super) fn model(
     check: &Checker,
     m: &ModelSection,
     cylinder: &Cylinder,
+    material: Material,
     notes: &mut Vec<String>,
 ) -> Result<(ModelSpec, f64), SceneError> {
     let (gamma, length) = (cylinder.gamma, &cylinder.length);
@@ -185,7 +212,7 @@ pub(super) fn model(
             ModelSpec::fem(gamma, length_value, mesh, m.accuracy.as_ref().map(|a| *a.get_ref()))
         }
     };
-    if let Err(e) = model.validate(gamma) {
+    if let Err(e) = model.validate(gamma, material) {
         let span = match &e {
             ModelSpecError::Length(_) => length.as_ref().map(|l| l.1.clone()),
             ModelSpecError::NoPhaseSeparation { .. } => kind_span.clone(),
@@ -224,11 +251,12 @@ pub(super) fn model(
     Ok((model, max_jump_ratio))
 }
 
-/// `[protocol]`: the protocol in `--protocol` syntax and its stretches at `gamma`.
+/// `[protocol]`: the protocol in `--protocol` syntax and its stretches for the cylinder of
+/// `theory` (its law's `min`, and within its locking stretches).
 pub(super) fn protocol(
     check: &Checker,
     p: &ProtocolSection,
-    gamma: f64,
+    theory: &Theory,
 ) -> Result<(Protocol, Vec<f64>), SceneError> {
     let bad = |span: Option<Range<usize>>| {
         move |e: ProtocolError| check.error(span.as_ref(), format!("[protocol] {e}"))
@@ -250,7 +278,7 @@ pub(super) fn protocol(
         (None, Some(_)) => return check.invalid(None, "[protocol] segments is empty"),
         (None, None) => (Protocol::parse(DEFAULT_PROTOCOL).map_err(bad(None))?, None),
     };
-    let stretches = protocol.stretches(gamma).map_err(bad(protocol_span))?;
+    let stretches = protocol.stretches_for(theory).map_err(bad(protocol_span))?;
     Ok((protocol, stretches))
 }
 

@@ -724,6 +724,10 @@ impl RigModel for FemModel {
         self.theory.gamma()
     }
 
+    fn material(&self) -> Material {
+        self.theory.material()
+    }
+
     fn stretch(&self) -> f64 {
         self.cylinder.stretch
     }

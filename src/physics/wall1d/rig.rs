@@ -88,6 +88,10 @@ impl RigModel for Wall1dModel {
         self.theory.gamma()
     }
 
+    fn material(&self) -> Material {
+        self.theory.material()
+    }
+
     fn stretch(&self) -> f64 {
         self.stretch
     }
