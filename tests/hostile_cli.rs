@@ -44,6 +44,39 @@ fn absurd_flags_exit_2_naming_the_flag_and_the_limit() {
             "--accuracies must be finite and in [1e-8, 1e-1]",
         ),
         (&["bench", "accuracy", "--meshes", "0x5"], "element counts must be between 1 and 100000"),
+        // Issue 18: the law's parameters and Gent's locking stretch, in every command that takes
+        // a law.
+        (&["solver", "--law", "gent", "--jm", "0"], "Gent locking parameter Jm must be finite and > 0"),
+        (&["solver", "--law", "gent", "--jm", "-5"], "got -5"),
+        (
+            &["solver", "--law", "gent", "--jm", "inf"],
+            "Jm must be finite and > 0 (Jm -> oo is neo-Hookean), got inf",
+        ),
+        (&["solver", "--law", "gent"], "law = \"gent\" needs jm (Gent's locking parameter, Jm > 0)"),
+        (&["solver", "--jm", "20"], "jm is a parameter of gent; law = \"neo-hookean\" takes none"),
+        (
+            &["solver", "--law", "mooney-rivlin", "--i2-fraction", "1"],
+            "Mooney-Rivlin I2 fraction f must be in [0, 1)",
+        ),
+        (&["rig", "--law", "mooney-rivlin", "--i2-fraction", "-0.5"], "got -0.5"),
+        (&["solver", "--law", "ogden"], "invalid value 'ogden' for '--law <LAW>'"),
+        (
+            &["rig", "--law", "gent", "--jm", "20", "--protocol", "cycle:min:5:0.05"],
+            "is beyond the locking stretches of the gent (Jm = 20) law: its chains lock at lambda = \
+             0.08698513763382174 (compression) and 4.75174727809097 (tension)",
+        ),
+        (&["run", "--law", "gent", "--dry-run"], "(command line) [material] law = \"gent\" needs jm"),
+        (
+            &["run", "--law", "gent", "--jm", "-1", "--dry-run"],
+            "[material] Gent locking parameter Jm must be",
+        ),
+        // The default scene cycles to 5, past the lock of Jm = 20.
+        (&["launch", "--law", "gent", "--jm", "20", "--no-record"], "beyond the locking stretches"),
+        (
+            &["theory", "--law", "gent", "--jm", "20", "--cycle", "1:5:0.1"],
+            "--cycle: stretch lambda = 4.8 is beyond",
+        ),
+        (&["plot", "theory", "--law", "mooney-rivlin"], "needs i2_fraction (the I2 fraction, in [0, 1))"),
     ] {
         let output = cli_in(temp.path(), args);
         let stderr = String::from_utf8_lossy(&output.stderr);

@@ -10,10 +10,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use stretch_rig::physics::fem::FemConfig;
-use stretch_rig::physics::theory::GradientCoefficient;
+use stretch_rig::physics::material::Material;
+use stretch_rig::physics::theory::{GradientCoefficient, Theory};
 use stretch_rig::physics::wall1d::ContinuumWall;
 use stretch_rig::record::read::read_attachment;
 use stretch_rig::record::read_bag;
+use stretch_rig::rig::material::LawKind;
 use stretch_rig::rig::model::{ModelSpec, largest_axial_element};
 use stretch_rig::scene::{DEFAULT_SCENE_TOML, Overrides, SCENE_ATTACHMENT, Scene, SceneError};
 
@@ -71,6 +73,7 @@ fn every_shipped_scene_loads_and_dry_runs_without_starting_or_writing_anything()
             let scene = Scene::load(path, &Overrides::default()).unwrap();
             assert!(stdout.contains(&format!("scene:    {}", scene.name)), "{stdout}");
             assert!(stdout.contains(&format!("{} model", scene.model.kind())), "{stdout}");
+            assert!(stdout.contains(&format!("material: {}", scene.material)), "{stdout}");
             assert!(stdout.contains(&format!("({} commands", scene.stretches.len())), "{stdout}");
             // Only what the scene needs: a profile topic only with a consumer-facing model that
             // publishes it, a recorder only when recording.
@@ -283,6 +286,56 @@ fn bad_scenes() -> Vec<(&'static str, String, &'static str, Option<usize>)> {
         ),
         ("namespace.toml", format!("{g10}[ros]\nnamespace = \"rig\"\n"), "invalid node name", Some(4)),
         ("figure.toml", format!("{g10}[outputs]\nfigures = [\"fig9\"]\n"), "'fig9' is not one of", Some(4)),
+        // Issue 18: the law's parameters, each naming its limit and its line.
+        (
+            "law_unknown.toml",
+            format!("{g10}[material]\nlaw = \"ogden\"\n"),
+            "[material] law = \"ogden\" is not one of \"neo-hookean\", \"mooney-rivlin\", \"gent\"",
+            Some(4),
+        ),
+        (
+            "jm_zero.toml",
+            format!("{g10}[material]\nlaw = \"gent\"\njm = 0.0\n"),
+            "[material] Gent locking parameter Jm must be finite and > 0",
+            Some(5),
+        ),
+        (
+            "jm_negative.toml",
+            format!("{g10}[material]\nlaw = \"gent\"\njm = -3.0\n"),
+            "Jm must be finite and > 0 (Jm -> oo is neo-Hookean), got -3",
+            Some(5),
+        ),
+        (
+            "jm_missing.toml",
+            format!("{g10}[material]\nlaw = \"gent\"\n"),
+            "[material] law = \"gent\" needs jm (Gent's locking parameter, Jm > 0)",
+            Some(4),
+        ),
+        (
+            "fraction_one.toml",
+            format!("{g10}[material]\nlaw = \"mooney-rivlin\"\ni2_fraction = 1.0\n"),
+            "I2 fraction f must be in [0, 1)",
+            Some(5),
+        ),
+        (
+            "fraction_negative.toml",
+            format!("{g10}[material]\nlaw = \"mooney-rivlin\"\ni2_fraction = -0.1\n"),
+            "I2 fraction f must be in [0, 1)",
+            Some(5),
+        ),
+        (
+            "parameter_of_another_law.toml",
+            format!("{g10}[material]\nlaw = \"mooney-rivlin\"\ni2_fraction = 0.2\njm = 20.0\n"),
+            "jm is a parameter of gent; law = \"mooney-rivlin\" takes i2_fraction",
+            Some(6),
+        ),
+        (
+            "beyond_locking.toml",
+            format!("{g10}[material]\nlaw = \"gent\"\njm = 20.0\n[protocol]\nspec = \"cycle:min:5:0.05\"\n"),
+            "is beyond the locking stretches of the gent (Jm = 20) law: its chains lock at lambda = \
+             0.08698513763382174 (compression) and 4.75174727809097 (tension)",
+            Some(7),
+        ),
     ]
 }
 
@@ -478,6 +531,124 @@ fn a_theory_scene_runs_end_to_end_with_its_bag_and_report() {
     };
     assert_eq!(table(&md), table(&from_bag));
     assert!(again.join("tension_amplitude.png").is_file());
+}
+
+/// The plateau tension and amplitude of the theory of Gamma = 10, Gent Jm = 20.
+fn gent20_plateau() -> (f64, f64) {
+    let theory = Theory::with_material(10.0, Material::gent(20.0).unwrap()).unwrap();
+    let c = theory.coexistence().unwrap();
+    (c.tension, c.amplitude)
+}
+
+/// The plateau rows (`phase` = separated) of a `run` CSV: `(tension, amplitude, model)`.
+fn plateau_rows(csv: &str) -> Vec<(f64, f64, String)> {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("{name}"));
+    let (t, a, phase, model) = (column("tension"), column("amplitude"), column("phase"), column("model"));
+    lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[phase] == "separated")
+        .map(|f| (f[t].parse().unwrap(), f[a].parse().unwrap(), f[model].to_owned()))
+        .collect()
+}
+
+#[test]
+fn the_shipped_gent_scene_runs_end_to_end_on_gents_plateau() {
+    if !common::isolated("the_shipped_gent_scene_runs_end_to_end_on_gents_plateau") {
+        return;
+    }
+    let temp = tempfile::tempdir().unwrap();
+    let scene = launch_scripts().join("gamma10_gent_theory_cycle.toml");
+    let output = cli(75, temp.path())
+        .args(["run", scene.to_str().unwrap(), "--csv", "out/run.csv", "--settle", "1"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    // The solver node's answers are the Gent theory's, exactly (the neo-Hookean T* is 9.1622).
+    let (tension, amplitude) = gent20_plateau();
+    let rows = plateau_rows(&std::fs::read_to_string(temp.path().join("out/run.csv")).unwrap());
+    assert!(rows.len() > 50, "{}", rows.len());
+    for (t, a, model) in &rows {
+        assert_eq!((*t, *a, model.as_str()), (tension, amplitude, "theory gent jm=20"));
+    }
+    assert!((tension - 9.552354530956343).abs() < 1e-12, "{tension}");
+    // The bag records the law in the resolved configuration and in every RigState.
+    let bag = only_entry(&temp.path().join("bags"));
+    let contents = read_bag(&bag).unwrap();
+    let config: serde_json::Value = serde_json::from_str(contents.info.run_config.as_ref().unwrap()).unwrap();
+    assert_eq!(config["solver"]["material"], serde_json::json!({"law": "gent", "jm": 20.0}));
+    // `report BAG` reads the law back from the states: the run against Gent's theory, no error.
+    let again = temp.path().join("from_bag");
+    let output = Command::new(BIN).args(["report"]).arg(&bag).arg("--out").arg(&again).output().unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let md = std::fs::read_to_string(again.join("report.md")).unwrap();
+    assert!(md.contains("* Gamma = 10, gent (Jm = 20) law;"), "{md}");
+    assert!(md.contains("max abs tension error vs T* | 0.000e0"), "{md}");
+    assert!(md.contains(&format!("T* = {tension:.9} pi mu a^2")), "{md}");
+}
+
+#[test]
+fn the_law_is_carried_and_neo_hookean_is_the_default_unchanged() {
+    let dir = launch_scripts();
+    let neo = Scene::load(&dir.join("gamma10_theory_cycle.toml"), &Overrides::default()).unwrap();
+    assert_eq!(neo.material, Material::NEO_HOOKEAN);
+    // An explicit neo-Hookean section is the same scene as none.
+    let text = std::fs::read_to_string(dir.join("gamma10_theory_cycle.toml")).unwrap();
+    let explicit = format!("{text}\n[material]\nlaw = \"neo-hookean\"\n");
+    let same = Scene::parse(&explicit, "explicit", "gamma10_theory_cycle", &Overrides::default()).unwrap();
+    assert_eq!((same.material, &same.stretches, same.model), (neo.material, &neo.stretches, neo.model));
+    // Overrides: --law gent --jm 20 on the neo-Hookean scene, whose cycle to 5 passes the lock.
+    let overrides = Overrides { law: Some(LawKind::Gent), jm: Some(20.0), ..Default::default() };
+    let error = Scene::parse(&text, "o", "o", &overrides).unwrap_err().to_string();
+    assert!(error.contains("(command line)") || error.contains("line"), "{error}");
+    assert!(error.contains("beyond the locking stretches of the gent (Jm = 20) law"), "{error}");
+    let overrides = Overrides { protocol: vec!["cycle:min:4:0.05".into()], ..overrides };
+    let gent = Scene::parse(&text, "o", "o", &overrides).unwrap();
+    assert_eq!(gent.overrides, ["law=gent", "jm=20", "protocol=cycle:min:4:0.05"]);
+    let shipped = Scene::load(&dir.join("gamma10_gent_theory_cycle.toml"), &Overrides::default()).unwrap();
+    assert_eq!((gent.material, &gent.stretches), (shipped.material, &shipped.stretches));
+    // `min` is the law's own zero-tension stretch, not neo-Hookean's.
+    let rest = Theory::with_material(10.0, shipped.material).unwrap().lambda_min();
+    assert_eq!(shipped.stretches[0], rest);
+    assert!((rest - neo.stretches[0]).abs() > 0.03, "{rest} {}", neo.stretches[0]);
+    // A law other than the scene's drops the scene's parameter (as --model drops the mesh).
+    let gent_text = std::fs::read_to_string(dir.join("gamma10_gent_theory_cycle.toml")).unwrap();
+    let to_neo = Overrides { law: Some(LawKind::NeoHookean), ..Default::default() };
+    assert_eq!(Scene::parse(&gent_text, "o", "o", &to_neo).unwrap().material, Material::NEO_HOOKEAN);
+    // The resolved configuration records the law (neo-Hookean too, explicitly).
+    let config: serde_json::Value = serde_json::from_str(&shipped.config_json()).unwrap();
+    assert_eq!(config["solver"]["material"], serde_json::json!({"law": "gent", "jm": 20.0}));
+    let config: serde_json::Value = serde_json::from_str(&neo.config_json()).unwrap();
+    assert_eq!(config["solver"]["material"], serde_json::json!({"law": "neo-hookean"}));
+}
+
+#[test]
+fn report_draws_the_gent_loop_beside_the_neo_hookean_one() {
+    let temp = tempfile::tempdir().unwrap();
+    let out = temp.path().join("compare");
+    let dir = launch_scripts();
+    let output = cli_in(
+        temp.path(),
+        &[
+            "report",
+            dir.join("gamma10_theory_cycle.toml").to_str().unwrap(),
+            dir.join("gamma10_gent_theory_cycle.toml").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert_eq!(entries(&out), ["gamma10_gent_theory_cycle", "gamma10_theory_cycle", "loops.png"]);
+    let (tension, _) = gent20_plateau();
+    let gent = std::fs::read_to_string(out.join("gamma10_gent_theory_cycle/report.md")).unwrap();
+    assert!(gent.contains(&format!("T* = {tension:.9} pi mu a^2")), "{gent}");
+    let neo = std::fs::read_to_string(out.join("gamma10_theory_cycle/report.md")).unwrap();
+    assert!(neo.contains("T* = 9.162") && !neo.contains(" law;"), "{neo}");
+    for md in [&gent, &neo] {
+        assert!(md.contains("max abs tension error vs T* | 0.000e0"), "{md}");
+    }
 }
 
 #[test]
