@@ -34,7 +34,7 @@ const SHADES: [RGBColor; 7] = [
     RGBColor(33, 113, 181),
     RGBColor(8, 69, 148),
 ];
-const NO_BEADING: RGBColor = RGBColor(235, 235, 235);
+const NO_BEADING: RGBColor = RGBColor(232, 226, 214);
 
 /// Writes `phase_diagram.png` into `dir`; returns its path.
 pub fn write_phase_diagram(dir: &Path) -> Result<PathBuf, PlotError> {
@@ -46,7 +46,7 @@ pub fn write_phase_diagram(dir: &Path) -> Result<PathBuf, PlotError> {
         panel(
             "Gent: beading where Γ > Γc(Jm), shaded by amplitude",
             "Jm (finite extensibility)",
-            logspace(JM_RANGE.0, JM_RANGE.1, CELLS).collect(),
+            centres(JM_RANGE, true),
             JM_RANGE,
             true,
             &gent,
@@ -54,7 +54,7 @@ pub fn write_phase_diagram(dir: &Path) -> Result<PathBuf, PlotError> {
         panel(
             "Mooney–Rivlin: beading where Γ > Γc(f), shaded by amplitude",
             "f (I2 fraction)",
-            linspace(FRACTION_RANGE.0, FRACTION_RANGE.1, CELLS).collect(),
+            centres(FRACTION_RANGE, false),
             FRACTION_RANGE,
             false,
             &mooney,
@@ -63,6 +63,14 @@ pub fn write_phase_diagram(dir: &Path) -> Result<PathBuf, PlotError> {
     let path = dir.join("phase_diagram.png");
     render_png(&path, &panels, 2, (1500, 620))?;
     Ok(path)
+}
+
+/// The centres of [`CELLS`] equal cells across `range` (equal in log with `log`), so the edge
+/// cells end at the axes instead of spilling over the frame.
+fn centres((lo, hi): (f64, f64), log: bool) -> Vec<f64> {
+    let (a, b) = if log { (lo.ln(), hi.ln()) } else { (lo, hi) };
+    let step = (b - a) / CELLS as f64;
+    (0..CELLS).map(|i| a + (i as f64 + 0.5) * step).map(|v| if log { v.exp() } else { v }).collect()
 }
 
 /// The bin of an amplitude.
@@ -78,7 +86,7 @@ fn panel(
     log_x: bool,
     law: &dyn Fn(f64) -> Material,
 ) -> Panel {
-    let gammas: Vec<f64> = linspace(GAMMA_RANGE.0, GAMMA_RANGE.1, CELLS).collect();
+    let gammas = centres(GAMMA_RANGE, false);
     let mut cells: Vec<Vec<(f64, f64)>> = vec![Vec::new(); SHADES.len() + 1];
     for &x in &xs {
         let material = law(x);
@@ -98,8 +106,9 @@ fn panel(
     .into_iter()
     .filter_map(|x| critical_point(&law(x)).ok().map(|c| (x, c.gamma)))
     .collect();
-    // A cell's squares a little larger than the spacing, so the map has no gaps.
-    let size = 20;
+    // A cell's squares a little larger than the spacing (about 18 px across by 14 down), so the
+    // map has no gaps.
+    let size = 22;
     let mut series = vec![Series::new(
         "no beading (Γ ≤ Γc)",
         std::mem::take(&mut cells[SHADES.len()]),

@@ -365,7 +365,7 @@ fn figure3_panels(material: Material) -> Vec<Panel> {
             legend: Legend::UpperLeft,
         },
         Panel {
-            title: "(b) amplitude vs Γ".into(),
+            title: format!("(b) amplitude vs Γ{law}"),
             x_label: "Γ = γ/(μa)".into(),
             y_label: "A  [a]".into(),
             x_range: g_range,
@@ -395,10 +395,12 @@ fn figure3_panels(material: Material) -> Vec<Panel> {
             x_label: "imposed stretch λ".into(),
             y_label: "T  [π μ a²]".into(),
             x_range: (0.0, end + 0.2),
+            // A law that locks: the string's stiffening above the plateau, up to twice T*.
             y_range: if material.is_neo_hookean() {
                 (-1.0, 12.0)
             } else {
-                fit_y(&loop_tension[..2], (0.0, end))
+                let (lo, hi) = fit_y(&loop_tension[..2], (0.0, end));
+                (lo, hi.min(2.0 * c.tension))
             },
             log_x: false,
             log_y: false,
