@@ -168,6 +168,54 @@ fn plot_theory_writes_the_figures() {
 }
 
 #[test]
+fn the_laws_figures_and_the_phase_diagram_are_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("figures");
+    let out =
+        stretch_rig(&["plot", "theory", "--law", "gent", "--jm", "20", "--out", out_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = stretch_rig(&["plot", "phase-diagram", "--out", out_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    for name in [
+        "fig2_energy_tension_gent_jm20.png",
+        "fig3_tension_amplitude_loop_gent_jm20.png",
+        "phase_diagram.png",
+    ] {
+        let path = out_dir.join(name);
+        let (w, h) = png_size(&path);
+        assert!(w >= 1400 && h >= 600, "{name}: {w}x{h}");
+        assert!(std::fs::metadata(&path).unwrap().len() > 20_000, "{name} looks empty");
+    }
+    // The neo-Hookean files are not written for another law (they would be the paper's).
+    assert!(!out_dir.join("fig2_energy_tension.png").exists());
+}
+
+#[test]
+fn theory_of_a_law_reports_its_critical_point_and_plateau() {
+    let out = stretch_rig(&["theory", "--gamma", "10", "--law", "gent", "--jm", "20", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let value: serde_json::Value = serde_json::from_str(&stdout(&out)).expect("one JSON object");
+    assert_eq!(value["material"], serde_json::json!({"law": "gent", "jm": 20.0}));
+    let theory = stretch_rig::physics::theory::Theory::with_material(
+        10.0,
+        stretch_rig::physics::material::Material::gent(20.0).unwrap(),
+    )
+    .unwrap();
+    let c = theory.coexistence().unwrap();
+    assert_eq!(value["tension_plateau"].as_f64(), Some(c.tension));
+    assert_eq!(value["lambda2"].as_f64(), Some(c.lambda2));
+    assert_eq!(value["gamma_critical"].as_f64(), Some(theory.critical().gamma));
+    // Neo-Hookean: the keys of before the laws, no material.
+    let out = stretch_rig(&["theory", "--gamma", "10", "--json"]);
+    let value: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert!(value.get("material").is_none() && value.get("gamma_critical").is_none(), "{value}");
+    // Mooney-Rivlin beads below sqrt(32): Gamma = 5 separates at f = 0.5 (Gamma_c = 3.915).
+    let out = stretch_rig(&["theory", "--gamma", "5", "--law", "mooney-rivlin", "--i2-fraction", "0.5"]);
+    let text = stdout(&out);
+    assert!(text.contains("gamma_critical     3.91498283402") && text.contains("tension_plateau"), "{text}");
+}
+
+#[test]
 fn plot_into_an_unwritable_place_fails_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let blocker = dir.path().join("a-file");
