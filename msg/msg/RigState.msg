@@ -34,7 +34,7 @@ float64 tension          # axial force [pi mu a^2]
 float64 amplitude        # bead radius minus string radius [a] (0 when homogeneous)
 float64 bead_fraction    # reference-length fraction of the bead phase (see above)
 uint8 phase              # PHASE_* above
-string model             # fidelity that answered: theory, wall1d or fem
+string model             # fidelity that answered: theory, wall1d or fem; then the law unless neo-Hookean ("fem gent jm=20")
 float64 solve_time       # wall-clock time of the step [s], failed steps included
 uint32 newton_iterations # Newton iterations of the step (0 for the closed-form theory)
 float64 residual         # final residual norm of the step, in the model's units
