@@ -7,6 +7,8 @@ use std::path::PathBuf;
 use crate::rig::material::{I2_FRACTION_KEY, JM_KEY, LawKind};
 use crate::rig::model::ModelKind;
 
+use toml::Spanned;
+
 use super::check::over;
 use super::file::{Choice, CylinderSection, ProtocolSection, SceneFile};
 
@@ -39,6 +41,15 @@ pub struct Overrides {
     pub csv: Option<PathBuf>,
 }
 
+/// Whether a scene's choice key (absent: the default) already names `value`.
+fn names<T: PartialEq + Default>(current: &Option<Spanned<Choice<T>>>, value: T) -> bool {
+    match current.as_ref().map(|c| c.get_ref()) {
+        None => value == T::default(),
+        Some(Choice::Known(previous)) => *previous == value,
+        Some(Choice::Unknown(_)) => false,
+    }
+}
+
 impl Overrides {
     pub(super) fn apply(&self, file: &mut SceneFile, applied: &mut Vec<String>) {
         if let Some(g) = self.gamma {
@@ -51,12 +62,7 @@ impl Overrides {
         }
         let material = &mut file.material;
         if let Some(law) = self.law {
-            let same = match material.law.as_ref().map(|l| l.get_ref()) {
-                None => law == LawKind::default(),
-                Some(Choice::Known(previous)) => *previous == law,
-                Some(Choice::Unknown(_)) => false,
-            };
-            if !same {
+            if !names(&material.law, law) {
                 // The parameters belong to the scene's law, not the one asked for.
                 material.i2_fraction = None;
                 material.jm = None;
@@ -74,12 +80,7 @@ impl Overrides {
             }
         }
         if let Some(kind) = self.model {
-            let same = match file.model.kind.as_ref().map(|k| k.get_ref()) {
-                None => kind == ModelKind::default(),
-                Some(Choice::Known(previous)) => *previous == kind,
-                Some(Choice::Unknown(_)) => false,
-            };
-            if !same {
+            if !names(&file.model.kind, kind) {
                 // The mesh options belong to the scene's model, not the one asked for.
                 file.model.radial = None;
                 file.model.axial = None;

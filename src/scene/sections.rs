@@ -132,19 +132,25 @@ pub(super) fn cylinder(
     Ok(Cylinder { gamma, gamma_si, length })
 }
 
+/// A key naming one of `T`'s variants (`T::default()` when absent), or the error listing them.
+fn choice<T: clap::ValueEnum + Copy + Default>(
+    check: &Checker,
+    key: &str,
+    value: &Option<Spanned<Choice<T>>>,
+) -> Result<T, SceneError> {
+    match value.as_ref().map(|v| (v.get_ref(), v.span())) {
+        None => Ok(T::default()),
+        Some((Choice::Known(known), _)) => Ok(*known),
+        Some((Choice::Unknown(other), span)) => {
+            check.invalid(Some(&span), format!("{key} = \"{other}\" is not one of {}", quoted_names::<T>()))
+        }
+    }
+}
+
 /// `[material]`: the law and its parameter, checked by [`material_from`] (the flags' check).
 pub(super) fn material(check: &Checker, m: &MaterialSection) -> Result<Material, SceneError> {
     let law_span = m.law.as_ref().map(|l| l.span());
-    let law = match m.law.as_ref().map(|l| l.get_ref()) {
-        None => LawKind::default(),
-        Some(Choice::Known(law)) => *law,
-        Some(Choice::Unknown(other)) => {
-            return check.invalid(
-                law_span.as_ref(),
-                format!("[material] law = \"{other}\" is not one of {}", quoted_names::<LawKind>()),
-            );
-        }
-    };
+    let law: LawKind = choice(check, "[material] law", &m.law)?;
     let value = |v: &Option<Spanned<f64>>| v.as_ref().map(|v| *v.get_ref());
     material_from(law, value(&m.i2_fraction), value(&m.jm)).or_else(|e| {
         let span = match e.key() {
@@ -166,16 +172,7 @@ pub(super) fn model(
 ) -> Result<(ModelSpec, f64), SceneError> {
     let (gamma, length) = (cylinder.gamma, &cylinder.length);
     let kind_span = m.kind.as_ref().map(|k| k.span());
-    let kind = match m.kind.as_ref().map(|k| k.get_ref()) {
-        None => ModelKind::default(),
-        Some(Choice::Known(kind)) => *kind,
-        Some(Choice::Unknown(other)) => {
-            return check.invalid(
-                kind_span.as_ref(),
-                format!("[model] kind = \"{other}\" is not one of {}", quoted_names::<ModelKind>()),
-            );
-        }
-    };
+    let kind: ModelKind = choice(check, "[model] kind", &m.kind)?;
     let mesh_keys: Vec<(&str, Range<usize>)> = [
         ("radial", m.radial.as_ref().map(|s| s.span())),
         ("axial", m.axial.as_ref().map(|s| s.span())),
