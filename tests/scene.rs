@@ -574,6 +574,14 @@ fn the_shipped_gent_scene_runs_end_to_end_on_gents_plateau() {
         assert_eq!((*t, *a, model.as_str()), (tension, amplitude, "theory gent jm=20"));
     }
     assert!((tension - 9.552354530956343).abs() < 1e-12, "{tension}");
+    // `launch` hands the law to its child nodes in their resolved configurations.
+    let output = cli(75, temp.path())
+        .args(["launch", scene.to_str().unwrap(), "--no-record", "--no-report", "--csv", "out/launch.csv"])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let launched = plateau_rows(&std::fs::read_to_string(temp.path().join("out/launch.csv")).unwrap());
+    assert_eq!(launched, rows);
     // The bag records the law in the resolved configuration and in every RigState.
     let bag = only_entry(&temp.path().join("bags"));
     let contents = read_bag(&bag).unwrap();
