@@ -17,8 +17,11 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use stretch_rig::physics::material::{Hyperelastic, Material};
 use stretch_rig::physics::model::{RigModel, TheoryModel};
-use stretch_rig::physics::theory::{GradientCoefficient, STRETCH_MAX, STRETCH_MIN, zero_tension_stretch};
+use stretch_rig::physics::theory::{
+    GradientCoefficient, STRETCH_MAX, STRETCH_MIN, Theory, zero_tension_stretch,
+};
 use stretch_rig::physics::wall1d::Wall1dModel;
 use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, SolverCore};
 use stretch_rig::ros::msgs::{RigState, StretchCommand};
@@ -127,12 +130,20 @@ fn state_of(core: &SolverCore) -> Option<(f64, f64)> {
 /// One sequence through a fresh core; violations go into `tally`.
 fn command_case(rng: &mut Rng, case: usize, tally: &mut Tally) {
     let wall1d = case % WALL1D_EVERY == WALL1D_EVERY - 1;
+    // Every third theory case a Gent (Jm = 20) cylinder: its chains lock at 0.087 and 4.75, and a
+    // stretch there or beyond is refused like any other bad command (the state kept).
+    let material =
+        if !wall1d && case % 3 == 1 { Material::gent(20.0).unwrap() } else { Material::NEO_HOOKEAN };
     let model: Box<dyn RigModel> = if wall1d {
         Box::new(Wall1dModel::new(10.0, 20.0, GradientCoefficient::NeoHookean).unwrap())
     } else {
-        Box::new(TheoryModel::new(10.0).unwrap())
+        Box::new(TheoryModel::with_material(10.0, material).unwrap())
     };
-    let rest = zero_tension_stretch(10.0);
+    let rest = if material.is_neo_hookean() {
+        zero_tension_stretch(10.0)
+    } else {
+        Theory::with_material(10.0, material).unwrap().lambda_min()
+    };
     let mut core = SolverCore::new(model, DEFAULT_MAX_JUMP_RATIO).unwrap();
     let length = if wall1d { 1 + rng.below(8) } else { 1 + rng.below(60) };
     let mut current = rest;
@@ -201,7 +212,9 @@ fn command_case(rng: &mut Rng, case: usize, tally: &mut Tally) {
     // Never jammed: a modest step from wherever the cylinder is, is answered (the theory has no
     // solver that can legitimately fail).
     if !wall1d {
-        let good = if current * 1.5 <= STRETCH_MAX { current * 1.5 } else { current / 1.5 };
+        let up = current * 1.5;
+        let fits = up <= STRETCH_MAX && material.uniaxial_range().contains(up);
+        let good = if fits { up } else { current / 1.5 };
         let (state, _) = core.answer(&StretchCommand::quasi_static(length as u64 + 1, good));
         tally.commands += 1;
         if state.is_error() {
@@ -244,9 +257,26 @@ fn bin() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_stretch-rig")))
 }
 
-/// The base scenes the mutations start from: small, theory and 1-D wall model (the report runs
-/// them in-process).
-const BASE_SCENES: [&str; 2] = [BASE_SCENE, WALL1D_SCENE];
+/// The base scenes the mutations start from: small, theory (neo-Hookean and Gent) and 1-D wall
+/// model (the report runs them in-process).
+const BASE_SCENES: [&str; 3] = [BASE_SCENE, WALL1D_SCENE, GENT_SCENE];
+
+const GENT_SCENE: &str = r#"[cylinder]
+gamma = 10.0
+
+[material]
+law = "gent"
+jm = 20.0
+
+[model]
+kind = "theory"
+
+[protocol]
+spec = "cycle:min:3:0.25"
+
+[outputs]
+record = false
+"#;
 
 const WALL1D_SCENE: &str = r#"[cylinder]
 gamma = 10.0
