@@ -72,8 +72,8 @@ impl GammaArg {
 #[derive(Debug, Clone, clap::Args)]
 pub struct MaterialArgs {
     #[arg(long, value_enum, help = with_default(
-        "Hyperelastic law of the cylinder (replaces a scene's [material] law, whose parameter is then \
-         dropped)",
+        "Hyperelastic law of the cylinder (replaces a scene's [material] law; a law other than the \
+         scene's drops the scene's parameter)",
         LawKind::default(),
     ))]
     pub law: Option<LawKind>,
