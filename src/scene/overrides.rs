@@ -4,7 +4,10 @@
 
 use std::path::PathBuf;
 
+use crate::rig::material::{I2_FRACTION_KEY, JM_KEY, LawKind};
 use crate::rig::model::ModelKind;
+
+use toml::Spanned;
 
 use super::check::over;
 use super::file::{Choice, CylinderSection, ProtocolSection, SceneFile};
@@ -13,6 +16,10 @@ use super::file::{Choice, CylinderSection, ProtocolSection, SceneFile};
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     pub gamma: Option<f64>,
+    /// The law; a law other than the scene's drops the scene's law parameters.
+    pub law: Option<LawKind>,
+    pub i2_fraction: Option<f64>,
+    pub jm: Option<f64>,
     pub model: Option<ModelKind>,
     pub max_jump_ratio: Option<f64>,
     /// Joined with `;` when given several times.
@@ -34,6 +41,15 @@ pub struct Overrides {
     pub csv: Option<PathBuf>,
 }
 
+/// Whether a scene's choice key (absent: the default) already names `value`.
+fn names<T: PartialEq + Default>(current: &Option<Spanned<Choice<T>>>, value: T) -> bool {
+    match current.as_ref().map(|c| c.get_ref()) {
+        None => value == T::default(),
+        Some(Choice::Known(previous)) => *previous == value,
+        Some(Choice::Unknown(_)) => false,
+    }
+}
+
 impl Overrides {
     pub(super) fn apply(&self, file: &mut SceneFile, applied: &mut Vec<String>) {
         if let Some(g) = self.gamma {
@@ -44,13 +60,27 @@ impl Overrides {
             };
             applied.push(format!("gamma={g}"));
         }
+        let material = &mut file.material;
+        if let Some(law) = self.law {
+            if !names(&material.law, law) {
+                // The parameters belong to the scene's law, not the one asked for.
+                material.i2_fraction = None;
+                material.jm = None;
+            }
+            material.law = Some(over(Choice::Known(law)));
+            applied.push(format!("law={law}"));
+        }
+        for (target, value, key) in [
+            (&mut material.i2_fraction, self.i2_fraction, I2_FRACTION_KEY),
+            (&mut material.jm, self.jm, JM_KEY),
+        ] {
+            if let Some(v) = value {
+                *target = Some(over(v));
+                applied.push(format!("{key}={v}"));
+            }
+        }
         if let Some(kind) = self.model {
-            let same = match file.model.kind.as_ref().map(|k| k.get_ref()) {
-                None => kind == ModelKind::default(),
-                Some(Choice::Known(previous)) => *previous == kind,
-                Some(Choice::Unknown(_)) => false,
-            };
-            if !same {
+            if !names(&file.model.kind, kind) {
                 // The mesh options belong to the scene's model, not the one asked for.
                 file.model.radial = None;
                 file.model.axial = None;
