@@ -16,6 +16,8 @@ use std::time::Duration;
 use futures::{StreamExt, stream::LocalBoxStream};
 use tokio::sync::watch;
 
+use crate::physics::material::Material;
+use crate::rig::material::parse_model_field;
 use crate::ros::drain::{Drain, Draining};
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
 use crate::ros::{
@@ -73,9 +75,10 @@ impl LoopPlot {
     }
 }
 
-/// The theory's loop at one Gamma, up to stretch `end`: (stretch, tension, amplitude).
+/// The theory's loop at one Gamma and law, up to stretch `end`: (stretch, tension, amplitude).
 struct TheoryLoop {
     gamma: f64,
+    material: Material,
     end: f64,
     curve: Vec<(f64, f64, f64)>,
 }
@@ -179,8 +182,8 @@ impl Painter {
         self.measured.push((state.stretch, state.tension, state.amplitude));
         self.draw_loops(state);
         // The closed-form theory resolves no shape: draw the sharp-walled one it implies.
-        if state.model == "theory" {
-            if let Some(profile) = theory_profile(state, THEORY_DRAWN_LENGTH) {
+        if fidelity_and_law(state).0 == "theory" {
+            if let Some(profile) = theory_profile(state, fidelity_and_law(state).1, THEORY_DRAWN_LENGTH) {
                 self.draw_profile(&profile);
             }
         } else if let Some(profile) = self.pending.remove(&state.seq) {
@@ -217,13 +220,14 @@ impl Painter {
 
     /// The theory loop for `gamma` reaching past every observed stretch (recomputed when the run
     /// goes beyond it), and the loop plots' frames around it and the measurements.
-    fn update_frames(&mut self, gamma: f64) -> bool {
+    fn update_frames(&mut self, gamma: f64, material: Material) -> bool {
         let observed_max = self.measured.iter().map(|m| m.0).fold(0.0, f64::max);
-        let end = theory_loop_end(gamma, observed_max);
+        let end = theory_loop_end(gamma, material, observed_max);
         let mut changed = false;
-        if !matches!(&self.theory, Some(t) if t.gamma == gamma && t.end >= observed_max) {
-            let curve = theory_loop(gamma, end, THEORY_LOOP_POINTS).unwrap_or_default();
-            self.theory = Some(TheoryLoop { gamma, end, curve });
+        if !matches!(&self.theory, Some(t) if t.gamma == gamma && t.material == material && t.end >= observed_max)
+        {
+            let curve = theory_loop(gamma, material, end, THEORY_LOOP_POINTS).unwrap_or_default();
+            self.theory = Some(TheoryLoop { gamma, material, end, curve });
             changed = true;
         }
         let Some(TheoryLoop { end, curve, .. }) = &self.theory else { return changed };
@@ -250,7 +254,7 @@ impl Painter {
     }
 
     fn draw_loops(&mut self, state: &RigState) {
-        let redraw = self.update_frames(state.gamma);
+        let redraw = self.update_frames(state.gamma, fidelity_and_law(state).1);
         // The measured loop is redrawn whole; to keep a long run linear in its length, only when
         // it has grown by 5 % (every state for the first 20), and at the end.
         let grown = self.measured.len() - self.drawn >= (self.drawn / 20).max(1);
@@ -562,4 +566,10 @@ impl Running {
         node?;
         Ok(report)
     }
+}
+
+/// The fidelity and law a state names in `model` (neo-Hookean for a field that names none, e.g.
+/// an older bag's).
+fn fidelity_and_law(state: &RigState) -> (&str, Material) {
+    parse_model_field(&state.model).unwrap_or((state.model.as_str(), Material::NEO_HOOKEAN))
 }

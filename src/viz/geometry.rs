@@ -9,6 +9,7 @@ use plotters::style::RGBColor;
 use plotters::style::colors::colormaps::ViridisRGB;
 
 use crate::physics::hysteresis::{HysteresisPredictor, cycle_protocol};
+use crate::physics::material::Material;
 use crate::physics::theory::Theory;
 use crate::ros::msgs::{CylinderProfile, RigState};
 
@@ -254,7 +255,11 @@ impl ColourRange {
 /// `1/sqrt(lambda1)`, reference fraction `bead_fraction`) and a string (`lambda2`) joined by a
 /// sharp wall (two nodes at one z), the bead at z = 0. Volume is conserved exactly. `None` for an
 /// error state or a state the theory cannot place.
-pub fn theory_profile(state: &RigState, reference_length: f64) -> Option<CylinderProfile> {
+pub fn theory_profile(
+    state: &RigState,
+    material: Material,
+    reference_length: f64,
+) -> Option<CylinderProfile> {
     if state.is_error() || !(state.stretch.is_finite() && state.stretch > 0.0) {
         return None;
     }
@@ -273,7 +278,7 @@ pub fn theory_profile(state: &RigState, reference_length: f64) -> Option<Cylinde
         profile.stretch.push(s);
     };
     if state.phase == RigState::PHASE_SEPARATED {
-        let c = Theory::new(state.gamma).ok()?.coexistence()?;
+        let c = Theory::with_material(state.gamma, material).ok()?.coexistence()?;
         let f = state.bead_fraction.clamp(0.0, 1.0);
         let bead_end = f * reference_length * c.lambda1;
         let total = bead_end + (1.0 - f) * reference_length * c.lambda2;
@@ -399,10 +404,10 @@ pub fn nice_range((lo, hi): (f64, f64)) -> (f64, f64) {
     ((lo / step).floor() * step, (hi / step).ceil() * step)
 }
 
-/// The theory's quasi-static loop `lambda_min -> to -> lambda_min` at `gamma` (about `points`
-/// commands each way), as `(stretch, tension, amplitude)`.
-pub fn theory_loop(gamma: f64, to: f64, points: usize) -> Option<Vec<(f64, f64, f64)>> {
-    let theory = Theory::new(gamma).ok()?;
+/// The theory's quasi-static loop `lambda_min -> to -> lambda_min` at `gamma` for `material`
+/// (about `points` commands each way), as `(stretch, tension, amplitude)`.
+pub fn theory_loop(gamma: f64, material: Material, to: f64, points: usize) -> Option<Vec<(f64, f64, f64)>> {
+    let theory = Theory::with_material(gamma, material).ok()?;
     let from = theory.lambda_min();
     if !(to.is_finite() && to > from) {
         return None;
@@ -417,8 +422,9 @@ pub fn theory_loop(gamma: f64, to: f64, points: usize) -> Option<Vec<(f64, f64, 
 
 /// The far end of the drawn theory loop: past the observed stretches and past the theory's
 /// string binodal `lambda2` (so the loop closes), at least 5 (the default protocol's top).
-pub fn theory_loop_end(gamma: f64, observed_max: f64) -> f64 {
-    let lambda2 = Theory::new(gamma).ok().and_then(|t| t.coexistence()).map_or(0.0, |c| c.lambda2);
+pub fn theory_loop_end(gamma: f64, material: Material, observed_max: f64) -> f64 {
+    let lambda2 =
+        Theory::with_material(gamma, material).ok().and_then(|t| t.coexistence()).map_or(0.0, |c| c.lambda2);
     let end = observed_max.max(1.1 * lambda2).max(5.0);
     (end * 2.0).ceil() / 2.0
 }
@@ -518,7 +524,7 @@ mod tests {
             (4.8, RigState::PHASE_HOMOGENEOUS, 0.0),
             (2.5, RigState::PHASE_SEPARATED, (c.lambda2 - 2.5) / (c.lambda2 - c.lambda1)),
         ] {
-            let p = theory_profile(&state(stretch, phase, f), l).unwrap();
+            let p = theory_profile(&state(stretch, phase, f), Material::NEO_HOOKEAN, l).unwrap();
             check_profile(&p).unwrap();
             // Incompressible: the deformed volume is the reference pi a^2 L.
             let volume = frustum_volume(&p.z, &p.radius);
@@ -528,7 +534,14 @@ mod tests {
             let length = p.z.last().unwrap() - p.z[0];
             assert!((length / (stretch * l) - 1.0).abs() < 1e-12, "{stretch}: length {length}");
         }
-        assert!(theory_profile(&RigState::rejection(2, 1.0, 10.0, "theory", "bad".into()), l).is_none());
+        assert!(
+            theory_profile(
+                &RigState::rejection(2, 1.0, 10.0, "theory", "bad".into()),
+                Material::NEO_HOOKEAN,
+                l
+            )
+            .is_none()
+        );
     }
 
     #[test]
@@ -597,9 +610,9 @@ mod tests {
     fn the_theory_loop_is_the_hysteresis_predictor_cycle() {
         let theory = Theory::new(10.0).unwrap();
         let c = theory.coexistence().unwrap();
-        let end = theory_loop_end(10.0, 5.0);
+        let end = theory_loop_end(10.0, Material::NEO_HOOKEAN, 5.0);
         assert_eq!(end, 5.0);
-        let lp = theory_loop(10.0, end, 400).unwrap();
+        let lp = theory_loop(10.0, Material::NEO_HOOKEAN, end, 400).unwrap();
         assert_eq!(lp.len(), 801);
         // Loading jumps onto the plateau at lambda_-, unloading leaves it at lambda1.
         let on_plateau =
@@ -611,9 +624,9 @@ mod tests {
         assert!(first >= sp.lambda_minus && first - sp.lambda_minus < 0.02, "{first}");
         assert!(last >= c.lambda1 && last - c.lambda1 < 0.02, "{last}");
         assert!(
-            theory_loop(2.0, 5.0, 100).unwrap().iter().all(|p| p.2 == 0.0),
+            theory_loop(2.0, Material::NEO_HOOKEAN, 5.0, 100).unwrap().iter().all(|p| p.2 == 0.0),
             "no separation below sqrt(32)"
         );
-        assert!(theory_loop(-1.0, 5.0, 100).is_none());
+        assert!(theory_loop(-1.0, Material::NEO_HOOKEAN, 5.0, 100).is_none());
     }
 }

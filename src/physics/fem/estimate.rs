@@ -31,11 +31,16 @@ use serde::Serialize;
 use super::{Cylinder, FemError, FemStep, NewtonReport};
 
 /// Relative residual left by the refined solve's one Newton step above which the step is taken
-/// to have started outside the quadratic basin and the refined solve is converged instead.
+/// to have started outside the quadratic basin and the refined solve goes on.
 /// Measured after one step (Gamma 10, L 40 a, accuracy 1e-3): 5e-8 .. 7e-7 where the estimate's
 /// effectivity is 0.8-1.6; 1e-5 at stretch 3.5 next to the fold of the separated branch, where one
 /// step overestimated the error 17-fold.
 pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
+
+/// Further full Newton steps of a refined solve whose first step left a residual above
+/// [`ONE_STEP_RESIDUAL`], before it is converged with the line search (a converged solve from
+/// there takes two iterations and a residual evaluation more than one step).
+const EXTRA_STEPS: usize = 2;
 
 /// A state within this [`Cylinder::homogeneity_defect`] of the homogeneous stretch is taken as
 /// homogeneous: its estimate is exactly zero (the patch test: the refined meshes carry the same
@@ -98,7 +103,27 @@ impl Estimator {
             // solution is of the order of the square of the estimate itself.
             let mut step = fine.newton_step()?;
             // Far from the quadratic basin (next to a fold, where the refined tangent is nearly
-            // singular) one step overshoots: there the refined solve is converged.
+            // singular) one step overshoots: there the refined solve takes further full steps
+            // while they reduce the residual (one is almost always enough: 1e-5 -> 1e-10), and
+            // is converged with the line search if they do not get below the threshold.
+            for _ in 0..EXTRA_STEPS {
+                if step.newton.residual <= ONE_STEP_RESIDUAL {
+                    break;
+                }
+                let kept = (fine.state.clone(), step.clone());
+                match fine.newton_step() {
+                    Ok(next) if next.newton.residual < step.newton.residual => {
+                        step = FemStep {
+                            newton: NewtonReport { iterations: step.newton.iterations + 1, ..next.newton },
+                            ..next
+                        };
+                    }
+                    _ => {
+                        (fine.state, step) = kept;
+                        break;
+                    }
+                }
+            }
             if step.newton.residual > ONE_STEP_RESIDUAL
                 && let Ok(converged) = fine.relax()
             {
