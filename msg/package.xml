@@ -1,9 +1,9 @@
 <?xml version="1.0"?>
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
-  <name>stretch_rig</name>
+  <name>stretch_rig_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the stretch-rig virtual tensile-test rig: stretch commands, rig states and cylinder profiles.</description>
+  <description>Interfaces of the stretch-rig virtual tensile-test rig: stretch commands, rig states and cylinder profiles (msg), the solver's Reset (srv), the rig's RunProtocol (action).</description>
   <maintainer email="stretch-rig@example.org">stretch-rig developers</maintainer>
   <license>MIT OR Apache-2.0</license>
 
@@ -11,6 +11,8 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
   <depend>std_msgs</depend>
+  <depend>builtin_interfaces</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
 

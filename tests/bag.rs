@@ -76,7 +76,7 @@ fn a_bag_reads_back_exactly() {
     assert!(dir.join("unit_0.mcap").is_file());
     let yaml = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
     assert!(yaml.contains("version: 9") && yaml.contains("message_count: 1500"), "{yaml}");
-    assert!(yaml.contains("name: /rig/state") && yaml.contains("type: stretch_rig/msg/RigState"));
+    assert!(yaml.contains("name: /rig/state") && yaml.contains("type: stretch_rig_msgs/msg/RigState"));
     // REP-2011 type hashes (src/ros/type_hash.rs; checked against the ROS 2 build in ros_interop.rs).
     let hashes: Vec<&str> =
         yaml.lines().filter_map(|l| l.trim().strip_prefix("type_description_hash: ")).collect();
@@ -106,7 +106,7 @@ fn a_bag_reads_back_exactly() {
         .map(|m| from_cdr(&m.data).unwrap())
         .collect();
     assert_eq!(commands, (0..500).map(command).collect::<Vec<_>>());
-    let states = contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState");
+    let states = contents.messages.iter().filter(|m| m.type_name == "stretch_rig_msgs/msg/RigState");
     for (seq, m) in states.enumerate() {
         assert_eq!(from_cdr::<RigState>(&m.data).unwrap().tension, 0.5 + seq as f64);
         assert_eq!(m.publish_time + 6, m.log_time);

@@ -290,16 +290,16 @@ fn type_hashes_match_the_installed_type_descriptions() {
     use stretch_rig::ros::type_hash::rihs01;
     let venv = common::ros_venv_setup().parent().unwrap().to_owned();
     let cases = [
-        (RigState::type_name(), RigState::schema(), "install/share/stretch_rig/msg/RigState.json"),
+        (RigState::type_name(), RigState::schema(), "install/share/stretch_rig_msgs/msg/RigState.json"),
         (
             StretchCommand::type_name(),
             StretchCommand::schema(),
-            "install/share/stretch_rig/msg/StretchCommand.json",
+            "install/share/stretch_rig_msgs/msg/StretchCommand.json",
         ),
         (
             CylinderProfile::type_name(),
             CylinderProfile::schema(),
-            "install/share/stretch_rig/msg/CylinderProfile.json",
+            "install/share/stretch_rig_msgs/msg/CylinderProfile.json",
         ),
         (Float64::type_name(), Float64::schema(), "share/std_msgs/msg/Float64.json"),
     ];
@@ -395,4 +395,157 @@ fn an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters() {
         "{rosout:?}"
     );
     assert!(rosout.iter().any(|m| m["msg"].as_str().unwrap().contains("max_jump_ratio = 4")), "{rosout:?}");
+}
+
+/// Runs `stretch-rig ARGS` (a node that runs until SIGTERM) on loopback in `domain_id`.
+fn node(domain_id: u16, args: &[&str]) -> std::process::Child {
+    Command::new(BIN)
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain_id.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// SIGTERM, then the node's exit and stderr.
+fn stop(child: std::process::Child) -> (std::process::ExitStatus, String) {
+    let _ = Command::new("kill").args(["-TERM", &child.id().to_string()]).status();
+    let out = child.wait_with_output().unwrap();
+    (out.status, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// The one JSON object a peer printed (its failure, with `context`, otherwise).
+fn peer_json(output: &Output, context: &str) -> serde_json::Value {
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "rclpy peer failed:\n{stdout}\n{}\n{context}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("{e}: {stdout}"))
+}
+
+/// Issue 16: `/rig/state` and `/rig/profile` are transient-local, depth 1: an rclpy subscriber
+/// that joins after the run gets the latest state and profile (transient-local reader), and a
+/// volatile reader still matches (and gets nothing old).
+#[test]
+fn a_late_rclpy_subscriber_gets_the_latest_state_and_profile() {
+    if !isolated_with_venv("a_late_rclpy_subscriber_gets_the_latest_state_and_profile") {
+        return;
+    }
+    let domain_id = 44;
+    let solver = node(domain_id, &["solver", "--gamma", "10", "--model", "wall1d", "--length", "20"]);
+    let rig = Command::new(BIN)
+        .args(["rig", "--protocol", "steps:1,1.5,2", "--discovery-timeout", "60", "--settle", "1"])
+        .env("ROS_DOMAIN_ID", domain_id.to_string())
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .output()
+        .unwrap();
+    assert!(rig.status.success(), "{}", String::from_utf8_lossy(&rig.stderr));
+    let output = peer(domain_id, &["late".into(), "/rig".into()]);
+    let (status, solver_err) = stop(solver);
+    let seen = peer_json(&output, &solver_err);
+    assert!(status.success(), "{solver_err}");
+    println!("late joiner: latest state after {:.2} s", seen["waited_s"]);
+    assert_eq!(seen["ok"], true, "{seen}");
+    let states = seen["latched_state"].as_array().unwrap();
+    assert_eq!(states.len(), 1, "only the latest state (depth 1): {seen}");
+    assert_eq!(states[0]["seq"], 3, "{seen}");
+    assert_eq!(states[0]["stretch"], 2.0, "{seen}");
+    assert!(states[0]["rig_id"].as_str().unwrap().starts_with("/rig/rig#"), "{seen}");
+    let profiles = seen["latched_profile"].as_array().unwrap();
+    assert_eq!(profiles.len(), 1, "{seen}");
+    assert_eq!(profiles[0]["seq"], 3, "{seen}");
+    assert!(profiles[0]["points"].as_u64().unwrap() > 10, "{seen}");
+    assert_eq!(seen["volatile_state"], serde_json::json!([]), "a volatile reader gets no history: {seen}");
+}
+
+/// Issue 16: `srv/Reset.srv` on the solver. rclpy's service client resets its cylinder after two
+/// commands: the answer is the rest state (seq 0, zero tension, homogeneous), and the next jump
+/// is checked from the rest stretch (0.21 -> 2.5, x11.7, refused; -> 1.0 taken, the same
+/// answer as the first command's).
+#[test]
+fn an_rclpy_client_resets_the_solvers_cylinder() {
+    if !isolated_with_venv("an_rclpy_client_resets_the_solvers_cylinder") {
+        return;
+    }
+    let domain_id = 45;
+    let solver = solver(domain_id, &["--gamma", "10"]);
+    let output = peer(domain_id, &["reset".into(), "/rig".into(), "solver".into()]);
+    let (status, solver_err) = stop(solver);
+    let seen = peer_json(&output, &solver_err);
+    assert!(status.success(), "{solver_err}");
+    println!("reset round trip {:.2} ms", seen["reset_ms"]);
+    let rest = TheoryModel::new(10.0).unwrap().stretch();
+    let reset = &seen["reset"];
+    assert_eq!(reset["seq"], 0, "{seen}");
+    assert_eq!(reset["rig_id"], "reset_peer", "{seen}");
+    assert_eq!(reset["stretch"], rest, "{seen}");
+    assert_eq!(reset["phase"], 0, "{seen}");
+    assert!(reset["tension"].as_f64().unwrap().abs() < 1e-12, "{seen}");
+    let after = seen["after"].as_array().unwrap();
+    assert_eq!(after[0]["phase"], 255, "{seen}");
+    assert!(after[0]["error"].as_str().unwrap().contains("jump"), "{seen}");
+    assert_eq!(after[1]["tension"], seen["before"][0]["tension"], "from rest again: {seen}");
+    assert!(solver_err.contains("rig 'reset_peer' reset to rest"), "{solver_err}");
+}
+
+/// Issue 16: the rig without `--protocol` serves `action/RunProtocol.action`. rclpy's
+/// ActionClient: a cycle runs to its end with one feedback per command (k of n, in order) and a
+/// result that sums it up; a long goal is canceled mid-way and stops after the command in
+/// flight (its result says where); a goal sent while it runs and a goal whose protocol does not
+/// parse are rejected, the reasons on `/rosout` under the rig's logger name.
+#[test]
+fn an_rclpy_action_client_runs_cancels_and_is_refused_protocols() {
+    if !isolated_with_venv("an_rclpy_action_client_runs_cancels_and_is_refused_protocols") {
+        return;
+    }
+    let domain_id = 46;
+    let solver = solver(domain_id, &["--gamma", "10"]);
+    let rig = node(domain_id, &["rig", "--gamma", "10", "--discovery-timeout", "60"]);
+    let output = peer(domain_id, &["action".into(), "/rig".into(), "rig".into()]);
+    let (rig_status, rig_err) = stop(rig);
+    let (solver_status, solver_err) = stop(solver);
+    let seen = peer_json(&output, &format!("rig: {rig_err}\nsolver: {solver_err}"));
+    assert!(rig_status.success() && solver_status.success(), "rig: {rig_err}\nsolver: {solver_err}");
+    println!(
+        "goal -> first feedback {:.1} ms (first goal, 0.5 s settle included: {:.1} ms); feedback rate {:.0} /s",
+        seen["second_feedback_latency_ms"], seen["first_feedback_latency_ms"], seen["feedback_rate_hz"]
+    );
+    let codes = &seen["status_codes"];
+    // 1. Every feedback, in order, then the result.
+    let total = stretch_rig::rig::protocol::parse_protocol("cycle:min:5:0.05", 10.0).unwrap().len();
+    assert_eq!(seen["first_accepted"], true, "{seen}");
+    let result = &seen["first_result"];
+    assert_eq!(result["status"], codes["succeeded"], "{result}");
+    assert_eq!((result["commands"].as_u64(), result["total"].as_u64()), (Some(total as u64), Some(total as u64)));
+    assert_eq!((&result["rejected"], &result["stopped"], &result["recorded_in"]), (&0.into(), &"".into(), &"".into()));
+    assert!(result["plateau_commands"].as_u64().unwrap() > 10, "{result}");
+    assert_eq!(result["plateau_tension_error"], 0.0, "the theory model is the theory: {result}");
+    let feedback = seen["first_feedback"].as_array().unwrap();
+    assert_eq!(feedback.len(), total, "every feedback: {seen}");
+    for (i, f) in feedback.iter().enumerate() {
+        assert_eq!((f[0].as_u64(), f[1].as_u64(), f[2].as_u64()), (Some(i as u64 + 1), Some(total as u64), Some(i as u64 + 1)));
+    }
+    assert_eq!(feedback[total - 1][3], feedback[0][3], "a cycle ends where it starts");
+    // 2. Canceled mid-way, after the command in flight; 3. rejected while it ran.
+    assert_eq!(seen["second_accepted"], true, "{seen}");
+    assert_eq!(seen["third_accepted"], false, "one goal at a time: {seen}");
+    assert_eq!(seen["cancel_goals"], 1, "{seen}");
+    let second = &seen["second_result"];
+    assert_eq!(second["status"], codes["canceled"], "{second}");
+    let (done, of) = (second["commands"].as_u64().unwrap(), second["total"].as_u64().unwrap());
+    assert!(done >= seen["seen_before_cancel"].as_u64().unwrap() && done < of / 10, "{seen}");
+    assert_eq!(second["stopped"], format!("canceled after command {done} of {of}"), "{second}");
+    assert!(seen["second_feedbacks"].as_u64().unwrap() <= done, "{seen}");
+    // 4. A protocol that does not parse.
+    assert_eq!(seen["bad_accepted"], false, "{seen}");
+    let rosout = seen["rosout"].as_array().unwrap();
+    let warned = |needle: &str| {
+        rosout.iter().any(|m| m["name"] == "rig.rig" && m["level"] == 30 && m["msg"].as_str().unwrap().contains(needle))
+    };
+    assert!(warned("is running (command"), "the busy rejection's reason on /rosout: {rosout:?}");
+    assert!(warned("ramp STEP must be finite and > 0"), "the bad protocol's reason on /rosout: {rosout:?}");
+    assert!(rig_err.contains("stopped after 2 goals (1 succeeded, 1 canceled, 0 aborted), 2 rejected"), "{rig_err}");
 }

@@ -6,7 +6,7 @@
 1. mcap + mcap-ros2-support: the MCAP reference reader (summary, indexes, CRCs) and its
    ros2msg/CDR decoder, from the schemas stored in the file.
 2. rosbags: the bag as rosbag2 (metadata.yaml, storage mcap) through AnyReader with the Kilted
-   typestore, stretch_rig types registered from the bag's own definitions.
+   typestore, stretch_rig_msgs types registered from the bag's own definitions.
 
 Prints one `reader topic count` line per topic and reader, plus a few decoded values; exits
 non-zero on the first message that does not decode.
@@ -37,12 +37,12 @@ def check_mcap(bag: Path) -> Counter:
             assert "offered_qos_profiles" in channel.metadata, channel.metadata
         for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=False):
             counts[channel.topic] += 1
-            if schema.name == "stretch_rig/msg/RigState":
+            if schema.name == "stretch_rig_msgs/msg/RigState":
                 assert decoded.seq >= 1 and decoded.model, decoded
                 assert math.isfinite(decoded.tension) or decoded.phase == 255
-            elif schema.name == "stretch_rig/msg/StretchCommand":
+            elif schema.name == "stretch_rig_msgs/msg/StretchCommand":
                 assert decoded.stretch > 0 and decoded.header.stamp.sec > 0, decoded
-            elif schema.name == "stretch_rig/msg/CylinderProfile":
+            elif schema.name == "stretch_rig_msgs/msg/CylinderProfile":
                 assert len(decoded.z) == len(decoded.radius) > 0, decoded
         assert sum(counts.values()) == summary.statistics.message_count
         names = [m.name for m in reader.iter_metadata()]
@@ -68,7 +68,7 @@ def check_rosbags(bag: Path) -> Counter:
         for connection, timestamp, raw in reader.messages():
             message = typestore.deserialize_cdr(raw, connection.msgtype)
             counts[connection.topic] += 1
-            if connection.msgtype == "stretch_rig/msg/RigState":
+            if connection.msgtype == "stretch_rig_msgs/msg/RigState":
                 assert message.seq >= 1, message
         for connection in reader.connections:
             assert connection.msgcount == counts[connection.topic], (connection.topic, connection.msgcount)

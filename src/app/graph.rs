@@ -70,7 +70,7 @@ impl SceneRun {
             graph: self.graph(),
             name: scene.ros.rig_name.clone(),
             gamma: scene.gamma,
-            protocol: scene.protocol.clone(),
+            protocol: Some(scene.protocol.clone()),
             discovery_timeout_s: scene.ros.discovery_timeout_s,
             answer_timeout_s: scene.ros.answer_timeout_s,
             settle_s: scene.ros.settle_s,

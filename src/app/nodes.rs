@@ -16,6 +16,8 @@ use crate::rig::model::ModelSpec;
 use crate::rig::options::RigOptions;
 use crate::rig::params::Declared;
 use crate::rig::protocol::Protocol;
+use crate::ros::msgs::RigState;
+use crate::ros::protocol_action::{ServeOptions, serve_run_protocol};
 use crate::ros::rig::run_rig_with;
 use crate::ros::solver::{SolverReport, run_solver_with};
 use crate::ros::{NodeIdentity, ParticipantOptions, make_context, runtime, termination_signal};
@@ -23,7 +25,7 @@ use crate::ros::{NodeIdentity, ParticipantOptions, make_context, runtime, termin
 use super::AppError;
 use super::console::Progress;
 use super::csv::CsvOut;
-use super::summary::{print_record_report, step_message, summarize};
+use super::summary::{plateau_error, print_record_report, step_message, summarize};
 
 /// Where a node lives on the graph: its namespace and network range (the domain comes from
 /// `ROS_DOMAIN_ID`).
@@ -111,7 +113,8 @@ pub struct RigConfig {
     pub name: String,
     /// Resolves `min` in the protocol.
     pub gamma: f64,
-    pub protocol: Protocol,
+    /// The protocol to run; `None`: serve `RunProtocol` goals until stopped.
+    pub protocol: Option<Protocol>,
     pub discovery_timeout_s: f64,
     pub answer_timeout_s: f64,
     pub settle_s: f64,
@@ -134,18 +137,18 @@ impl RigConfig {
         use crate::rig::params::*;
         vec![
             (GAMMA, ParamValue::Double(self.gamma)),
-            (PROTOCOL, ParamValue::String(self.protocol.to_string())),
+            (PROTOCOL, ParamValue::String(self.protocol.as_ref().map(Protocol::to_string).unwrap_or_default())),
             (DISCOVERY_TIMEOUT, ParamValue::Double(self.discovery_timeout_s)),
             (ANSWER_TIMEOUT, ParamValue::Double(self.answer_timeout_s)),
             (SETTLE, ParamValue::Double(self.settle_s)),
         ]
     }
 
-    /// The validated plan: the protocol's stretches and the rig's waits (`names` are what the
-    /// caller calls the three waits, for the messages).
-    pub fn plan(&self, names: [&'static str; 3]) -> Result<(Vec<f64>, RigOptions), AppError> {
+    /// The validated plan: the protocol's stretches (`None`: the rig serves goals) and the rig's
+    /// waits (`names` are what the caller calls the three waits, for the messages).
+    pub fn plan(&self, names: [&'static str; 3]) -> Result<(Option<Vec<f64>>, RigOptions), AppError> {
         self.identity().node_name()?;
-        let stretches = self.protocol.stretches(self.gamma)?;
+        let stretches = self.protocol.as_ref().map(|p| p.stretches(self.gamma)).transpose()?;
         let options =
             RigOptions::from_seconds(self.discovery_timeout_s, self.answer_timeout_s, self.settle_s, names)?;
         Ok((stretches, options))
@@ -183,10 +186,14 @@ pub fn run_solver_node(config: &SolverConfig) -> Result<SolverReport, AppError> 
 }
 
 /// `stretch-rig rig`: the protocol's commands, the answers as CSV; rejected commands fail it.
+/// Without a protocol: serves `RunProtocol` goals until Ctrl-C / SIGTERM.
 pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
     let participant = config.graph.participant()?;
     let identity = config.identity();
     let (stretches, options) = config.plan(RIG_WAIT_FLAGS)?;
+    let Some(stretches) = stretches else {
+        return serve_goals(config, participant, identity, options);
+    };
     let mut out = CsvOut::new(config.csv.as_deref())?;
     let progress = Progress::new(stretches.len() as u64, "commands");
     let rt = runtime()?;
@@ -214,6 +221,33 @@ pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
     });
     drop(progress);
     summarize(&answers?, None)
+}
+
+/// The rig without a protocol: the `RunProtocol` action server (see
+/// [`crate::ros::protocol_action`]), until Ctrl-C / SIGTERM.
+fn serve_goals(
+    config: &RigConfig,
+    participant: ParticipantOptions,
+    identity: NodeIdentity,
+    options: RigOptions,
+) -> Result<(), AppError> {
+    let serve = ServeOptions { gamma: config.gamma, rig: options, recorded_in: None };
+    let gamma = config.gamma;
+    let plateau = move |states: &[RigState]| plateau_error(gamma, states);
+    let rt = runtime()?;
+    let report = rt.block_on(async {
+        let context = make_context(participant)?;
+        let report =
+            serve_run_protocol(&context, &identity, &config.parameters(), &serve, &plateau, shutdown_on_signal())
+                .await;
+        drop(context);
+        report
+    })?;
+    eprintln!(
+        "rig: stopped after {} goals ({} succeeded, {} canceled, {} aborted), {} rejected",
+        report.accepted, report.succeeded, report.canceled, report.aborted, report.rejected
+    );
+    Ok(())
 }
 
 /// `stretch-rig record`: the recorder node alone, until Ctrl-C / SIGTERM.

@@ -9,7 +9,7 @@ use crate::record::read_bag;
 use crate::report::RunRecord;
 use crate::rig::core::SolverCore;
 use crate::rig::messages::{RigState, StretchCommand};
-use crate::ros::msgs::from_cdr;
+use crate::ros::msgs::{RosMessage, from_cdr};
 use crate::scene::{Overrides, SCENE_ATTACHMENT, Scene};
 
 use super::AppError;
@@ -78,7 +78,7 @@ pub fn run_in_process_with_progress(
 pub fn from_bag(path: &Path) -> Result<RunRecord, AppError> {
     let contents = read_bag(path)?;
     let mut states: Vec<RigState> = Vec::new();
-    for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
+    for m in contents.messages.iter().filter(|m| m.type_name == RigState::type_name()) {
         states.push(from_cdr(&m.data).map_err(|source| AppError::Decode {
             path: contents.info.path.clone(),
             what: "RigState",

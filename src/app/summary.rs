@@ -1,6 +1,8 @@
 //! What a run prints when it ends: the round-trip summary, the recorder's counts.
 
 use crate::record::recorder::RecordReport;
+use crate::report::{RunRecord, compare};
+use crate::rig::messages::RigState;
 use crate::ros::rig::Answer;
 use crate::ros::solver::SolverReport;
 
@@ -53,6 +55,26 @@ pub fn summarize(answers: &[Answer], report: Option<SolverReport>) -> Result<(),
             seq: first.state.seq,
             error: first.state.error.clone(),
         }),
+    }
+}
+
+/// The plateau of a run's states against the theory at `gamma`, as the run report compares
+/// them: (commands where both are phase-separated, their max |T - T_theory| / T*); (0, NaN) when
+/// the states cannot be compared.
+pub fn plateau_error(gamma: f64, states: &[RigState]) -> (usize, f64) {
+    let record = RunRecord {
+        scene: String::new(),
+        source: String::new(),
+        gamma,
+        model: states.first().map(|s| s.model.clone()).unwrap_or_default(),
+        model_detail: None,
+        states: states.to_vec(),
+        figures: Vec::new(),
+        wall_time_s: None,
+    };
+    match compare(&record) {
+        Ok((_, summary)) => (summary.plateau_commands, summary.plateau_tension_error),
+        Err(_) => (0, f64::NAN),
     }
 }
 

@@ -10,7 +10,7 @@ use stretch_rig::app::AppError;
 use stretch_rig::app::csv::{EXPORT_COLUMNS, StateCsv, StateRow};
 use stretch_rig::record::read::read_bag_recovering;
 use stretch_rig::record::{BagError, BagInfo, read_bag};
-use stretch_rig::ros::msgs::{CdrError, RigState, StretchCommand, from_cdr};
+use stretch_rig::ros::msgs::{CdrError, RigState, RosMessage, StretchCommand, from_cdr};
 
 use super::CliError;
 
@@ -69,7 +69,7 @@ pub struct PlayArgs {
 
 /// The namespace of a bag's rig topics (that of its `RigState` topic), for the Rerun bridge.
 fn bag_namespace(contents: &stretch_rig::record::BagContents) -> String {
-    let state = contents.info.topics.iter().find(|t| t.type_name == "stretch_rig/msg/RigState");
+    let state = contents.info.topics.iter().find(|t| t.type_name == RigState::type_name());
     match state.and_then(|t| t.topic.rsplit_once('/')) {
         Some(("", _)) => "/".to_owned(),
         Some((namespace, _)) => namespace.to_owned(),
@@ -163,6 +163,9 @@ fn print_info(info: &BagInfo) -> std::io::Result<()> {
             "  {:<28} {:<34} {:>8} msgs  ({}, {})",
             t.topic, t.type_name, t.count, t.message_encoding, t.schema_encoding
         )?;
+        if let Some(recorded) = &t.recorded_as {
+            writeln!(out, "  {:<28} recorded as {recorded} (the interface package's former name; same layout)", "")?;
+        }
         if let Some(hash) = &t.type_hash {
             writeln!(out, "  {:<28} type hash {hash}", "")?;
         }
@@ -226,13 +229,13 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
         source,
     };
     let mut commanded: HashMap<u64, f64> = HashMap::new();
-    for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/StretchCommand") {
+    for m in contents.messages.iter().filter(|m| m.type_name == StretchCommand::type_name()) {
         let command: StretchCommand = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, e))?;
         commanded.insert(command.seq, command.stretch);
     }
     let start = contents.info.start_ns.unwrap_or(0);
     let mut csv = StateCsv::new(Vec::new(), EXPORT_COLUMNS)?;
-    for m in contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState") {
+    for m in contents.messages.iter().filter(|m| m.type_name == RigState::type_name()) {
         let state: RigState = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, e))?;
         let row = StateRow {
             state: &state,

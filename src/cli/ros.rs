@@ -117,11 +117,12 @@ impl MeshArgs {
 /// The rig's protocol, name and waits (`rig`, and the overrides of `run` / `launch`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct RigArgs {
-    #[arg(long, value_name = "SPEC", allow_hyphen_values = true, help = with_default(
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true, help = format!(
+        "{}{DEFAULT_PROTOCOL}{}",
         "Stretch protocol: `;`-joined segments `ramp:FROM:TO:STEP`, `cycle:FROM:TO:STEP`, \
          `steps:L1,L2,...`, `hold:N`; `min` is the zero-tension stretch of --gamma. Repeat the option \
-         to append segments (replaces a scene's [protocol])",
-        DEFAULT_PROTOCOL,
+         to append segments (replaces a scene's [protocol]; the default scene's is ",
+        "). `rig` without it stays up and serves RunProtocol goals (see docs/ros.md)"
     ))]
     pub protocol: Vec<String>,
     #[arg(long, value_name = "NAME", help = with_default("Node name of the rig", DEFAULT_RIG_NODE))]
@@ -221,13 +222,14 @@ impl RigCommandArgs {
     pub fn rig_config(&self) -> Result<RigConfig, AppError> {
         self.config(|graph, gamma, args| {
             let rig = &args.rig;
-            let protocol =
-                if rig.protocol.is_empty() { DEFAULT_PROTOCOL.to_owned() } else { rig.protocol.join(";") };
+            // No --protocol: the rig serves RunProtocol goals (`run` and scenes default to
+            // DEFAULT_PROTOCOL instead).
+            let protocol = (!rig.protocol.is_empty()).then(|| Protocol::parse(&rig.protocol.join(";"))).transpose()?;
             Ok(RigConfig {
                 graph,
                 name: rig.rig_name.clone().unwrap_or_else(|| DEFAULT_RIG_NODE.to_owned()),
                 gamma,
-                protocol: Protocol::parse(&protocol)?,
+                protocol,
                 discovery_timeout_s: rig.discovery_timeout.unwrap_or(DEFAULT_DISCOVERY_TIMEOUT_S),
                 answer_timeout_s: rig.answer_timeout.unwrap_or(DEFAULT_ANSWER_TIMEOUT_S),
                 settle_s: rig.settle.unwrap_or(DEFAULT_SETTLE_S),

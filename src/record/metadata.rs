@@ -154,13 +154,13 @@ mod tests {
 
         let topic = TopicMetadata {
             name: "/rig/state: odd # name".into(),
-            type_name: "stretch_rig/msg/RigState".into(),
+            type_name: "stretch_rig_msgs/msg/RigState".into(),
             serialization_format: "cdr".into(),
             offered_qos_profiles: parse_qos_profiles(&text),
             type_description_hash: "RIHS01_00".into(),
         };
         let yaml = serde_yaml_ng::to_string(&topic).unwrap();
-        assert!(yaml.contains("type: stretch_rig/msg/RigState"), "{yaml}");
+        assert!(yaml.contains("type: stretch_rig_msgs/msg/RigState"), "{yaml}");
         assert_eq!(serde_yaml_ng::from_str::<TopicMetadata>(&yaml).unwrap(), topic);
     }
 }

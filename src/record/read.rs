@@ -9,12 +9,17 @@ use std::path::{Path, PathBuf};
 
 use super::mcap_parse::{Channel, Damage, McapFile, parse};
 use super::{BagError, RUN_CONFIG_NAME};
+use crate::ros::msgs::current_type_name;
 
 /// One topic of a bag as read back.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TopicSummary {
     pub topic: String,
+    /// The type's current name (a bag recorded before the interface package's rename names it
+    /// `stretch_rig/msg/...`: that name is in `recorded_as`).
     pub type_name: String,
+    /// The type name the bag itself holds, when it differs from `type_name` (an old bag).
+    pub recorded_as: Option<String>,
     pub schema_encoding: String,
     pub message_encoding: String,
     /// The `topic_type_hash` channel metadata (REP-2011 `RIHS01_...`), if the writer recorded it.
@@ -134,11 +139,24 @@ fn contents(file: &Path, file_bytes: u64, mut parsed: McapFile) -> BagContents {
     let parsed_messages = std::mem::take(&mut parsed.messages);
     let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
     let schema_of = |channel: &Channel| parsed.schemas.get(&channel.schema_id);
-    for channel in parsed.channels.values() {
+    // Old bags name our types by the interface package's former name; their definitions and CDR
+    // layout are the current ones, so they are read as the current types.
+    let type_name_of = |channel: &Channel| {
+        let recorded = schema_of(channel).map(|s| s.name.as_str()).unwrap_or_default();
+        match current_type_name(recorded) {
+            Some(current) => (current, Some(recorded.to_owned())),
+            None => (recorded.to_owned(), None),
+        }
+    };
+    let mut type_names: BTreeMap<u16, String> = BTreeMap::new();
+    for (id, channel) in &parsed.channels {
         let schema = schema_of(channel);
+        let (type_name, recorded_as) = type_name_of(channel);
+        type_names.insert(*id, type_name.clone());
         topics.entry(channel.topic.clone()).or_insert_with(|| TopicSummary {
             topic: channel.topic.clone(),
-            type_name: schema.map(|s| s.name.clone()).unwrap_or_default(),
+            type_name,
+            recorded_as,
             schema_encoding: schema.map(|s| s.encoding.clone()).unwrap_or_default(),
             message_encoding: channel.message_encoding.clone(),
             type_hash: channel.metadata.get("topic_type_hash").cloned(),
@@ -157,7 +175,7 @@ fn contents(file: &Path, file_bytes: u64, mut parsed: McapFile) -> BagContents {
         end = Some(end.map_or(m.log_time, |t| t.max(m.log_time)));
         messages.push(RawMessage {
             topic: channel.topic.clone(),
-            type_name: schema_of(channel).map(|s| s.name.clone()).unwrap_or_default(),
+            type_name: type_names.get(&m.channel_id).cloned().unwrap_or_default(),
             log_time: m.log_time,
             publish_time: m.publish_time,
             data: m.data,

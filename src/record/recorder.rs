@@ -17,7 +17,7 @@ use tokio::sync::watch;
 use crate::ros::drain::{Drain, Draining};
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, to_cdr};
 use crate::ros::{
-    COMMAND_STATE_DEPTH, LOSSLESS_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode,
+    COMMAND_STATE_DEPTH, LATCHED_DEPTH, LOSSLESS_DEPTH, NodeIdentity, RosError, SCALAR_DEPTH, SpinningNode,
     TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, subscription,
 };
 
@@ -29,20 +29,15 @@ pub const DEFAULT_RECORDER_NODE: &str = "recorder";
 /// The rig's topics below `identity`'s namespace, with the QoS their publishers offer, in the
 /// order [`run_recorder`] writes them.
 pub fn rig_topics(identity: &NodeIdentity) -> Vec<BagTopic> {
-    fn topic<M: RosMessage>(identity: &NodeIdentity, name: &str, depth: usize) -> BagTopic {
-        BagTopic {
-            topic: identity.topic_path(name),
-            type_name: M::type_name(),
-            schema: M::schema(),
-            qos: QosRecord::reliable(depth),
-        }
+    fn topic<M: RosMessage>(identity: &NodeIdentity, name: &str, qos: QosRecord) -> BagTopic {
+        BagTopic { topic: identity.topic_path(name), type_name: M::type_name(), schema: M::schema(), qos }
     }
     vec![
-        topic::<StretchCommand>(identity, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH),
-        topic::<RigState>(identity, TOPIC_STATE, COMMAND_STATE_DEPTH),
-        topic::<CylinderProfile>(identity, TOPIC_PROFILE, PROFILE_DEPTH),
-        topic::<Float64>(identity, TOPIC_TENSION, SCALAR_DEPTH),
-        topic::<Float64>(identity, TOPIC_AMPLITUDE, SCALAR_DEPTH),
+        topic::<StretchCommand>(identity, TOPIC_STRETCH_COMMAND, QosRecord::reliable(COMMAND_STATE_DEPTH)),
+        topic::<RigState>(identity, TOPIC_STATE, QosRecord::latched(LATCHED_DEPTH)),
+        topic::<CylinderProfile>(identity, TOPIC_PROFILE, QosRecord::latched(LATCHED_DEPTH)),
+        topic::<Float64>(identity, TOPIC_TENSION, QosRecord::reliable(SCALAR_DEPTH)),
+        topic::<Float64>(identity, TOPIC_AMPLITUDE, QosRecord::reliable(SCALAR_DEPTH)),
     ]
 }
 

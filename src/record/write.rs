@@ -32,6 +32,11 @@ impl QosRecord {
     pub fn reliable(depth: usize) -> Self {
         Self { depth, reliable: true, transient_local: false }
     }
+
+    /// Reliable, transient-local, KeepLast(depth) (`/rig/state`, `/rig/profile`).
+    pub fn latched(depth: usize) -> Self {
+        Self { depth, reliable: true, transient_local: true }
+    }
 }
 
 /// One topic of a bag.

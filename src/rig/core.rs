@@ -40,6 +40,9 @@ pub const MAX_SESSIONS: usize = 8;
 /// answering them from a fresh cylinder at rest.
 pub const MAX_EXPIRED_SESSIONS: usize = 1024;
 
+/// The `seq` of the state a [`SolverCore::reset`] answers (no command has seq 0: rigs count from 1).
+pub const RESET_SEQ: u64 = 0;
+
 /// Floor of the tension scale in `error_vs_theory`, in `pi mu a^2`: the theory's tension is 0
 /// at the zero-tension stretch, where a relative difference means nothing.
 const TENSION_SCALE_FLOOR: f64 = 1e-12;
@@ -286,32 +289,75 @@ impl SolverCore {
             if self.expired.iter().any(|id| id == rig_id) {
                 return Err(Refusal::SessionExpired { rig_id: rig_id.to_owned() });
             }
-            let model = match (self.first.take(), &self.factory) {
-                (Some(model), _) => model,
-                (None, Some(factory)) => factory()
-                    .map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?,
-                (None, None) => {
-                    let serving = self.sessions.keys().next().cloned().unwrap_or_default();
-                    return Err(Refusal::OneRigOnly { rig_id: rig_id.to_owned(), serving });
-                }
-            };
-            let reference = TheoryModel::new(model.gamma())
-                .map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?;
-            if self.sessions.len() >= MAX_SESSIONS
-                && let Some(idle) =
-                    self.sessions.iter().min_by_key(|(_, s)| s.last_used).map(|(id, _)| id.clone())
-            {
-                self.sessions.remove(&idle);
-                if self.expired.len() >= MAX_EXPIRED_SESSIONS {
-                    self.expired.pop_front();
-                }
-                self.expired.push_back(idle);
-            }
-            self.sessions.insert(rig_id.to_owned(), Session { model, reference, last_used: self.clock });
+            let session = self.fresh_session(rig_id)?;
+            self.insert_session(rig_id, session);
         }
         let session = self.sessions.get_mut(rig_id).expect("inserted above");
         session.last_used = self.clock;
         Ok(session)
+    }
+
+    /// A cylinder at rest for `rig_id`: the first model while it is unused, else the factory's.
+    fn fresh_session(&mut self, rig_id: &str) -> Result<Session, Refusal> {
+        let model = match (self.first.take(), &self.factory) {
+            (Some(model), _) => model,
+            (None, Some(factory)) => factory()
+                .map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?,
+            (None, None) => {
+                let serving = self.sessions.keys().next().cloned().unwrap_or_default();
+                return Err(Refusal::OneRigOnly { rig_id: rig_id.to_owned(), serving });
+            }
+        };
+        let reference = TheoryModel::new(model.gamma())
+            .map_err(|e| Refusal::NewSession { rig_id: rig_id.to_owned(), reason: e.to_string() })?;
+        Ok(Session { model, reference, last_used: self.clock })
+    }
+
+    /// Keeps `session` for `rig_id` (in place of its old one), expiring the session idle longest
+    /// when [`MAX_SESSIONS`] other rigs have one.
+    fn insert_session(&mut self, rig_id: &str, session: Session) {
+        if self.sessions.remove(rig_id).is_none()
+            && self.sessions.len() >= MAX_SESSIONS
+            && let Some(idle) = self.sessions.iter().min_by_key(|(_, s)| s.last_used).map(|(id, _)| id.clone())
+        {
+            self.sessions.remove(&idle);
+            if self.expired.len() >= MAX_EXPIRED_SESSIONS {
+                self.expired.pop_front();
+            }
+            self.expired.push_back(idle);
+        }
+        self.expired.retain(|id| id != rig_id);
+        self.sessions.insert(rig_id.to_owned(), session);
+    }
+
+    /// `srv/Reset.srv`: rig `rig_id`'s cylinder back to rest — a fresh one, as its first command
+    /// would get (an expired or unknown `rig_id` gets one too) — and its state there: the answer
+    /// to a command of seq [`RESET_SEQ`] to the rest stretch. When no fresh cylinder can be made
+    /// the old one is kept and the answer is a `PHASE_ERROR` naming why.
+    pub fn reset(&mut self, rig_id: &str) -> RigState {
+        let started = Instant::now();
+        self.clock += 1;
+        let answered = self.fresh_session(rig_id).and_then(|session| {
+            let rest = session.model.stretch();
+            let old = self.sessions.remove(rig_id);
+            self.insert_session(rig_id, session);
+            let command = StretchCommand::quasi_static(RESET_SEQ, rest).from_rig(rig_id);
+            let answer = self.try_answer(&command);
+            if answer.is_err()
+                && let Some(old) = old
+            {
+                // The fresh cylinder did not answer at rest: keep the one the rig had.
+                self.sessions.insert(rig_id.to_owned(), old);
+            }
+            answer.map(|(state, _)| state)
+        });
+        let mut state = answered.unwrap_or_else(|refusal| {
+            let mut state = RigState::rejection(RESET_SEQ, f64::NAN, self.gamma, self.name, refusal.to_string());
+            state.solve_time = started.elapsed().as_secs_f64();
+            state
+        });
+        rig_id.clone_into(&mut state.rig_id);
+        state
     }
 
     fn try_answer(
@@ -426,6 +472,35 @@ mod tests {
         assert!(profile.z.windows(2).all(|w| w[1] > w[0]), "current z ascending");
         let (bad, none) = core.answer(&command(4, f64::NAN));
         assert!(bad.is_error() && none.is_none());
+    }
+
+    #[test]
+    fn a_reset_puts_the_rigs_cylinder_back_to_rest_and_keeps_the_others() {
+        let model = || Box::new(TheoryModel::new(10.0).unwrap()) as Box<dyn RigModel>;
+        let mut core =
+            SolverCore::new(model(), DEFAULT_MAX_JUMP_RATIO).unwrap().with_factory(Box::new(move || Ok(model())));
+        let rest = core.reset("a");
+        let zero_tension = TheoryModel::new(10.0).unwrap().stretch();
+        assert_eq!((rest.seq, rest.rig_id.as_str(), rest.stretch), (RESET_SEQ, "a", zero_tension), "{rest:?}");
+        assert!(!rest.is_error() && rest.tension.abs() < 1e-12, "{rest:?}");
+        for (seq, stretch) in [(1, 1.0), (2, 2.0)] {
+            assert!(!core.answer(&command(seq, stretch).from_rig("a")).0.is_error());
+        }
+        core.answer(&command(1, 1.5).from_rig("b"));
+        let again = core.reset("a");
+        assert_eq!((again.stretch, again.tension), (rest.stretch, rest.tension));
+        assert_eq!(core.model("a").unwrap().stretch(), zero_tension);
+        assert_eq!(core.model("b").unwrap().stretch(), 1.5, "another rig's cylinder is untouched");
+        // The next command's jump is checked from the rest stretch: 0.21 -> 2.5 is x11.7 > x10.
+        let jump = core.answer(&command(3, 2.5).from_rig("a")).0;
+        assert!(jump.is_error() && jump.error.contains("jump"), "{jump:?}");
+        // A core without a factory cannot make a second cylinder: the reset says so, and the old
+        // cylinder stays.
+        let mut single = SolverCore::new(model(), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        single.answer(&command(1, 1.0).from_rig("a"));
+        let refused = single.reset("a");
+        assert!(refused.is_error() && refused.error.contains("serves one rig"), "{refused:?}");
+        assert_eq!(single.model("a").unwrap().stretch(), 1.0);
     }
 
     #[test]

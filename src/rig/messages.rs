@@ -27,7 +27,7 @@ impl Header {
     }
 }
 
-/// stretch_rig/msg/StretchCommand: one quasi-static step for the solver.
+/// stretch_rig_msgs/msg/StretchCommand: one quasi-static step for the solver.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct StretchCommand {
     pub header: Header,
@@ -51,7 +51,7 @@ impl StretchCommand {
     }
 }
 
-/// stretch_rig/msg/RigState: the solver's answer to one command, or its error report.
+/// stretch_rig_msgs/msg/RigState: the solver's answer to one command, or its error report.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct RigState {
     pub header: Header,
@@ -159,7 +159,7 @@ pub fn phase_code(phase: Phase) -> u8 {
     }
 }
 
-/// stretch_rig/msg/CylinderProfile: the deformed shape after one step.
+/// stretch_rig_msgs/msg/CylinderProfile: the deformed shape after one step.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct CylinderProfile {
     pub header: Header,

@@ -206,7 +206,7 @@ pub const PROTOCOL: ParamDef = ParamDef {
     flag: "--protocol",
     scene_key: "[protocol] spec",
     kind: ParamType::String,
-    description: "Stretch protocol: `;`-joined segments ramp:FROM:TO:STEP, cycle:FROM:TO:STEP, steps:L1,L2,..., hold:N",
+    description: "Stretch protocol: `;`-joined segments ramp:FROM:TO:STEP, cycle:FROM:TO:STEP, steps:L1,L2,..., hold:N (empty: the rig serves RunProtocol goals)",
     range: None,
     above_min: false,
     on_set: OnSet::Refused("the rig runs the protocol it started with"),

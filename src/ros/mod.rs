@@ -2,20 +2,25 @@
 //! protocol and a solver node that answers each command with one quasi-static step of a
 //! [`RigModel`](crate::physics::model::RigModel). The physics knows nothing of this module.
 //!
-//! Topics (relative to the nodes' namespace, `/rig` by default):
+//! Topics (relative to the nodes' namespace, `/rig` by default), all reliable:
 //!
-//! | topic             | type                        | direction      | QoS                       |
-//! |-------------------|-----------------------------|----------------|---------------------------|
-//! | `stretch_command` | `stretch_rig/StretchCommand` | rig -> solver  | reliable, KeepLast(1000)  |
-//! | `state`           | `stretch_rig/RigState`       | solver -> rig  | reliable, KeepLast(1000)  |
-//! | `profile`         | `stretch_rig/CylinderProfile`| solver ->      | reliable, KeepLast(10)    |
-//! | `tension`         | `std_msgs/Float64`           | solver ->      | reliable, KeepLast(100)   |
-//! | `amplitude`       | `std_msgs/Float64`           | solver ->      | reliable, KeepLast(100)   |
+//! | topic             | type                              | direction      | QoS                          |
+//! |-------------------|-----------------------------------|----------------|------------------------------|
+//! | `stretch_command` | `stretch_rig_msgs/StretchCommand` | rig -> solver  | volatile, KeepLast(1000)     |
+//! | `state`           | `stretch_rig_msgs/RigState`       | solver -> rig  | transient-local, KeepLast(1) |
+//! | `profile`         | `stretch_rig_msgs/CylinderProfile`| solver ->      | transient-local, KeepLast(1) |
+//! | `tension`         | `std_msgs/Float64`                | solver ->      | volatile, KeepLast(100)      |
+//! | `amplitude`       | `std_msgs/Float64`                | solver ->      | volatile, KeepLast(100)      |
+//!
+//! Services and actions below the node (`~/name`): the solver's `reset`
+//! (`stretch_rig_msgs/srv/Reset`), the rig's `run_protocol` (`stretch_rig_msgs/action/RunProtocol`,
+//! served by [`protocol_action`] when the rig runs without a protocol).
 
 pub mod context;
 pub mod drain;
 pub mod msgs;
 pub mod params;
+pub mod protocol_action;
 pub mod rig;
 pub mod rosout;
 pub mod solver;
@@ -50,14 +55,21 @@ pub const TOPIC_PROFILE: &str = "profile";
 pub const TOPIC_TENSION: &str = "tension";
 pub const TOPIC_AMPLITUDE: &str = "amplitude";
 
-/// History depth of commands and states: the quasi-static rig has one command in flight, but
-/// the benchmark and scripted peers send bursts; a reliable writer drops unacknowledged samples
-/// once its history is full, so the depth bounds the burst that cannot be lost.
+/// The solver's reset service and the rig's protocol action, below their nodes.
+pub const RESET_SERVICE: &str = "reset";
+pub const RUN_PROTOCOL_ACTION: &str = "run_protocol";
+
+/// History depth of commands (the rig's writer) and of the readers of states: the quasi-static
+/// rig has one command in flight, but the benchmark and scripted peers send bursts, and a
+/// reader's history bounds the burst it can hold before it takes the samples.
 pub const COMMAND_STATE_DEPTH: usize = 1000;
 /// Depth of the plotting topics (`tension`, `amplitude`): a slow plotter may lose old values.
 pub const SCALAR_DEPTH: usize = 100;
-/// Depth of `profile` (large arrays; only the latest shapes matter).
-pub const PROFILE_DEPTH: usize = 10;
+/// Depth of the transient-local writers of `state` and `profile`: a late subscriber gets the
+/// latest sample. RustDDS's reliable writers keep every sample a matched reader has not yet
+/// acknowledged whatever the depth (the depth is what stays once all are acknowledged), so a
+/// burst of states still reaches every matched reader.
+pub const LATCHED_DEPTH: usize = 1;
 /// Depth of the readers that must take every message of every topic (the recorder, the Rerun
 /// bridge) and of the player's writers: ten times the deepest publisher's.
 pub const LOSSLESS_DEPTH: usize = 10 * COMMAND_STATE_DEPTH;
@@ -142,14 +154,45 @@ impl NodeIdentity {
     }
 }
 
-/// Reliable, volatile, KeepLast(depth): what the rig and solver use on every topic. Volatile,
-/// so any ROS subscriber (volatile or transient-local reader defaults) is compatible; writers
-/// block up to 1 s when the reader lags instead of dropping a command.
+/// Reliable, volatile, KeepLast(depth): the commands, the scalar topics and every reader of ours
+/// (a volatile reader matches volatile and transient-local writers); writers block up to 1 s
+/// when the reader lags instead of dropping a command.
 pub fn reliable_qos(depth: usize) -> QosProfile {
     QosProfile::publisher_default()
         .reliability_reliable(WhenFull::Wait(Duration::from_secs(1)))
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth })
+}
+
+/// The QoS of our services and of the action's services: rclpy's and rclcpp's service default
+/// (reliable, volatile, KeepLast 10).
+pub fn service_qos() -> QosProfile {
+    reliable_qos(SERVICE_DEPTH)
+}
+
+/// History depth of service requests and replies (ROS 2's service default).
+pub const SERVICE_DEPTH: usize = 10;
+
+/// `NAME` below the node (`<namespace>/<node>/NAME`, as ROS 2's `~/NAME`): where a node's own
+/// services and actions live, like its parameter services.
+pub fn private_name(identity: &NodeIdentity, name: &str) -> Result<Name, RosError> {
+    let node_path = identity.topic_path(&identity.name);
+    Name::new(&node_path, name)
+        .map_err(|source| RosError::TopicName { name: format!("{node_path}/{name}"), source })
+}
+
+/// Reliable, **transient-local**, KeepLast(1): what a late joiner needs of `state` and `profile`
+/// (the latest sample). Offered transient-local, so volatile readers (the ROS default) and
+/// transient-local ones both match.
+pub fn latched_qos() -> QosProfile {
+    reliable_qos(LATCHED_DEPTH).durability(Durability::TransientLocal)
+}
+
+/// A [`latched_qos`] publisher of `M` on the topic `name`.
+pub fn latched_publisher<M: RosMessage>(node: &mut Node, name: &str) -> Result<Publisher<M>, RosError> {
+    let qos = latched_qos();
+    let topic = topic::<M>(node, name, &qos)?;
+    node.create_publisher(&topic, Some(qos)).map_err(|e| RosError::dds("creating a publisher", e))
 }
 
 /// A node that logs to `/rosout` (see [`rosout`]), with `options`' parameters.

@@ -1,4 +1,4 @@
-//! Rust mirrors of the interface package `msg/` (package `stretch_rig`) and of the two standard
+//! Rust mirrors of the interface package `msg/` (package `stretch_rig_msgs`) and of the two standard
 //! messages the graph uses. CDR is positional (no field names on the wire), so every struct
 //! lists the fields of its .msg in the same order with the same types; the .msg text itself is
 //! embedded so recorders can write it as the MCAP `ros2msg` schema.
@@ -8,6 +8,23 @@ use ros2_client::dds::rustdds::cdr_encoding;
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
 pub use crate::rig::messages::{CylinderProfile, Header, RigState, StretchCommand, Time, phase_code};
+
+/// The interface package of `msg/` (its `package.xml` name): the messages, services and actions
+/// of the rig. ROS convention leaves the bare project name to the nodes.
+pub const INTERFACE_PACKAGE: &str = "stretch_rig_msgs";
+
+/// The package name bags recorded before the rename carry (`stretch_rig/msg/RigState`): same
+/// definitions, same CDR layout, so the reader takes them as the current types
+/// ([`current_type_name`]).
+pub const LEGACY_INTERFACE_PACKAGE: &str = "stretch_rig";
+
+/// The current name of a recorded type name: `stretch_rig/msg/X` (and `stretch_rig/X`) becomes
+/// `stretch_rig_msgs/msg/X`; `None` when the name is already current or not one of ours.
+pub fn current_type_name(recorded: &str) -> Option<String> {
+    let rest = recorded.strip_prefix(LEGACY_INTERFACE_PACKAGE)?.strip_prefix('/')?;
+    let name = rest.strip_prefix("msg/").unwrap_or(rest);
+    (!name.is_empty() && !name.contains('/')).then(|| format!("{INTERFACE_PACKAGE}/msg/{name}"))
+}
 
 /// A ROS 2 message type: its package/name and its full `ros2msg` definition.
 pub trait RosMessage: Serialize + DeserializeOwned + Clone + Send + 'static {
@@ -61,22 +78,76 @@ impl RosMessage for Float64 {
 }
 
 impl RosMessage for StretchCommand {
-    const PACKAGE: &'static str = "stretch_rig";
+    const PACKAGE: &'static str = INTERFACE_PACKAGE;
     const NAME: &'static str = "StretchCommand";
     const DEFINITION: &'static str = include_str!("../../msg/msg/StretchCommand.msg");
 }
 
 impl RosMessage for RigState {
-    const PACKAGE: &'static str = "stretch_rig";
+    const PACKAGE: &'static str = INTERFACE_PACKAGE;
     const NAME: &'static str = "RigState";
     const DEFINITION: &'static str = include_str!("../../msg/msg/RigState.msg");
 }
 
 impl RosMessage for CylinderProfile {
-    const PACKAGE: &'static str = "stretch_rig";
+    const PACKAGE: &'static str = INTERFACE_PACKAGE;
     const NAME: &'static str = "CylinderProfile";
     const DEFINITION: &'static str = include_str!("../../msg/msg/CylinderProfile.msg");
 }
+
+/// `srv/Reset.srv` and `action/RunProtocol.action` of the interface package: the DDS type names
+/// (`stretch_rig_msgs::srv::dds_::Reset_Request_`, `..._Response_`, and the action's
+/// `RunProtocol_SendGoal_Request_` etc.) are made by ros2-client from these two names.
+pub const RESET_SERVICE_TYPE: &str = "Reset";
+pub const RUN_PROTOCOL_ACTION_TYPE: &str = "RunProtocol";
+
+/// The request of `srv/Reset.srv`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct ResetRequest {
+    pub rig_id: String,
+}
+
+/// The response of `srv/Reset.srv`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct ResetResponse {
+    pub state: RigState,
+}
+
+/// The goal of `action/RunProtocol.action`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct RunProtocolGoal {
+    pub protocol: String,
+    pub settle_s: f64,
+    pub answer_timeout_s: f64,
+}
+
+/// The result of `action/RunProtocol.action`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct RunProtocolResult {
+    pub commands: u32,
+    pub total: u32,
+    pub rejected: u32,
+    pub plateau_commands: u32,
+    pub plateau_tension_error: f64,
+    pub solve_time: f64,
+    pub wall_time: f64,
+    pub recorded_in: String,
+    pub stopped: String,
+}
+
+/// The feedback of `action/RunProtocol.action`.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct RunProtocolFeedback {
+    pub state: RigState,
+    pub command: u32,
+    pub commands: u32,
+}
+
+impl ros2_client::Message for ResetRequest {}
+impl ros2_client::Message for ResetResponse {}
+impl ros2_client::Message for RunProtocolGoal {}
+impl ros2_client::Message for RunProtocolResult {}
+impl ros2_client::Message for RunProtocolFeedback {}
 
 /// The RTPS encapsulation header of little-endian plain CDR (what ROS 2 sends and MCAP stores).
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
@@ -176,6 +247,15 @@ mod tests {
     }
 
     #[test]
+    fn legacy_type_names_map_to_the_renamed_package() {
+        assert_eq!(current_type_name("stretch_rig/msg/RigState").as_deref(), Some("stretch_rig_msgs/msg/RigState"));
+        assert_eq!(current_type_name("stretch_rig/StretchCommand").as_deref(), Some("stretch_rig_msgs/msg/StretchCommand"));
+        for current in ["stretch_rig_msgs/msg/RigState", "std_msgs/msg/Float64", "stretch_rig/", "stretch_rig/srv/Reset"] {
+            assert_eq!(current_type_name(current), None, "{current}");
+        }
+    }
+
+    #[test]
     fn schemas_embed_the_msg_files_and_their_dependencies() {
         assert!(StretchCommand::DEFINITION.contains("float64 stretch"));
         assert!(RigState::DEFINITION.contains("uint8 PHASE_ERROR = 255"));
@@ -183,6 +263,6 @@ mod tests {
         assert!(schema.contains(&format!("{}\nMSG: std_msgs/Header\n", "=".repeat(80))));
         assert!(schema.ends_with("MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"));
         assert_eq!(Float64::schema(), "float64 data\n");
-        assert_eq!(RigState::type_name(), "stretch_rig/msg/RigState");
+        assert_eq!(RigState::type_name(), "stretch_rig_msgs/msg/RigState");
     }
 }

@@ -81,25 +81,89 @@ pub async fn run_rig_with(
     parameters: &Declared,
     mut shutdown: watch::Receiver<bool>,
     gate: Option<watch::Receiver<bool>>,
-    mut on_answer: impl FnMut(&Answer),
+    on_answer: impl FnMut(&Answer),
 ) -> Result<Vec<Answer>, RosError> {
-    let window = options.window.clamp(1, COMMAND_STATE_DEPTH);
-    let rig_id = rig_id(identity);
-    let mut node = if parameters.is_empty() {
-        SpinningNode::start(context, identity)?
-    } else {
-        let (options, runtime) = super::params::node_options(parameters);
-        let node = SpinningNode::start_with(context, identity, options)?;
-        runtime.node_started();
-        node
-    };
-    let commands: Publisher<StretchCommand> =
-        publisher(&mut node.node, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH)?;
-    let states = subscription::<RigState>(&mut node.node, TOPIC_STATE, COMMAND_STATE_DEPTH)?;
+    let rig = RigNode::start(context, identity, parameters)?;
     let outcome = async {
+        rig.connect(options, options.settle, stretches.len(), &mut shutdown, gate).await?;
+        let rig_id = rig_id(identity);
+        rig.run(&rig_id, stretches, options, &mut shutdown, None, on_answer).await.map(|(answers, _)| answers)
+    }
+    .await;
+    rig.stop().await;
+    outcome
+}
+
+/// The rig's node and its two endpoints: commands out, states in. One conversation with the
+/// solver at a time ([`run`](Self::run)); the action server runs one per goal on the same node.
+pub struct RigNode {
+    pub node: SpinningNode,
+    commands: Publisher<StretchCommand>,
+    states: ros2_client::Subscription<RigState>,
+    identity: NodeIdentity,
+    domain_id: u16,
+    /// The settle has been waited once (see [`connect`](Self::connect)).
+    settled: std::cell::Cell<bool>,
+}
+
+/// How a [`RigNode::run`] ended without an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// Every command was answered.
+    Completed,
+    /// `cancel` turned true: stopped after the command in flight.
+    Canceled,
+}
+
+impl RigNode {
+    /// The node with `parameters` (none: no parameter services) and its command and state
+    /// endpoints.
+    pub fn start(context: &Context, identity: &NodeIdentity, parameters: &Declared) -> Result<Self, RosError> {
+        let mut node = if parameters.is_empty() {
+            SpinningNode::start(context, identity)?
+        } else {
+            let (options, runtime) = super::params::node_options(parameters);
+            let node = SpinningNode::start_with(context, identity, options)?;
+            runtime.node_started();
+            node
+        };
+        let commands: Publisher<StretchCommand> =
+            publisher(&mut node.node, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH)?;
+        let states = subscription::<RigState>(&mut node.node, TOPIC_STATE, COMMAND_STATE_DEPTH)?;
+        Ok(Self {
+            node,
+            commands,
+            states,
+            identity: identity.clone(),
+            domain_id: context.domain_id(),
+            settled: std::cell::Cell::new(false),
+        })
+    }
+
+    pub fn identity(&self) -> &NodeIdentity {
+        &self.identity
+    }
+
+    /// Whether a [`connect`](Self::connect) has waited its settle (the solver is matched since).
+    pub fn settled(&self) -> bool {
+        self.settled.get()
+    }
+
+    /// Waits for the solver (both directions matched, up to the discovery timeout), then for
+    /// `gate` (a recorder's "every topic matched", and both subscribers of the commands), then
+    /// `settle`. `total` is the commands of the run, for the error of an interruption.
+    pub async fn connect(
+        &self,
+        options: &RigOptions,
+        settle: Duration,
+        total: usize,
+        shutdown: &mut watch::Receiver<bool>,
+        gate: Option<watch::Receiver<bool>>,
+    ) -> Result<(), RosError> {
+        let (commands, states, node) = (&self.commands, &self.states, &self.node.node);
         let matched = async {
-            commands.wait_for_subscription(&node.node).await;
-            states.wait_for_publisher(&node.node).await;
+            commands.wait_for_subscription(node).await;
+            states.wait_for_publisher(node).await;
         };
         let discovered = async {
             if options.discovery_timeout.is_zero() {
@@ -112,13 +176,13 @@ pub async fn run_rig_with(
         };
         tokio::select! {
             _ = shutdown.wait_for(|stop| *stop) => {
-                return Err(RosError::Interrupted { answered: 0, total: stretches.len() });
+                return Err(RosError::Interrupted { answered: 0, total });
             }
             found = discovered => if !found {
                 return Err(RosError::NoSolver {
-                    topic: identity.topic_path(TOPIC_STRETCH_COMMAND),
+                    topic: self.identity.topic_path(TOPIC_STRETCH_COMMAND),
                     seconds: options.discovery_timeout.as_secs_f64(),
-                    domain_id: context.domain_id(),
+                    domain_id: self.domain_id,
                 });
             },
         }
@@ -131,7 +195,7 @@ pub async fn run_rig_with(
             // matches the two ends at different times): commands published before the writer
             // has matched the recorder's reader never reach the bag. Wait for both subscribers.
             let both_matched = async {
-                while commands.get_subscription_count(&node.node) < 2 {
+                while commands.get_subscription_count(node) < 2 {
                     tokio::time::sleep(Duration::from_millis(10)).await;
                 }
             };
@@ -139,19 +203,38 @@ pub async fn run_rig_with(
                 return Err(RosError::RecorderNotReady { seconds: options.discovery_timeout.as_secs_f64() });
             }
         }
-        tokio::time::sleep(options.settle).await;
+        tokio::time::sleep(settle).await;
+        self.settled.set(true);
+        Ok(())
+    }
 
-        let mut stream = Box::pin(states.async_stream());
+    /// Runs `stretches` through the solver as rig `rig_id` (at most `options.window` commands in
+    /// flight); `on_answer` sees each answer as it arrives. Stops with
+    /// [`RosError::Interrupted`] when `shutdown` turns true, and after the commands in flight
+    /// ([`RunEnd::Canceled`]) when `cancel` does.
+    pub async fn run(
+        &self,
+        rig_id: &str,
+        stretches: &[f64],
+        options: &RigOptions,
+        shutdown: &mut watch::Receiver<bool>,
+        cancel: Option<&watch::Receiver<bool>>,
+        mut on_answer: impl FnMut(&Answer),
+    ) -> Result<(Vec<Answer>, RunEnd), RosError> {
+        let window = options.window.clamp(1, COMMAND_STATE_DEPTH);
+        let mut stream = Box::pin(self.states.async_stream());
         let mut answers = Vec::with_capacity(stretches.len());
         let mut in_flight: HashMap<u64, (f64, Instant)> = HashMap::with_capacity(window);
         let mut next = 0usize;
+        let mut canceled = false;
         while answers.len() < stretches.len() {
-            while in_flight.len() < window && next < stretches.len() {
+            canceled = canceled || cancel.as_ref().is_some_and(|c| *c.borrow());
+            while !canceled && in_flight.len() < window && next < stretches.len() {
                 let seq = next as u64 + 1;
                 let stretch = stretches[next];
                 let sent = Instant::now();
-                commands
-                    .async_publish(StretchCommand::quasi_static(seq, stretch).from_rig(&rig_id))
+                self.commands
+                    .async_publish(StretchCommand::quasi_static(seq, stretch).from_rig(rig_id))
                     .await
                     .map_err(|e| RosError::dds("publishing a stretch command", e))?;
                 in_flight.insert(seq, (stretch, sent));
@@ -190,14 +273,18 @@ pub async fn run_rig_with(
                     }
                 }
                 Some(Err(e)) => {
-                    crate::node_log!(node.logger, Warn, "rig: dropped an unreadable state: {e:?}")
+                    crate::node_log!(self.node.logger, Warn, "rig: dropped an unreadable state: {e:?}")
                 }
                 None => return Err(RosError::dds("reading states", "the subscription stream ended")),
             }
         }
-        Ok(answers)
+        let end = if answers.len() < stretches.len() { RunEnd::Canceled } else { RunEnd::Completed };
+        Ok((answers, end))
     }
-    .await;
-    node.stop(move || drop((commands, states))).await;
-    outcome
+
+    /// The clean shutdown of [`SpinningNode::stop`], endpoints first.
+    pub async fn stop(self) {
+        let Self { node, commands, states, .. } = self;
+        node.stop(move || drop((commands, states))).await;
+    }
 }

@@ -4,18 +4,23 @@
 //! transport-free [`crate::rig::core`]; this module is the DDS adapter around it.
 
 use futures::StreamExt;
-use ros2_client::{Context, Publisher};
+use ros2_client::service::{Server, ServiceMapping};
+use ros2_client::{Context, Publisher, ServiceTypeName};
 use tokio::sync::watch;
 
 use crate::node_log;
 use crate::rig::core::{ExpectedReaders, READER_WAIT, SolverCore};
 use crate::rig::params::{Declared, MAX_JUMP_RATIO, ParamValue};
 
-use super::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
+use super::msgs::{
+    CylinderProfile, Float64, INTERFACE_PACKAGE, RESET_SERVICE_TYPE, ResetRequest, ResetResponse, RigState,
+    StretchCommand,
+};
 use super::params;
 use super::{
-    COMMAND_STATE_DEPTH, NodeIdentity, PROFILE_DEPTH, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
-    TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, publisher, subscription,
+    COMMAND_STATE_DEPTH, NodeIdentity, RESET_SERVICE, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
+    TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION, latched_publisher, private_name,
+    publisher, service_qos, subscription,
 };
 
 /// What a solver node did before it stopped.
@@ -73,14 +78,25 @@ pub async fn run_solver_with(
     };
     let commands =
         subscription::<StretchCommand>(&mut node.node, TOPIC_STRETCH_COMMAND, COMMAND_STATE_DEPTH)?;
-    let states: Publisher<RigState> = publisher(&mut node.node, TOPIC_STATE, COMMAND_STATE_DEPTH)?;
+    let states: Publisher<RigState> = latched_publisher(&mut node.node, TOPIC_STATE)?;
     let tensions: Publisher<Float64> = publisher(&mut node.node, TOPIC_TENSION, SCALAR_DEPTH)?;
     let amplitudes: Publisher<Float64> = publisher(&mut node.node, TOPIC_AMPLITUDE, SCALAR_DEPTH)?;
     let profiles: Option<Publisher<CylinderProfile>> = if core.publishes_profile() {
-        Some(publisher(&mut node.node, TOPIC_PROFILE, PROFILE_DEPTH)?)
+        Some(latched_publisher(&mut node.node, TOPIC_PROFILE)?)
     } else {
         None
     };
+    let reset_name = private_name(identity, RESET_SERVICE)?;
+    let resets: Server<ResetRequest, ResetResponse> = node
+        .node
+        .create_server(
+            ServiceMapping::Enhanced,
+            &reset_name,
+            &ServiceTypeName::new(INTERFACE_PACKAGE, RESET_SERVICE_TYPE),
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(|e| RosError::dds("creating the reset service", e))?;
     node_log!(
         node.logger,
         Info,
@@ -98,6 +114,23 @@ pub async fn run_solver_with(
         loop {
             let command = tokio::select! {
                 _ = shutdown.wait_for(|stop| *stop) => break,
+                request = resets.async_receive_request() => {
+                    match request {
+                        Ok((id, request)) => {
+                            let state = core.reset(&request.rig_id);
+                            if state.is_error() {
+                                node_log!(node.logger, Warn, "solver: reset of rig '{}' refused: {}", request.rig_id, state.error);
+                            } else {
+                                node_log!(node.logger, Info, "solver: rig '{}' reset to rest (stretch {})", request.rig_id, state.stretch);
+                            }
+                            if let Err(e) = resets.async_send_response(id, ResetResponse { state }).await {
+                                node_log!(node.logger, Warn, "solver: could not answer a reset: {e:?}");
+                            }
+                        }
+                        Err(e) => node_log!(node.logger, Warn, "solver: dropped an unreadable reset request: {e:?}"),
+                    }
+                    continue;
+                }
                 item = stream.next() => match item {
                     Some(Ok((command, _info))) => command,
                     Some(Err(e)) => {
@@ -191,6 +224,6 @@ pub async fn run_solver_with(
     if let Some(mut release) = release {
         let _ = tokio::time::timeout(LINGER_MAX, release.wait_for(|released| *released)).await;
     }
-    node.stop(move || drop((commands, states, tensions, amplitudes, profiles))).await;
+    node.stop(move || drop((commands, states, tensions, amplitudes, profiles, resets))).await;
     Ok(report)
 }

@@ -276,15 +276,16 @@ mod tests {
     };
 
     // From the Kilted wheels' share/std_msgs/msg/*.json and share/builtin_interfaces/msg/Time.json,
-    // and from the .json files `colcon`/cmake build of this repository's msg/ writes.
+    // and from the .json files `colcon`/cmake build of this repository's msg/ (package
+    // stretch_rig_msgs: the package name is part of every type name, so of the hash) writes.
     const FLOAT64_HASH: &str = "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a";
     const TIME_HASH: &str = "RIHS01_b106235e25a4c5ed35098aa0a61a3ee9c9b18d197f398b0e4206cea9acf9c197";
     const HEADER_HASH: &str = "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01";
-    const RIG_STATE_HASH: &str = "RIHS01_3c19396af7e9caad5f29782a28221179ab268cb28bc5e10d52640602ce229755";
+    const RIG_STATE_HASH: &str = "RIHS01_3f755304eace9ef9d2243376f276aa36a074b3a98e57d6431a1d83fabbee2abe";
     const STRETCH_COMMAND_HASH: &str =
-        "RIHS01_52b9aac93536b5e1497fbbfe28d67ee352642d6661aa07573dc01d4a1e49f8bb";
+        "RIHS01_5736df9d8ee2cae1644254c34b06e7a5117e11df70196ec43a698f6d582f1298";
     const CYLINDER_PROFILE_HASH: &str =
-        "RIHS01_0384412e4bbe50249ce2b4daa76ebbdeff63da4b539a60e8e86a6ba08d1cce41";
+        "RIHS01_8ad932e3028e588e3e16805d8d3f67d38d0e475d4a9ffd5224c4456e33dcda39";
 
     #[test]
     fn hashes_match_the_ros2_build() {

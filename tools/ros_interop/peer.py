@@ -9,6 +9,16 @@
                                        client (list, get, describe, set: one taken, two refused),
                                        then a command whose jump only the new limit refuses, and
                                        read /rosout; print one JSON object of what was seen.
+  peer.py late NAMESPACE               subscribe to NAMESPACE/state and /profile only now (after the
+                                       solver answered), volatile and transient-local; print one
+                                       JSON object of the latest samples each got.
+  peer.py reset NAMESPACE NODE         drive the solver to 1.0 and 2.0 as rig 'reset_peer', call
+                                       NAMESPACE/NODE/reset, then command 2.5 (a jump of x11.7 from
+                                       rest: refused) and 1.0; print one JSON object.
+  peer.py action NAMESPACE NODE        an ActionClient of NAMESPACE/NODE/run_protocol: one goal to
+                                       its end (every feedback), a second goal canceled mid-way, a
+                                       third sent while the second runs (rejected), a bad one
+                                       (rejected), and /rosout; print one JSON object.
   peer.py serialize                    print one JSON object: message type -> hex of
                                        rclpy.serialization.serialize_message (an independent CDR
                                        encoder) for fixed sample messages. Opens no participant.
@@ -28,7 +38,7 @@ def samples():
     """The sample messages; tests/ros_interop.rs builds the same values in Rust."""
     from builtin_interfaces.msg import Time
     from std_msgs.msg import Float64, Header
-    from stretch_rig.msg import CylinderProfile, RigState, StretchCommand
+    from stretch_rig_msgs.msg import CylinderProfile, RigState, StretchCommand
     header = Header(stamp=Time(sec=1700000000, nanosec=123456789), frame_id='rig_frame')
     command = StretchCommand(header=header, seq=42, rig_id='/rig/rig#00ff00ff00ff00ff',
                              stretch=1.75, has_rate=True, rate=-0.125)
@@ -78,7 +88,7 @@ def wait_for_solver(node, commands, topics):
 def drive(namespace, stretches):
     import rclpy
     from std_msgs.msg import Float64
-    from stretch_rig.msg import RigState, StretchCommand
+    from stretch_rig_msgs.msg import RigState, StretchCommand
 
     rclpy.init()
     node = rclpy.create_node('interop_peer', namespace=namespace)
@@ -126,7 +136,7 @@ def params(namespace, node_name):
     from rcl_interfaces.msg import Log
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
-    from stretch_rig.msg import RigState, StretchCommand
+    from stretch_rig_msgs.msg import RigState, StretchCommand
 
     rclpy.init()
     node = rclpy.create_node('param_peer', namespace=namespace)
@@ -196,9 +206,193 @@ def params(namespace, node_name):
     return 0
 
 
+def latched(depth=1):
+    """transient-local, reliable, KeepLast(depth): a late joiner's QoS."""
+    from rclpy.qos import DurabilityPolicy
+    qos = reliable(depth)
+    qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+    return qos
+
+
+def spin_until(node, done, timeout):
+    import rclpy
+    deadline = time.monotonic() + timeout
+    while not done():
+        if time.monotonic() > deadline:
+            return False
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return True
+
+
+def late(namespace):
+    """Late subscribers: the solver has answered before this node exists."""
+    import rclpy
+    from stretch_rig_msgs.msg import CylinderProfile, RigState
+
+    rclpy.init()
+    node = rclpy.create_node('late_peer', namespace=namespace)
+    got = {'volatile_state': [], 'latched_state': [], 'latched_profile': []}
+    node.create_subscription(RigState, 'state', lambda m: got['volatile_state'].append(m), reliable(10))
+    node.create_subscription(RigState, 'state', lambda m: got['latched_state'].append(m), latched())
+    node.create_subscription(CylinderProfile, 'profile', lambda m: got['latched_profile'].append(m),
+                             latched())
+    started = time.monotonic()
+    ok = spin_until(node, lambda: got['latched_state'] and got['latched_profile'], MATCH_TIMEOUT_S)
+    waited = time.monotonic() - started
+    # A little longer: a volatile reader must get nothing old, and no second latched sample.
+    end = time.monotonic() + SETTLE_S
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print(json.dumps({
+        'ok': bool(ok), 'waited_s': waited,
+        'volatile_state': [m.seq for m in got['volatile_state']],
+        'latched_state': [{'seq': m.seq, 'rig_id': m.rig_id, 'stretch': m.stretch}
+                          for m in got['latched_state']],
+        'latched_profile': [{'seq': m.seq, 'points': len(m.z)} for m in got['latched_profile']],
+    }), flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
+def reset(namespace, node_name):
+    import rclpy
+    from stretch_rig_msgs.msg import RigState, StretchCommand
+    from stretch_rig_msgs.srv import Reset
+
+    rclpy.init()
+    node = rclpy.create_node('reset_peer', namespace=namespace)
+    states = {}
+    node.create_subscription(RigState, 'state', lambda m: states.setdefault(m.seq, m), reliable(1000))
+    commands = node.create_publisher(StretchCommand, 'stretch_command', reliable(1000))
+    client = node.create_client(Reset, namespace.rstrip('/') + '/' + node_name + '/reset')
+    if not client.wait_for_service(timeout_sec=MATCH_TIMEOUT_S):
+        print('peer: no reset service within %.0f s' % MATCH_TIMEOUT_S, file=sys.stderr)
+        return 1
+    if not wait_for_solver(node, commands, [namespace + '/state']):
+        return 1
+
+    def command(seq, stretch):
+        commands.publish(StretchCommand(seq=seq, rig_id='reset_peer', stretch=stretch))
+        if not spin_until(node, lambda: seq in states, ANSWER_TIMEOUT_S):
+            raise RuntimeError('no RigState for seq %d' % seq)
+        s = states[seq]
+        return {'seq': s.seq, 'stretch': s.stretch, 'phase': s.phase, 'tension': s.tension,
+                'error': s.error}
+
+    def state_of(s):
+        return {'seq': s.seq, 'rig_id': s.rig_id, 'stretch': s.stretch, 'phase': s.phase,
+                'tension': s.tension, 'error': s.error}
+
+    out = {'before': [command(1, 1.0), command(2, 2.0)]}
+    started = time.monotonic()
+    future = client.call_async(Reset.Request(rig_id='reset_peer'))
+    rclpy.spin_until_future_complete(node, future, timeout_sec=ANSWER_TIMEOUT_S)
+    if not future.done():
+        print('peer: the reset service did not answer', file=sys.stderr)
+        return 1
+    out['reset_ms'] = (time.monotonic() - started) * 1e3
+    out['reset'] = state_of(future.result().state)
+    out['after'] = [command(3, 2.5), command(4, 1.0)]
+    print(json.dumps(out), flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
+def action(namespace, node_name):
+    import rclpy
+    from action_msgs.msg import GoalStatus
+    from rcl_interfaces.msg import Log
+    from rclpy.action import ActionClient
+    from stretch_rig_msgs.action import RunProtocol
+
+    rclpy.init()
+    node = rclpy.create_node('action_peer', namespace=namespace)
+    logs = []
+    node.create_subscription(Log, '/rosout', lambda m: logs.append(m), reliable(1000))
+    name = namespace.rstrip('/') + '/' + node_name + '/run_protocol'
+    # A deep feedback history: every feedback at the theory model's rate.
+    client = ActionClient(node, RunProtocol, name, feedback_sub_qos_profile=reliable(1000))
+    if not client.wait_for_server(timeout_sec=MATCH_TIMEOUT_S):
+        print('peer: no action server %s within %.0f s' % (name, MATCH_TIMEOUT_S), file=sys.stderr)
+        return 1
+    # The feedback and status topics match after the services: wait for them too.
+    spin_until(node, lambda: False, SETTLE_S)
+
+    def send(protocol, feedbacks, **waits):
+        goal = RunProtocol.Goal(protocol=protocol, **waits)
+        sent = time.monotonic()
+        future = client.send_goal_async(
+            goal, feedback_callback=lambda f: feedbacks.append((time.monotonic(), f.feedback)))
+        if not spin_until(node, future.done, ANSWER_TIMEOUT_S):
+            raise RuntimeError('no goal response for %r' % protocol)
+        return sent, future.result()
+
+    def result_of(handle, timeout):
+        future = handle.get_result_async()
+        if not spin_until(node, future.done, timeout):
+            raise RuntimeError('no result')
+        r = future.result()
+        res = r.result
+        return {'status': r.status, 'commands': res.commands, 'total': res.total,
+                'rejected': res.rejected, 'plateau_commands': res.plateau_commands,
+                'plateau_tension_error': res.plateau_tension_error, 'solve_time': res.solve_time,
+                'wall_time': res.wall_time, 'recorded_in': res.recorded_in, 'stopped': res.stopped}
+
+    out = {'status_codes': {'succeeded': GoalStatus.STATUS_SUCCEEDED,
+                            'canceled': GoalStatus.STATUS_CANCELED}}
+    # 1. A full cycle: every feedback, then the result.
+    first = []
+    sent, handle = send('cycle:min:5:0.05', first, settle_s=0.5)
+    out['first_accepted'] = handle.accepted
+    out['first_result'] = result_of(handle, 60.0)
+    spin_until(node, lambda: False, 0.2)
+    out['first_feedback'] = [[f.command, f.commands, f.state.seq, f.state.stretch, f.state.phase]
+                             for _, f in first]
+    if first:
+        out['first_feedback_latency_ms'] = (first[0][0] - sent) * 1e3
+        span = first[-1][0] - first[0][0]
+        out['feedback_rate_hz'] = (len(first) - 1) / span if span > 0 else None
+    # 2. A long goal, canceled after its 20th feedback; 3. a goal sent while it runs.
+    second = []
+    sent2, handle2 = send('cycle:min:5:0.0005', second)
+    out['second_accepted'] = handle2.accepted
+    spin_until(node, lambda: len(second) >= 20, 30.0)
+    if second:
+        # The rig's settle is only its first goal's: this is the goal -> first feedback path.
+        out['second_feedback_latency_ms'] = (second[0][0] - sent2) * 1e3
+    third = []
+    _, handle3 = send('steps:1,2', third)
+    out['third_accepted'] = handle3.accepted
+    out['seen_before_cancel'] = len(second)
+    cancel = handle2.cancel_goal_async()
+    spin_until(node, cancel.done, ANSWER_TIMEOUT_S)
+    out['cancel_goals'] = len(cancel.result().goals_canceling) if cancel.done() else None
+    out['second_result'] = result_of(handle2, 30.0)
+    out['second_feedbacks'] = len(second)
+    # 4. A goal whose protocol does not parse.
+    _, handle4 = send('ramp:1:2:0', [])
+    out['bad_accepted'] = handle4.accepted
+    spin_until(node, lambda: any('ramp STEP' in m.msg for m in logs), ANSWER_TIMEOUT_S)
+    out['rosout'] = [{'name': m.name, 'level': m.level, 'msg': m.msg} for m in logs
+                     if m.name.endswith(node_name)]
+    print(json.dumps(out), flush=True)
+    client.destroy()
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
 def main(argv):
     if argv[:1] == ['params'] and len(argv) == 3:
         return params(argv[1], argv[2])
+    if argv[:1] == ['late'] and len(argv) == 2:
+        return late(argv[1])
+    if argv[:1] == ['reset'] and len(argv) == 3:
+        return reset(argv[1], argv[2])
+    if argv[:1] == ['action'] and len(argv) == 3:
+        return action(argv[1], argv[2])
     if argv[:1] == ['serialize']:
         return serialize()
     if argv[:1] == ['drive'] and len(argv) >= 3:

@@ -37,8 +37,8 @@ def show(pkg, name, depth=0):
         show(sub_pkg, sub_name, depth + 1)
 
 
-for arg in sys.argv[1:] or ['stretch_rig/msg/StretchCommand', 'stretch_rig/msg/RigState',
-                            'stretch_rig/msg/CylinderProfile']:
+for arg in sys.argv[1:] or ['stretch_rig_msgs/msg/StretchCommand', 'stretch_rig_msgs/msg/RigState',
+                            'stretch_rig_msgs/msg/CylinderProfile']:
     pkg, _, name = arg.split('/')
     print('=== %s' % arg)
     show(pkg, name)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Smoke-test publisher: std_msgs/Float64 on /rig/tension and stretch_rig/StretchCommand
+"""Smoke-test publisher: std_msgs/Float64 on /rig/tension and stretch_rig_msgs/StretchCommand
 on /rig/stretch_command. Waits (bounded) for a subscriber on both topics, publishes
 COUNT messages on each, then exits. Run inside tools/lo-netns after sourcing VENV/setup.sh."""
 import sys
@@ -7,7 +7,7 @@ import time
 
 import rclpy
 from std_msgs.msg import Float64
-from stretch_rig.msg import StretchCommand
+from stretch_rig_msgs.msg import StretchCommand
 
 COUNT = 5
 MATCH_TIMEOUT_S = 15.0

@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """Smoke-test subscriber: waits (bounded) for COUNT std_msgs/Float64 on /rig/tension and
-COUNT stretch_rig/StretchCommand on /rig/stretch_command. Exit 0 when both arrived, 1 on
+COUNT stretch_rig_msgs/StretchCommand on /rig/stretch_command. Exit 0 when both arrived, 1 on
 time-out. Run inside tools/lo-netns after sourcing VENV/setup.sh."""
 import sys
 import time
 
 import rclpy
 from std_msgs.msg import Float64
-from stretch_rig.msg import StretchCommand
+from stretch_rig_msgs.msg import StretchCommand
 
 COUNT = 5
 TIMEOUT_S = 30.0
