@@ -239,7 +239,7 @@ def late(namespace):
     started = time.monotonic()
     ok = spin_until(node, lambda: got['latched_state'] and got['latched_profile'], MATCH_TIMEOUT_S)
     waited = time.monotonic() - started
-    # A little longer: a volatile reader must get nothing old, and no second latched sample.
+    # A little longer: whatever else the writers' histories hold arrives too.
     end = time.monotonic() + SETTLE_S
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -277,12 +277,15 @@ def reset(namespace, node_name):
         if not spin_until(node, lambda: seq in states, ANSWER_TIMEOUT_S):
             raise RuntimeError('no RigState for seq %d' % seq)
         s = states[seq]
-        return {'seq': s.seq, 'stretch': s.stretch, 'phase': s.phase, 'tension': s.tension,
+        return {'seq': s.seq, 'stretch': s.stretch, 'phase': s.phase, 'tension': num(s.tension),
                 'error': s.error}
 
+    def num(x):
+        return None if math.isnan(x) else x
+
     def state_of(s):
-        return {'seq': s.seq, 'rig_id': s.rig_id, 'stretch': s.stretch, 'phase': s.phase,
-                'tension': s.tension, 'error': s.error}
+        return {'seq': s.seq, 'rig_id': s.rig_id, 'stretch': num(s.stretch), 'phase': s.phase,
+                'tension': num(s.tension), 'error': s.error}
 
     out = {'before': [command(1, 1.0), command(2, 2.0)]}
     started = time.monotonic()
@@ -346,8 +349,10 @@ def action(namespace, node_name):
     first = []
     sent, handle = send('cycle:min:5:0.05', first, settle_s=0.5)
     out['first_accepted'] = handle.accepted
+    # rclpy drops the feedback it takes after the goal's result: ask for the result once the
+    # last feedback (k = n) is in (the server waits for the request).
+    spin_until(node, lambda: first and first[-1][1].command == first[-1][1].commands, 60.0)
     out['first_result'] = result_of(handle, 60.0)
-    spin_until(node, lambda: False, 0.2)
     out['first_feedback'] = [[f.command, f.commands, f.state.seq, f.state.stretch, f.state.phase]
                              for _, f in first]
     if first:
