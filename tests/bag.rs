@@ -601,3 +601,49 @@ fn bag_recover_writes_a_complete_bag_from_a_cut_one() {
     );
     assert_eq!(read_bag(&copy.dir).unwrap().messages, full.messages);
 }
+
+/// Issue 16: bags recorded before the interface package became `stretch_rig_msgs` name their
+/// types `stretch_rig/msg/...` (same definitions, same CDR). The reader takes them as the current
+/// types: `bag info` says what they were recorded as, `bag export` and the reader's messages
+/// decode them. (The fixture is written here with the old names, as the recorder then did.)
+#[test]
+fn a_bag_with_the_old_package_name_reads_as_the_current_types() {
+    let temp = tempfile::tempdir().unwrap();
+    let old_name = |t: String| t.replace("stretch_rig_msgs/msg/", "stretch_rig/msg/");
+    let topics: Vec<BagTopic> = topics()
+        .into_iter()
+        .map(|t| BagTopic { type_name: old_name(t.type_name), schema: t.schema, ..t })
+        .collect();
+    assert_eq!(topics[1].type_name, "stretch_rig/msg/RigState");
+    let options = BagOptions { parent: temp.path().to_owned(), scene: "old".into(), run_config: None };
+    let mut bag = BagWriter::create(&options, &topics).unwrap();
+    let t0 = 1_700_000_000_000_000_000u64;
+    for seq in 1..=3u64 {
+        let t = t0 + seq * 1_000_000;
+        bag.write(0, t, t, &to_cdr(&command(seq)).unwrap()).unwrap();
+        bag.write(1, t + 1, t + 1, &to_cdr(&state(seq)).unwrap()).unwrap();
+        bag.write(2, t + 2, t + 2, &to_cdr(&Float64 { data: seq as f64 }).unwrap()).unwrap();
+    }
+    let dir = bag.finish().unwrap();
+    let contents = read_bag(&dir).unwrap();
+    let state_topic = contents.info.topics.iter().find(|t| t.topic == "/rig/state").unwrap();
+    assert_eq!(state_topic.type_name, RigState::type_name());
+    assert_eq!(state_topic.recorded_as.as_deref(), Some("stretch_rig/msg/RigState"));
+    let float_topic = contents.info.topics.iter().find(|t| t.topic == "/rig/tension").unwrap();
+    assert_eq!((float_topic.type_name.as_str(), &float_topic.recorded_as), ("std_msgs/msg/Float64", &None));
+    let tensions: Vec<f64> = contents
+        .messages
+        .iter()
+        .filter(|m| m.type_name == RigState::type_name())
+        .map(|m| from_cdr::<RigState>(&m.data).unwrap().tension)
+        .collect();
+    assert_eq!(tensions, (1..=3).map(|seq| state(seq).tension).collect::<Vec<_>>());
+    assert!(contents.messages.iter().any(|m| m.type_name == StretchCommand::type_name()));
+    let info = Command::new(BIN).args(["bag", "info"]).arg(&dir).output().unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
+    assert!(text.contains("stretch_rig_msgs/msg/RigState") && text.contains("recorded as stretch_rig/msg/RigState"), "{text}");
+    let export = Command::new(BIN).args(["bag", "export", "--csv"]).arg(&dir).output().unwrap();
+    assert!(export.status.success(), "{}", String::from_utf8_lossy(&export.stderr));
+    assert_eq!(String::from_utf8_lossy(&export.stdout).lines().count(), 1 + 3, "a header and the 3 states");
+}
