@@ -46,14 +46,7 @@ fn peer(domain_id: u16, args: &[String]) -> Output {
 
 /// `stretch-rig solver ARGS` on loopback in `domain_id`, its stderr piped.
 fn solver(domain_id: u16, args: &[&str]) -> std::process::Child {
-    Command::new(BIN)
-        .arg("solver")
-        .args(args)
-        .env("ROS_DOMAIN_ID", domain_id.to_string())
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+    node(domain_id, &[&["solver"], args].concat())
 }
 
 fn field<'a>(line: &'a str, key: &str) -> &'a str {
@@ -397,7 +390,8 @@ fn an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters() {
     assert!(rosout.iter().any(|m| m["msg"].as_str().unwrap().contains("max_jump_ratio = 4")), "{rosout:?}");
 }
 
-/// Runs `stretch-rig ARGS` (a node that runs until SIGTERM) on loopback in `domain_id`.
+/// Runs `stretch-rig ARGS` (a node that runs until SIGTERM) on loopback in `domain_id`, its
+/// stderr piped.
 fn node(domain_id: u16, args: &[&str]) -> std::process::Child {
     Command::new(BIN)
         .args(args)

@@ -61,6 +61,11 @@ def serialize():
     return 0
 
 
+def num(x):
+    """A float for JSON: NaN (a rejected command's measurements) as null."""
+    return None if math.isnan(x) else x
+
+
 def reliable(depth):
     """The QoS of the rig topics: reliable, volatile, KeepLast(depth)."""
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -119,9 +124,6 @@ def drive(namespace, stretches):
                 return 1
             rclpy.spin_once(node, timeout_sec=0.05)
         tension = tensions[-1] if len(tensions) > seen else None
-
-        def num(x):
-            return None if math.isnan(x) else x
         print(json.dumps({'seq': state.seq, 'stretch': num(state.stretch), 'phase': state.phase,
                           'tension': num(state.tension), 'tension_topic': tension,
                           'model': state.model, 'rig_id': state.rig_id,
@@ -279,9 +281,6 @@ def reset(namespace, node_name):
         s = states[seq]
         return {'seq': s.seq, 'stretch': s.stretch, 'phase': s.phase, 'tension': num(s.tension),
                 'error': s.error}
-
-    def num(x):
-        return None if math.isnan(x) else x
 
     def state_of(s):
         return {'seq': s.seq, 'rig_id': s.rig_id, 'stretch': num(s.stretch), 'phase': s.phase,
