@@ -642,7 +642,11 @@ fn a_bag_with_the_old_package_name_reads_as_the_current_types() {
     let info = Command::new(BIN).args(["bag", "info"]).arg(&dir).output().unwrap();
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
-    assert!(text.contains("stretch_rig_msgs/msg/RigState") && text.contains("recorded as stretch_rig/msg/RigState"), "{text}");
+    assert!(
+        text.contains("stretch_rig_msgs/msg/RigState")
+            && text.contains("recorded as stretch_rig/msg/RigState"),
+        "{text}"
+    );
     let export = Command::new(BIN).args(["bag", "export", "--csv"]).arg(&dir).output().unwrap();
     assert!(export.status.success(), "{}", String::from_utf8_lossy(&export.stderr));
     assert_eq!(String::from_utf8_lossy(&export.stdout).lines().count(), 1 + 3, "a header and the 3 states");

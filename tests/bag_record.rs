@@ -109,7 +109,8 @@ fn a_recorded_run_decodes_in_full_with_mcap_and_rosbags() {
     let text = String::from_utf8_lossy(&info.stdout);
     assert!(info.status.success(), "{text}");
     assert!(
-        text.contains("stretch_rig_msgs/msg/RigState") && text.contains(&format!("messages:   {}", 5 * answers)),
+        text.contains("stretch_rig_msgs/msg/RigState")
+            && text.contains(&format!("messages:   {}", 5 * answers)),
         "{text}"
     );
     let csv = temp.path().join("series.csv");

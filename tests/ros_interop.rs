@@ -454,7 +454,10 @@ fn a_late_rclpy_subscriber_gets_the_latest_state_and_profile() {
     assert!(profile["points"].as_u64().unwrap() > 10, "{seen}");
     for samples in [&seen["latched_state"], &seen["latched_profile"]] {
         let seqs: Vec<u64> = samples.as_array().unwrap().iter().map(|s| s["seq"].as_u64().unwrap()).collect();
-        assert!(seqs.windows(2).all(|w| w[0] < w[1]) && seqs.len() <= 3, "in order, at most the run's: {seen}");
+        assert!(
+            seqs.windows(2).all(|w| w[0] < w[1]) && seqs.len() <= 3,
+            "in order, at most the run's: {seen}"
+        );
     }
 }
 
@@ -516,14 +519,23 @@ fn an_rclpy_action_client_runs_cancels_and_is_refused_protocols() {
     assert_eq!(seen["first_accepted"], true, "{seen}");
     let result = &seen["first_result"];
     assert_eq!(result["status"], codes["succeeded"], "{result}");
-    assert_eq!((result["commands"].as_u64(), result["total"].as_u64()), (Some(total as u64), Some(total as u64)));
-    assert_eq!((&result["rejected"], &result["stopped"], &result["recorded_in"]), (&0.into(), &"".into(), &"".into()));
+    assert_eq!(
+        (result["commands"].as_u64(), result["total"].as_u64()),
+        (Some(total as u64), Some(total as u64))
+    );
+    assert_eq!(
+        (&result["rejected"], &result["stopped"], &result["recorded_in"]),
+        (&0.into(), &"".into(), &"".into())
+    );
     assert!(result["plateau_commands"].as_u64().unwrap() > 10, "{result}");
     assert_eq!(result["plateau_tension_error"], 0.0, "the theory model is the theory: {result}");
     let feedback = seen["first_feedback"].as_array().unwrap();
     assert_eq!(feedback.len(), total, "every feedback: {seen}");
     for (i, f) in feedback.iter().enumerate() {
-        assert_eq!((f[0].as_u64(), f[1].as_u64(), f[2].as_u64()), (Some(i as u64 + 1), Some(total as u64), Some(i as u64 + 1)));
+        assert_eq!(
+            (f[0].as_u64(), f[1].as_u64(), f[2].as_u64()),
+            (Some(i as u64 + 1), Some(total as u64), Some(i as u64 + 1))
+        );
     }
     assert_eq!(feedback[total - 1][3], feedback[0][3], "a cycle ends where it starts");
     // 2. Canceled mid-way, after the command in flight; 3. rejected while it ran.
@@ -540,9 +552,14 @@ fn an_rclpy_action_client_runs_cancels_and_is_refused_protocols() {
     assert_eq!(seen["bad_accepted"], false, "{seen}");
     let rosout = seen["rosout"].as_array().unwrap();
     let warned = |needle: &str| {
-        rosout.iter().any(|m| m["name"] == "rig.rig" && m["level"] == 30 && m["msg"].as_str().unwrap().contains(needle))
+        rosout.iter().any(|m| {
+            m["name"] == "rig.rig" && m["level"] == 30 && m["msg"].as_str().unwrap().contains(needle)
+        })
     };
     assert!(warned("is running (command"), "the busy rejection's reason on /rosout: {rosout:?}");
     assert!(warned("ramp STEP must be finite and > 0"), "the bad protocol's reason on /rosout: {rosout:?}");
-    assert!(rig_err.contains("stopped after 2 goals (1 succeeded, 1 canceled, 0 aborted), 2 rejected"), "{rig_err}");
+    assert!(
+        rig_err.contains("stopped after 2 goals (1 succeeded, 1 canceled, 0 aborted), 2 rejected"),
+        "{rig_err}"
+    );
 }

@@ -211,7 +211,8 @@ fn cli_rig_without_solver_fails_clearly() {
         return;
     }
     // With a protocol: `rig` without one stays up serving RunProtocol goals instead.
-    let output = common::cli(26).args(["rig", "--protocol", "steps:1", "--discovery-timeout", "1"]).output().unwrap();
+    let output =
+        common::cli(26).args(["rig", "--protocol", "steps:1", "--discovery-timeout", "1"]).output().unwrap();
     assert_eq!(output.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("no solver on /rig/stretch_command within 1 s"), "{stderr}");

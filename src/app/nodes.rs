@@ -137,7 +137,10 @@ impl RigConfig {
         use crate::rig::params::*;
         vec![
             (GAMMA, ParamValue::Double(self.gamma)),
-            (PROTOCOL, ParamValue::String(self.protocol.as_ref().map(Protocol::to_string).unwrap_or_default())),
+            (
+                PROTOCOL,
+                ParamValue::String(self.protocol.as_ref().map(Protocol::to_string).unwrap_or_default()),
+            ),
             (DISCOVERY_TIMEOUT, ParamValue::Double(self.discovery_timeout_s)),
             (ANSWER_TIMEOUT, ParamValue::Double(self.answer_timeout_s)),
             (SETTLE, ParamValue::Double(self.settle_s)),
@@ -237,9 +240,15 @@ fn serve_goals(
     let rt = runtime()?;
     let report = rt.block_on(async {
         let context = make_context(participant)?;
-        let report =
-            serve_run_protocol(&context, &identity, &config.parameters(), &serve, &plateau, shutdown_on_signal())
-                .await;
+        let report = serve_run_protocol(
+            &context,
+            &identity,
+            &config.parameters(),
+            &serve,
+            &plateau,
+            shutdown_on_signal(),
+        )
+        .await;
         drop(context);
         report
     })?;

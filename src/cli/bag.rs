@@ -164,7 +164,11 @@ fn print_info(info: &BagInfo) -> std::io::Result<()> {
             t.topic, t.type_name, t.count, t.message_encoding, t.schema_encoding
         )?;
         if let Some(recorded) = &t.recorded_as {
-            writeln!(out, "  {:<28} recorded as {recorded} (the interface package's former name; same layout)", "")?;
+            writeln!(
+                out,
+                "  {:<28} recorded as {recorded} (the interface package's former name; same layout)",
+                ""
+            )?;
         }
         if let Some(hash) = &t.type_hash {
             writeln!(out, "  {:<28} type hash {hash}", "")?;

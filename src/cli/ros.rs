@@ -224,7 +224,8 @@ impl RigCommandArgs {
             let rig = &args.rig;
             // No --protocol: the rig serves RunProtocol goals (`run` and scenes default to
             // DEFAULT_PROTOCOL instead).
-            let protocol = (!rig.protocol.is_empty()).then(|| Protocol::parse(&rig.protocol.join(";"))).transpose()?;
+            let protocol =
+                (!rig.protocol.is_empty()).then(|| Protocol::parse(&rig.protocol.join(";"))).transpose()?;
             Ok(RigConfig {
                 graph,
                 name: rig.rig_name.clone().unwrap_or_else(|| DEFAULT_RIG_NODE.to_owned()),

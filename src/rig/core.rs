@@ -318,7 +318,8 @@ impl SolverCore {
     fn insert_session(&mut self, rig_id: &str, session: Session) {
         if self.sessions.remove(rig_id).is_none()
             && self.sessions.len() >= MAX_SESSIONS
-            && let Some(idle) = self.sessions.iter().min_by_key(|(_, s)| s.last_used).map(|(id, _)| id.clone())
+            && let Some(idle) =
+                self.sessions.iter().min_by_key(|(_, s)| s.last_used).map(|(id, _)| id.clone())
         {
             self.sessions.remove(&idle);
             if self.expired.len() >= MAX_EXPIRED_SESSIONS {
@@ -352,7 +353,8 @@ impl SolverCore {
             answer.map(|(state, _)| state)
         });
         let mut state = answered.unwrap_or_else(|refusal| {
-            let mut state = RigState::rejection(RESET_SEQ, f64::NAN, self.gamma, self.name, refusal.to_string());
+            let mut state =
+                RigState::rejection(RESET_SEQ, f64::NAN, self.gamma, self.name, refusal.to_string());
             state.solve_time = started.elapsed().as_secs_f64();
             state
         });
@@ -477,11 +479,16 @@ mod tests {
     #[test]
     fn a_reset_puts_the_rigs_cylinder_back_to_rest_and_keeps_the_others() {
         let model = || Box::new(TheoryModel::new(10.0).unwrap()) as Box<dyn RigModel>;
-        let mut core =
-            SolverCore::new(model(), DEFAULT_MAX_JUMP_RATIO).unwrap().with_factory(Box::new(move || Ok(model())));
+        let mut core = SolverCore::new(model(), DEFAULT_MAX_JUMP_RATIO)
+            .unwrap()
+            .with_factory(Box::new(move || Ok(model())));
         let rest = core.reset("a");
         let zero_tension = TheoryModel::new(10.0).unwrap().stretch();
-        assert_eq!((rest.seq, rest.rig_id.as_str(), rest.stretch), (RESET_SEQ, "a", zero_tension), "{rest:?}");
+        assert_eq!(
+            (rest.seq, rest.rig_id.as_str(), rest.stretch),
+            (RESET_SEQ, "a", zero_tension),
+            "{rest:?}"
+        );
         assert!(!rest.is_error() && rest.tension.abs() < 1e-12, "{rest:?}");
         for (seq, stretch) in [(1, 1.0), (2, 2.0)] {
             assert!(!core.answer(&command(seq, stretch).from_rig("a")).0.is_error());

@@ -248,9 +248,17 @@ mod tests {
 
     #[test]
     fn legacy_type_names_map_to_the_renamed_package() {
-        assert_eq!(current_type_name("stretch_rig/msg/RigState").as_deref(), Some("stretch_rig_msgs/msg/RigState"));
-        assert_eq!(current_type_name("stretch_rig/StretchCommand").as_deref(), Some("stretch_rig_msgs/msg/StretchCommand"));
-        for current in ["stretch_rig_msgs/msg/RigState", "std_msgs/msg/Float64", "stretch_rig/", "stretch_rig/srv/Reset"] {
+        assert_eq!(
+            current_type_name("stretch_rig/msg/RigState").as_deref(),
+            Some("stretch_rig_msgs/msg/RigState")
+        );
+        assert_eq!(
+            current_type_name("stretch_rig/StretchCommand").as_deref(),
+            Some("stretch_rig_msgs/msg/StretchCommand")
+        );
+        for current in
+            ["stretch_rig_msgs/msg/RigState", "std_msgs/msg/Float64", "stretch_rig/", "stretch_rig/srv/Reset"]
+        {
             assert_eq!(current_type_name(current), None, "{current}");
         }
     }

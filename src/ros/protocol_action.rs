@@ -15,7 +15,8 @@ use std::time::{Duration, Instant};
 
 use futures::FutureExt;
 use ros2_client::action::{
-    ActionServerQosPolicies, AsyncActionServer, CancelHandle, ExecutingGoalHandle, GoalEndStatus, NewGoalHandle,
+    ActionServerQosPolicies, AsyncActionServer, CancelHandle, ExecutingGoalHandle, GoalEndStatus,
+    NewGoalHandle,
 };
 use ros2_client::service::ServiceMapping;
 use ros2_client::{ActionTypeName, Context, ReadResult};
@@ -88,8 +89,8 @@ pub fn plan(goal: &RunProtocolGoal, serve: &ServeOptions) -> Result<GoalPlan, St
     }
     let mut options = serve.rig.clone();
     if goal.answer_timeout_s != 0.0 {
-        options.answer_timeout =
-            wait_seconds("answer_timeout_s", goal.answer_timeout_s, MAX_TIMEOUT_S).map_err(|e| e.to_string())?;
+        options.answer_timeout = wait_seconds("answer_timeout_s", goal.answer_timeout_s, MAX_TIMEOUT_S)
+            .map_err(|e| e.to_string())?;
     }
     let settle = match goal.settle_s {
         0.0 => None,
@@ -228,7 +229,9 @@ pub async fn serve_run_protocol(
                 // The execution borrows the rig node until it is done; nothing else uses it.
                 execution = Some(Box::pin(run.execute()));
             }
-            Event::Cancel(Err(e)) => node_log!(logger, Warn, "rig: dropped an unreadable cancel request: {e:?}"),
+            Event::Cancel(Err(e)) => {
+                node_log!(logger, Warn, "rig: dropped an unreadable cancel request: {e:?}")
+            }
             Event::Cancel(Ok(request)) => {
                 let current = running.as_ref().filter(|(id, _)| request.contains_goal(id));
                 let to_cancel: Vec<_> = current.map(|(id, _)| *id).into_iter().collect();
@@ -237,7 +240,11 @@ pub async fn serve_run_protocol(
                 }
                 if let Some((id, cancel)) = current {
                     let (k, n) = progress.get();
-                    node_log!(logger, Info, "rig: goal {id:?} canceling after the command in flight ({k} of {n} answered)");
+                    node_log!(
+                        logger,
+                        Info,
+                        "rig: goal {id:?} canceling after the command in flight ({k} of {n} answered)"
+                    );
                     let _ = cancel.send(true);
                 }
             }
@@ -259,10 +266,15 @@ pub async fn serve_run_protocol(
                     result.rejected,
                     if result.stopped.is_empty() { String::new() } else { format!("; {}", result.stopped) }
                 );
-                let sent = tokio::time::timeout(RESULT_REQUEST_WAIT, server.send_result_response(handle, status, result));
+                let sent = tokio::time::timeout(
+                    RESULT_REQUEST_WAIT,
+                    server.send_result_response(handle, status, result),
+                );
                 match sent.await {
                     Ok(Ok(())) => {}
-                    Ok(Err(e)) => node_log!(logger, Warn, "rig: could not send the result of goal {id:?}: {e:?}"),
+                    Ok(Err(e)) => {
+                        node_log!(logger, Warn, "rig: could not send the result of goal {id:?}: {e:?}")
+                    }
                     Err(_) => node_log!(
                         logger,
                         Warn,
@@ -315,32 +327,45 @@ impl Goal<'_> {
             Ok(()) => {
                 // A fresh rig_id per goal: the solver gives it a cylinder of its own, at rest.
                 let rig_id = rig_id(self.rig.identity());
-                let (server, handle, progress, canceled) = (self.server, &self.handle, self.progress, &self.canceled);
+                let (server, handle, progress, canceled) =
+                    (self.server, &self.handle, self.progress, &self.canceled);
                 let logger = self.rig.node.logger.clone();
                 self.rig
-                    .run(&rig_id, &self.plan.stretches, &self.plan.options, &mut self.shutdown, Some(canceled), |a| {
-                        states.push(a.state.clone());
-                        let k = states.len() as u32;
-                        progress.set((k, total));
-                        // After a cancel is accepted the goal is no longer executing: the answer
-                        // in flight is in the result, not in a feedback.
-                        if *canceled.borrow() {
-                            return;
-                        }
-                        let feedback = RunProtocolFeedback { state: a.state.clone(), command: k, commands: total };
-                        match server.publish_feedback(handle.clone(), feedback).now_or_never() {
-                            Some(Ok(())) => {}
-                            Some(Err(e)) => node_log!(logger, Warn, "rig: feedback {k} not published: {e:?}"),
-                            None => node_log!(logger, Warn, "rig: feedback {k} would block; skipped"),
-                        }
-                    })
+                    .run(
+                        &rig_id,
+                        &self.plan.stretches,
+                        &self.plan.options,
+                        &mut self.shutdown,
+                        Some(canceled),
+                        |a| {
+                            states.push(a.state.clone());
+                            let k = states.len() as u32;
+                            progress.set((k, total));
+                            // After a cancel is accepted the goal is no longer executing: the answer
+                            // in flight is in the result, not in a feedback.
+                            if *canceled.borrow() {
+                                return;
+                            }
+                            let feedback =
+                                RunProtocolFeedback { state: a.state.clone(), command: k, commands: total };
+                            match server.publish_feedback(handle.clone(), feedback).now_or_never() {
+                                Some(Ok(())) => {}
+                                Some(Err(e)) => {
+                                    node_log!(logger, Warn, "rig: feedback {k} not published: {e:?}")
+                                }
+                                None => node_log!(logger, Warn, "rig: feedback {k} would block; skipped"),
+                            }
+                        },
+                    )
                     .await
             }
         };
         let k = states.len() as u32;
         let (status, stopped) = match run {
             Ok((_, RunEnd::Completed)) => (GoalEndStatus::Succeeded, String::new()),
-            Ok((_, RunEnd::Canceled)) => (GoalEndStatus::Canceled, format!("canceled after command {k} of {total}")),
+            Ok((_, RunEnd::Canceled)) => {
+                (GoalEndStatus::Canceled, format!("canceled after command {k} of {total}"))
+            }
             Err(e) => (GoalEndStatus::Aborted, format!("{e} (after command {k} of {total})")),
         };
         let (plateau_commands, plateau_error) = (self.plateau)(&states);
@@ -375,7 +400,10 @@ mod tests {
         assert_eq!(ok.stretches, vec![1.0, 2.0, 2.0]);
         assert_eq!((ok.settle, ok.options.answer_timeout), (None, serve.rig.answer_timeout));
         let own = plan_of(goal("steps:1", 0.25, 3.0)).unwrap();
-        assert_eq!((own.settle, own.options.answer_timeout), (Some(Duration::from_millis(250)), Duration::from_secs(3)));
+        assert_eq!(
+            (own.settle, own.options.answer_timeout),
+            (Some(Duration::from_millis(250)), Duration::from_secs(3))
+        );
         for (bad, needle) in [
             (goal("  ", 0.0, 0.0), "names no protocol"),
             (goal("ramp:1:2:0", 0.0, 0.0), "ramp STEP must be finite and > 0"),

@@ -118,7 +118,11 @@ pub enum RunEnd {
 impl RigNode {
     /// The node with `parameters` (none: no parameter services) and its command and state
     /// endpoints.
-    pub fn start(context: &Context, identity: &NodeIdentity, parameters: &Declared) -> Result<Self, RosError> {
+    pub fn start(
+        context: &Context,
+        identity: &NodeIdentity,
+        parameters: &Declared,
+    ) -> Result<Self, RosError> {
         let mut node = if parameters.is_empty() {
             SpinningNode::start(context, identity)?
         } else {

@@ -81,11 +81,8 @@ pub async fn run_solver_with(
     let states: Publisher<RigState> = latched_publisher(&mut node.node, TOPIC_STATE)?;
     let tensions: Publisher<Float64> = publisher(&mut node.node, TOPIC_TENSION, SCALAR_DEPTH)?;
     let amplitudes: Publisher<Float64> = publisher(&mut node.node, TOPIC_AMPLITUDE, SCALAR_DEPTH)?;
-    let profiles: Option<Publisher<CylinderProfile>> = if core.publishes_profile() {
-        Some(latched_publisher(&mut node.node, TOPIC_PROFILE)?)
-    } else {
-        None
-    };
+    let profiles: Option<Publisher<CylinderProfile>> =
+        if core.publishes_profile() { Some(latched_publisher(&mut node.node, TOPIC_PROFILE)?) } else { None };
     let reset_name = private_name(identity, RESET_SERVICE)?;
     let resets: Server<ResetRequest, ResetResponse> = node
         .node
