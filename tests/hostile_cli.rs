@@ -30,6 +30,7 @@ fn absurd_flags_exit_2_naming_the_flag_and_the_limit() {
         ),
         (&["rig", "--protocol", "steps:1,1e-300"], "outside [1e-100, 1e100]"),
         (&["rig", "--protocol", "ramp:1:2:0"], "ramp STEP must be finite and > 0"),
+        (&["rig", "--csv", "-"], "--csv needs --protocol"),
         (
             &["solver", "--model", "wall1d", "--length", "1e-300"],
             "length (L/a) must be a number from 0.1 to 10000 a, got 1e-300",

@@ -36,6 +36,12 @@ pub enum AppError {
     Wait(#[from] WaitError),
     #[error(transparent)]
     Core(#[from] CoreError),
+    /// `--csv` on a rig without a protocol (a rig serving goals writes no CSV).
+    #[error(
+        "--csv needs --protocol: without one the rig serves RunProtocol goals, whose answers go to \
+         the action's feedback, not to a CSV file"
+    )]
+    CsvWithoutProtocol,
     /// The configuration `launch` hands a child node does not parse.
     #[error("--resolved: not a node configuration: {0}")]
     Resolved(#[source] serde_json::Error),
@@ -97,6 +103,7 @@ impl AppError {
             | Self::Wait(_)
             | Self::Core(_)
             | Self::Resolved(_)
+            | Self::CsvWithoutProtocol
             | Self::Model(ModelBuildError::Spec(_))
             | Self::Viz(VizError::NotBuilt) => true,
             Self::Ros(e) | Self::Record(RecordError::Ros(e)) => e.is_usage(),

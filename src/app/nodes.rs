@@ -195,6 +195,9 @@ pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
     let identity = config.identity();
     let (stretches, options) = config.plan(RIG_WAIT_FLAGS)?;
     let Some(stretches) = stretches else {
+        if config.csv.is_some() {
+            return Err(AppError::CsvWithoutProtocol);
+        }
         return serve_goals(config, participant, identity, options);
     };
     let mut out = CsvOut::new(config.csv.as_deref())?;
