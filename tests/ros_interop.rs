@@ -26,12 +26,13 @@ fn isolated_with_venv(test_name: &str) -> bool {
     common::isolated(test_name)
 }
 
-/// Runs `tools/ros_interop/peer.py ARGS` in the venv.
-fn peer(domain_id: u16, args: &[String]) -> Output {
+/// `tools/ros_interop/peer.py ARGS` in the venv, not started yet.
+fn peer_command(domain_id: u16, args: &[String]) -> Command {
     common::require_loopback_only_network();
     let setup = common::ros_venv_setup();
     let script = repo().join("tools/ros_interop/peer.py");
-    Command::new("bash")
+    let mut command = Command::new("bash");
+    command
         .arg("-c")
         .arg(r#". "$1" && shift && exec timeout 90 python "$@""#)
         .arg("peer")
@@ -39,9 +40,13 @@ fn peer(domain_id: u16, args: &[String]) -> Output {
         .arg(script)
         .args(args)
         .env("ROS_DOMAIN_ID", domain_id.to_string())
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        .output()
-        .expect("cannot run bash")
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST");
+    command
+}
+
+/// Runs `tools/ros_interop/peer.py ARGS` in the venv.
+fn peer(domain_id: u16, args: &[String]) -> Output {
+    peer_command(domain_id, args).output().expect("cannot run bash")
 }
 
 /// `stretch-rig solver ARGS` on loopback in `domain_id`, its stderr piped.
@@ -562,4 +567,44 @@ fn an_rclpy_action_client_runs_cancels_and_is_refused_protocols() {
         rig_err.contains("stopped after 2 goals (1 succeeded, 1 canceled, 0 aborted), 2 rejected"),
         "{rig_err}"
     );
+}
+
+/// Issue 16: a rig stopped (SIGTERM) while a goal runs still answers it: the goal ends ABORTED
+/// (status 6) and its result says after which command the rig stopped.
+#[test]
+fn a_goal_whose_rig_is_stopped_ends_aborted_saying_where() {
+    if !isolated_with_venv("a_goal_whose_rig_is_stopped_ends_aborted_saying_where") {
+        return;
+    }
+    use std::io::{BufRead, BufReader, Read};
+    let domain_id = 47;
+    let solver = solver(domain_id, &["--gamma", "10"]);
+    let rig = node(domain_id, &["rig", "--gamma", "10", "--discovery-timeout", "60"]);
+    let mut client = peer_command(domain_id, &["abort".into(), "/rig".into(), "rig".into()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(client.stdout.take().unwrap()).lines();
+    let ready = lines.next().and_then(Result::ok);
+    let (rig_status, rig_err) = stop(rig);
+    let result = lines.next().and_then(Result::ok).unwrap_or_default();
+    let mut client_err = String::new();
+    let _ = client.stderr.take().unwrap().read_to_string(&mut client_err);
+    let client_status = client.wait().unwrap();
+    let (_, solver_err) = stop(solver);
+    let context = format!("peer: {client_err}\nrig: {rig_err}\nsolver: {solver_err}");
+    assert_eq!(ready.as_deref(), Some("ready"), "{context}");
+    assert!(client_status.success() && rig_status.success(), "{context}");
+    let seen: serde_json::Value =
+        serde_json::from_str(&result).unwrap_or_else(|e| panic!("{e}: {result}\n{context}"));
+    assert_eq!(seen["status"], 6, "ABORTED: {seen}");
+    let (done, total) = (seen["commands"].as_u64().unwrap(), seen["total"].as_u64().unwrap());
+    assert!(done >= 50 && done < total, "{seen}");
+    assert_eq!(
+        seen["stopped"],
+        format!("the rig was stopped (SIGINT/SIGTERM) after command {done} of {total}"),
+        "{seen}"
+    );
+    assert!(rig_err.contains("stopped after 1 goals (0 succeeded, 0 canceled, 1 aborted)"), "{rig_err}");
 }

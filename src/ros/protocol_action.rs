@@ -366,6 +366,10 @@ impl Goal<'_> {
             Ok((_, RunEnd::Canceled)) => {
                 (GoalEndStatus::Canceled, format!("canceled after command {k} of {total}"))
             }
+            Err(RosError::Interrupted { .. }) => (
+                GoalEndStatus::Aborted,
+                format!("the rig was stopped (SIGINT/SIGTERM) after command {k} of {total}"),
+            ),
             Err(e) => (GoalEndStatus::Aborted, format!("{e} (after command {k} of {total})")),
         };
         let (plateau_commands, plateau_error) = (self.plateau)(&states);

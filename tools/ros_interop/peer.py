@@ -19,6 +19,9 @@
                                        its end (every feedback), a second goal canceled mid-way, a
                                        third sent while the second runs (rejected), a bad one
                                        (rejected), and /rosout; print one JSON object.
+  peer.py abort NAMESPACE NODE         a long goal to NAMESPACE/NODE/run_protocol; print "ready" after
+                                       50 feedbacks (the test then stops the rig), then one JSON
+                                       object with the result.
   peer.py serialize                    print one JSON object: message type -> hex of
                                        rclpy.serialization.serialize_message (an independent CDR
                                        encoder) for fixed sample messages. Opens no participant.
@@ -388,6 +391,39 @@ def action(namespace, node_name):
     return 0
 
 
+def abort(namespace, node_name):
+    """A goal whose rig is stopped mid-way: the result must still come, ABORTED, saying where."""
+    import rclpy
+    from rclpy.action import ActionClient
+    from stretch_rig_msgs.action import RunProtocol
+
+    rclpy.init()
+    node = rclpy.create_node('abort_peer', namespace=namespace)
+    client = ActionClient(node, RunProtocol, namespace.rstrip('/') + '/' + node_name + '/run_protocol',
+                          feedback_sub_qos_profile=reliable(1000))
+    if not client.wait_for_server(timeout_sec=MATCH_TIMEOUT_S):
+        print('peer: no action server within %.0f s' % MATCH_TIMEOUT_S, file=sys.stderr)
+        return 1
+    feedback = []
+    future = client.send_goal_async(RunProtocol.Goal(protocol='cycle:min:5:0.0001'),
+                                    feedback_callback=lambda f: feedback.append(f.feedback.command))
+    if not spin_until(node, future.done, ANSWER_TIMEOUT_S) or not future.result().accepted:
+        print('peer: the goal was not accepted', file=sys.stderr)
+        return 1
+    result = future.result().get_result_async()
+    spin_until(node, lambda: len(feedback) >= 50, 30.0)
+    print('ready', flush=True)
+    if not spin_until(node, result.done, 30.0):
+        print('peer: no result after the rig was stopped', file=sys.stderr)
+        return 1
+    r = result.result()
+    print(json.dumps({'status': r.status, 'commands': r.result.commands, 'total': r.result.total,
+                      'stopped': r.result.stopped, 'feedbacks': len(feedback)}), flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
 def main(argv):
     if argv[:1] == ['params'] and len(argv) == 3:
         return params(argv[1], argv[2])
@@ -397,6 +433,8 @@ def main(argv):
         return reset(argv[1], argv[2])
     if argv[:1] == ['action'] and len(argv) == 3:
         return action(argv[1], argv[2])
+    if argv[:1] == ['abort'] and len(argv) == 3:
+        return abort(argv[1], argv[2])
     if argv[:1] == ['serialize']:
         return serialize()
     if argv[:1] == ['drive'] and len(argv) >= 3:
