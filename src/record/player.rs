@@ -8,7 +8,7 @@ use ros2_client::{Context, MessageTypeName, Name, Publisher, QosProfile};
 use tokio::sync::watch;
 
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, from_cdr};
-use crate::ros::{LOSSLESS_DEPTH, NodeIdentity, RosError, SpinningNode, reliable_qos};
+use crate::ros::{LOSSLESS_DEPTH, NodeIdentity, RosError, SpinningNode, latched_qos, reliable_qos};
 
 use super::BagContents;
 
@@ -152,12 +152,14 @@ fn make_publisher(
     let name =
         Name::parse(topic).map_err(|source| PlayError::TopicName { topic: topic.to_owned(), source })?;
     let qos = reliable_qos(LOSSLESS_DEPTH);
+    // States and profiles as the solver offers them: a late subscriber gets the latest.
+    let latched = latched_qos();
     Ok(if type_name == StretchCommand::type_name() {
         AnyPublisher::Command(typed(node, &name, &qos)?)
     } else if type_name == RigState::type_name() {
-        AnyPublisher::State(typed(node, &name, &qos)?)
+        AnyPublisher::State(typed(node, &name, &latched)?)
     } else if type_name == CylinderProfile::type_name() {
-        AnyPublisher::Profile(typed(node, &name, &qos)?)
+        AnyPublisher::Profile(typed(node, &name, &latched)?)
     } else if type_name == Float64::type_name() {
         AnyPublisher::Scalar(typed(node, &name, &qos)?)
     } else {
