@@ -76,7 +76,7 @@ fn a_bag_reads_back_exactly() {
     assert!(dir.join("unit_0.mcap").is_file());
     let yaml = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
     assert!(yaml.contains("version: 9") && yaml.contains("message_count: 1500"), "{yaml}");
-    assert!(yaml.contains("name: /rig/state") && yaml.contains("type: stretch_rig/msg/RigState"));
+    assert!(yaml.contains("name: /rig/state") && yaml.contains("type: stretch_rig_msgs/msg/RigState"));
     // REP-2011 type hashes (src/ros/type_hash.rs; checked against the ROS 2 build in ros_interop.rs).
     let hashes: Vec<&str> =
         yaml.lines().filter_map(|l| l.trim().strip_prefix("type_description_hash: ")).collect();
@@ -106,7 +106,7 @@ fn a_bag_reads_back_exactly() {
         .map(|m| from_cdr(&m.data).unwrap())
         .collect();
     assert_eq!(commands, (0..500).map(command).collect::<Vec<_>>());
-    let states = contents.messages.iter().filter(|m| m.type_name == "stretch_rig/msg/RigState");
+    let states = contents.messages.iter().filter(|m| m.type_name == "stretch_rig_msgs/msg/RigState");
     for (seq, m) in states.enumerate() {
         assert_eq!(from_cdr::<RigState>(&m.data).unwrap().tension, 0.5 + seq as f64);
         assert_eq!(m.publish_time + 6, m.log_time);
@@ -600,4 +600,54 @@ fn bag_recover_writes_a_complete_bag_from_a_cut_one() {
         format!("{}-recovered", dir.file_name().unwrap().to_string_lossy())
     );
     assert_eq!(read_bag(&copy.dir).unwrap().messages, full.messages);
+}
+
+/// Issue 16: bags recorded before the interface package became `stretch_rig_msgs` name their
+/// types `stretch_rig/msg/...` (same definitions, same CDR). The reader takes them as the current
+/// types: `bag info` says what they were recorded as, `bag export` and the reader's messages
+/// decode them. (The fixture is written here with the old names, as the recorder then did.)
+#[test]
+fn a_bag_with_the_old_package_name_reads_as_the_current_types() {
+    let temp = tempfile::tempdir().unwrap();
+    let old_name = |t: String| t.replace("stretch_rig_msgs/msg/", "stretch_rig/msg/");
+    let topics: Vec<BagTopic> = topics()
+        .into_iter()
+        .map(|t| BagTopic { type_name: old_name(t.type_name), schema: t.schema, ..t })
+        .collect();
+    assert_eq!(topics[1].type_name, "stretch_rig/msg/RigState");
+    let options = BagOptions { parent: temp.path().to_owned(), scene: "old".into(), run_config: None };
+    let mut bag = BagWriter::create(&options, &topics).unwrap();
+    let t0 = 1_700_000_000_000_000_000u64;
+    for seq in 1..=3u64 {
+        let t = t0 + seq * 1_000_000;
+        bag.write(0, t, t, &to_cdr(&command(seq)).unwrap()).unwrap();
+        bag.write(1, t + 1, t + 1, &to_cdr(&state(seq)).unwrap()).unwrap();
+        bag.write(2, t + 2, t + 2, &to_cdr(&Float64 { data: seq as f64 }).unwrap()).unwrap();
+    }
+    let dir = bag.finish().unwrap();
+    let contents = read_bag(&dir).unwrap();
+    let state_topic = contents.info.topics.iter().find(|t| t.topic == "/rig/state").unwrap();
+    assert_eq!(state_topic.type_name, RigState::type_name());
+    assert_eq!(state_topic.recorded_as.as_deref(), Some("stretch_rig/msg/RigState"));
+    let float_topic = contents.info.topics.iter().find(|t| t.topic == "/rig/tension").unwrap();
+    assert_eq!((float_topic.type_name.as_str(), &float_topic.recorded_as), ("std_msgs/msg/Float64", &None));
+    let tensions: Vec<f64> = contents
+        .messages
+        .iter()
+        .filter(|m| m.type_name == RigState::type_name())
+        .map(|m| from_cdr::<RigState>(&m.data).unwrap().tension)
+        .collect();
+    assert_eq!(tensions, (1..=3).map(|seq| state(seq).tension).collect::<Vec<_>>());
+    assert!(contents.messages.iter().any(|m| m.type_name == StretchCommand::type_name()));
+    let info = Command::new(BIN).args(["bag", "info"]).arg(&dir).output().unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(info.status.success(), "{}", String::from_utf8_lossy(&info.stderr));
+    assert!(
+        text.contains("stretch_rig_msgs/msg/RigState")
+            && text.contains("recorded as stretch_rig/msg/RigState"),
+        "{text}"
+    );
+    let export = Command::new(BIN).args(["bag", "export", "--csv"]).arg(&dir).output().unwrap();
+    assert!(export.status.success(), "{}", String::from_utf8_lossy(&export.stderr));
+    assert_eq!(String::from_utf8_lossy(&export.stdout).lines().count(), 1 + 3, "a header and the 3 states");
 }

@@ -72,7 +72,7 @@ impl SceneRun {
             name: scene.ros.rig_name.clone(),
             gamma: scene.gamma,
             material: scene.material,
-            protocol: scene.protocol.clone(),
+            protocol: Some(scene.protocol.clone()),
             discovery_timeout_s: scene.ros.discovery_timeout_s,
             answer_timeout_s: scene.ros.answer_timeout_s,
             settle_s: scene.ros.settle_s,
