@@ -6,6 +6,7 @@ pub mod effective_energy;
 pub mod fem;
 pub mod hysteresis;
 pub mod law_theory;
+pub mod load_control;
 pub mod material;
 pub mod model;
 pub mod quadrature;
