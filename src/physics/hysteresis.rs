@@ -85,6 +85,12 @@ impl HysteresisPredictor {
         Self { stretch: theory.lambda_min(), theory, phase: Phase::Homogeneous, branch: Branch::Loading }
     }
 
+    /// Continues from a homogeneous state at `stretch` (after load-controlled commands); the
+    /// branch is taken as loading until the next move says otherwise.
+    pub fn from_homogeneous(theory: Theory, stretch: f64) -> Self {
+        Self { stretch, theory, phase: Phase::Homogeneous, branch: Branch::Loading }
+    }
+
     pub fn theory(&self) -> &Theory {
         &self.theory
     }

@@ -270,13 +270,16 @@ pub struct LoadHysteresisPredictor {
     tension: f64,
     /// `None`: a phase-separated state at `T*` (after stretch control), neutral under load.
     on: Option<HomogeneousBranch>,
+    /// The stretch of the current state.
+    stretch: f64,
     branch: Branch,
 }
 
 impl LoadHysteresisPredictor {
     /// A free cylinder: zero tension, on the bead branch.
     pub fn new(theory: Theory) -> Self {
-        Self { theory, tension: 0.0, on: Some(HomogeneousBranch::Bead), branch: Branch::Loading }
+        let stretch = theory.lambda_min();
+        Self { theory, tension: 0.0, on: Some(HomogeneousBranch::Bead), stretch, branch: Branch::Loading }
     }
 
     /// Continues from a stretch-controlled state (a rig switching mode mid-test): a homogeneous
@@ -289,7 +292,7 @@ impl LoadHysteresisPredictor {
             Phase::Homogeneous if stretch < theory.bead_string_divide() => Some(HomogeneousBranch::Bead),
             Phase::Homogeneous => Some(HomogeneousBranch::String),
         };
-        Self { theory, tension, on, branch: Branch::Loading }
+        Self { theory, tension, on, stretch, branch: Branch::Loading }
     }
 
     pub fn theory(&self) -> &Theory {
@@ -298,6 +301,11 @@ impl LoadHysteresisPredictor {
 
     pub fn tension(&self) -> f64 {
         self.tension
+    }
+
+    /// The stretch of the current state.
+    pub fn stretch(&self) -> f64 {
+        self.stretch
     }
 
     /// Ramps the tension quasi-statically to `tension`; an invalid tension is an error and leaves
@@ -328,6 +336,7 @@ impl LoadHysteresisPredictor {
         }
         self.on = Some(on);
         self.tension = tension;
+        self.stretch = stretch;
         Ok(LoadPrediction {
             tension,
             stretch,

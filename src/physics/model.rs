@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::numfmt::Short;
 
 use super::hysteresis::{HysteresisPredictor, Phase};
+use super::load_control::{LoadHysteresisPredictor, TensionError};
 use super::theory::{Theory, TheoryError};
 
 /// The answer to one stretch command.
@@ -74,6 +75,12 @@ pub enum ModelError {
     JumpTooLarge { model: &'static str, from: f64, to: f64, max_ratio: f64 },
     #[error("{model} solver failed at stretch {}: {reason}", Short(*stretch))]
     SolverFailed { model: &'static str, stretch: f64, reason: String },
+    #[error(transparent)]
+    Tension(#[from] TensionError),
+    #[error("the {model} model takes stretch commands only (no imposed tension)")]
+    NoLoadControl { model: &'static str },
+    #[error("{model} solver failed at tension {}: {reason}", Short(*tension))]
+    TensionSolveFailed { model: &'static str, tension: f64, reason: String },
 }
 
 /// A model's stepping state, saved by [`RigModel::checkpoint`] and put back by
@@ -101,6 +108,15 @@ pub trait RigModel: Send {
     /// One quasi-static step to `stretch`, carrying the state (this is what makes hysteresis).
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError>;
 
+    /// One quasi-static step to an imposed tension (load control, the grip force as the natural
+    /// boundary condition), carrying the state; the answer's `stretch` is the mean stretch the
+    /// cylinder takes. A model that cannot (the default) refuses with
+    /// [`ModelError::NoLoadControl`] and keeps its state.
+    fn step_tension(&mut self, tension: f64) -> Result<StepAnswer, ModelError> {
+        let _ = tension;
+        Err(ModelError::NoLoadControl { model: self.name() })
+    }
+
     /// The state [`step`](Self::step) changes, so the solver can undo a step whose answer it
     /// refuses (a non-finite value in an `Ok` answer); `None` (the default): the model cannot.
     fn checkpoint(&self) -> Option<Checkpoint> {
@@ -115,15 +131,23 @@ pub trait RigModel: Send {
     }
 }
 
-/// The closed-form theory with its hysteresis predictor, as a rig model.
+/// The closed-form theory with its hysteresis predictors, as a rig model: stretch commands run
+/// the displacement-controlled predictor, tension commands the load-controlled one, each
+/// continuing from the state the other left (a rig switching mode mid-test).
 #[derive(Debug, Clone)]
 pub struct TheoryModel {
-    predictor: HysteresisPredictor,
+    mode: TheoryMode,
+}
+
+#[derive(Debug, Clone)]
+enum TheoryMode {
+    Stretch(HysteresisPredictor),
+    Load(LoadHysteresisPredictor),
 }
 
 impl TheoryModel {
     pub fn new(gamma: f64) -> Result<Self, ModelError> {
-        Ok(Self { predictor: HysteresisPredictor::new(Theory::new(gamma)?) })
+        Ok(Self::from_theory(Theory::new(gamma)?))
     }
 
     /// The theory of a cylinder of `material` (a stretch at or beyond a locking stretch is an
@@ -132,7 +156,18 @@ impl TheoryModel {
         gamma: f64,
         material: crate::physics::material::Material,
     ) -> Result<Self, ModelError> {
-        Ok(Self { predictor: HysteresisPredictor::new(Theory::with_material(gamma, material)?) })
+        Ok(Self::from_theory(Theory::with_material(gamma, material)?))
+    }
+
+    fn from_theory(theory: Theory) -> Self {
+        Self { mode: TheoryMode::Stretch(HysteresisPredictor::new(theory)) }
+    }
+
+    fn theory(&self) -> &Theory {
+        match &self.mode {
+            TheoryMode::Stretch(p) => p.theory(),
+            TheoryMode::Load(p) => p.theory(),
+        }
     }
 }
 
@@ -142,15 +177,24 @@ impl RigModel for TheoryModel {
     }
 
     fn gamma(&self) -> f64 {
-        self.predictor.theory().gamma()
+        self.theory().gamma()
     }
 
     fn stretch(&self) -> f64 {
-        self.predictor.stretch()
+        match &self.mode {
+            TheoryMode::Stretch(p) => p.stretch(),
+            TheoryMode::Load(p) => p.stretch(),
+        }
     }
 
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
-        let p = self.predictor.step(stretch)?;
+        let mut predictor = match &self.mode {
+            TheoryMode::Stretch(p) => p.clone(),
+            // Load-controlled states are homogeneous: continue from that stretch.
+            TheoryMode::Load(p) => HysteresisPredictor::from_homogeneous(*p.theory(), p.stretch()),
+        };
+        let p = predictor.step(stretch)?;
+        self.mode = TheoryMode::Stretch(predictor);
         Ok(StepAnswer {
             stretch: p.stretch,
             tension: p.tension,
@@ -164,12 +208,36 @@ impl RigModel for TheoryModel {
         })
     }
 
+    fn step_tension(&mut self, tension: f64) -> Result<StepAnswer, ModelError> {
+        let mut predictor = match &self.mode {
+            TheoryMode::Load(p) => p.clone(),
+            TheoryMode::Stretch(p) => {
+                let state = p.prediction();
+                LoadHysteresisPredictor::from_state(*p.theory(), state.stretch, state.tension, state.phase)
+            }
+        };
+        let p = predictor.step(tension)?;
+        let bead_fraction = predictor.theory().homogeneous_bead_fraction(p.stretch);
+        self.mode = TheoryMode::Load(predictor);
+        Ok(StepAnswer {
+            stretch: p.stretch,
+            tension: p.tension,
+            amplitude: 0.0,
+            bead_fraction,
+            phase: p.phase,
+            newton_iterations: 0,
+            residual: 0.0,
+            profile: None,
+            error_estimate: Some(ErrorEstimate::EXACT),
+        })
+    }
+
     fn checkpoint(&self) -> Option<Checkpoint> {
-        Some(Checkpoint::new(self.predictor.clone()))
+        Some(Checkpoint::new(self.mode.clone()))
     }
 
     fn restore(&mut self, checkpoint: Checkpoint) -> bool {
-        checkpoint.take::<HysteresisPredictor>().map(|p| self.predictor = p).is_some()
+        checkpoint.take::<TheoryMode>().map(|m| self.mode = m).is_some()
     }
 }
 

@@ -52,6 +52,26 @@ pub(super) fn banded_ldlt_quadratic_inverse(ldl: &[Vec<f64>], p: usize, b: &[f64
     (0..n).map(|i| y[i] * y[i] / ldl[i][0]).sum()
 }
 
+/// `A^-1 r` from the banded `LDL^T` factors (forward, diagonal, backward substitution).
+pub(super) fn banded_ldlt_solve(ldl: &[Vec<f64>], p: usize, r: &[f64]) -> Vec<f64> {
+    let n = r.len();
+    let mut y = r.to_vec();
+    for i in 0..n {
+        for k in 1..=p.min(i) {
+            y[i] -= ldl[i][k] * y[i - k];
+        }
+    }
+    for (yi, row) in y.iter_mut().zip(ldl) {
+        *yi /= row[0];
+    }
+    for i in (0..n).rev() {
+        for k in 1..=p.min(n - 1 - i) {
+            y[i] -= ldl[i + k][k] * y[i + k];
+        }
+    }
+    y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -63,6 +83,14 @@ mod tests {
             let band: Vec<Vec<f64>> = (0..5).map(|i| vec![d, if i > 0 { -1.0 } else { 0.0 }]).collect();
             let (negatives, _) = banded_ldlt(band, 1).unwrap();
             assert_eq!(negatives, expected, "d = {d}");
+        }
+        // Solve: tridiag(-1, 3, -1) x = r.
+        let band: Vec<Vec<f64>> = (0..5).map(|i| vec![3.0, if i > 0 { -1.0 } else { 0.0 }]).collect();
+        let (_, ldl) = banded_ldlt(band, 1).unwrap();
+        let x = banded_ldlt_solve(&ldl, 1, &[1.0, 2.0, 3.0, 4.0, 5.0]);
+        for i in 0..5 {
+            let ax = 3.0 * x[i] - if i > 0 { x[i - 1] } else { 0.0 } - if i < 4 { x[i + 1] } else { 0.0 };
+            assert!((ax - (i + 1) as f64).abs() < 1e-14, "row {i}: {ax}");
         }
     }
 }

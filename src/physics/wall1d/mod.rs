@@ -54,6 +54,7 @@
 
 pub mod banded;
 pub mod discretisation;
+pub mod load;
 pub mod measure;
 pub mod newton;
 pub mod rig;

@@ -27,12 +27,12 @@ const ELEMENTS: (usize, usize) = (40, 200_000);
 /// decays; where it is not, the solver's negative-curvature descent grows it into a bead. The
 /// answer does not depend on its size (a test varies it by 1e4).
 pub struct Wall1dModel {
-    disc: Discretisation,
-    theory: Theory,
-    coexistence: Coexistence,
-    lambda: Vec<f64>,
-    stretch: f64,
-    imperfection: f64,
+    pub(super) disc: Discretisation,
+    pub(super) theory: Theory,
+    pub(super) coexistence: Coexistence,
+    pub(super) lambda: Vec<f64>,
+    pub(super) stretch: f64,
+    pub(super) imperfection: f64,
 }
 
 impl Wall1dModel {
@@ -79,6 +79,58 @@ impl Wall1dModel {
     }
 }
 
+impl Wall1dModel {
+    /// Keeps a converged profile as the new state and reports it (the stretch- and the
+    /// tension-controlled steps share this).
+    pub(super) fn accept(
+        &mut self,
+        lambda: Vec<f64>,
+        stretch: f64,
+        tension: f64,
+        newton: &super::newton::NewtonReport,
+    ) -> StepAnswer {
+        let co = self.coexistence;
+        let gap = co.lambda2 - co.lambda1;
+        let half_length = self.disc.half_length;
+        let (lo, hi) =
+            lambda.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &l| (lo.min(l), hi.max(l)));
+        let separated = hi - lo > 1e-3 * gap;
+        let profile = profile(&self.disc, &lambda);
+        // Bead fraction: reference length where the stretch is below the mid stretch.
+        let mid = 0.5 * (lo + hi);
+        // (The bead may sit at either mirror plane: at the end grip when it grew from the
+        // imperfection's other sign.)
+        let bead_at_centre = lambda[0] <= lambda[lambda.len() - 1];
+        let bead_fraction = if separated {
+            crossing(&self.disc, &lambda, mid).map_or(0.0, |z| {
+                let below = z / half_length;
+                if bead_at_centre { below } else { 1.0 - below }
+            })
+        } else {
+            // Not `stretch < lambda2`: after the early drop the homogeneous string sits below it.
+            self.theory.homogeneous_bead_fraction(stretch)
+        };
+        self.lambda = lambda;
+        self.stretch = stretch;
+        StepAnswer {
+            stretch,
+            tension,
+            amplitude: if separated { 1.0 / lo.sqrt() - 1.0 / hi.sqrt() } else { 0.0 },
+            bead_fraction,
+            phase: if separated { Phase::Separated } else { Phase::Homogeneous },
+            newton_iterations: newton.iterations as u32,
+            residual: newton.residual,
+            profile: Some(AxialProfile {
+                z: profile.current_z,
+                radius: profile.radius,
+                stretch: profile.stretch,
+                pressure: Vec::new(),
+            }),
+            error_estimate: None,
+        }
+    }
+}
+
 impl RigModel for Wall1dModel {
     fn name(&self) -> &'static str {
         "wall1d"
@@ -115,42 +167,11 @@ impl RigModel for Wall1dModel {
         }
         let (lambda, tension, newton) =
             self.disc.minimise(&NewtonSettings::DEFAULT, start, target).map_err(|e| failed(e.to_string()))?;
-        let (lo, hi) =
-            lambda.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &l| (lo.min(l), hi.max(l)));
-        let separated = hi - lo > 1e-3 * gap;
-        let profile = profile(&self.disc, &lambda);
-        // Bead fraction: reference length where the stretch is below the mid stretch.
-        let mid = 0.5 * (lo + hi);
-        // (The bead may sit at either mirror plane: at the end grip when it grew from the
-        // imperfection's other sign.)
-        let bead_at_centre = lambda[0] <= lambda[lambda.len() - 1];
-        let bead_fraction = if separated {
-            crossing(&self.disc, &lambda, mid).map_or(0.0, |z| {
-                let below = z / half_length;
-                if bead_at_centre { below } else { 1.0 - below }
-            })
-        } else {
-            // Not `stretch < lambda2`: after the early drop the homogeneous string sits below it.
-            self.theory.homogeneous_bead_fraction(stretch)
-        };
-        self.lambda = lambda;
-        self.stretch = stretch;
-        Ok(StepAnswer {
-            stretch,
-            tension,
-            amplitude: if separated { 1.0 / lo.sqrt() - 1.0 / hi.sqrt() } else { 0.0 },
-            bead_fraction,
-            phase: if separated { Phase::Separated } else { Phase::Homogeneous },
-            newton_iterations: newton.iterations as u32,
-            residual: newton.residual,
-            profile: Some(AxialProfile {
-                z: profile.current_z,
-                radius: profile.radius,
-                stretch: profile.stretch,
-                pressure: Vec::new(),
-            }),
-            error_estimate: None,
-        })
+        Ok(self.accept(lambda, stretch, tension, &newton))
+    }
+
+    fn step_tension(&mut self, tension: f64) -> Result<StepAnswer, ModelError> {
+        self.step_at_tension(tension)
     }
 
     fn checkpoint(&self) -> Option<Checkpoint> {
