@@ -160,6 +160,12 @@ pub fn cycle_protocol(from: f64, to: f64, step: f64) -> Result<Vec<f64>, CycleEr
             return Err(CycleError::Stretch { name, value });
         }
     }
+    equal_steps_cycle(from, to, step)
+}
+
+/// `from -> to -> from` in equal steps of about `step` (both ends included, the turning point
+/// once), for any finite values (stretches or tensions); `step` must be finite and > 0.
+pub fn equal_steps_cycle(from: f64, to: f64, step: f64) -> Result<Vec<f64>, CycleError> {
     if !(step.is_finite() && step > 0.0) {
         return Err(CycleError::Step { value: step });
     }
@@ -171,9 +177,9 @@ pub fn cycle_protocol(from: f64, to: f64, step: f64) -> Result<Vec<f64>, CycleEr
     // Equal steps that land exactly on `to` (the step is adjusted by less than half of itself).
     let n = (count as usize).max(1);
     let up: Vec<f64> = (0..=n).map(|i| from + (to - from) * i as f64 / n as f64).collect();
-    let mut stretches = up.clone();
-    stretches.extend(up.iter().rev().skip(1));
-    Ok(stretches)
+    let mut values = up.clone();
+    values.extend(up.iter().rev().skip(1));
+    Ok(values)
 }
 
 /// Why a ramp or cycle cannot be made. The messages name the value, not the segment kind (a
@@ -182,6 +188,8 @@ pub fn cycle_protocol(from: f64, to: f64, step: f64) -> Result<Vec<f64>, CycleEr
 pub enum CycleError {
     #[error("{name} stretch must be finite and > 0, got {}", Short(*value))]
     Stretch { name: &'static str, value: f64 },
+    #[error("{name} tension must be finite, got {}", Short(*value))]
+    Tension { name: &'static str, value: f64 },
     #[error("STEP must be finite and > 0, got {}", Short(*value))]
     Step { value: f64 },
     #[error("{} steps each way (STEP too small for the span); at most 1e6 are allowed", Short(*count))]

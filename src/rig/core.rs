@@ -14,11 +14,13 @@ use std::collections::{HashMap, VecDeque};
 use std::time::Instant;
 
 use crate::numfmt::Short;
-use crate::physics::model::{AxialProfile, ModelError, RigModel, TheoryModel};
+use crate::physics::load_control::TensionError;
+use crate::physics::model::{AxialProfile, ModelError, RigModel, StepAnswer, TheoryModel};
 use crate::physics::theory::{STRETCH_MAX, STRETCH_MIN, TheoryError, check_stretch};
 
 use super::messages::{CylinderProfile, RigState, StretchCommand};
 use super::model::ModelBuildError;
+use super::protocol::Command;
 
 /// Default limit on one command's stretch change, as a factor either way. A quasi-static step
 /// of more than x10 is almost surely a units or typing error (a model with a tighter limit
@@ -61,6 +63,8 @@ pub enum CoreError {
 pub enum Refusal {
     #[error(transparent)]
     Stretch(#[from] TheoryError),
+    #[error(transparent)]
+    Tension(#[from] TensionError),
     #[error("stretch rate must be finite, got {}", Short(*rate))]
     Rate { rate: f64 },
     #[error(
@@ -260,23 +264,46 @@ impl SolverCore {
     /// what was wrong. A rejected command leaves the rig's cylinder as it was; a rejection's
     /// `solve_time` is the time spent on it (a failed model step included).
     pub fn answer(&mut self, command: &StretchCommand) -> (RigState, Option<CylinderProfile>) {
+        if command.has_rate && !command.rate.is_finite() {
+            let refusal = Refusal::Rate { rate: command.rate };
+            let mut state =
+                RigState::rejection(command.seq, command.stretch, self.gamma, self.name, refusal.to_string());
+            self.clock += 1;
+            command.rig_id.clone_into(&mut state.rig_id);
+            return (state, None);
+        }
+        self.answer_control(command.seq, &command.rig_id, Command::Stretch(command.stretch))
+    }
+
+    /// The answer to one command that imposes a stretch or (load control) a tension, as
+    /// [`answer`](Self::answer). For a tension command the state's `stretch` is the mean stretch
+    /// the cylinder took, `error_vs_theory` compares that stretch with the theory's (the tension
+    /// is imposed), and a rejection echoes the commanded tension with a NaN stretch.
+    pub fn answer_control(
+        &mut self,
+        seq: u64,
+        rig_id: &str,
+        control: Command,
+    ) -> (RigState, Option<CylinderProfile>) {
         let started = Instant::now();
         self.clock += 1;
-        let (mut state, profile) = match self.try_answer(command) {
+        let (mut state, profile) = match self.try_answer(seq, rig_id, control) {
             Ok(answer) => answer,
             Err(refusal) => {
-                let mut state = RigState::rejection(
-                    command.seq,
-                    command.stretch,
-                    self.gamma,
-                    self.name,
-                    refusal.to_string(),
-                );
+                let commanded = match control {
+                    Command::Stretch(s) => s,
+                    Command::Tension(_) => f64::NAN,
+                };
+                let mut state =
+                    RigState::rejection(seq, commanded, self.gamma, self.name, refusal.to_string());
+                if let Command::Tension(t) = control {
+                    state.tension = t;
+                }
                 state.solve_time = started.elapsed().as_secs_f64();
                 (state, None)
             }
         };
-        command.rig_id.clone_into(&mut state.rig_id);
+        rig_id.clone_into(&mut state.rig_id);
         (state, profile)
     }
 
@@ -316,45 +343,77 @@ impl SolverCore {
 
     fn try_answer(
         &mut self,
-        command: &StretchCommand,
+        seq: u64,
+        rig_id: &str,
+        control: Command,
     ) -> Result<(RigState, Option<CylinderProfile>), Refusal> {
-        let to = check_stretch(command.stretch)?;
-        if command.has_rate && !command.rate.is_finite() {
-            return Err(Refusal::Rate { rate: command.rate });
+        // Cheap checks before a session is made.
+        match control {
+            Command::Stretch(s) => {
+                check_stretch(s)?;
+            }
+            Command::Tension(t) if !t.is_finite() => return Err(TensionError::NotFinite { value: t }.into()),
+            Command::Tension(_) => {}
         }
         let (gamma, name, max_ratio, publish_profile) =
             (self.gamma, self.name, self.max_jump_ratio, self.publish_profile);
-        let session = self.session(&command.rig_id)?;
-        let from = session.model.stretch();
-        // Both are within the models' stretch range, so the quotient is finite.
-        let ratio = (to / from).max(from / to);
-        if ratio > max_ratio * (1.0 + JUMP_RATIO_TOLERANCE) {
-            return Err(Refusal::Jump { from, to, ratio, max_ratio });
-        }
+        let session = self.session(rig_id)?;
         // The reference steps on a copy, kept only if the whole answer is accepted.
         let mut reference = session.reference.clone();
-        let theory =
-            reference.step(to).map_err(|e| Refusal::Reference { stretch: to, reason: e.to_string() })?;
-        let checkpoint = session.model.checkpoint();
-        // Models are quasi-static: a requested rate is accepted and not used.
-        let start = Instant::now();
-        let answer = session.model.step(to)?;
-        let solve_time = start.elapsed().as_secs_f64();
-        let error_vs_theory =
-            (answer.tension - theory.tension) / theory.tension.abs().max(TENSION_SCALE_FLOOR);
-        let state = RigState::from_answer(command.seq, &answer, gamma, name, solve_time, error_vs_theory);
+        let checkpoint;
+        let (answer, solve_time, error_vs_theory, at) = match control {
+            Command::Stretch(to) => {
+                let from = session.model.stretch();
+                // Both are within the models' stretch range, so the quotient is finite.
+                let ratio = (to / from).max(from / to);
+                if ratio > max_ratio * (1.0 + JUMP_RATIO_TOLERANCE) {
+                    return Err(Refusal::Jump { from, to, ratio, max_ratio });
+                }
+                let theory = reference
+                    .step(to)
+                    .map_err(|e| Refusal::Reference { stretch: to, reason: e.to_string() })?;
+                checkpoint = session.model.checkpoint();
+                // Models are quasi-static: a requested rate is accepted and not used.
+                let start = Instant::now();
+                let answer: StepAnswer = session.model.step(to)?;
+                let solve_time = start.elapsed().as_secs_f64();
+                let error = (answer.tension - theory.tension) / theory.tension.abs().max(TENSION_SCALE_FLOOR);
+                (answer, solve_time, error, to)
+            }
+            Command::Tension(t) => {
+                // No jump limit: a snap-through is the physics of load control. The model checks
+                // the tension (and names the range) before the reference does.
+                checkpoint = session.model.checkpoint();
+                let start = Instant::now();
+                let answer: StepAnswer = session.model.step_tension(t)?;
+                let solve_time = start.elapsed().as_secs_f64();
+                let theory = match reference.step_tension(t) {
+                    Ok(theory) => theory,
+                    Err(e) => {
+                        if let Some(c) = checkpoint {
+                            session.model.restore(c);
+                        }
+                        return Err(Refusal::Reference { stretch: answer.stretch, reason: e.to_string() });
+                    }
+                };
+                let error = (answer.stretch - theory.stretch) / theory.stretch;
+                let at = answer.stretch;
+                (answer, solve_time, error, at)
+            }
+        };
+        let state = RigState::from_answer(seq, &answer, gamma, name, solve_time, error_vs_theory);
         let profile = answer
             .profile
             .as_ref()
             .filter(|_| publish_profile)
-            .map(|p| CylinderProfile::from_profile(command.seq, p));
+            .map(|p| CylinderProfile::from_profile(seq, p));
         if let Some((field, value)) = first_non_finite(&state, answer.profile.as_ref()) {
             let restored = checkpoint.is_some_and(|c| session.model.restore(c));
             if !restored {
                 // The model moved on: keep the reference with it.
                 session.reference = reference;
             }
-            return Err(Refusal::NonFinite { model: name, stretch: to, field, value, restored });
+            return Err(Refusal::NonFinite { model: name, stretch: at, field, value, restored });
         }
         session.reference = reference;
         Ok((state, profile))
@@ -426,6 +485,27 @@ mod tests {
         assert!(profile.z.windows(2).all(|w| w[1] > w[0]), "current z ascending");
         let (bad, none) = core.answer(&command(4, f64::NAN));
         assert!(bad.is_error() && none.is_none());
+    }
+
+    #[test]
+    fn tension_commands_mix_with_stretch_commands_and_bad_tensions_keep_the_state() {
+        let mut core =
+            SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        let (a, _) = core.answer_control(1, "", Command::Stretch(0.4));
+        assert_eq!(a.phase, RigState::PHASE_HOMOGENEOUS);
+        // Load past T_max = 10.738: a snap to the string at 10.8 (a x10+ stretch jump, allowed).
+        let (b, _) = core.answer_control(2, "", Command::Tension(10.8));
+        assert!(!b.is_error() && b.stretch > 6.9 && b.tension == 10.8, "{b:?}");
+        assert_eq!(b.error_vs_theory, 0.0);
+        for (seq, t, needle) in [(3, f64::NAN, "finite"), (4, -1e250, "beyond"), (5, 1e150, "beyond")] {
+            let (bad, _) = core.answer_control(seq, "", Command::Tension(t));
+            assert!(bad.is_error() && bad.error.contains(needle), "{}", bad.error);
+            assert!(bad.stretch.is_nan());
+        }
+        assert_eq!(core.model("").unwrap().stretch(), b.stretch);
+        // Back to stretch control from the string state.
+        let (c, _) = core.answer_control(6, "", Command::Stretch(5.0));
+        assert!(!c.is_error() && c.phase == RigState::PHASE_HOMOGENEOUS, "{c:?}");
     }
 
     #[test]

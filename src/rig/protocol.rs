@@ -1,11 +1,18 @@
-//! Stretch protocols the rig runs: the list of imposed stretches, one quasi-static command each.
+//! Protocols the rig runs: the list of commands, one quasi-static step each, each imposing a mean
+//! stretch or (load control) a tension.
 //!
 //! A protocol is a sequence of segments ([`Segment`]), written `KIND:ARGS` and joined by `;`:
 //!
 //! * `ramp:FROM:TO:STEP`   FROM -> TO in equal steps of about STEP (both ends included);
 //! * `cycle:FROM:TO:STEP`  FROM -> TO -> FROM (the turning point once);
 //! * `steps:L1,L2,...`     the listed stretches;
-//! * `hold:N`              the previous stretch N more times (a hold at constant length).
+//! * `hold:N`              the previous command N more times (a hold at constant length or load);
+//! * `force-ramp:FROM:TO:STEP`, `force-cycle:FROM:TO:STEP`, `force-steps:T1,T2,...`: the same with
+//!   imposed tensions in `pi mu a^2` (any finite values; the model refuses, by name, a tension no
+//!   state carries).
+//!
+//! Stretch and force segments mix in one protocol (a rig switching mode mid-test, as real testers
+//! do): each command continues from the state the previous one left.
 //!
 //! `min` stands for the zero-tension stretch of the cylinder (`lambda_min` of Gamma), where a
 //! free cylinder rests. The default is `cycle:min:5:0.05`. A scene gives the same segments as
@@ -14,7 +21,7 @@
 
 use std::fmt;
 
-use crate::physics::hysteresis::cycle_protocol;
+use crate::physics::hysteresis::{CycleError, cycle_protocol, equal_steps_cycle};
 use crate::physics::theory::{check_stretch, zero_tension_stretch};
 
 /// The protocol `stretch-rig run` and `stretch-rig rig` use when none is given.
@@ -66,6 +73,15 @@ impl fmt::Display for StretchPoint {
     }
 }
 
+/// One command of a protocol: what the grip imposes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// A mean stretch (displacement control).
+    Stretch(f64),
+    /// A tension in `pi mu a^2` (load control).
+    Tension(f64),
+}
+
 /// One segment of a protocol.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Segment {
@@ -73,6 +89,24 @@ pub enum Segment {
     Cycle { from: StretchPoint, to: StretchPoint, step: f64 },
     Steps(Vec<StretchPoint>),
     Hold(usize),
+    ForceRamp { from: f64, to: f64, step: f64 },
+    ForceCycle { from: f64, to: f64, step: f64 },
+    ForceSteps(Vec<f64>),
+}
+
+/// `from -> to (-> from)` in tensions, each end checked finite.
+fn tension_cycle(from: f64, to: f64, step: f64) -> Result<Vec<f64>, CycleError> {
+    for (name, value) in [("FROM", from), ("TO", to)] {
+        if !value.is_finite() {
+            return Err(CycleError::Tension { name, value });
+        }
+    }
+    equal_steps_cycle(from, to, step)
+}
+
+fn parse_tension(text: &str) -> Result<f64, String> {
+    let value: f64 = text.trim().parse().map_err(|_| format!("'{text}' is not a number"))?;
+    if value.is_finite() { Ok(value) } else { Err(format!("tension must be finite, got {}", text.trim())) }
 }
 
 impl fmt::Display for Segment {
@@ -86,6 +120,12 @@ impl fmt::Display for Segment {
                 write!(f, "steps:{}", list.join(","))
             }
             Self::Hold(count) => write!(f, "hold:{count}"),
+            Self::ForceRamp { from, to, step } => write!(f, "force-ramp:{from}:{to}:{step}"),
+            Self::ForceCycle { from, to, step } => write!(f, "force-cycle:{from}:{to}:{step}"),
+            Self::ForceSteps(list) => {
+                let list: Vec<String> = list.iter().map(f64::to_string).collect();
+                write!(f, "force-steps:{}", list.join(","))
+            }
         }
     }
 }
@@ -107,38 +147,70 @@ impl Segment {
             "ramp" => range(args).map(|(from, to, step)| Self::Ramp { from, to, step }),
             "steps" => args.split(',').map(StretchPoint::parse).collect::<Result<_, _>>().map(Self::Steps),
             "hold" => args.trim().parse().map(Self::Hold).map_err(|_| format!("'{args}' is not a count")),
-            other => Err(format!("unknown kind '{other}' (ramp, cycle, steps or hold)")),
+            "force-ramp" | "force-cycle" => {
+                let parts: Vec<&str> = args.split(':').collect();
+                let [from, to, step] = parts[..] else {
+                    return Err("expected FROM:TO:STEP (tensions in pi mu a^2)".into());
+                };
+                let step = step.trim().parse::<f64>().map_err(|_| format!("'{step}' is not a number"))?;
+                let (from, to) = (parse_tension(from)?, parse_tension(to)?);
+                Ok(if kind.trim() == "force-ramp" {
+                    Self::ForceRamp { from, to, step }
+                } else {
+                    Self::ForceCycle { from, to, step }
+                })
+            }
+            "force-steps" => {
+                args.split(',').map(parse_tension).collect::<Result<_, _>>().map(Self::ForceSteps)
+            }
+            other => Err(format!(
+                "unknown kind '{other}' (ramp, cycle, steps, hold, force-ramp, force-cycle or force-steps)"
+            )),
         }
     }
 
-    /// Appends this segment's stretches at `gamma` to `stretches`.
-    fn extend(&self, gamma: f64, stretches: &mut Vec<f64>) -> Result<(), String> {
+    /// Appends this segment's commands at `gamma` to `commands`.
+    fn extend(&self, gamma: f64, commands: &mut Vec<Command>) -> Result<(), String> {
+        let stretches = |values: Vec<f64>| values.into_iter().map(Command::Stretch);
+        let tensions = |values: Vec<f64>| values.into_iter().map(Command::Tension);
         match self {
             Self::Cycle { from, to, step } => {
                 let cycle = cycle_protocol(from.at(gamma)?, to.at(gamma)?, *step)
                     .map_err(|e| format!("cycle {e}"))?;
-                stretches.extend(cycle);
+                commands.extend(stretches(cycle));
             }
             Self::Ramp { from, to, step } => {
-                let cycle =
+                let mut cycle =
                     cycle_protocol(from.at(gamma)?, to.at(gamma)?, *step).map_err(|e| format!("ramp {e}"))?;
                 // The loading half of the cycle is the ramp.
-                stretches.extend(&cycle[..cycle.len() / 2 + 1]);
+                cycle.truncate(cycle.len() / 2 + 1);
+                commands.extend(stretches(cycle));
             }
             Self::Steps(list) => {
                 for point in list {
-                    stretches.push(point.at(gamma)?);
+                    commands.push(Command::Stretch(point.at(gamma)?));
                 }
             }
+            Self::ForceCycle { from, to, step } => {
+                commands.extend(tensions(
+                    tension_cycle(*from, *to, *step).map_err(|e| format!("force-cycle {e}"))?,
+                ));
+            }
+            Self::ForceRamp { from, to, step } => {
+                let mut cycle = tension_cycle(*from, *to, *step).map_err(|e| format!("force-ramp {e}"))?;
+                cycle.truncate(cycle.len() / 2 + 1);
+                commands.extend(tensions(cycle));
+            }
+            Self::ForceSteps(list) => commands.extend(list.iter().map(|&t| Command::Tension(t))),
             Self::Hold(count) => {
-                let &last = stretches.last().ok_or("a hold needs a stretch before it")?;
+                let &last = commands.last().ok_or("a hold needs a command before it")?;
                 if *count > MAX_COMMANDS {
                     return Err(format!("at most {MAX_COMMANDS} commands"));
                 }
-                stretches.extend(std::iter::repeat_n(last, *count));
+                commands.extend(std::iter::repeat_n(last, *count));
             }
         }
-        if stretches.len() > MAX_COMMANDS {
+        if commands.len() > MAX_COMMANDS {
             return Err(format!("the protocol has more than {MAX_COMMANDS} commands"));
         }
         Ok(())
@@ -186,15 +258,38 @@ impl Protocol {
         self.segments.iter().map(|(segment, _)| segment)
     }
 
-    /// The commanded stretches at `gamma` (which resolves `min`), each checked.
-    pub fn stretches(&self, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
-        let mut stretches = Vec::new();
+    /// The commands at `gamma` (which resolves `min`), each stretch checked.
+    pub fn commands(&self, gamma: f64) -> Result<Vec<Command>, ProtocolError> {
+        let mut commands = Vec::new();
         for (segment, text) in &self.segments {
             segment
-                .extend(gamma, &mut stretches)
+                .extend(gamma, &mut commands)
                 .map_err(|reason| ProtocolError { segment: text.clone(), reason })?;
         }
-        Ok(stretches)
+        Ok(commands)
+    }
+
+    /// The commanded stretches at `gamma`, for a rig that imposes stretches only: a force
+    /// segment is refused by name.
+    pub fn stretches(&self, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
+        if let Some((_, text)) = self.segments.iter().find(|(s, _)| {
+            matches!(s, Segment::ForceRamp { .. } | Segment::ForceCycle { .. } | Segment::ForceSteps(_))
+        }) {
+            return Err(ProtocolError {
+                segment: text.clone(),
+                reason: "a force segment imposes a tension; this path sends stretch commands only \
+                         (StretchCommand has no control mode yet)"
+                    .into(),
+            });
+        }
+        Ok(self
+            .commands(gamma)?
+            .into_iter()
+            .map(|c| match c {
+                Command::Stretch(s) => s,
+                Command::Tension(_) => unreachable!("force segments are refused above"),
+            })
+            .collect())
     }
 }
 
@@ -243,6 +338,25 @@ mod tests {
     }
 
     #[test]
+    fn force_and_stretch_segments_mix_in_order() {
+        let p =
+            Protocol::parse("ramp:1:2:1; force-ramp:9:10:0.5; hold:1; force-steps:-1,3; steps:2").unwrap();
+        use Command::{Stretch as S, Tension as T};
+        assert_eq!(
+            p.commands(10.0).unwrap(),
+            [S(1.0), S(2.0), T(9.0), T(9.5), T(10.0), T(10.0), T(-1.0), T(3.0), S(2.0)]
+        );
+        assert_eq!(
+            Protocol::parse(&p.to_string()).unwrap().commands(10.0).unwrap(),
+            p.commands(10.0).unwrap()
+        );
+        let cycle = Protocol::parse("force-cycle:0:2:1").unwrap().commands(10.0).unwrap();
+        assert_eq!(cycle, [T(0.0), T(1.0), T(2.0), T(1.0), T(0.0)]);
+        let e = p.stretches(10.0).unwrap_err().to_string();
+        assert!(e.contains("force-ramp:9:10:0.5") && e.contains("tension"), "{e}");
+    }
+
+    #[test]
     fn bad_protocols_name_the_segment() {
         for (text, needle) in [
             ("", "empty"),
@@ -250,13 +364,19 @@ mod tests {
             ("steps:1,nan", "finite"),
             ("steps:1,-2", "finite"),
             ("steps:1,x", "not a number"),
-            ("hold:3", "needs a stretch"),
+            ("hold:3", "needs a command"),
             ("jump:1", "unknown kind"),
             ("ramp:1:5:0", "ramp STEP"),
             ("cycle:1:5:0", "cycle STEP"),
             ("steps:1,1e-300", "outside [1e-100, 1e100]"),
             ("ramp:1:5:1e-9", "at most"),
             ("cycle", "KIND:ARGS"),
+            ("force-ramp:0:nan:0.1", "finite"),
+            ("force-cycle:0:5", "FROM:TO:STEP"),
+            ("force-ramp:0:5:0", "force-ramp STEP"),
+            ("force-steps:1,x", "not a number"),
+            ("force-steps:1,inf", "finite"),
+            ("force-cycle:0:5:1e-9", "at most"),
         ] {
             let message = parse_protocol(text, 10.0).unwrap_err().to_string();
             assert!(message.contains(needle), "{text}: {message}");
