@@ -272,6 +272,8 @@ impl Protocol {
     /// The commanded stretches at `gamma`, for a rig that imposes stretches only: a force
     /// segment is refused by name.
     pub fn stretches(&self, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
+        // Every segment checked first, so a bad force segment gets its own reason.
+        let commands = self.commands(gamma)?;
         if let Some((_, text)) = self.segments.iter().find(|(s, _)| {
             matches!(s, Segment::ForceRamp { .. } | Segment::ForceCycle { .. } | Segment::ForceSteps(_))
         }) {
@@ -282,8 +284,7 @@ impl Protocol {
                     .into(),
             });
         }
-        Ok(self
-            .commands(gamma)?
+        Ok(commands
             .into_iter()
             .map(|c| match c {
                 Command::Stretch(s) => s,

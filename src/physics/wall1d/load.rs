@@ -31,9 +31,10 @@ use crate::physics::solver_settings::ShiftSchedule;
 /// The largest Newton step under load, in `lambda2 - lambda1` (max norm): a trust region that keeps
 /// the descent from hopping over the enthalpy barrier between a metastable branch and the other
 /// well (near a fold the uniform-mode Newton step `dT / e''` is long, and a plain Armijo search
-/// would accept a landing in the lower well beyond the barrier: measured, a jump 1e-3 early at
-/// Gamma = 8, L = 40 a). Past the fold the snap-through then takes about
-/// `(lambda_target - lambda_s) / (0.01 gap)` steps (~140 at Gamma = 8).
+/// accepts any landing with a lower `H`, also one beyond the barrier). A safeguard: the measured
+/// jumps were the same without it to the test's bisection (3e-8 on loading at Gamma = 8, L = 40 a).
+/// Past a fold the snap-through takes about `(lambda_target - lambda_s) / (0.01 gap)` steps (156
+/// at Gamma = 8).
 pub const LOAD_STEP_LIMIT: f64 = 0.01;
 
 impl Discretisation {
@@ -44,8 +45,8 @@ impl Discretisation {
     }
 
     /// The banded `K + shift diag(b)` and its `LDL^T`: the number of negative pivots and the
-    /// factors (`None` on a zero pivot).
-    fn factor_shifted(&self, hessian: &[f64], shift: f64) -> Option<(usize, Vec<Vec<f64>>)> {
+    /// factors (`None` on a zero pivot). Also the constrained solver's inertia test.
+    pub(super) fn factor_shifted(&self, hessian: &[f64], shift: f64) -> Option<(usize, Vec<Vec<f64>>)> {
         let n = self.dofs();
         let p = self.degree();
         let m = p + 1;

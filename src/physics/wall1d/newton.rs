@@ -21,7 +21,7 @@ use faer::{Mat, linalg::solvers::SolveCore};
 use serde::Serialize;
 
 use super::WallError;
-use super::banded::{banded_ldlt, banded_ldlt_quadratic_inverse};
+use super::banded::banded_ldlt_quadratic_inverse;
 use super::discretisation::{Assembled, Discretisation};
 pub use crate::physics::solver_settings::{LineSearch, ShiftSchedule};
 
@@ -371,22 +371,8 @@ impl Discretisation {
 
     /// KKT inertia test: `K` positive definite on `b^T x = 0`.
     pub(super) fn is_constrained_minimum(&self, hessian: &[f64], shift: f64) -> bool {
-        let n = self.dofs();
         let p = self.degree();
-        let m = p + 1;
-        // Banded storage: band[i][k] = K[i][i - k], k = 0..=p.
-        let mut band = vec![vec![0.0; m]; n];
-        for e in 0..self.elements {
-            for i in 0..m {
-                for j in 0..=i {
-                    band[e * p + i][i - j] += hessian[e * m * m + i * m + j];
-                }
-            }
-        }
-        for (row, b) in band.iter_mut().zip(&self.b) {
-            row[0] += shift * b;
-        }
-        let Some((negatives, ldl)) = banded_ldlt(band, p) else {
+        let Some((negatives, ldl)) = self.factor_shifted(hessian, shift) else {
             return false;
         };
         match negatives {
