@@ -28,3 +28,35 @@ pub struct LineSearch {
     /// decrease is then below the merit's rounding (close to the solution).
     pub full_step_slope: f64,
 }
+
+impl LineSearch {
+    /// Backtracks along `step` from `x` (merit `current`, directional derivative `slope < 0`)
+    /// until the merit falls enough (or at once where the predicted decrease is below the merit's
+    /// rounding); `None` when the step has shrunk below `min_step`. `merit` is `None` where it is
+    /// not defined (a non-positive stretch).
+    pub fn backtrack(
+        &self,
+        merit: impl Fn(&[f64]) -> Option<f64>,
+        x: &[f64],
+        step: &[f64],
+        current: f64,
+        slope: f64,
+    ) -> Option<Vec<f64>> {
+        let accept_full = slope.abs() <= self.full_step_slope * current.abs();
+        let mut alpha = 1.0;
+        loop {
+            let trial: Vec<f64> = x.iter().zip(step).map(|(l, s)| l + alpha * s).collect();
+            match merit(&trial) {
+                Some(e) if accept_full || e <= current + self.sufficient_decrease * alpha * slope => {
+                    return Some(trial);
+                }
+                _ => {
+                    alpha *= self.backtrack;
+                    if alpha < self.min_step {
+                        return None;
+                    }
+                }
+            }
+        }
+    }
+}

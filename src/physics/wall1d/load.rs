@@ -155,27 +155,9 @@ impl Discretisation {
             }
             // Backtracking on H along the (descent, K + shift positive) direction.
             let slope: f64 = residual_vector.iter().zip(&step).map(|(r, s)| r * s).sum();
-            let accept_full = slope.abs() <= search.full_step_slope * h.abs();
-            let mut alpha = 1.0;
-            loop {
-                let trial: Vec<f64> = lambda.iter().zip(&step).map(|(l, s)| l + alpha * s).collect();
-                match self.enthalpy(&trial, tension) {
-                    Some(e) if accept_full || e <= h + search.sufficient_decrease * alpha * slope => {
-                        lambda = trial;
-                        break;
-                    }
-                    _ => {
-                        alpha *= search.backtrack;
-                        if alpha < search.min_step {
-                            return Err(WallError::Stagnated {
-                                iterations: iteration,
-                                residual,
-                                tolerance: settings.tolerance,
-                            });
-                        }
-                    }
-                }
-            }
+            lambda = search.backtrack(|x| self.enthalpy(x, tension), &lambda, &step, h, slope).ok_or(
+                WallError::Stagnated { iterations: iteration, residual, tolerance: settings.tolerance },
+            )?;
         }
         Err(WallError::Stagnated {
             iterations: settings.max_iterations,

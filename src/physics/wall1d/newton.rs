@@ -298,23 +298,9 @@ impl Discretisation {
             }
             // Backtracking line search on E (the iterates stay feasible). Close to the solution
             // the predicted decrease is below the rounding of E, so full steps are taken there.
-            let mut alpha = 1.0;
-            let accept_full = slope.abs() <= search.full_step_slope * a.energy.abs();
-            loop {
-                let trial: Vec<f64> = lambda.iter().zip(&step).map(|(l, s)| l + alpha * s).collect();
-                match self.energy(&trial) {
-                    Some(e) if accept_full || e <= a.energy + search.sufficient_decrease * alpha * slope => {
-                        lambda = trial;
-                        break;
-                    }
-                    _ => {
-                        alpha *= search.backtrack;
-                        if alpha < search.min_step {
-                            return Err(WallError::Stagnated { iterations: iteration, residual, tolerance });
-                        }
-                    }
-                }
-            }
+            lambda = search
+                .backtrack(|x| self.energy(x), &lambda, &step, a.energy, slope)
+                .ok_or(WallError::Stagnated { iterations: iteration, residual, tolerance })?;
         }
         Err(WallError::Stagnated { iterations: settings.max_iterations, residual, tolerance })
     }
