@@ -21,7 +21,7 @@ use faer::{Mat, linalg::solvers::SolveCore};
 use serde::Serialize;
 
 use super::WallError;
-use super::banded::{banded_ldlt, banded_ldlt_quadratic_inverse};
+use super::banded::banded_ldlt_quadratic_inverse;
 use super::discretisation::{Assembled, Discretisation};
 pub use crate::physics::solver_settings::{LineSearch, ShiftSchedule};
 
@@ -298,23 +298,9 @@ impl Discretisation {
             }
             // Backtracking line search on E (the iterates stay feasible). Close to the solution
             // the predicted decrease is below the rounding of E, so full steps are taken there.
-            let mut alpha = 1.0;
-            let accept_full = slope.abs() <= search.full_step_slope * a.energy.abs();
-            loop {
-                let trial: Vec<f64> = lambda.iter().zip(&step).map(|(l, s)| l + alpha * s).collect();
-                match self.energy(&trial) {
-                    Some(e) if accept_full || e <= a.energy + search.sufficient_decrease * alpha * slope => {
-                        lambda = trial;
-                        break;
-                    }
-                    _ => {
-                        alpha *= search.backtrack;
-                        if alpha < search.min_step {
-                            return Err(WallError::Stagnated { iterations: iteration, residual, tolerance });
-                        }
-                    }
-                }
-            }
+            lambda = search
+                .backtrack(|x| self.energy(x), &lambda, &step, a.energy, slope)
+                .ok_or(WallError::Stagnated { iterations: iteration, residual, tolerance })?;
         }
         Err(WallError::Stagnated { iterations: settings.max_iterations, residual, tolerance })
     }
@@ -371,22 +357,8 @@ impl Discretisation {
 
     /// KKT inertia test: `K` positive definite on `b^T x = 0`.
     pub(super) fn is_constrained_minimum(&self, hessian: &[f64], shift: f64) -> bool {
-        let n = self.dofs();
         let p = self.degree();
-        let m = p + 1;
-        // Banded storage: band[i][k] = K[i][i - k], k = 0..=p.
-        let mut band = vec![vec![0.0; m]; n];
-        for e in 0..self.elements {
-            for i in 0..m {
-                for j in 0..=i {
-                    band[e * p + i][i - j] += hessian[e * m * m + i * m + j];
-                }
-            }
-        }
-        for (row, b) in band.iter_mut().zip(&self.b) {
-            row[0] += shift * b;
-        }
-        let Some((negatives, ldl)) = banded_ldlt(band, p) else {
+        let Some((negatives, ldl)) = self.factor_shifted(hessian, shift) else {
             return false;
         };
         match negatives {
