@@ -6,12 +6,13 @@
 
 mod fem_support;
 
+use stretch_rig::physics::continuum_wall::ContinuumWall;
 use stretch_rig::physics::fem::element::{self, Geometry, LOCAL, Reference};
 use stretch_rig::physics::fem::{
     Cylinder, FemConfig, FemError, homogeneous_pressure, homogeneous_pressure_for,
 };
 use stretch_rig::physics::material::{Hyperelastic, Material};
-use stretch_rig::physics::theory::Theory;
+use stretch_rig::physics::theory::{GradientCoefficient, Theory};
 
 fn rel(value: f64, reference: f64) -> f64 {
     ((value - reference) / reference).abs()
@@ -337,43 +338,52 @@ fn element_cost_per_law() {
     }
 }
 
-/// The plateau of a long Gent cylinder (L = 100 a, Jm = 20, Gamma 10, mid-plateau from a tanh
-/// ansatz) against the law's theory (about 0.3 s).
+/// The plateau of a long cylinder of each law (L = 100 a, Gamma 10: Gent Jm = 20 and
+/// Mooney-Rivlin with a 0.3 I2 fraction, mid-plateau from the law's continuum wall) against the law's theory
+/// (about 0.3 s a law).
 #[test]
-fn gent_plateau_on_a_long_cylinder_matches_the_law_theory() {
+fn plateau_on_a_long_cylinder_matches_the_law_theory_per_law() {
     let gamma = 10.0;
-    let gent = Material::gent(20.0).unwrap();
-    let co = Theory::with_material(gamma, gent).unwrap().coexistence().unwrap();
     let nh = Theory::new(gamma).unwrap().coexistence().unwrap();
-    println!(
-        "Gent Jm 20 theory: lambda1 {:.6} lambda2 {:.6} T* {:.6} pi mu a^2, A {:.6} a (neo-Hookean: T* {:.6}, A {:.6})",
-        co.lambda1, co.lambda2, co.tension, co.amplitude, nh.tension, nh.amplitude
-    );
-    let length = 100.0;
-    let mid = 0.5 * (co.lambda1 + co.lambda2);
-    let bead = (co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 0.5 * length;
-    for (nr, nz) in [(2, 100), (3, 200)] {
-        let mut cylinder = Cylinder::new(FemConfig::new(gamma, length, nr, nz).with_material(gent)).unwrap();
-        let t0 = std::time::Instant::now();
-        let step = cylinder
-            .solve_from_ansatz(mid, |z: f64| {
-                co.lambda1 + (co.lambda2 - co.lambda1) * 0.5 * (1.0 + ((z - bead) / 0.8).tanh())
-            })
-            .unwrap_or_else(|e| panic!("{nr}x{nz}: {e}"));
-        let amplitude = step.radius_max - step.radius_min;
-        let stable = cylinder.is_stable().unwrap();
+    // Mooney-Rivlin's string is stretched 6-fold: twice the axial elements keep them within the
+    // aspect ratio at which the start does not invert one (on 3 radial elements Newton from the
+    // 1-D ansatz, which neglects the shear, stagnates: the radial count stays 2).
+    for (law, meshes) in [
+        (Material::gent(20.0).unwrap(), [(2, 100), (3, 200)]),
+        (Material::mooney_rivlin(0.3).unwrap(), [(2, 200), (2, 400)]),
+    ] {
+        let co = Theory::with_material(gamma, law).unwrap().coexistence().unwrap();
         println!(
-            "{nr}x{nz}: T {:.8} (T/T* - 1 = {:+.2e}), A {amplitude:.6} a (A/A_th - 1 = {:+.2e}), stable {stable}, \
-             dV/V {:.1e}, {} Newton, {:.0} ms",
-            step.tension,
-            (step.tension - co.tension) / co.tension,
-            (amplitude - co.amplitude) / co.amplitude,
-            step.volume.total_change,
-            step.newton.iterations,
-            1e3 * t0.elapsed().as_secs_f64()
+            "{law:?} theory: lambda1 {:.6} lambda2 {:.6} T* {:.6} pi mu a^2, A {:.6} a (neo-Hookean: T* {:.6}, A {:.6})",
+            co.lambda1, co.lambda2, co.tension, co.amplitude, nh.tension, nh.amplitude
         );
-        assert!(stable);
-        assert!(rel(step.tension, co.tension) < 1e-3, "T {} vs T* {}", step.tension, co.tension);
-        assert!(rel(amplitude, co.amplitude) < 1e-2, "A {amplitude} vs {}", co.amplitude);
+        let length = 100.0;
+        let mid = 0.5 * (co.lambda1 + co.lambda2);
+        let bead = (co.lambda2 - mid) / (co.lambda2 - co.lambda1) * 0.5 * length;
+        let wall = ContinuumWall::with_material(gamma, GradientCoefficient::NeoHookean, law).unwrap();
+        for (nr, nz) in meshes {
+            let mut cylinder =
+                Cylinder::new(FemConfig::new(gamma, length, nr, nz).with_material(law)).unwrap();
+            let t0 = std::time::Instant::now();
+            // From the law's continuum wall of the 1-D model, placed by the lever rule.
+            let step = cylinder
+                .solve_from_ansatz(mid, |z: f64| wall.stretch_at(z - bead))
+                .unwrap_or_else(|e| panic!("{law:?} {nr}x{nz}: {e}"));
+            let amplitude = step.radius_max - step.radius_min;
+            let stable = cylinder.is_stable().unwrap();
+            println!(
+                "{nr}x{nz}: T {:.8} (T/T* - 1 = {:+.2e}), A {amplitude:.6} a (A/A_th - 1 = {:+.2e}), stable {stable}, \
+                 dV/V {:.1e}, {} Newton, {:.0} ms",
+                step.tension,
+                (step.tension - co.tension) / co.tension,
+                (amplitude - co.amplitude) / co.amplitude,
+                step.volume.total_change,
+                step.newton.iterations,
+                1e3 * t0.elapsed().as_secs_f64()
+            );
+            assert!(stable, "{law:?} {nr}x{nz}");
+            assert!(rel(step.tension, co.tension) < 1e-3, "{law:?}: T {} vs T* {}", step.tension, co.tension);
+            assert!(rel(amplitude, co.amplitude) < 1e-2, "{law:?}: A {amplitude} vs {}", co.amplitude);
+        }
     }
 }
