@@ -441,9 +441,10 @@ impl FemModel {
         // The mesh fitted to the ansatz (its wall, and the aspect bound in the string), as the
         // adaptive mesh would fit it to the separated state: on the homogeneous state's uniform
         // mesh a wall of Gamma 20 (0.48 a) spans two elements and Newton does not converge.
-        let nr = self.cylinder.config.radial_elements;
-        let mut fitted = if let Some(mesh) = self.adaptive {
-            let nz = mesh.axial;
+        // The cylinder's own counts (a retry of the command has already made them finer than
+        // the adaptive mesh's, which is updated when the command is answered).
+        let (nr, nz) = (self.cylinder.config.radial_elements, self.cylinder.config.axial_elements);
+        let mut fitted = if self.adaptive.is_some() {
             let samples = 1000;
             let axis: Vec<(f64, f64)> = (0..samples)
                 .map(|i| {
