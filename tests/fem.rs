@@ -4,21 +4,10 @@
 
 mod fem_support;
 
+use fem_support::{distortion, rel};
+
 use stretch_rig::physics::fem::{Cylinder, FemConfig, FemError, FemStep};
 use stretch_rig::physics::theory;
-
-fn rel(value: f64, reference: f64) -> f64 {
-    ((value - reference) / reference).abs()
-}
-
-/// A smooth distortion that respects no symmetry of the homogeneous state (the constrained
-/// boundary values are left alone by `perturb`).
-fn distortion(size: f64, half_length: f64) -> impl Fn(f64, f64) -> (f64, f64) {
-    move |r: f64, z: f64| {
-        let t = std::f64::consts::PI * z / half_length;
-        (size * r * (1.0 + 0.5 * t.cos() + 0.3 * (3.0 * t).sin()), size * (1.0 + r * r) * (2.0 * t).sin())
-    }
-}
 
 #[test]
 fn tangent_matches_central_differences_of_the_residual_on_a_distorted_state() {

@@ -6,6 +6,8 @@
 
 mod fem_support;
 
+use fem_support::{distortion, rel};
+
 use stretch_rig::physics::continuum_wall::ContinuumWall;
 use stretch_rig::physics::fem::element::{self, Geometry, LOCAL, Reference};
 use stretch_rig::physics::fem::{
@@ -13,18 +15,6 @@ use stretch_rig::physics::fem::{
 };
 use stretch_rig::physics::material::{Hyperelastic, Material};
 use stretch_rig::physics::theory::{GradientCoefficient, Theory};
-
-fn rel(value: f64, reference: f64) -> f64 {
-    ((value - reference) / reference).abs()
-}
-
-/// A smooth distortion that respects no symmetry of the homogeneous state (as in tests/fem.rs).
-fn distortion(size: f64, half_length: f64) -> impl Fn(f64, f64) -> (f64, f64) {
-    move |r: f64, z: f64| {
-        let t = std::f64::consts::PI * z / half_length;
-        (size * r * (1.0 + 0.5 * t.cos() + 0.3 * (3.0 * t).sin()), size * (1.0 + r * r) * (2.0 * t).sin())
-    }
-}
 
 /// The laws every test runs: neo-Hookean as the reference, a Mooney-Rivlin with a large I2 share,
 /// a mildly and a strongly locking Gent.

@@ -180,10 +180,11 @@ impl Painter {
             }
         }
         self.measured.push((state.stretch, state.tension, state.amplitude));
-        self.draw_loops(state);
+        let (fidelity, material) = fidelity_and_law(state);
+        self.draw_loops(state, material);
         // The closed-form theory resolves no shape: draw the sharp-walled one it implies.
-        if fidelity_and_law(state).0 == "theory" {
-            if let Some(profile) = theory_profile(state, fidelity_and_law(state).1, THEORY_DRAWN_LENGTH) {
+        if fidelity == "theory" {
+            if let Some(profile) = theory_profile(state, material, THEORY_DRAWN_LENGTH) {
                 self.draw_profile(&profile);
             }
         } else if let Some(profile) = self.pending.remove(&state.seq) {
@@ -253,8 +254,8 @@ impl Painter {
         changed
     }
 
-    fn draw_loops(&mut self, state: &RigState) {
-        let redraw = self.update_frames(state.gamma, fidelity_and_law(state).1);
+    fn draw_loops(&mut self, state: &RigState, material: Material) {
+        let redraw = self.update_frames(state.gamma, material);
         // The measured loop is redrawn whole; to keep a long run linear in its length, only when
         // it has grown by 5 % (every state for the first 20), and at the end.
         let grown = self.measured.len() - self.drawn >= (self.drawn / 20).max(1);

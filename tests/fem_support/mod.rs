@@ -2,6 +2,20 @@
 
 use stretch_rig::physics::fem::Cylinder;
 
+/// `|value / reference - 1|`.
+pub fn rel(value: f64, reference: f64) -> f64 {
+    ((value - reference) / reference).abs()
+}
+
+/// A smooth distortion that respects no symmetry of the homogeneous state (the constrained
+/// boundary values are left alone by `perturb`).
+pub fn distortion(size: f64, half_length: f64) -> impl Fn(f64, f64) -> (f64, f64) {
+    move |r: f64, z: f64| {
+        let t = std::f64::consts::PI * z / half_length;
+        (size * r * (1.0 + 0.5 * t.cos() + 0.3 * (3.0 * t).sin()), size * (1.0 + r * r) * (2.0 * t).sin())
+    }
+}
+
 /// The analytic tangent of `cylinder`'s free unknowns against central differences of its residual
 /// (step `1e-6`): the largest difference, the largest asymmetry `|K - K^T|` and the largest entry,
 /// all in `pi mu a`. The state is left as it was.

@@ -19,7 +19,7 @@
 //!    followed where the homogeneous state is unstable is the mesh pinning the wall, and the
 //!    adaptive mesh retries the command on a finer one; one that ends where the homogeneous
 //!    state is stable (its fold near either end of the plateau) lands on the homogeneous state
-//!    ([`FemModel::homogenise`]) — again where the continuation lands (the same cycles), without
+//!    ([`FemModel::stable_homogeneous`]) — again where the continuation lands (the same cycles), without
 //!    following the curve;
 //! 4. otherwise, if it is unstable (the branch has passed the finite cylinder's spinodal), or the branch has
 //!    ended (a fold, e.g. near `lambda2` where the finite wall no longer fits: Newton fails however
@@ -62,7 +62,7 @@ pub struct FemCommandReport {
     pub jumps: usize,
     /// Of those, solved directly (separations from the 1-D model's continuum wall,
     /// [`FemModel::separate_from_wall`]; ends of a separated branch on the homogeneous state,
-    /// [`FemModel::homogenise`]), without following the curve.
+    /// [`FemModel::stable_homogeneous`]), without following the curve.
     pub direct_jumps: usize,
     /// Of those, jumps the arc-length continuation could not make, solved from the ansatz.
     pub ansatz_jumps: usize,
@@ -469,30 +469,16 @@ impl FemModel {
         })
     }
 
-    /// The homogeneous state at `stretch` if it is stable (on the current mesh); `None` leaves
-    /// the state as it was.
-    fn homogenise(&mut self, stretch: f64) -> Option<FemStep> {
-        let kept = (self.cylinder.state.clone(), self.cylinder.stretch);
-        self.cylinder.previous = None;
-        match self.cylinder.solve_from_ansatz(stretch, |_| 1.0) {
-            Ok(step) if self.cylinder.verdict(&step.newton).unwrap_or(false) && !self.separated(&step) => {
-                Some(step)
-            }
-            _ => {
-                (self.cylinder.state, self.cylinder.stretch) = kept;
-                None
-            }
-        }
-    }
-
-    /// Whether the homogeneous state at `stretch` is stable on the current mesh (the state is
-    /// left as it was).
-    fn homogeneous_stable_at(&mut self, stretch: f64) -> Result<bool, FemError> {
+    /// The homogeneous state at `stretch` on the current mesh if it is stable: its step and
+    /// state (the cylinder's own state is left as it was, so the caller decides whether to take it).
+    fn stable_homogeneous(&mut self, stretch: f64) -> Result<Option<(FemStep, Vec<f64>)>, FemError> {
         let kept = (self.cylinder.state.clone(), self.cylinder.stretch, self.cylinder.previous.take());
-        let stable =
-            self.cylinder.solve_from_ansatz(stretch, |_| 1.0).and_then(|_| self.cylinder.is_stable());
+        let solved = self
+            .cylinder
+            .solve_from_ansatz(stretch, |_| 1.0)
+            .and_then(|step| Ok(self.cylinder.is_stable()?.then(|| (step, self.cylinder.state.clone()))));
         (self.cylinder.state, self.cylinder.stretch, self.cylinder.previous) = kept;
-        stable
+        solved
     }
 
     /// Solves the jump candidates at `stretch` and keeps the stable one of lowest energy.
@@ -622,8 +608,8 @@ impl FemModel {
                     // discrete branch that the continuum one does not have). A finer mesh follows
                     // it for a fraction of the continuation's cost, and without the pinning's
                     // error in the answer.
-                    let homogeneous_stable = from_separated && self.homogeneous_stable_at(stretch)?;
-                    if !ansatz && from_separated && !homogeneous_stable {
+                    let homogeneous = if from_separated { self.stable_homogeneous(stretch)? } else { None };
+                    if !ansatz && from_separated && homogeneous.is_none() {
                         return Err(FemError::NoStableState {
                             stretch,
                             reason: format!(
@@ -651,9 +637,12 @@ impl FemModel {
                     // the continuation lands. (Newton from the continuum wall as a second opinion
                     // fails there too, and its pseudo-transient fallback cost 12 s at Gamma 10.)
                     if self.direct_jumps
-                        && homogeneous_stable
-                        && let Some(step) = self.homogenise(stretch)
+                        && let Some((step, state)) = homogeneous
+                        && !self.separated(&step)
                     {
+                        self.cylinder.state = state;
+                        self.cylinder.stretch = stretch;
+                        self.cylinder.previous = None;
                         direct_jumps += 1;
                         newton_iterations += step.newton.iterations;
                         last = Some(step);
