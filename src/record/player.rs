@@ -7,6 +7,7 @@ use ros2_client::names::NameError;
 use ros2_client::{Context, MessageTypeName, Name, Publisher, QosProfile};
 use tokio::sync::watch;
 
+use crate::ros::matching::until_matched;
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, from_cdr};
 use crate::ros::{LOSSLESS_DEPTH, NodeIdentity, RosError, SpinningNode, latched_qos, reliable_qos};
 
@@ -116,10 +117,10 @@ impl AnyPublisher {
 
     async fn matched(&self, node: &ros2_client::Node) {
         match self {
-            Self::Command(p) => p.wait_for_subscription(node).await,
-            Self::State(p) => p.wait_for_subscription(node).await,
-            Self::Profile(p) => p.wait_for_subscription(node).await,
-            Self::Scalar(p) => p.wait_for_subscription(node).await,
+            Self::Command(p) => until_matched(|| p.wait_for_subscription(node)).await,
+            Self::State(p) => until_matched(|| p.wait_for_subscription(node)).await,
+            Self::Profile(p) => until_matched(|| p.wait_for_subscription(node)).await,
+            Self::Scalar(p) => until_matched(|| p.wait_for_subscription(node)).await,
         }
     }
 

@@ -15,6 +15,7 @@ use ros2_client::{Context, MessageInfo, Subscription};
 use tokio::sync::watch;
 
 use crate::ros::drain::{Drain, Draining};
+use crate::ros::matching::until_matched;
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, to_cdr};
 use crate::ros::{
     COMMAND_STATE_DEPTH, LATCHED_DEPTH, LOSSLESS_DEPTH, NodeIdentity, RosError, SCALAR_DEPTH, SpinningNode,
@@ -143,19 +144,19 @@ pub async fn run_recorder(
         let matched = async {
             // Every recorded topic has a publisher (in turn: all of them is what counts).
             if let Some((_, s)) = &commands {
-                s.wait_for_publisher(&node.node).await;
+                until_matched(|| s.wait_for_publisher(&node.node)).await;
             }
             if let Some((_, s)) = &states {
-                s.wait_for_publisher(&node.node).await;
+                until_matched(|| s.wait_for_publisher(&node.node)).await;
             }
             if let Some((_, s)) = &profiles {
-                s.wait_for_publisher(&node.node).await;
+                until_matched(|| s.wait_for_publisher(&node.node)).await;
             }
             if let Some((_, s)) = &tensions {
-                s.wait_for_publisher(&node.node).await;
+                until_matched(|| s.wait_for_publisher(&node.node)).await;
             }
             if let Some((_, s)) = &amplitudes {
-                s.wait_for_publisher(&node.node).await;
+                until_matched(|| s.wait_for_publisher(&node.node)).await;
             }
         };
         let mut matched = std::pin::pin!(matched);

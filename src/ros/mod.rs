@@ -17,6 +17,7 @@
 //! served by [`protocol_action`] when the rig runs without a protocol).
 
 pub mod context;
+pub mod matching;
 pub mod drain;
 pub mod msgs;
 pub mod params;

@@ -12,6 +12,7 @@ use futures::StreamExt;
 use ros2_client::{Context, Publisher};
 use tokio::sync::watch;
 
+use super::matching::until_matched;
 use super::msgs::{RigState, StretchCommand};
 use super::{
     COMMAND_STATE_DEPTH, NodeIdentity, RosError, SpinningNode, TOPIC_STATE, TOPIC_STRETCH_COMMAND, publisher,
@@ -166,8 +167,8 @@ impl RigNode {
     ) -> Result<(), RosError> {
         let (commands, states, node) = (&self.commands, &self.states, &self.node.node);
         let matched = async {
-            commands.wait_for_subscription(node).await;
-            states.wait_for_publisher(node).await;
+            until_matched(|| commands.wait_for_subscription(node)).await;
+            until_matched(|| states.wait_for_publisher(node)).await;
         };
         let discovered = async {
             if options.discovery_timeout.is_zero() {

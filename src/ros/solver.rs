@@ -16,6 +16,7 @@ use super::msgs::{
     CylinderProfile, Float64, INTERFACE_PACKAGE, RESET_SERVICE_TYPE, ResetRequest, ResetResponse, RigState,
     StretchCommand,
 };
+use super::matching::until_matched;
 use super::params;
 use super::{
     COMMAND_STATE_DEPTH, NodeIdentity, RESET_SERVICE, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,
@@ -144,16 +145,16 @@ pub async fn run_solver_with(
                     // before that is logged as an error): wait for the first reader of each
                     // writer that expects one, then count.
                     if expected.state > 0 {
-                        states.wait_for_subscription(&node.node).await;
+                        until_matched(|| states.wait_for_subscription(&node.node)).await;
                     }
                     if expected.tension > 0 {
-                        tensions.wait_for_subscription(&node.node).await;
+                        until_matched(|| tensions.wait_for_subscription(&node.node)).await;
                     }
                     if expected.amplitude > 0 {
-                        amplitudes.wait_for_subscription(&node.node).await;
+                        until_matched(|| amplitudes.wait_for_subscription(&node.node)).await;
                     }
                     if let Some(profiles) = profiles.as_ref().filter(|_| expected.profile > 0) {
-                        profiles.wait_for_subscription(&node.node).await;
+                        until_matched(|| profiles.wait_for_subscription(&node.node)).await;
                     }
                     loop {
                         let enough =

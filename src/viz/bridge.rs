@@ -19,6 +19,7 @@ use tokio::sync::watch;
 use crate::physics::material::Material;
 use crate::rig::material::parse_model_field;
 use crate::ros::drain::{Drain, Draining};
+use crate::ros::matching::until_matched;
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
 use crate::ros::{
     LOSSLESS_DEPTH, NodeIdentity, RosError, SpinningNode, TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE,
@@ -463,7 +464,7 @@ async fn run_node(
             );
         }
         let mut merged = futures::stream::select_all(streams);
-        let matched = states.wait_for_publisher(&node.node);
+        let matched = until_matched(|| states.wait_for_publisher(&node.node));
         let mut matched = std::pin::pin!(matched);
         let mut is_ready = false;
         let mut ticker = tokio::time::interval(Duration::from_millis(50));
