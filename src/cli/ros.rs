@@ -14,8 +14,8 @@ use stretch_rig::physics::material::Material;
 use stretch_rig::rig::core::DEFAULT_MAX_JUMP_RATIO;
 use stretch_rig::rig::material::{LawKind, material_from};
 use stretch_rig::rig::model::{
-    DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING, DEFAULT_FEM_RADIAL, DEFAULT_GAMMA, DEFAULT_LENGTH, ModelKind,
-    ModelSpec,
+    DEFAULT_FEM_ACCURACY, DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING, DEFAULT_FEM_RADIAL, DEFAULT_GAMMA,
+    DEFAULT_LENGTH, ModelKind, ModelSpec,
 };
 use stretch_rig::rig::options::{DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_DISCOVERY_TIMEOUT_S, DEFAULT_SETTLE_S};
 use stretch_rig::rig::params;
@@ -115,9 +115,11 @@ pub struct MeshArgs {
     pub axial: Option<usize>,
     #[arg(long, value_name = "G", help = with_default(params::GRADING.description, DEFAULT_FEM_GRADING))]
     pub grading: Option<f64>,
-    /// FEM: relative error target of tension and amplitude; the solver chooses and adapts the
-    /// mesh (--radial, --axial and --grading are then unused).
-    #[arg(long, value_name = "A", conflicts_with_all = ["radial", "axial", "grading"])]
+    #[arg(long, value_name = "A", conflicts_with_all = ["radial", "axial", "grading"], help = with_default(
+        "FEM: relative error target of tension and amplitude; the solver chooses and adapts the mesh \
+         (with --radial, --axial or --grading instead: the fixed mesh)",
+        DEFAULT_FEM_ACCURACY,
+    ))]
     pub accuracy: Option<f64>,
 }
 
@@ -128,12 +130,7 @@ impl MeshArgs {
             ModelKind::Theory => ModelSpec::Theory,
             ModelKind::Wall1d => ModelSpec::Wall1d { length },
             ModelKind::Fem => {
-                let mesh = (
-                    self.radial.unwrap_or(DEFAULT_FEM_RADIAL),
-                    self.axial.unwrap_or(DEFAULT_FEM_AXIAL),
-                    self.grading.unwrap_or(DEFAULT_FEM_GRADING),
-                );
-                ModelSpec::fem(gamma, length, mesh, self.accuracy)
+                ModelSpec::fem_from_keys(gamma, length, self.radial, self.axial, self.grading, self.accuracy)
             }
         }
     }

@@ -53,7 +53,11 @@ impl std::fmt::Display for ModelKind {
 pub const DEFAULT_GAMMA: f64 = 10.0;
 /// Reference length of the wall1d and FEM cylinders when none is given, in `a`.
 pub const DEFAULT_LENGTH: f64 = 40.0;
-/// Default FEM mesh: elements across the radius and along `L/2`.
+/// The FEM's accuracy when neither an accuracy nor a mesh is given: the adaptive mesh meets 1e-4
+/// in T and A at the cost of the fixed 2 x 40 mesh on the default cylinder (docs/fem.md), which
+/// is 6.5e-4 off in T and 6e-3 in A.
+pub const DEFAULT_FEM_ACCURACY: f64 = 1e-4;
+/// FEM fixed mesh, the keys not given when some are: elements across the radius and along `L/2`.
 pub const DEFAULT_FEM_RADIAL: usize = 2;
 pub const DEFAULT_FEM_AXIAL: usize = 40;
 /// Default FEM axial grading (uniform).
@@ -168,6 +172,32 @@ impl ModelSpec {
         let (radial, axial, grading) = mesh;
         let config = FemConfig { axial_grading: grading, ..FemConfig::new(gamma, length, radial, axial) };
         Self::Fem { config, accuracy }
+    }
+
+    /// The FEM from the user's mesh keys (the `solver` flags and the scene's `[model]` keys, one
+    /// rule for both): an accuracy chooses the adaptive mesh; any of `radial`, `axial`, `grading`
+    /// the fixed mesh, the others at their defaults; none at all the adaptive mesh at
+    /// [`DEFAULT_FEM_ACCURACY`]. (Both an accuracy and a mesh key is the caller's error to report.)
+    pub fn fem_from_keys(
+        gamma: f64,
+        length: f64,
+        radial: Option<usize>,
+        axial: Option<usize>,
+        grading: Option<f64>,
+        accuracy: Option<f64>,
+    ) -> Self {
+        let fixed = radial.is_some() || axial.is_some() || grading.is_some();
+        let accuracy = match (accuracy, fixed) {
+            (Some(a), _) => Some(a),
+            (None, true) => None,
+            (None, false) => Some(DEFAULT_FEM_ACCURACY),
+        };
+        let mesh = (
+            radial.unwrap_or(DEFAULT_FEM_RADIAL),
+            axial.unwrap_or(DEFAULT_FEM_AXIAL),
+            grading.unwrap_or(DEFAULT_FEM_GRADING),
+        );
+        Self::fem(gamma, length, mesh, accuracy)
     }
 
     pub fn kind(&self) -> ModelKind {
@@ -355,5 +385,31 @@ impl<'de> Deserialize<'de> for ModelSpec {
                 Self::fem(gamma, length, (radial, axial, grading), accuracy)
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mesh_of(spec: &ModelSpec) -> ((usize, usize, f64), Option<f64>) {
+        match spec {
+            ModelSpec::Fem { config, accuracy } => {
+                ((config.radial_elements, config.axial_elements, config.axial_grading), *accuracy)
+            }
+            other => panic!("not the FEM: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn fem_keys_choose_the_adaptive_mesh_unless_a_mesh_is_given() {
+        let keys = |r, z, g, a| mesh_of(&ModelSpec::fem_from_keys(10.0, 40.0, r, z, g, a));
+        // Nothing given: the adaptive mesh at the default accuracy.
+        assert_eq!(keys(None, None, None, None).1, Some(DEFAULT_FEM_ACCURACY));
+        assert_eq!(keys(None, None, None, Some(1e-6)).1, Some(1e-6));
+        // Any mesh key: the fixed mesh, the others at their defaults.
+        assert_eq!(keys(None, Some(60), None, None), ((DEFAULT_FEM_RADIAL, 60, DEFAULT_FEM_GRADING), None));
+        assert_eq!(keys(Some(3), None, None, None), ((3, DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING), None));
+        assert_eq!(keys(None, None, Some(1.1), None), ((DEFAULT_FEM_RADIAL, DEFAULT_FEM_AXIAL, 1.1), None));
     }
 }

@@ -22,7 +22,8 @@
 //! axial = 40                             # fem: elements along L/2
 //! grading = 1.0                          # fem: ratio of consecutive axial element lengths
 //! accuracy = 1e-4                        # fem: relative error target of T and A; the solver
-//!                                        # chooses and adapts the mesh (instead of radial/axial/grading)
+//!                                        # chooses and adapts the mesh (instead of radial/axial/grading;
+//!                                        # 1e-4 when none of the four is given)
 //! max_jump_ratio = 10.0                  # larger one-command stretch changes are rejected
 //!
 //! [protocol]

@@ -13,10 +13,7 @@ use crate::physics::theory::{Theory, check_gamma};
 use crate::report::PaperFigure;
 use crate::rig::core::{DEFAULT_MAX_JUMP_RATIO, MAX_JUMP_RATIO_LIMIT};
 use crate::rig::material::{I2_FRACTION_KEY, JM_KEY, LawKind, material_from};
-use crate::rig::model::{
-    DEFAULT_FEM_AXIAL, DEFAULT_FEM_GRADING, DEFAULT_FEM_RADIAL, DEFAULT_LENGTH, ModelKind, ModelSpec,
-    ModelSpecError, check_length,
-};
+use crate::rig::model::{DEFAULT_LENGTH, ModelKind, ModelSpec, ModelSpecError, check_length};
 use crate::rig::options::{
     DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_DISCOVERY_TIMEOUT_S, DEFAULT_SETTLE_S, MAX_SETTLE_S, MAX_TIMEOUT_S,
 };
@@ -199,15 +196,14 @@ pub(super) fn model(
             ModelSpec::Theory
         }
         ModelKind::Wall1d => ModelSpec::Wall1d { length: length_value },
-        ModelKind::Fem => {
-            let value = |v: &Option<Spanned<usize>>, default| v.as_ref().map_or(default, |v| *v.get_ref());
-            let mesh = (
-                value(&m.radial, DEFAULT_FEM_RADIAL),
-                value(&m.axial, DEFAULT_FEM_AXIAL),
-                m.grading.as_ref().map_or(DEFAULT_FEM_GRADING, |g| *g.get_ref()),
-            );
-            ModelSpec::fem(gamma, length_value, mesh, m.accuracy.as_ref().map(|a| *a.get_ref()))
-        }
+        ModelKind::Fem => ModelSpec::fem_from_keys(
+            gamma,
+            length_value,
+            m.radial.as_ref().map(|v| *v.get_ref()),
+            m.axial.as_ref().map(|v| *v.get_ref()),
+            m.grading.as_ref().map(|v| *v.get_ref()),
+            m.accuracy.as_ref().map(|v| *v.get_ref()),
+        ),
     };
     if let Err(e) = model.validate(gamma, material) {
         let span = match &e {

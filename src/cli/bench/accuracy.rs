@@ -75,14 +75,20 @@ struct Errors {
     estimated: f64,
     /// Effectivities est/true of T and A where the true error is well above the reference's own.
     effectivity: Vec<f64>,
+    /// The answers whose effectivity lies outside [`EFFECTIVITY_RANGE`]: (command, quantity,
+    /// answer, estimate, true error), so a user sees where the estimate cannot be trusted.
+    outliers: Vec<(usize, &'static str, f64, f64, f64)>,
     phase_mismatches: usize,
     failures: usize,
     first_failure: Option<String>,
 }
 
+/// The effectivities the issue asks of an estimate that is used (estimate / true error).
+const EFFECTIVITY_RANGE: (f64, f64) = (0.5, 5.0);
+
 fn compare(cycle: &Cycle, reference: &Cycle) -> Errors {
     let mut e = Errors::default();
-    for (a, r) in cycle.answers.iter().zip(&reference.answers) {
+    for (k, (a, r)) in cycle.answers.iter().zip(&reference.answers).enumerate() {
         let (a, r) = match (a, r) {
             (Ok(a), Ok(r)) => (a, r),
             (Err(message), _) => {
@@ -107,12 +113,16 @@ fn compare(cycle: &Cycle, reference: &Cycle) -> Errors {
         if let (Some(est), Some(rest)) = (discretised, r.error_estimate) {
             e.estimated = e.estimated.max((est.tension / t_scale).max(est.amplitude / a_scale));
             // Trust the true error only well above the reference's own error and rounding.
-            for (estimate, truth, floor) in [
-                (est.tension, dt, 10.0 * rest.tension + 1e-11 * t_scale),
-                (est.amplitude, da, 10.0 * rest.amplitude + 1e-11 * a_scale),
+            for (quantity, value, estimate, truth, floor) in [
+                ("T", a.tension, est.tension, dt, 10.0 * rest.tension + 1e-11 * t_scale),
+                ("A", a.amplitude, est.amplitude, da, 10.0 * rest.amplitude + 1e-11 * a_scale),
             ] {
                 if truth > floor {
-                    e.effectivity.push(estimate / truth);
+                    let effectivity = estimate / truth;
+                    e.effectivity.push(effectivity);
+                    if !(EFFECTIVITY_RANGE.0..=EFFECTIVITY_RANGE.1).contains(&effectivity) {
+                        e.outliers.push((k, quantity, value, estimate, truth));
+                    }
                 }
             }
         }
@@ -199,6 +209,16 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         );
         if let Some(message) = &e.first_failure {
             println!("{:<18} first failure: {message}", "");
+        }
+        for &(k, quantity, value, estimate, truth) in &e.outliers {
+            println!(
+                "{:<18} effectivity {:.2} outside [{}, {}]: command {k} (stretch {}), {quantity} = {value:.9}, estimate {estimate:.2e}, true error {truth:.2e}",
+                "",
+                estimate / truth,
+                EFFECTIVITY_RANGE.0,
+                EFFECTIVITY_RANGE.1,
+                commands[k],
+            );
         }
         if let Some((nr, nz)) = cycle.largest_mesh {
             println!("{:<18} largest mesh {nr}x{nz}, peak RSS {:.1} MB", "", cycle.peak_rss as f64 / 1e6);

@@ -31,11 +31,21 @@ use serde::Serialize;
 use super::{Cylinder, FemError, FemStep, NewtonReport};
 
 /// Relative residual left by the refined solve's one Newton step above which the step is taken
-/// to have started outside the quadratic basin and the refined solve goes on.
+/// to have started outside the quadratic basin and the refined solve goes on, for estimates at
+/// [`CALIBRATED_ACCURACY`] and coarser.
 /// Measured after one step (Gamma 10, L 40 a, accuracy 1e-3): 5e-8 .. 7e-7 where the estimate's
 /// effectivity is 0.8-1.6; 1e-5 at stretch 3.5 next to the fold of the separated branch, where one
 /// step overestimated the error 17-fold.
 pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
+
+/// The accuracy down to which [`ONE_STEP_RESIDUAL`] holds (`bench accuracy`, Gamma 10, L 40 a:
+/// effectivity 0.92-1.48 at 1e-2 ... 1e-4). A finer accuracy asks for an estimate that small,
+/// and what one step leaves is the residual over the tangent, not smaller: at 1e-5 the same
+/// threshold gave effectivity 0.39 and 0.46 at stretch 3.6 and 3.4 (the separated branch
+/// approaching its fold, T 6.7e-6 and 4.0e-6 off against estimates of 2.6e-6 and 1.8e-6);
+/// converged refined solves gave 0.93-1.32 there. So the threshold scales with the accuracy below
+/// this one.
+pub const CALIBRATED_ACCURACY: f64 = 1e-4;
 
 /// Further full Newton steps of a refined solve whose first step left a residual above
 /// [`ONE_STEP_RESIDUAL`], before it is converged with the line search (a converged solve from
@@ -73,10 +83,18 @@ pub struct FemEstimate {
 
 /// The refined cylinders of the last estimate, kept so that the next estimate on a mesh with
 /// the same element counts reuses their symbolic factorisations.
-#[derive(Default, Clone)]
+#[derive(Clone)]
 pub struct Estimator {
     radial: Option<Cylinder>,
     axial: Option<Cylinder>,
+    /// The refined solves go on past their first Newton step above this residual.
+    one_step_residual: f64,
+}
+
+impl Default for Estimator {
+    fn default() -> Self {
+        Self { radial: None, axial: None, one_step_residual: ONE_STEP_RESIDUAL }
+    }
 }
 
 /// Surface radius spread (max minus min) of a cylinder's current state, in `a`.
@@ -89,6 +107,13 @@ pub fn radius_spread(cylinder: &Cylinder) -> f64 {
 }
 
 impl Estimator {
+    /// An estimator for answers asked to meet `accuracy` (relative): below
+    /// [`CALIBRATED_ACCURACY`] its refined solves go on until the residual is that much smaller.
+    pub fn for_accuracy(accuracy: f64) -> Self {
+        let scale = (accuracy / CALIBRATED_ACCURACY).min(1.0);
+        Self { one_step_residual: ONE_STEP_RESIDUAL * scale, ..Self::default() }
+    }
+
     /// Estimates the error of `coarse`'s current (converged) state.
     pub fn estimate(&mut self, coarse: &Cylinder) -> Result<FemEstimate, FemError> {
         if coarse.homogeneity_defect() <= HOMOGENEOUS_DEFECT {
@@ -97,6 +122,7 @@ impl Estimator {
         }
         let tension = coarse.tension()?;
         let spread = radius_spread(coarse);
+        let threshold = self.one_step_residual;
         let share = |slot: &mut Option<Cylinder>, radial: bool| -> Result<Share, FemError> {
             let mut fine = coarse.refined(radial, !radial, slot.as_ref())?;
             // One Newton step from the exact transfer: the remaining error of the refined
@@ -107,7 +133,7 @@ impl Estimator {
             // while they reduce the residual (one is almost always enough: 1e-5 -> 1e-10), and
             // is converged with the line search if they do not get below the threshold.
             for _ in 0..EXTRA_STEPS {
-                if step.newton.residual <= ONE_STEP_RESIDUAL {
+                if step.newton.residual <= threshold {
                     break;
                 }
                 let kept = (fine.state.clone(), step.clone());
@@ -124,7 +150,7 @@ impl Estimator {
                     }
                 }
             }
-            if step.newton.residual > ONE_STEP_RESIDUAL
+            if step.newton.residual > threshold
                 && let Ok(converged) = fine.relax()
             {
                 step = FemStep {

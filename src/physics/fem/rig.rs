@@ -155,6 +155,7 @@ impl FemModel {
         let mut model =
             Self::new(FemConfig::new(gamma, length, mesh.radial, mesh.axial).with_material(material))?;
         model.adaptive = Some(mesh);
+        model.estimator = Some(Estimator::for_accuracy(accuracy));
         Ok(model)
     }
 
