@@ -330,11 +330,13 @@ fn type_hashes_match_the_installed_type_descriptions() {
     }
 }
 
-/// Issue 16: the solver's settings are ROS 2 parameters, served by ros2-client's parameter
-/// services. rclpy's parameter client lists and gets them (`-p` on the command line set one),
-/// sets `max_jump_ratio` (taken: the next command's jump of x4.5, inside the start's x8, is
-/// refused), and is refused a read-only `gamma` and an out-of-range ratio, each with its reason;
-/// the rejection's log line reaches `/rosout` under the node's logger name.
+/// Issue 16: the solver's settings are ROS 2 parameters, on the six parameter services
+/// (`ros::params`). rclpy's parameter client lists and gets them (`-p` on the command line set
+/// one), describes them (our ranges, read-only flags and descriptions), sets `max_jump_ratio`
+/// (taken, and a parameter event: the next command's jump of x4.5, inside the start's x8, is
+/// refused), and is refused a read-only `gamma`, an out-of-range ratio and an atomic set holding
+/// a refused value, each with its reason; the rejection's log line reaches `/rosout` under the
+/// node's logger name.
 #[test]
 fn an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters() {
     if !isolated_with_venv("an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters") {
@@ -376,8 +378,26 @@ fn an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters() {
         sets[2]["reason"].as_str().unwrap().contains("max_jump_ratio must be in (1, 1e200], got 0.5"),
         "{sets:?}"
     );
+    assert_eq!(seen["atomic"]["successful"], false, "{}", seen["atomic"]);
+    assert!(seen["atomic"]["reason"].as_str().unwrap().contains("gamma is read-only"), "{}", seen["atomic"]);
     assert_eq!(seen["after"]["gamma"], 10.0);
-    assert_eq!(seen["after"]["max_jump_ratio"], 4.0);
+    assert_eq!(seen["after"]["max_jump_ratio"], 4.0, "the refused atomic set took nothing");
+    // describe_parameters answers our definitions: range, read-only flag, description.
+    let described = &seen["descriptors"];
+    let gamma = &described["gamma"];
+    assert_eq!(gamma["read_only"], true, "{gamma}");
+    assert_eq!(gamma["description"], stretch_rig::rig::params::GAMMA.description, "{gamma}");
+    let (lo, hi) = stretch_rig::rig::params::GAMMA.range.unwrap();
+    assert_eq!(gamma["floating_point_range"], serde_json::json!([[lo, hi, 0.0]]), "{gamma}");
+    assert!(gamma["additional_constraints"].as_str().unwrap().starts_with("0 excluded"), "{gamma}");
+    let ratio = &described["max_jump_ratio"];
+    assert_eq!(ratio["read_only"], false, "{ratio}");
+    assert_eq!(ratio["floating_point_range"], serde_json::json!([[1.0, 1e200, 0.0]]), "{ratio}");
+    let profile = &described["publish_profile"];
+    assert_eq!((profile["type"].as_u64(), profile["read_only"].as_bool()), (Some(1), Some(true)), "{profile}");
+    assert_eq!(profile["floating_point_range"], serde_json::json!([]), "{profile}");
+    // The taken set is a parameter event (the refused ones are none).
+    assert_eq!(seen["parameter_events"], serde_json::json!([{"max_jump_ratio": 4.0}]), "{seen}");
     let answers = seen["answers"].as_array().unwrap();
     assert_eq!(
         answers[0]["phase"], 0,

@@ -128,8 +128,8 @@ impl RigNode {
             SpinningNode::start(context, identity)?
         } else {
             let (options, runtime) = super::params::node_options(parameters);
-            let node = SpinningNode::start_with(context, identity, options)?;
-            runtime.node_started();
+            let mut node = SpinningNode::start_with(context, identity, options)?;
+            runtime.serve(context, &mut node.node)?;
             node
         };
         let commands: Publisher<StretchCommand> =

@@ -73,8 +73,8 @@ pub async fn run_solver_with(
         (SpinningNode::start(context, identity)?, None)
     } else {
         let (options, runtime) = params::node_options(parameters);
-        let node = SpinningNode::start_with(context, identity, options)?;
-        runtime.node_started();
+        let mut node = SpinningNode::start_with(context, identity, options)?;
+        runtime.serve(context, &mut node.node)?;
         (node, Some(runtime.changes))
     };
     let commands =

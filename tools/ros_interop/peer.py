@@ -138,7 +138,7 @@ def drive(namespace, stretches):
 
 def params(namespace, node_name):
     import rclpy
-    from rcl_interfaces.msg import Log
+    from rcl_interfaces.msg import Log, ParameterEvent
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
     from stretch_rig_msgs.msg import RigState, StretchCommand
@@ -148,8 +148,12 @@ def params(namespace, node_name):
     states, logs = {}, []
     node.create_subscription(RigState, 'state', lambda m: states.setdefault(m.seq, m), reliable(1000))
     node.create_subscription(Log, '/rosout', lambda m: logs.append(m), reliable(1000))
-    commands = node.create_publisher(StretchCommand, 'stretch_command', reliable(1000))
     target = namespace.rstrip('/') + '/' + node_name
+    events = []
+    node.create_subscription(ParameterEvent, '/parameter_events',
+                             lambda m: events.append(m) if m.node == target else None,
+                             reliable(1000))
+    commands = node.create_publisher(StretchCommand, 'stretch_command', reliable(1000))
     client = AsyncParameterClient(node, target)
     if not client.wait_for_services(timeout_sec=MATCH_TIMEOUT_S):
         print('peer: no parameter services of %s within %.0f s' % (target, MATCH_TIMEOUT_S),
@@ -172,8 +176,15 @@ def params(namespace, node_name):
     got = call(client.get_parameters(wanted))
     out['get_round_trip_ms'] = (time.monotonic() - started) * 1e3
     out['values'] = {n: value(v) for n, v in zip(wanted, got.values)}
-    described = call(client.describe_parameters(['gamma'])).descriptors
+    described = call(client.describe_parameters(['gamma', 'max_jump_ratio', 'publish_profile'])).descriptors
     out['gamma_type'] = described[0].type if described else None
+    out['descriptors'] = {
+        d.name: {'type': d.type, 'description': d.description,
+                 'additional_constraints': d.additional_constraints, 'read_only': d.read_only,
+                 'floating_point_range': [[r.from_value, r.to_value, r.step]
+                                          for r in d.floating_point_range],
+                 'integer_range': [[r.from_value, r.to_value, r.step] for r in d.integer_range]}
+        for d in described}
     sets = [Parameter('max_jump_ratio', Parameter.Type.DOUBLE, 4.0),
             Parameter('gamma', Parameter.Type.DOUBLE, 12.0),
             Parameter('max_jump_ratio', Parameter.Type.DOUBLE, 0.5)]
@@ -183,6 +194,11 @@ def params(namespace, node_name):
         r = call(client.set_parameters([p])).results[0]
         out['sets'].append({'name': p.name, 'value': p.value, 'successful': r.successful,
                             'reason': r.reason, 'ms': (time.monotonic() - started) * 1e3})
+    # All or nothing: a taken ratio with a refused gamma takes neither.
+    atomic = call(client.set_parameters_atomically(
+        [Parameter('max_jump_ratio', Parameter.Type.DOUBLE, 6.0),
+         Parameter('gamma', Parameter.Type.DOUBLE, 12.0)])).result
+    out['atomic'] = {'successful': atomic.successful, 'reason': atomic.reason}
     out['after'] = {n: value(v) for n, v in
                     zip(['gamma', 'max_jump_ratio'],
                         call(client.get_parameters(['gamma', 'max_jump_ratio'])).values)}
@@ -205,6 +221,11 @@ def params(namespace, node_name):
         rclpy.spin_once(node, timeout_sec=0.05)
     out['rosout'] = [{'name': m.name, 'level': m.level, 'msg': m.msg} for m in logs
                      if m.name.endswith(node_name)]
+    deadline = time.monotonic() + ANSWER_TIMEOUT_S
+    while not events and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    out['parameter_events'] = [{p.name: value(p.value) for p in e.changed_parameters}
+                               for e in events]
     print(json.dumps(out), flush=True)
     node.destroy_node()
     rclpy.shutdown()
@@ -384,6 +405,11 @@ def action(namespace, node_name):
     spin_until(node, lambda: any('ramp STEP' in m.msg for m in logs), ANSWER_TIMEOUT_S)
     out['rosout'] = [{'name': m.name, 'level': m.level, 'msg': m.msg} for m in logs
                      if m.name.endswith(node_name)]
+    deadline = time.monotonic() + ANSWER_TIMEOUT_S
+    while not events and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    out['parameter_events'] = [{p.name: value(p.value) for p in e.changed_parameters}
+                               for e in events]
     print(json.dumps(out), flush=True)
     client.destroy()
     node.destroy_node()
