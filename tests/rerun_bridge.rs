@@ -169,6 +169,93 @@ mod with_sdk {
         assert!(std > 10.0, "the replay's screenshot is blank (pixel std {std})");
     }
 
+    /// Where the cylinder lies in the headless render `png` of the default layout, as margins
+    /// (shares of the 3-D view's width and height) and its pixel count. The 3-D view's picture
+    /// is the one tile whose background is a tinted gradient in every pixel (the 2-D views are
+    /// black, bars and separators neutral grey): the rows, then the columns, that are tinted
+    /// throughout. In it, the cylinder is the saturated (viridis) pixels: the background's
+    /// saturation (max - min channel) stays under 40 of 255, the cylinder's is above 60.
+    struct Framing {
+        left: f64,
+        right: f64,
+        top: f64,
+        bottom: f64,
+        pixels: u64,
+    }
+
+    fn framing(python: &Path, png: &Path) -> Framing {
+        let script = r#"
+import sys, numpy
+from PIL import Image
+a = numpy.asarray(Image.open(sys.argv[1]).convert('RGB')).astype(int)
+h, w, _ = a.shape
+tinted = (a.max(axis=2) - a.min(axis=2)) >= 4
+rows = tinted[:, : w // 3].mean(axis=1) > 0.8
+y0 = int(numpy.argmax(rows)); y1 = y0 + int(numpy.argmin(rows[y0:]))
+cols = tinted[y0:y1].mean(axis=0) > 0.8
+x0 = int(numpy.argmax(cols)); x1 = x0 + int(numpy.argmin(cols[x0:]))
+view = a[y0:y1, x0:x1]
+mx, mn = view.max(axis=2), view.min(axis=2)
+cyl = (mx - mn > 60) & (mx > 60)
+ys, xs = numpy.nonzero(cyl)
+vh, vw = y1 - y0, x1 - x0
+if len(xs) == 0:
+    print(0, 0, 0, 0, 0, vw, vh)
+else:
+    print(xs.min() / vw, 1 - (xs.max() + 1) / vw, ys.min() / vh, 1 - (ys.max() + 1) / vh, cyl.sum(), vw, vh)
+"#;
+        let output = Command::new(python).args(["-c", script]).arg(png).output().unwrap();
+        let text = String::from_utf8_lossy(&output.stdout);
+        assert!(output.status.success(), "{text}{}", String::from_utf8_lossy(&output.stderr));
+        let f: Vec<f64> = text.split_whitespace().map(|v| v.parse().unwrap()).collect();
+        // The default layout's 3-D view at 1600 x 900 (x2): about 1200 x 790 px.
+        assert!(f[5] > 800.0 && f[6] > 500.0, "the 3-D view was not found: {text}");
+        Framing { left: f[0], right: f[1], top: f[2], bottom: f[3], pixels: f[4] as u64 }
+    }
+
+    /// Issue 16: the 3-D view shows the whole cylinder, bead in the middle, framed at every
+    /// state: a thick short cylinder near lambda_min and a long thin string (Gamma 10, wall1d)
+    /// each lie inside the view with a margin at both ends and span a sensible share of its
+    /// width (the bridge draws them at a uniform scale, the layout's eye is fixed).
+    #[test]
+    fn the_3d_view_frames_the_whole_cylinder_from_thick_and_short_to_a_long_string() {
+        let python = common::bag_venv_python();
+        let vulkan = common::vulkan_env();
+        if !common::isolated(
+            "with_sdk::the_3d_view_frames_the_whole_cylinder_from_thick_and_short_to_a_long_string",
+        ) {
+            return;
+        }
+        let temp = tempfile::tempdir().unwrap();
+        for (name, protocol) in [("thick", "steps:0.4"), ("string", "ramp:min:6:0.25")] {
+            let rrd = temp.path().join(format!("{name}.rrd"));
+            let output = common::cli(75)
+                .args(["run", "--no-record", "--settle", "0.3", "--discovery-timeout", "60"])
+                .args(["--model", "wall1d", "--gamma", "10", "--protocol", protocol, "--rerun"])
+                .arg(format!("save={}", rrd.display()))
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            assert!(output.status.success(), "{stderr}");
+            let png = temp.path().join(format!("{name}.png"));
+            render(&python, &vulkan, &rrd, &png);
+            // Kept for a look: target/rerun_frame_thick.png, target/rerun_frame_string.png.
+            let _ = std::fs::copy(&png, repo().join(format!("target/rerun_frame_{name}.png")));
+            let f = framing(&python, &png);
+            println!(
+                "{name}: cylinder {} px, margins of the 3-D view: left {:.3}, right {:.3}, top {:.3}, \
+                 bottom {:.3}",
+                f.pixels, f.left, f.right, f.top, f.bottom
+            );
+            assert!(f.pixels > 500, "{name}: no cylinder in the 3-D view ({} px)", f.pixels);
+            for (side, margin) in [("left", f.left), ("right", f.right), ("top", f.top), ("bottom", f.bottom)] {
+                assert!(margin > 0.03, "{name}: the cylinder touches the view's {side} edge ({margin:.3})");
+            }
+            let width = 1.0 - f.left - f.right;
+            assert!((0.35..0.95).contains(&width), "{name}: the cylinder spans {width:.2} of the view");
+        }
+    }
+
     #[test]
     fn streaming_to_a_running_viewer_delivers_every_state() {
         let python = common::bag_venv_python();

@@ -32,7 +32,7 @@ use super::entities::{
     SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
 };
 use super::geometry::{
-    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror,
+    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, drawn_scale, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror,
     mirror_z, revolve, simplify, theory_loop, theory_loop_end, theory_profile,
 };
 use super::sink::GuardedGrpcSink;
@@ -321,7 +321,16 @@ impl Painter {
             &mirror(&profile.z, &colors),
             DEFAULT_SEGMENTS,
         );
-        warn_log(self.rec.log(format!("{CYLINDER}/surface"), &arch::mesh(&mesh)));
+        // Drawn at a uniform scale, its ends at +-1 (the mesh keeps its sizes in a; the meridian
+        // view shows them): Rerun's default eye frames no such shape, from the thick short
+        // cylinder at lambda_min to a long thin string, and the layout's fixed eye (see
+        // `blueprint`) frames this one extent at every state.
+        let half_length = profile.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
+        let scale = rerun::Transform3D::from_scale(drawn_scale(half_length, r_max) as f32);
+        warn_log(
+            self.rec
+                .log(format!("{CYLINDER}/surface"), &[&arch::mesh(&mesh) as &dyn rerun::AsComponents, &scale]),
+        );
 
         let (z0, z1) = (profile.z[0], *profile.z.last().unwrap_or(&profile.z[0]));
         let meridian = PlotFrame::around((z0, z1), (-r_max, r_max), PLOT_WIDTH, PROFILE_HEIGHT);
@@ -415,8 +424,7 @@ fn open_recording(
             rec
         }
     };
-    super::blueprint::default_blueprint()
-        .send(&rec, rerun::blueprint::BlueprintActivation { make_active: true, make_default: true })
+    super::blueprint::send_default(&rec)
         .map_err(|e| VizError::Sink(format!("cannot send the viewer layout: {e}")))?;
     Ok(rec)
 }

@@ -221,6 +221,18 @@ pub fn mirror_z(z: &[f64]) -> Vec<f64> {
     z.iter().skip(skip).rev().map(|&v| -v).chain(z.iter().copied()).collect()
 }
 
+/// The largest radius of the drawn cylinder, as a share of its drawn half-length (1).
+pub const DRAWN_RADIUS_SHARE: f64 = 0.8;
+
+/// The uniform scale the 3-D view draws a cylinder of `half_length` and largest radius `r_max`
+/// (in `a`) at: its ends at +-1 (or its largest radius at [`DRAWN_RADIUS_SHARE`], when that is
+/// the larger), so one fixed eye frames every state, from the thick short cylinder at lambda_min
+/// to a long thin string, shapes undistorted. 1 for a degenerate profile.
+pub fn drawn_scale(half_length: f64, r_max: f64) -> f64 {
+    let extent = half_length.abs().max(r_max / DRAWN_RADIUS_SHARE);
+    if extent.is_finite() && extent > 0.0 { 1.0 / extent } else { 1.0 }
+}
+
 /// The viridis colour map (plotters' `ViridisRGB`, matplotlib's default): `lo` is dark
 /// blue-violet, `hi` yellow. Values outside clamp; a degenerate or NaN range gives the middle
 /// (plotters itself would panic on a NaN).
@@ -578,6 +590,17 @@ mod tests {
         let xs: Vec<f32> = mesh.positions.iter().map(|p| p[0]).collect();
         assert_eq!(xs.iter().copied().fold(f32::MAX, f32::min), -3.0);
         assert_eq!(xs.iter().copied().fold(f32::MIN, f32::max), 3.0);
+    }
+
+    #[test]
+    fn the_drawn_scale_puts_the_ends_at_one_unless_the_radius_is_larger() {
+        // A thick short cylinder at lambda_min (L 40, stretch 0.4) and a long string (stretch 6).
+        assert_eq!(drawn_scale(8.0, 1.6), 1.0 / 8.0);
+        assert_eq!(drawn_scale(120.0, 0.4), 1.0 / 120.0);
+        // A short FEM cylinder whose bead is wider than it is long: the radius decides.
+        assert_eq!(drawn_scale(2.0, 2.4), DRAWN_RADIUS_SHARE / 2.4);
+        assert_eq!(drawn_scale(0.0, 0.0), 1.0);
+        assert_eq!(drawn_scale(f64::NAN, 1.0), 1.0);
     }
 
     #[test]
