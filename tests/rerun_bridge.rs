@@ -214,9 +214,10 @@ else:
     }
 
     /// Issue 16: the 3-D view shows the whole cylinder, bead in the middle, framed at every
-    /// state: a thick short cylinder near lambda_min and a long thin string (Gamma 10, wall1d)
-    /// each lie inside the view with a margin at both ends and span a sensible share of its
-    /// width (the bridge draws them at a uniform scale, the layout's eye is fixed).
+    /// state: a thick short cylinder near lambda_min, a bead on a string and a long thin string
+    /// (Gamma 10, wall1d) each lie inside the view, centred, with a margin at both ends, and span
+    /// a sensible share of its width (the bridge draws them at a uniform scale, the layout's eye
+    /// is fixed). Rerun's default eye cut the thick and the thin one at the left edge.
     #[test]
     fn the_3d_view_frames_the_whole_cylinder_from_thick_and_short_to_a_long_string() {
         let python = common::bag_venv_python();
@@ -227,7 +228,10 @@ else:
             return;
         }
         let temp = tempfile::tempdir().unwrap();
-        for (name, protocol) in [("thick", "steps:0.4"), ("string", "ramp:min:6:0.25")] {
+        // Near lambda_min (half-length 8 a, radius 1.6 a), a bead on a string mid-plateau, and
+        // the string at lambda 6 (half-length 120 a, radius 0.4 a).
+        let cases = [("thick", "steps:0.4"), ("bead", "ramp:min:2.5:0.25"), ("string", "ramp:min:6:0.25")];
+        for (name, protocol) in cases {
             let rrd = temp.path().join(format!("{name}.rrd"));
             let output = common::cli(75)
                 .args(["run", "--no-record", "--settle", "0.3", "--discovery-timeout", "60"])
@@ -239,7 +243,7 @@ else:
             assert!(output.status.success(), "{stderr}");
             let png = temp.path().join(format!("{name}.png"));
             render(&python, &vulkan, &rrd, &png);
-            // Kept for a look: target/rerun_frame_thick.png, target/rerun_frame_string.png.
+            // Kept for a look: target/rerun_frame_{thick,bead,string}.png.
             let _ = std::fs::copy(&png, repo().join(format!("target/rerun_frame_{name}.png")));
             let f = framing(&python, &png);
             println!(
@@ -253,6 +257,8 @@ else:
             }
             let width = 1.0 - f.left - f.right;
             assert!((0.35..0.95).contains(&width), "{name}: the cylinder spans {width:.2} of the view");
+            // The whole cylinder, the computed half and its mirror image, centred.
+            assert!((f.left - f.right).abs() < 0.02, "{name}: not centred ({:.3} | {:.3})", f.left, f.right);
         }
     }
 
