@@ -252,7 +252,8 @@ else:
                 f.pixels, f.left, f.right, f.top, f.bottom
             );
             assert!(f.pixels > 500, "{name}: no cylinder in the 3-D view ({} px)", f.pixels);
-            for (side, margin) in [("left", f.left), ("right", f.right), ("top", f.top), ("bottom", f.bottom)] {
+            for (side, margin) in [("left", f.left), ("right", f.right), ("top", f.top), ("bottom", f.bottom)]
+            {
                 assert!(margin > 0.03, "{name}: the cylinder touches the view's {side} edge ({margin:.3})");
             }
             let width = 1.0 - f.left - f.right;

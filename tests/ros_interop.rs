@@ -394,7 +394,11 @@ fn an_rclpy_parameter_client_lists_gets_and_sets_the_solvers_parameters() {
     assert_eq!(ratio["read_only"], false, "{ratio}");
     assert_eq!(ratio["floating_point_range"], serde_json::json!([[1.0, 1e200, 0.0]]), "{ratio}");
     let profile = &described["publish_profile"];
-    assert_eq!((profile["type"].as_u64(), profile["read_only"].as_bool()), (Some(1), Some(true)), "{profile}");
+    assert_eq!(
+        (profile["type"].as_u64(), profile["read_only"].as_bool()),
+        (Some(1), Some(true)),
+        "{profile}"
+    );
     assert_eq!(profile["floating_point_range"], serde_json::json!([]), "{profile}");
     // The taken set is a parameter event (the refused ones are none).
     assert_eq!(seen["parameter_events"], serde_json::json!([{"max_jump_ratio": 4.0}]), "{seen}");

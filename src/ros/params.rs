@@ -20,9 +20,10 @@ use std::sync::{Arc, Mutex, mpsc};
 use futures::StreamExt;
 use ros2_client::parameters::raw;
 use ros2_client::rcl_interfaces::{
-    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest, GetParameterTypesResponse,
-    GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse,
-    ListParametersResult, SetParametersAtomicallyResponse, SetParametersRequest, SetParametersResponse,
+    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest,
+    GetParameterTypesResponse, GetParametersRequest, GetParametersResponse, ListParametersRequest,
+    ListParametersResponse, ListParametersResult, SetParametersAtomicallyResponse, SetParametersRequest,
+    SetParametersResponse,
 };
 use ros2_client::{Context, Name, Node, NodeOptions, Publisher, Server, ServiceMapping, ServiceTypeName};
 
@@ -214,7 +215,10 @@ pub fn node_options(declared: &Declared) -> (NodeOptions, ParamRuntime) {
         .map(|(def, value)| (def.name, (def, value)))
         .collect();
     let store = Arc::new(Store { values: Mutex::new(values), taken: Mutex::new(sender) });
-    (NodeOptions::new().start_parameter_services(false), ParamRuntime { changes: ParamChanges { receiver }, store })
+    (
+        NodeOptions::new().start_parameter_services(false),
+        ParamRuntime { changes: ParamChanges { receiver }, store },
+    )
 }
 
 /// The six servers, under the node's name (`/rig/solver/get_parameters`, ...).
@@ -295,6 +299,26 @@ impl ParamRuntime {
     }
 }
 
+/// Answers one request on `server` with `respond`'s response (a request that cannot be read, or
+/// an answer that cannot be sent, is logged and skipped).
+async fn answer<Req, Resp>(
+    server: &Server<Req, Resp>,
+    request: ros2_client::ReadResult<(ros2_client::RmwRequestId, Req)>,
+    respond: impl FnOnce(Req) -> Resp,
+) where
+    Req: ros2_client::Message + Clone + 'static,
+    Resp: ros2_client::Message + 'static,
+{
+    match request {
+        Ok((id, request)) => {
+            if let Err(e) = server.async_send_response(id, respond(request)).await {
+                log::warn!("ros: a parameter answer was not sent: {e:?}");
+            }
+        }
+        Err(e) => log::warn!("ros: an unreadable parameter request: {e:?}"),
+    }
+}
+
 async fn serve_requests(
     store: &Store,
     servers: &Servers,
@@ -308,100 +332,49 @@ async fn serve_requests(
     let mut set_atomically = servers.set_atomically.receive_request_stream();
     let mut list = servers.list.receive_request_stream();
     let mut describe = servers.describe.receive_request_stream();
-    let unread = |e: &dyn std::fmt::Debug| log::warn!("ros: an unreadable parameter request: {e:?}");
-    let unsent = |e: &dyn std::fmt::Debug| log::warn!("ros: a parameter answer was not sent: {e:?}");
+    // A set takes its checked values, or answers the refusal's reason.
+    let take = |checked: Result<Vec<(ParamDef, ParamValue)>, String>| -> raw::SetParametersResult {
+        checked.map(|checked| publish(store.take(checked))).into()
+    };
     loop {
         tokio::select! {
             () = &mut spinner_gone => break,
-            Some(request) = get.next() => match request {
-                Ok((id, request)) => {
-                    let values = request
-                        .names
-                        .iter()
-                        .map(|name| store.get(name).map_or_else(
-                            || raw::ParameterValue::from(ros2_client::ParameterValue::NotSet),
-                            |(_, value)| to_raw(&value),
-                        ))
-                        .collect();
-                    if let Err(e) = servers.get.async_send_response(id, GetParametersResponse { values }).await {
-                        unsent(&e);
-                    }
-                }
-                Err(e) => unread(&e),
-            },
-            Some(request) = types.next() => match request {
-                Ok((id, request)) => {
-                    let values = request
-                        .names
-                        .iter()
-                        .map(|name| store.get(name).map_or(raw::ParameterType::NOT_SET, |(def, _)| type_code(def.kind)))
-                        .collect();
-                    if let Err(e) = servers.types.async_send_response(id, GetParameterTypesResponse { values }).await {
-                        unsent(&e);
-                    }
-                }
-                Err(e) => unread(&e),
-            },
-            Some(request) = set.next() => match request {
-                Ok((id, request)) => {
-                    let mut results = Vec::new();
-                    for parameter in &request.parameter {
-                        results.push(match store.check(&parameter.name, &parameter.value) {
-                            Ok(checked) => {
-                                publish(store.take(vec![checked]));
-                                raw::SetParametersResult { successful: true, reason: String::new() }
-                            }
-                            Err(reason) => raw::SetParametersResult { successful: false, reason },
-                        });
-                    }
-                    if let Err(e) = servers.set.async_send_response(id, SetParametersResponse { results }).await {
-                        unsent(&e);
-                    }
-                }
-                Err(e) => unread(&e),
-            },
-            Some(request) = set_atomically.next() => match request {
-                Ok((id, request)) => {
-                    // All or nothing: every value is checked before any is taken.
-                    let checked: Result<Vec<_>, String> =
-                        request.parameter.iter().map(|p| store.check(&p.name, &p.value)).collect();
-                    let result = match checked {
-                        Ok(checked) => {
-                            publish(store.take(checked));
-                            raw::SetParametersResult { successful: true, reason: String::new() }
-                        }
-                        Err(reason) => raw::SetParametersResult { successful: false, reason },
-                    };
-                    let response = SetParametersAtomicallyResponse { result };
-                    if let Err(e) = servers.set_atomically.async_send_response(id, response).await {
-                        unsent(&e);
-                    }
-                }
-                Err(e) => unread(&e),
-            },
-            Some(request) = list.next() => match request {
-                Ok((id, request)) => {
-                    let result = store.list(&request.prefixes, request.depth);
-                    if let Err(e) = servers.list.async_send_response(id, ListParametersResponse { result }).await {
-                        unsent(&e);
-                    }
-                }
-                Err(e) => unread(&e),
-            },
-            Some(request) = describe.next() => match request {
-                Ok((id, request)) => {
-                    let values = request
-                        .names
-                        .iter()
-                        .map(|name| store.get(name).map_or_else(|| unknown_descriptor(name), |(def, _)| descriptor(&def)))
-                        .collect();
-                    let response = DescribeParametersResponse { values };
-                    if let Err(e) = servers.describe.async_send_response(id, response).await {
-                        unsent(&e);
-                    }
-                }
-                Err(e) => unread(&e),
-            },
+            Some(request) = get.next() => answer(&servers.get, request, |request| {
+                let value = |name: &String| match store.get(name) {
+                    Some((_, value)) => to_raw(&value),
+                    None => ros2_client::ParameterValue::NotSet.into(),
+                };
+                GetParametersResponse { values: request.names.iter().map(value).collect() }
+            }).await,
+            Some(request) = types.next() => answer(&servers.types, request, |request| {
+                let code = |name: &String| {
+                    store.get(name).map_or(raw::ParameterType::NOT_SET, |(def, _)| type_code(def.kind))
+                };
+                GetParameterTypesResponse { values: request.names.iter().map(code).collect() }
+            }).await,
+            Some(request) = set.next() => answer(&servers.set, request, |request| {
+                // One by one: each is taken or refused on its own.
+                let results = request
+                    .parameter
+                    .iter()
+                    .map(|p| take(store.check(&p.name, &p.value).map(|checked| vec![checked])))
+                    .collect();
+                SetParametersResponse { results }
+            }).await,
+            Some(request) = set_atomically.next() => answer(&servers.set_atomically, request, |request| {
+                // All or nothing: every value is checked before any is taken.
+                let checked = request.parameter.iter().map(|p| store.check(&p.name, &p.value)).collect();
+                SetParametersAtomicallyResponse { result: take(checked) }
+            }).await,
+            Some(request) = list.next() => answer(&servers.list, request, |request| {
+                ListParametersResponse { result: store.list(&request.prefixes, request.depth) }
+            }).await,
+            Some(request) = describe.next() => answer(&servers.describe, request, |request| {
+                let describe = |name: &String| {
+                    store.get(name).map_or_else(|| unknown_descriptor(name), |(def, _)| descriptor(&def))
+                };
+                DescribeParametersResponse { values: request.names.iter().map(describe).collect() }
+            }).await,
         }
     }
 }
@@ -439,7 +412,12 @@ mod tests {
     fn a_set_is_checked_taken_and_handed_over_or_refused_with_its_reason() {
         let (store, taken) = store();
         let double = |v: f64| to_raw(&ParamValue::Double(v));
-        assert!(store.check("gamma", &double(12.0)).unwrap_err().contains("gamma is read-only while the node runs"));
+        assert!(
+            store
+                .check("gamma", &double(12.0))
+                .unwrap_err()
+                .contains("gamma is read-only while the node runs")
+        );
         assert_eq!(
             store.check("max_jump_ratio", &double(0.5)).unwrap_err(),
             "max_jump_ratio must be in (1, 1e200], got 0.5"

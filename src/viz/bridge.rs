@@ -32,8 +32,8 @@ use super::entities::{
     SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
 };
 use super::geometry::{
-    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, drawn_scale, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror,
-    mirror_z, revolve, simplify, theory_loop, theory_loop_end, theory_profile,
+    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap,
+    drawn_scale, mirror, mirror_z, revolve, simplify, theory_loop, theory_loop_end, theory_profile,
 };
 use super::sink::GuardedGrpcSink;
 use super::{
@@ -328,8 +328,10 @@ impl Painter {
         let half_length = profile.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
         let scale = rerun::Transform3D::from_scale(drawn_scale(half_length, r_max) as f32);
         warn_log(
-            self.rec
-                .log(format!("{CYLINDER}/surface"), &[&arch::mesh(&mesh) as &dyn rerun::AsComponents, &scale]),
+            self.rec.log(
+                format!("{CYLINDER}/surface"),
+                &[&arch::mesh(&mesh) as &dyn rerun::AsComponents, &scale],
+            ),
         );
 
         let (z0, z1) = (profile.z[0], *profile.z.last().unwrap_or(&profile.z[0]));

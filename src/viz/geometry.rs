@@ -600,7 +600,8 @@ mod tests {
         // A short FEM cylinder whose bead is wider than it is long: the radius decides.
         assert_eq!(drawn_scale(2.0, 2.4), DRAWN_RADIUS_SHARE / 2.4);
         assert_eq!(drawn_scale(0.0, 0.0), 1.0);
-        assert_eq!(drawn_scale(f64::NAN, 1.0), 1.0);
+        assert_eq!(drawn_scale(f64::NAN, f64::NAN), 1.0);
+        assert_eq!(drawn_scale(f64::INFINITY, 1.0), 1.0);
     }
 
     #[test]
