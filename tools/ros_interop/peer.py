@@ -176,7 +176,8 @@ def params(namespace, node_name):
     got = call(client.get_parameters(wanted))
     out['get_round_trip_ms'] = (time.monotonic() - started) * 1e3
     out['values'] = {n: value(v) for n, v in zip(wanted, got.values)}
-    described = call(client.describe_parameters(['gamma', 'max_jump_ratio', 'publish_profile'])).descriptors
+    described = call(client.describe_parameters(
+        ['gamma', 'max_jump_ratio', 'publish_profile'])).descriptors
     out['gamma_type'] = described[0].type if described else None
     out['descriptors'] = {
         d.name: {'type': d.type, 'description': d.description,
@@ -405,11 +406,6 @@ def action(namespace, node_name):
     spin_until(node, lambda: any('ramp STEP' in m.msg for m in logs), ANSWER_TIMEOUT_S)
     out['rosout'] = [{'name': m.name, 'level': m.level, 'msg': m.msg} for m in logs
                      if m.name.endswith(node_name)]
-    deadline = time.monotonic() + ANSWER_TIMEOUT_S
-    while not events and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    out['parameter_events'] = [{p.name: value(p.value) for p in e.changed_parameters}
-                               for e in events]
     print(json.dumps(out), flush=True)
     client.destroy()
     node.destroy_node()
