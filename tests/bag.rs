@@ -38,6 +38,8 @@ fn command(seq: u64) -> StretchCommand {
         stretch: 1.0 + seq as f64 * 1e-3,
         has_rate: false,
         rate: 0.0,
+        control: StretchCommand::CONTROL_STRETCH,
+        tension: f64::NAN,
     }
 }
 
@@ -600,6 +602,77 @@ fn bag_recover_writes_a_complete_bag_from_a_cut_one() {
         format!("{}-recovered", dir.file_name().unwrap().to_string_lossy())
     );
     assert_eq!(read_bag(&copy.dir).unwrap().messages, full.messages);
+}
+
+/// Issue 17: bags recorded before StretchCommand had its control mode hold the shorter layout
+/// (no `control`, no `tension`), here under the even older package name too. The reader, `bag
+/// export` and the player's decoder (`RosMessage::decode`) take them as stretch commands; the
+/// report reads the run as displacement-controlled.
+#[test]
+fn a_bag_of_stretch_commands_without_a_control_mode_reads_as_stretch_control() {
+    use stretch_rig::ros::msgs::LegacyStretchCommand;
+    let temp = tempfile::tempdir().unwrap();
+    let old_name = |t: String| t.replace("stretch_rig_msgs/msg/", "stretch_rig/msg/");
+    // The schema the recorder then wrote: the .msg without the two new fields.
+    let old_schema = |s: String| {
+        s.lines()
+            .filter(|l| !l.starts_with("uint8 control") && !l.starts_with("float64 tension"))
+            .map(|l| format!("{l}\n"))
+            .collect::<String>()
+    };
+    let topics: Vec<BagTopic> = topics()
+        .into_iter()
+        .map(|t| {
+            let schema = if t.type_name.ends_with("StretchCommand") { old_schema(t.schema) } else { t.schema };
+            BagTopic { type_name: old_name(t.type_name), schema, ..t }
+        })
+        .collect();
+    assert!(!topics[0].schema.contains("float64 tension") && topics[0].schema.contains("float64 rate"));
+    let options = BagOptions { parent: temp.path().to_owned(), scene: "old".into(), run_config: None };
+    let mut bag = BagWriter::create(&options, &topics).unwrap();
+    let t0 = 1_700_000_000_000_000_000u64;
+    for seq in 1..=3u64 {
+        let t = t0 + seq * 1_000_000;
+        let c = command(seq);
+        let old = LegacyStretchCommand {
+            header: c.header,
+            seq,
+            rig_id: c.rig_id,
+            stretch: c.stretch,
+            has_rate: c.has_rate,
+            rate: c.rate,
+        };
+        bag.write(0, t, t, &to_cdr(&old).unwrap()).unwrap();
+        bag.write(1, t + 1, t + 1, &to_cdr(&state(seq)).unwrap()).unwrap();
+    }
+    let dir = bag.finish().unwrap();
+    let contents = read_bag(&dir).unwrap();
+    let commands: Vec<StretchCommand> = contents
+        .messages
+        .iter()
+        .filter(|m| m.type_name == StretchCommand::type_name())
+        .map(|m| {
+            assert!(from_cdr::<StretchCommand>(&m.data).is_err(), "the old layout is shorter");
+            StretchCommand::decode(&m.data).unwrap()
+        })
+        .collect();
+    assert_eq!(commands.len(), 3);
+    for (seq, c) in (1..=3u64).zip(&commands) {
+        assert_eq!((c.seq, c.stretch, c.control), (seq, command(seq).stretch, StretchCommand::CONTROL_STRETCH));
+        assert_eq!(c.command(), Ok(stretch_rig::rig::protocol::Command::Stretch(command(seq).stretch)));
+    }
+    let export = Command::new(BIN).args(["bag", "export", "--csv"]).arg(&dir).output().unwrap();
+    let text = String::from_utf8_lossy(&export.stdout);
+    assert!(export.status.success(), "{}", String::from_utf8_lossy(&export.stderr));
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("time_s,seq,commanded,stretch,") && lines[0].ends_with(",control"), "{text}");
+    for (seq, line) in (1..=3u64).zip(&lines[1..]) {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(fields[2].parse::<f64>().unwrap(), command(seq).stretch, "{line}");
+        assert_eq!(*fields.last().unwrap(), "stretch", "{line}");
+    }
+    let record = stretch_rig::app::report::from_bag(&dir).unwrap();
+    assert_eq!(record.commands, stretch_rig::report::RunRecord::stretch_commands(&record.states));
 }
 
 /// Issue 16: bags recorded before the interface package became `stretch_rig_msgs` name their

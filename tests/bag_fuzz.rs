@@ -95,6 +95,8 @@ fn write_fixture(parent: &Path) -> PathBuf {
             stretch,
             has_rate: false,
             rate: 0.0,
+            control: StretchCommand::CONTROL_STRETCH,
+            tension: f64::NAN,
         };
         let mut state = RigState::rejection(seq, stretch, 10.0, "theory", String::new());
         state.phase = RigState::PHASE_SEPARATED;

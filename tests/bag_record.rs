@@ -295,7 +295,8 @@ fn the_recorder_loses_nothing_at_full_pipelined_rate() {
     common::require_loopback_only_network();
     let temp = tempfile::tempdir().unwrap();
     let n = 5000usize;
-    let stretches: Vec<f64> = (0..n).map(|i| 1.0 + (i % 200) as f64 * 0.01).collect();
+    let stretches: Vec<stretch_rig::rig::protocol::Command> =
+        (0..n).map(|i| stretch_rig::rig::protocol::Command::Stretch(1.0 + (i % 200) as f64 * 0.01)).collect();
     let participant = ParticipantOptions { domain_id: 65, localhost_only: true };
     let recorder_identity = NodeIdentity::new("/rig", "recorder");
     let bag_options = BagOptions { parent: temp.path().to_owned(), scene: "burst".into(), run_config: None };

@@ -105,6 +105,76 @@ fn an_rclpy_node_drives_the_rust_solver_and_receives_its_tension() {
     }
 }
 
+/// Issue 17: an rclpy node imposes tensions (`control = CONTROL_TENSION`, `stretch` left at
+/// rclpy's default 0.0, which the solver does not read) between stretch commands; each RigState
+/// carries the imposed tension and the stretch the cylinder took (the theory's, exactly, fed the
+/// same commands: a snap to the string past T_max), /rig/tension the same tension; an unknown
+/// control and bad tensions are refused by name and keep the cylinder where it was.
+#[test]
+fn an_rclpy_node_imposes_tensions_and_gets_stretch_and_tension_back() {
+    if !isolated_with_venv("an_rclpy_node_imposes_tensions_and_gets_stretch_and_tension_back") {
+        return;
+    }
+    use stretch_rig::physics::load_control::HomogeneousBranch;
+    use stretch_rig::physics::theory::Theory;
+    let domain_id = 47;
+    let mut solver = solver(domain_id, &["--gamma", "10"]);
+    let commands =
+        ["0.4", "tension=10", "tension=10.8", "control=7:9", "tension=nan", "tension=1e150", "tension=9", "1.0"];
+    let mut args = vec!["drive".to_owned(), "/rig".to_owned()];
+    args.extend(commands.iter().map(|s| s.to_string()));
+    let output = peer(domain_id, &args);
+    let _ = Command::new("kill").args(["-TERM", &solver.id().to_string()]).status();
+    let solver_status = solver.wait().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "rclpy peer failed:\n{stdout}\n{stderr}");
+    assert!(solver_status.success(), "the solver did not stop cleanly: {solver_status}");
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), commands.len(), "{stdout}");
+    let theory = Theory::new(10.0).unwrap();
+    let snap = theory.load_control().unwrap();
+    let mut reference = TheoryModel::new(10.0).unwrap();
+    for (line, command) in lines.iter().zip(commands) {
+        let refused = |needle: &str| {
+            assert_eq!(field(line, "phase"), "255", "{line}");
+            assert!(field(line, "error").contains(needle), "{needle}: {line}");
+            assert_eq!(field(line, "tension_topic"), "null", "no /rig/tension for a rejected command");
+        };
+        let expected = match command {
+            "control=7:9" => {
+                refused("CONTROL_TENSION (1");
+                continue;
+            }
+            "tension=nan" => {
+                refused("finite");
+                continue;
+            }
+            "tension=1e150" => {
+                refused("T must lie in [");
+                continue;
+            }
+            c => match c.strip_prefix("tension=") {
+                Some(t) => reference.step_tension(t.parse().unwrap()).unwrap(),
+                None => reference.step(c.parse().unwrap()).unwrap(),
+            },
+        };
+        let (stretch, tension): (f64, f64) =
+            (field(line, "stretch").parse().unwrap(), field(line, "tension").parse().unwrap());
+        assert_eq!((stretch, tension), (expected.stretch, expected.tension), "{command}: {line}");
+        assert_eq!(field(line, "tension_topic").parse::<f64>().unwrap(), tension, "{line}");
+        if let Some(t) = command.strip_prefix("tension=") {
+            assert_eq!(tension, t.parse::<f64>().unwrap(), "the imposed tension: {line}");
+        }
+    }
+    // The commands did what the theory says: T = 10 on the bead branch, past T_max = 10.738 a
+    // snap to the string (kept by T = 9 > T_min after the refusals).
+    let at = |i: usize| field(lines[i], "stretch").parse::<f64>().unwrap();
+    let bead = theory.stretch_at_tension(10.0, HomogeneousBranch::Bead).unwrap().unwrap();
+    assert!((at(1) - bead).abs() < 1e-12 && at(1) < snap.loading.from, "{}", lines[1]);
+    assert!(at(2) > snap.loading.to && at(6) > snap.unloading.from, "{} {}", lines[2], lines[6]);
+}
+
 /// An encoder of our own for the test: CDR with positions of the alignment padding recorded,
 /// because rclpy leaves padding bytes uninitialised.
 #[derive(Default)]
@@ -163,6 +233,8 @@ fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
         stretch: 1.75,
         has_rate: true,
         rate: -0.125,
+        control: StretchCommand::CONTROL_TENSION,
+        tension: 10.5,
     };
     let mut l = Layout::default();
     l.header(&command.header);
@@ -171,6 +243,8 @@ fn samples() -> Vec<(&'static str, Vec<u8>, Layout)> {
     l.put(8, &command.stretch.to_le_bytes());
     l.put(1, &[1]);
     l.put(8, &command.rate.to_le_bytes());
+    l.put(1, &[command.control]);
+    l.put(8, &command.tension.to_le_bytes());
     out.push(("StretchCommand", to_cdr(&command).unwrap(), l));
 
     let state = RigState {

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use stretch_rig::physics::model::{RigModel, TheoryModel};
 use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, SolverCore};
 use stretch_rig::rig::options::RigOptions;
-use stretch_rig::rig::protocol::{DEFAULT_PROTOCOL, parse_protocol};
+use stretch_rig::rig::protocol::{Command, DEFAULT_PROTOCOL, parse_protocol};
 use stretch_rig::ros::msgs::RigState;
 use stretch_rig::ros::rig::{Answer, run_rig};
 use stretch_rig::ros::solver::run_solver;
@@ -31,7 +31,7 @@ fn fast_options() -> RigOptions {
 }
 
 /// Runs the solver and the rig in one process, each with its own participant.
-fn run_scene(domain_id: u16, stretches: &[f64], options: &RigOptions) -> Result<Vec<Answer>, RosError> {
+fn run_scene(domain_id: u16, commands: &[Command], options: &RigOptions) -> Result<Vec<Answer>, RosError> {
     common::require_loopback_only_network();
     let rt = runtime().unwrap();
     rt.block_on(async {
@@ -47,7 +47,7 @@ fn run_scene(domain_id: u16, stretches: &[f64], options: &RigOptions) -> Result<
             let answers = run_rig(
                 &rig_context,
                 &NodeIdentity::new("/rig", "rig"),
-                stretches,
+                commands,
                 options,
                 no_interrupt,
                 |_| {},
@@ -67,8 +67,9 @@ fn rig_and_solver_reproduce_the_theory_hysteresis_cycle_over_dds() {
     if !common::isolated("rig_and_solver_reproduce_the_theory_hysteresis_cycle_over_dds") {
         return;
     }
-    let stretches = parse_protocol(DEFAULT_PROTOCOL, 10.0).unwrap();
-    let answers = run_scene(21, &stretches, &fast_options()).unwrap();
+    let commands = parse_protocol(DEFAULT_PROTOCOL, 10.0).unwrap();
+    let stretches: Vec<f64> = commands.iter().map(|c| c.value()).collect();
+    let answers = run_scene(21, &commands, &fast_options()).unwrap();
     assert_eq!(answers.len(), stretches.len());
     let mut theory = TheoryModel::new(10.0).unwrap();
     let mut separated = 0;
@@ -76,7 +77,7 @@ fn rig_and_solver_reproduce_the_theory_hysteresis_cycle_over_dds() {
         let expected = theory.step(stretch).unwrap();
         let state = &answer.state;
         assert_eq!(state.seq, i as u64 + 1);
-        assert_eq!((state.stretch, answer.commanded), (stretch, stretch));
+        assert_eq!((state.stretch, answer.commanded), (stretch, Command::Stretch(stretch)));
         assert_eq!(state.tension, expected.tension, "seq {}", state.seq);
         assert_eq!(state.amplitude, expected.amplitude);
         assert_eq!(state.bead_fraction, expected.bead_fraction);
@@ -118,7 +119,7 @@ fn the_rig_reports_a_missing_solver() {
     let result = rt.block_on(async {
         let context = make_context(loopback(23))?;
         let (_never, no_interrupt) = watch::channel(false);
-        run_rig(&context, &NodeIdentity::new("/rig", "rig"), &[1.0], &options, no_interrupt, |_| {}).await
+        run_rig(&context, &NodeIdentity::new("/rig", "rig"), &[Command::Stretch(1.0)], &options, no_interrupt, |_| {}).await
     });
     let message = result.unwrap_err().to_string();
     assert!(message.contains("no solver on /rig/stretch_command within 1.5 s (domain 23)"), "{message}");

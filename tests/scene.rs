@@ -74,7 +74,7 @@ fn every_shipped_scene_loads_and_dry_runs_without_starting_or_writing_anything()
             assert!(stdout.contains(&format!("scene:    {}", scene.name)), "{stdout}");
             assert!(stdout.contains(&format!("{} model", scene.model.kind())), "{stdout}");
             assert!(stdout.contains(&format!("material: {}", scene.material)), "{stdout}");
-            assert!(stdout.contains(&format!("({} commands", scene.stretches.len())), "{stdout}");
+            assert!(stdout.contains(&format!("({} commands", scene.commands.len())), "{stdout}");
             // Only what the scene needs: a profile topic only with a consumer-facing model that
             // publishes it, a recorder only when recording.
             assert_eq!(stdout.contains("/rig/profile"), scene.outputs.profile, "{stdout}");
@@ -441,7 +441,7 @@ fn report_on_a_scene_runs_its_models_in_process() {
         assert!(out.join(file).is_file(), "{file}: {:?}", entries(&out));
     }
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
-    let commands = Scene::load(&scene, &Overrides::default()).unwrap().stretches.len();
+    let commands = Scene::load(&scene, &Overrides::default()).unwrap().commands.len();
     // The theory model against the theory: no error at all.
     assert!(md.contains(&format!("| commands (failed) | {commands} (0 failed) |")), "{md}");
     assert!(md.contains("| phase differs from the theory | 0 commands |"), "{md}");
@@ -479,7 +479,7 @@ fn a_theory_scene_runs_end_to_end_with_its_bag_and_report() {
     let scene_path = temp.path().join("short_theory.toml");
     std::fs::write(&scene_path, text).unwrap();
     let scene = Scene::load(&scene_path, &Overrides::default()).unwrap();
-    let n = scene.stretches.len();
+    let n = scene.commands.len();
     let output = cli(71, temp.path()).args(["run", "short_theory.toml"]).output().unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
@@ -606,7 +606,7 @@ fn the_law_is_carried_and_neo_hookean_is_the_default_unchanged() {
     let text = std::fs::read_to_string(dir.join("gamma10_theory_cycle.toml")).unwrap();
     let explicit = format!("{text}\n[material]\nlaw = \"neo-hookean\"\n");
     let same = Scene::parse(&explicit, "explicit", "gamma10_theory_cycle", &Overrides::default()).unwrap();
-    assert_eq!((same.material, &same.stretches, same.model), (neo.material, &neo.stretches, neo.model));
+    assert_eq!((same.material, &same.commands, same.model), (neo.material, &neo.commands, neo.model));
     // Overrides: --law gent --jm 20 on the neo-Hookean scene, whose cycle to 5 passes the lock.
     let overrides = Overrides { law: Some(LawKind::Gent), jm: Some(20.0), ..Default::default() };
     let error = Scene::parse(&text, "o", "o", &overrides).unwrap_err().to_string();
@@ -616,11 +616,11 @@ fn the_law_is_carried_and_neo_hookean_is_the_default_unchanged() {
     let gent = Scene::parse(&text, "o", "o", &overrides).unwrap();
     assert_eq!(gent.overrides, ["law=gent", "jm=20", "protocol=cycle:min:4:0.05"]);
     let shipped = Scene::load(&dir.join("gamma10_gent_theory_cycle.toml"), &Overrides::default()).unwrap();
-    assert_eq!((gent.material, &gent.stretches), (shipped.material, &shipped.stretches));
+    assert_eq!((gent.material, &gent.commands), (shipped.material, &shipped.commands));
     // `min` is the law's own zero-tension stretch, not neo-Hookean's.
     let rest = Theory::with_material(10.0, shipped.material).unwrap().lambda_min();
-    assert_eq!(shipped.stretches[0], rest);
-    assert!((rest - neo.stretches[0]).abs() > 0.03, "{rest} {}", neo.stretches[0]);
+    assert_eq!(shipped.commands[0], stretch_rig::rig::protocol::Command::Stretch(rest));
+    assert!((rest - neo.commands[0].value()).abs() > 0.03, "{rest} {}", neo.commands[0]);
     // A law other than the scene's drops the scene's parameter (as --model drops the mesh).
     let gent_text = std::fs::read_to_string(dir.join("gamma10_gent_theory_cycle.toml")).unwrap();
     let to_neo = Overrides { law: Some(LawKind::NeoHookean), ..Default::default() };

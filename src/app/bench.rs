@@ -25,7 +25,8 @@ pub const BENCH_GAMMA: f64 = 10.0;
 /// the last. Small steps inside (lambda_min, 3]: every command is accepted and cheap.
 pub fn round_trips(count: usize, window: usize) -> Result<(Vec<Answer>, Duration), AppError> {
     let participant = ParticipantOptions { localhost_only: true, ..ParticipantOptions::from_env(true)? };
-    let stretches: Vec<f64> = (0..count).map(|i| 1.0 + (i % 200) as f64 * 0.01).collect();
+    let commands: Vec<crate::rig::protocol::Command> =
+        (0..count).map(|i| crate::rig::protocol::Command::Stretch(1.0 + (i % 200) as f64 * 0.01)).collect();
     let model = TheoryModel::new(BENCH_GAMMA).map_err(ModelBuildError::from)?;
     let core = SolverCore::new(Box::new(model), DEFAULT_MAX_JUMP_RATIO)?;
     let options = RigOptions { window, ..RigOptions::default() };
@@ -41,7 +42,7 @@ pub fn round_trips(count: usize, window: usize) -> Result<(Vec<Answer>, Duration
         let rig = async {
             let mut first: Option<Instant> = None;
             let mut last = Instant::now();
-            let answers = run_rig(&rig_context, &rig_identity, &stretches, &options, interrupted, |_| {
+            let answers = run_rig(&rig_context, &rig_identity, &commands, &options, interrupted, |_| {
                 last = Instant::now();
                 first.get_or_insert(last);
             })

@@ -7,6 +7,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use crate::rig::messages::RigState;
+use crate::rig::protocol::Command;
 use crate::ros::rig::Answer;
 
 use super::AppError;
@@ -17,6 +18,9 @@ pub enum Column {
     /// Seconds from the bag's first message.
     TimeS,
     Seq,
+    /// What the command imposed: `stretch` or `tension`.
+    Control,
+    /// The imposed value (a stretch, or a tension in pi mu a^2).
     Commanded,
     Stretch,
     Tension,
@@ -36,6 +40,7 @@ impl Column {
         match self {
             Self::TimeS => "time_s",
             Self::Seq => "seq",
+            Self::Control => "control",
             Self::Commanded => "commanded",
             Self::Stretch => "stretch",
             Self::Tension => "tension",
@@ -67,6 +72,8 @@ pub const RUN_COLUMNS: &[Column] = &[
     Column::TensionErrorEstimate,
     Column::AmplitudeErrorEstimate,
     Column::Error,
+    // Last, so the columns before load control keep their places.
+    Column::Control,
 ];
 
 /// The columns of `bag export`: each recorded state, at its log time.
@@ -83,14 +90,16 @@ pub const EXPORT_COLUMNS: &[Column] = &[
     Column::TensionErrorEstimate,
     Column::AmplitudeErrorEstimate,
     Column::Error,
+    // Last, so the columns before load control keep their places.
+    Column::Control,
 ];
 
 /// One state with what is known beside it (empty fields for what is not).
 #[derive(Debug, Clone, Copy)]
 pub struct StateRow<'a> {
     pub state: &'a RigState,
-    /// The stretch the rig asked for.
-    pub commanded: Option<f64>,
+    /// What the rig imposed (unknown: not recorded).
+    pub commanded: Option<Command>,
     /// Command sent -> state received.
     pub round_trip: Option<Duration>,
     /// Seconds from the bag's first message.
@@ -115,7 +124,8 @@ impl<'a> StateRow<'a> {
         match column {
             Column::TimeS => or_empty(self.time_s.map(|t| format!("{t:.9}"))),
             Column::Seq => s.seq.to_string(),
-            Column::Commanded => or_empty(self.commanded.map(|c| c.to_string())),
+            Column::Control => or_empty(self.commanded.map(|c| c.control_name().to_owned())),
+            Column::Commanded => or_empty(self.commanded.map(|c| c.value().to_string())),
             Column::Stretch => s.stretch.to_string(),
             Column::Tension => s.tension.to_string(),
             Column::Amplitude => s.amplitude.to_string(),

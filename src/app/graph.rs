@@ -129,6 +129,7 @@ impl SceneRun {
             namespace: self.scene.ros.namespace.clone(),
             topics: BridgeTopics::Outputs,
             recording_name: self.scene.name.clone(),
+            commands: self.scene.commands.clone(),
         };
         Ok(Some(BridgeHandle::start(sink, &options)?))
     }

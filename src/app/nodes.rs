@@ -18,7 +18,7 @@ use crate::rig::material::{LawKind, MaterialData};
 use crate::rig::model::ModelSpec;
 use crate::rig::options::RigOptions;
 use crate::rig::params::Declared;
-use crate::rig::protocol::Protocol;
+use crate::rig::protocol::{Command, Protocol};
 use crate::ros::msgs::RigState;
 use crate::ros::protocol_action::{ServeOptions, serve_run_protocol};
 use crate::ros::rig::run_rig_with;
@@ -180,16 +180,16 @@ impl RigConfig {
         declared
     }
 
-    /// The validated plan: the protocol's stretches (`None`: the rig serves goals) and the rig's
+    /// The validated plan: the protocol's commands (`None`: the rig serves goals) and the rig's
     /// waits (`names` are what the caller calls the three waits, for the messages).
-    pub fn plan(&self, names: [&'static str; 3]) -> Result<(Option<Vec<f64>>, RigOptions), AppError> {
+    pub fn plan(&self, names: [&'static str; 3]) -> Result<(Option<Vec<Command>>, RigOptions), AppError> {
         self.identity().node_name()?;
         // Gamma and the law were checked where they were typed; the theory says `min`.
         let theory = Theory::with_material(self.gamma, self.material)?;
-        let stretches = self.protocol.as_ref().map(|p| p.stretches_for(&theory)).transpose()?;
+        let commands = self.protocol.as_ref().map(|p| p.commands_for(&theory)).transpose()?;
         let options =
             RigOptions::from_seconds(self.discovery_timeout_s, self.answer_timeout_s, self.settle_s, names)?;
-        Ok((stretches, options))
+        Ok((commands, options))
     }
 }
 
@@ -228,15 +228,15 @@ pub fn run_solver_node(config: &SolverConfig) -> Result<SolverReport, AppError> 
 pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
     let participant = config.graph.participant()?;
     let identity = config.identity();
-    let (stretches, options) = config.plan(RIG_WAIT_FLAGS)?;
-    let Some(stretches) = stretches else {
+    let (commands, options) = config.plan(RIG_WAIT_FLAGS)?;
+    let Some(commands) = commands else {
         if config.csv.is_some() {
             return Err(AppError::CsvWithoutProtocol);
         }
         return serve_goals(config, participant, identity, options);
     };
     let mut out = CsvOut::new(config.csv.as_deref())?;
-    let progress = Progress::new(stretches.len() as u64, "commands");
+    let progress = Progress::new(commands.len() as u64, "commands");
     let rt = runtime()?;
     let answers = rt.block_on(async {
         let context = make_context(participant)?;
@@ -246,7 +246,7 @@ pub fn run_rig_node(config: &RigConfig) -> Result<(), AppError> {
         let answers = run_rig_with(
             &context,
             &identity,
-            &stretches,
+            &commands,
             &options,
             &config.parameters(),
             shutdown_on_signal(),
@@ -275,7 +275,7 @@ fn serve_goals(
     let serve =
         ServeOptions { gamma: config.gamma, material: config.material, rig: options, recorded_in: None };
     let gamma = config.gamma;
-    let plateau = move |states: &[RigState]| plateau_error(gamma, states);
+    let plateau = move |commands: &[Command], states: &[RigState]| plateau_error(gamma, commands, states);
     let rt = runtime()?;
     let report = rt.block_on(async {
         let context = make_context(participant)?;

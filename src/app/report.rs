@@ -11,6 +11,7 @@ use crate::report::RunRecord;
 use crate::rig::core::SolverCore;
 use crate::rig::material::parse_model_field;
 use crate::rig::messages::{RigState, StretchCommand};
+use crate::rig::protocol::Command;
 use crate::ros::msgs::{RosMessage, from_cdr};
 use crate::scene::{Overrides, SCENE_ATTACHMENT, Scene};
 
@@ -45,13 +46,13 @@ pub fn run_in_process_with_progress(
     let started = std::time::Instant::now();
     let model = scene.model.build(scene.gamma, scene.material)?;
     let mut core = SolverCore::new(model, scene.max_jump_ratio)?.with_profile(false);
-    let total = scene.stretches.len();
+    let total = scene.commands.len();
     let mut states: Vec<RigState> = Vec::with_capacity(total);
     let mut failed = 0;
     let mut last_report = started;
     let mut reported = false;
-    for (i, &s) in scene.stretches.iter().enumerate() {
-        let state = core.answer(&StretchCommand::quasi_static(i as u64 + 1, s)).0;
+    for (i, &command) in scene.commands.iter().enumerate() {
+        let state = core.answer(&StretchCommand::imposing(i as u64 + 1, command)).0;
         failed += usize::from(state.is_error());
         states.push(state);
         let done = i + 1;
@@ -72,6 +73,7 @@ pub fn run_in_process_with_progress(
         model: scene.model.kind().name().to_owned(),
         model_detail: Some(scene.model.describe()),
         states,
+        commands: scene.commands.clone(),
         figures: scene.outputs.figures.clone(),
         wall_time_s: Some(started.elapsed().as_secs_f64()),
     })
@@ -94,6 +96,18 @@ pub fn from_bag(path: &Path) -> Result<RunRecord, AppError> {
     }
     states.sort_by_key(|s| s.seq);
     states.dedup_by_key(|s| s.seq);
+    // What each state's command imposed, from the recorded commands (older layouts read as
+    // stretch commands); a state whose command was not recorded imposed its stretch.
+    let mut imposed = std::collections::HashMap::new();
+    for m in contents.messages.iter().filter(|m| m.type_name == StretchCommand::type_name()) {
+        if let Ok(command) = StretchCommand::decode(&m.data)
+            && let Ok(control) = command.command()
+        {
+            imposed.insert(command.seq, control);
+        }
+    }
+    let commands =
+        states.iter().map(|s| imposed.get(&s.seq).copied().unwrap_or(Command::Stretch(s.stretch))).collect();
     let first = &states[0];
     // `RigState.model` carries the law after the fidelity (see `rig::material::model_field`); a
     // field that is not one (a foreign bag) is taken as the fidelity of a neo-Hookean run.
@@ -122,6 +136,7 @@ pub fn from_bag(path: &Path) -> Result<RunRecord, AppError> {
         model,
         model_detail,
         states,
+        commands,
         figures,
         wall_time_s: Some(contents.info.duration_s()),
     })

@@ -31,13 +31,13 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
     rig_identity.node_name()?;
     solver_identity.node_name()?;
     let options = run.rig_options()?;
-    let stretches = scene.stretches.clone();
+    let commands = scene.commands.clone();
     // The bag folder was checked before the model is built; the bag is created before any node
     // starts.
     let core = solver_config.core()?.with_expected_readers(run.expected_readers());
     // The CSV file next (cheap, and it prints the header), the Rerun sink, the bag last.
     let mut out = CsvOut::new(scene.outputs.csv.as_deref())?;
-    let progress = Progress::new(stretches.len() as u64, "commands");
+    let progress = Progress::new(commands.len() as u64, "commands");
     let bridge = run.start_bridge(participant)?;
     let bag = run.create_bag()?;
     let bag_dir = bag.as_ref().map(|b| b.dir().to_owned());
@@ -86,7 +86,7 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
             let answers = run_rig_with(
                 &rig_context,
                 &rig_identity,
-                &stretches,
+                &commands,
                 &options,
                 &rig_parameters,
                 interrupted,
@@ -146,6 +146,7 @@ pub fn run_scene(run: &SceneRun) -> Result<(), AppError> {
         model: scene.model.kind().name().to_owned(),
         model_detail: Some(scene.model.describe()),
         states: answers.iter().map(|a| a.state.clone()).collect(),
+        commands: answers.iter().map(|a| a.commanded).collect(),
         figures: scene.outputs.figures.clone(),
         wall_time_s: Some(started.elapsed().as_secs_f64()),
     };

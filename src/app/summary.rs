@@ -3,6 +3,7 @@
 use crate::record::recorder::RecordReport;
 use crate::report::{RunRecord, compare};
 use crate::rig::messages::RigState;
+use crate::rig::protocol::Command;
 use crate::ros::rig::Answer;
 use crate::ros::solver::SolverReport;
 
@@ -22,10 +23,14 @@ pub fn step_message(answer: &Answer) -> String {
     let state = &answer.state;
     // Four significant digits: the bar's line stays short.
     let short = |x: f64| if (1e-3..1e4).contains(&x.abs()) { format!("{x:.4}") } else { format!("{x:.3e}") };
+    let imposed = answer.commanded.control_name();
     if state.is_error() {
-        format!("stretch {}: rejected", short(answer.commanded))
+        format!("{imposed} {}: rejected", short(answer.commanded.value()))
     } else {
-        format!("stretch {}: {}", short(state.stretch), state.phase_name())
+        match answer.commanded {
+            Command::Stretch(_) => format!("stretch {}: {}", short(state.stretch), state.phase_name()),
+            Command::Tension(t) => format!("tension {} -> stretch {}", short(t), short(state.stretch)),
+        }
     }
 }
 
@@ -61,7 +66,7 @@ pub fn summarize(answers: &[Answer], report: Option<SolverReport>) -> Result<(),
 /// The plateau of a run's states against the theory at `gamma` (and the law they name), as the
 /// run report compares them: (commands where both are phase-separated, their max |T - T_theory| / T*); (0, NaN) when
 /// the states cannot be compared.
-pub fn plateau_error(gamma: f64, states: &[RigState]) -> (usize, f64) {
+pub fn plateau_error(gamma: f64, commands: &[Command], states: &[RigState]) -> (usize, f64) {
     let record = RunRecord {
         scene: String::new(),
         source: String::new(),
@@ -74,6 +79,7 @@ pub fn plateau_error(gamma: f64, states: &[RigState]) -> (usize, f64) {
         model: states.first().map(|s| s.model.clone()).unwrap_or_default(),
         model_detail: None,
         states: states.to_vec(),
+        commands: commands.to_vec(),
         figures: Vec::new(),
         wall_time_s: None,
     };

@@ -10,6 +10,7 @@ use stretch_rig::app::AppError;
 use stretch_rig::app::csv::{EXPORT_COLUMNS, StateCsv, StateRow};
 use stretch_rig::record::read::read_bag_recovering;
 use stretch_rig::record::{BagError, BagInfo, read_bag};
+use stretch_rig::rig::protocol::Command;
 use stretch_rig::ros::msgs::{CdrError, RigState, RosMessage, StretchCommand, from_cdr};
 
 use super::CliError;
@@ -232,10 +233,14 @@ fn export(bag: &Path, out: Option<&Path>) -> Result<(), CliError> {
         topic: topic.to_owned(),
         source,
     };
-    let mut commanded: HashMap<u64, f64> = HashMap::new();
+    // Commands of every recorded layout (the one before the control mode reads as stretch
+    // commands); a control value this build does not know leaves the row's control empty.
+    let mut commanded: HashMap<u64, Command> = HashMap::new();
     for m in contents.messages.iter().filter(|m| m.type_name == StretchCommand::type_name()) {
-        let command: StretchCommand = from_cdr(&m.data).map_err(|e| decode_error(&m.topic, e))?;
-        commanded.insert(command.seq, command.stretch);
+        let command = StretchCommand::decode(&m.data).map_err(|e| decode_error(&m.topic, e))?;
+        if let Ok(control) = command.command() {
+            commanded.insert(command.seq, control);
+        }
     }
     let start = contents.info.start_ns.unwrap_or(0);
     let mut csv = StateCsv::new(Vec::new(), EXPORT_COLUMNS)?;

@@ -79,11 +79,11 @@ fn record_of(input: &Path) -> Result<RunRecord, CliError> {
         log::info!(
             "report: running scene {} in this process ({} commands, {} model; no ROS)",
             scene.name,
-            scene.stretches.len(),
+            scene.commands.len(),
             scene.model.kind()
         );
         // A bar on a terminal (a step per command), else a line every PROGRESS_INTERVAL.
-        let bar = Progress::new(scene.stretches.len() as u64, "commands");
+        let bar = Progress::new(scene.commands.len() as u64, "commands");
         let every = if bar.is_shown() { std::time::Duration::ZERO } else { PROGRESS_INTERVAL };
         let record = run_in_process_with_progress(&scene, every, |p| {
             if bar.is_shown() {

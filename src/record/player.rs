@@ -8,7 +8,7 @@ use ros2_client::{Context, MessageTypeName, Name, Publisher, QosProfile};
 use tokio::sync::watch;
 
 use crate::ros::matching::until_matched;
-use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand, from_cdr};
+use crate::ros::msgs::{CylinderProfile, Float64, RigState, RosMessage, StretchCommand};
 use crate::ros::{LOSSLESS_DEPTH, NodeIdentity, RosError, SpinningNode, latched_qos, reliable_qos};
 
 use super::BagContents;
@@ -104,7 +104,7 @@ enum AnyPublisher {
 impl AnyPublisher {
     async fn publish(&self, data: &[u8]) -> Result<(), String> {
         async fn one<M: RosMessage + std::fmt::Debug>(p: &Publisher<M>, data: &[u8]) -> Result<(), String> {
-            let message: M = from_cdr(data).map_err(|e| e.to_string())?;
+            let message = M::decode(data).map_err(|e| e.to_string())?;
             p.async_publish(message).await.map_err(|e| format!("{e:?}"))
         }
         match self {

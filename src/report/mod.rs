@@ -1,6 +1,6 @@
 //! Reports: a run's answers against the infinite-cylinder theory fed the same protocol — PNG
-//! figures (tension and amplitude against stretch, the theory's loop beside the model's points)
-//! and a markdown table of the errors against solve time, per command and summarised.
+//! figures (tension and amplitude against stretch, the theory's loop beside the model's points;
+//! for a run with load-controlled commands the two loops of [`load`]) and a markdown table of the errors against solve time, per command and summarised.
 //!
 //! The answers ([`RunRecord`]) come from a recorded bag, from a live run, or from the models run
 //! in this process without ROS (the solver node's own command handling,
@@ -14,11 +14,15 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::numfmt::Short;
-use crate::physics::hysteresis::{HysteresisPredictor, Phase};
+use crate::physics::hysteresis::Phase;
 use crate::physics::material::Material;
+use crate::physics::model::{ModelError, RigModel, StepAnswer, TheoryModel};
 use crate::physics::theory::{GradientCoefficient, Theory, TheoryError};
 use crate::plot::{Legend, PALETTE, Panel, PlotError, Series, Stroke, render_png};
 use crate::rig::messages::RigState;
+use crate::rig::protocol::Command;
+
+pub mod load;
 use crate::viz::VizError;
 
 /// Why a report could not be made.
@@ -27,9 +31,9 @@ pub enum ReportError {
     /// The run's Gamma is not one the theory takes.
     #[error(transparent)]
     Gamma(#[from] TheoryError),
-    /// The theory refuses a stretch of the run.
+    /// The theory refuses a command of the run.
     #[error("seq {seq}: {source}")]
-    Stretch { seq: u64, source: TheoryError },
+    Stretch { seq: u64, source: ModelError },
     /// Fig. 1's FEM cylinder at `gamma` failed.
     #[error("fig1: Gamma = {gamma}: {source}")]
     Fig1 { gamma: f64, source: Box<dyn std::error::Error + Send + Sync> },
@@ -82,17 +86,39 @@ pub struct RunRecord {
     pub model_detail: Option<String>,
     /// One state per command, in command order (rejections included).
     pub states: Vec<RigState>,
+    /// What each state's command imposed, beside `states` (a bag without the commands: the
+    /// answered stretches, see [`RunRecord::stretch_commands`]).
+    pub commands: Vec<Command>,
     /// Paper figures to draw beside the run's.
     pub figures: Vec<PaperFigure>,
     /// Wall-clock time of the whole run, when known, in s.
     pub wall_time_s: Option<f64>,
 }
 
+impl RunRecord {
+    /// The commands of states whose commands are not known: each imposed the stretch it
+    /// answered (every run before load control).
+    pub fn stretch_commands(states: &[RigState]) -> Vec<Command> {
+        states.iter().map(|s| Command::Stretch(s.stretch)).collect()
+    }
+
+    /// The states with their commands.
+    pub fn answered(&self) -> impl Iterator<Item = (&RigState, Command)> {
+        self.states.iter().zip(self.commands.iter().copied())
+    }
+}
+
 /// One command against the theory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CommandRow {
     pub seq: u64,
+    /// What the command imposed (the other of stretch and tension is the answer).
+    pub control: &'static str,
     pub stretch: f64,
+    /// The theory's stretch under the same commands (the imposed one under stretch control).
+    pub theory_stretch: f64,
+    /// `(lambda - lambda_theory) / lambda_theory`: the error of a load-controlled answer.
+    pub stretch_error: f64,
     pub phase: String,
     pub theory_phase: &'static str,
     /// In `pi mu a^2`.
@@ -132,9 +158,14 @@ pub struct Summary {
     /// Median |tension error| on the plateau (the max sits near the finite cylinder's jumps).
     pub plateau_tension_error_median: f64,
     pub plateau_commands: usize,
-    /// The same where both are homogeneous.
+    /// The same where both are homogeneous (stretch-controlled commands).
     pub homogeneous_tension_error: f64,
     pub homogeneous_commands: usize,
+    /// Load-controlled commands, and the max and median |stretch error| over them (the max sits
+    /// at a finite cylinder's jumps, which it takes a command away from the theory's).
+    pub load_commands: usize,
+    pub load_stretch_error: f64,
+    pub load_stretch_error_median: f64,
     pub solve_total_s: f64,
     pub solve_median_s: f64,
     pub solve_max_s: f64,
@@ -144,29 +175,61 @@ pub struct Summary {
     pub phase_separates: bool,
 }
 
+/// The theory's state after the rest (a free cylinder).
+fn rest_state(model: &TheoryModel) -> StepAnswer {
+    let stretch = model.stretch();
+    StepAnswer {
+        stretch,
+        tension: 0.0,
+        amplitude: 0.0,
+        bead_fraction: 1.0,
+        phase: Phase::Homogeneous,
+        newton_iterations: 0,
+        residual: 0.0,
+        profile: None,
+        error_estimate: None,
+    }
+}
+
+/// One command to the theory (the solver's own reference model: stretch or load control).
+fn theory_step(model: &mut TheoryModel, command: Command) -> Result<StepAnswer, ModelError> {
+    match command {
+        Command::Stretch(s) => model.step(s),
+        Command::Tension(t) => model.step_tension(t),
+    }
+}
+
 /// Feeds the theory the run's accepted commands, in order (rejected commands leave both
-/// untouched), and compares.
+/// untouched), and compares: under stretch control the tension, under load control the stretch.
 pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportError> {
     let theory = Theory::with_material(record.gamma, record.material)?;
-    let mut predictor = HysteresisPredictor::new(theory);
+    let mut model = TheoryModel::with_material(record.gamma, record.material)
+        .map_err(|source| ReportError::Stretch { seq: 0, source })?;
+    let mut last = rest_state(&model);
     let mut rows = Vec::with_capacity(record.states.len());
     let mut predictions = Vec::with_capacity(record.states.len());
-    for state in &record.states {
+    for (state, command) in record.answered() {
         let rejected = state.is_error();
-        let prediction = if rejected {
-            predictor.prediction()
-        } else {
-            predictor.step(state.stretch).map_err(|source| ReportError::Stretch { seq: state.seq, source })?
-        };
-        predictions.push((state, prediction, rejected));
+        if !rejected {
+            // The stretch the cylinder was held at (under load: the tension it carried).
+            let imposed = match command {
+                Command::Stretch(_) => Command::Stretch(state.stretch),
+                Command::Tension(_) => Command::Tension(state.tension),
+            };
+            last = theory_step(&mut model, imposed).map_err(|source| ReportError::Stretch { seq: state.seq, source })?;
+        }
+        predictions.push((state, command, last.clone(), rejected));
     }
     let tension_scale = theory.coexistence().map(|c| c.tension).unwrap_or_else(|| {
-        predictions.iter().map(|(_, p, _)| p.tension.abs()).fold(0.0, f64::max).max(1e-300)
+        predictions.iter().map(|(_, _, p, _)| p.tension.abs()).fold(0.0, f64::max).max(1e-300)
     });
-    for (state, p, rejected) in predictions {
+    for (state, command, p, rejected) in predictions {
         rows.push(CommandRow {
             seq: state.seq,
+            control: command.control_name(),
             stretch: state.stretch,
+            theory_stretch: p.stretch,
+            stretch_error: (state.stretch - p.stretch) / p.stretch,
             phase: state.phase_name(),
             theory_phase: p.phase.as_str(),
             tension: state.tension,
@@ -188,10 +251,15 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
         .iter()
         .filter(|r| r.phase == "separated" && r.theory_phase == Phase::Separated.as_str())
         .collect();
+    let stretch_controlled = |r: &&&CommandRow| r.control == "stretch";
     let homogeneous: Vec<&&CommandRow> = good
         .iter()
         .filter(|r| r.phase == "homogeneous" && r.theory_phase == Phase::Homogeneous.as_str())
+        .filter(stretch_controlled)
         .collect();
+    let mut load: Vec<f64> =
+        good.iter().filter(|r| r.control == "tension").map(|r| r.stretch_error.abs()).collect();
+    load.sort_by(f64::total_cmp);
     // Failing costs time too (a FEM command can spend many seconds before it gives up).
     let mut solves: Vec<f64> = rows.iter().map(|r| r.solve_time_s).collect();
     solves.sort_by(f64::total_cmp);
@@ -209,6 +277,9 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
         plateau_commands: plateau.len(),
         homogeneous_tension_error: max_abs(&mut homogeneous.iter().map(|r| r.tension_error)),
         homogeneous_commands: homogeneous.len(),
+        load_commands: load.len(),
+        load_stretch_error: load.last().copied().unwrap_or(0.0),
+        load_stretch_error_median: load.get(load.len() / 2).copied().unwrap_or(f64::NAN),
         solve_total_s: solves.iter().sum(),
         solve_median_s: solves.get(solves.len() / 2).copied().unwrap_or(f64::NAN),
         solve_max_s: solves.last().copied().unwrap_or(f64::NAN),
@@ -281,6 +352,17 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
         ),
         ("run wall time", record.wall_time_s.map_or("unknown".into(), seconds)),
     ];
+    let load_rows = [(
+        "load control: max / median abs stretch error (lambda - lambda_theory) / lambda_theory",
+        format!(
+            "{:.3e} / {:.3e} over {} commands",
+            summary.load_stretch_error, summary.load_stretch_error_median, summary.load_commands
+        ),
+    )];
+    let rows_summary: Vec<(&str, String)> = rows_summary
+        .into_iter()
+        .chain(load_rows.into_iter().filter(|_| summary.load_commands > 0))
+        .collect();
     for (k, v) in rows_summary {
         let _ = writeln!(md, "| {k} | {v} |");
     }
@@ -290,9 +372,10 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
         for r in &failures {
             let _ = writeln!(
                 md,
-                "* seq {}, stretch {}, after {}: {}",
+                "* seq {}, {} {}, after {}: {}",
                 r.seq,
-                Short(r.stretch),
+                r.control,
+                Short(if r.control == "tension" { r.tension } else { r.stretch }),
                 seconds(r.solve_time_s),
                 table_text(&r.error)
             );
@@ -302,8 +385,10 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
         md,
         "\n## Per command\n\nT error est. and A error est. are the model's own estimates of its discretisation \
          error (absolute; `none`: the model gives none), beside the difference from the theory.\n\n\
-         | seq | stretch | phase | theory phase | T [pi mu a^2] | T theory | T error | T error est. [pi mu a^2] | A [a] | A theory | A error [a] | A error est. [a] | solve [ms] | cumulative solve [s] | error |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+         `control` says what the command imposed (`stretch`, or `tension` under load control, where the \
+         stretch is the answer and `λ theory` the theory's).\n\n\
+         | seq | control | stretch | λ theory | phase | theory phase | T [pi mu a^2] | T theory | T error | T error est. [pi mu a^2] | A [a] | A theory | A error [a] | A error est. [a] | solve [ms] | cumulative solve [s] | error |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     let mut cumulative = 0.0;
     for r in rows {
@@ -311,11 +396,14 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
         if r.rejected {
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | – | {:.9} | – | – | – | {:.6} | – | – | {:.3} | {:.3} | {} |",
+                "| {} | {} | {} | {:.6} | {} | {} | {} | {:.9} | – | – | – | {:.6} | – | – | {:.3} | {:.3} | {} |",
                 r.seq,
+                r.control,
                 Short(r.stretch),
+                r.theory_stretch,
                 r.phase,
                 r.theory_phase,
+                Short(r.tension),
                 r.theory_tension,
                 r.theory_amplitude,
                 r.solve_time_s * 1e3,
@@ -326,9 +414,11 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
         }
         let _ = writeln!(
             md,
-            "| {} | {:.6} | {} | {} | {:.9} | {:.9} | {:.3e} | {} | {:.6} | {:.6} | {:.3e} | {} | {:.3} | {:.3} | |",
+            "| {} | {} | {:.6} | {:.6} | {} | {} | {:.9} | {:.9} | {:.3e} | {} | {:.6} | {:.6} | {:.3e} | {} | {:.3} | {:.3} | |",
             r.seq,
+            r.control,
             r.stretch,
+            r.theory_stretch,
             r.phase,
             r.theory_phase,
             r.tension,
@@ -356,32 +446,51 @@ fn table_text(text: &str) -> String {
     text.replace('|', "\\|").replace(['\n', '\r'], " ")
 }
 
-/// The theory's loop along the run's protocol: a point per command, plus the two sides of each
-/// jump, found by ramping through 20 sub-steps per command, so the jumps sit where the theory puts
-/// them (and the steep homogeneous branches stay as command-long segments, which draw cleanly):
-/// `(stretch, tension, amplitude)`.
-pub fn theory_loop(gamma: f64, material: Material, states: &[RigState]) -> Vec<(f64, f64, f64)> {
-    let Ok(theory) = Theory::with_material(gamma, material) else { return Vec::new() };
-    let mut predictor = HysteresisPredictor::new(theory);
+/// Sub-steps per command of [`theory_loop`].
+const LOOP_SUBSTEPS: usize = 20;
+
+/// The theory's loop along the run's commands: a point per command, plus the two sides of each
+/// jump, found by ramping through 20 sub-steps per command (a stretch or a tension ramp, as the
+/// command imposed; a change of control steps straight to the new command), so the jumps sit
+/// where the theory puts them, and the steep homogeneous branches of a stretch ramp stay as
+/// command-long segments, which draw cleanly: `(stretch, tension, amplitude)`.
+pub fn theory_loop(record: &RunRecord) -> Vec<(f64, f64, f64)> {
+    let Ok(mut model) = TheoryModel::with_material(record.gamma, record.material) else { return Vec::new() };
     let mut points = Vec::new();
-    let mut previous: Option<f64> = None;
-    for state in states.iter().filter(|s| !s.is_error()) {
-        let to = state.stretch;
-        let from = previous.unwrap_or(to);
-        let mut last = predictor.prediction();
-        for k in 1..=20 {
-            let s = from + (to - from) * k as f64 / 20.0;
-            let Ok(p) = predictor.step(s) else { continue };
-            if p.phase != last.phase && k < 20 {
+    let mut previous: Option<Command> = None;
+    let mut last = rest_state(&model);
+    for (_, command) in record.answered().filter(|(s, _)| !s.is_error()) {
+        let substeps: Vec<Command> = match (previous, command) {
+            (Some(Command::Stretch(from)), Command::Stretch(to)) => (1..=LOOP_SUBSTEPS)
+                .map(|k| Command::Stretch(from + (to - from) * k as f64 / LOOP_SUBSTEPS as f64))
+                .collect(),
+            (Some(Command::Tension(from)), Command::Tension(to)) => (1..=LOOP_SUBSTEPS)
+                .map(|k| Command::Tension(from + (to - from) * k as f64 / LOOP_SUBSTEPS as f64))
+                .collect(),
+            _ => vec![command],
+        };
+        let n = substeps.len();
+        for (k, sub) in substeps.into_iter().enumerate() {
+            let Ok(p) = theory_step(&mut model, sub) else { continue };
+            // A jump within the command: both of its sides (a phase change under stretch
+            // control, a snap-through of the stretch under load control).
+            let snapped = matches!(sub, Command::Tension(_)) && theory_snapped(&last, &p);
+            if (p.phase != last.phase || snapped) && k + 1 < n {
                 points.push((last.stretch, last.tension, last.amplitude));
                 points.push((p.stretch, p.tension, p.amplitude));
             }
             last = p;
         }
         points.push((last.stretch, last.tension, last.amplitude));
-        previous = Some(to);
+        previous = Some(command);
     }
     points
+}
+
+/// Whether a load-controlled theory step crossed from the bead to the string branch or back:
+/// its homogeneous bead fraction (1 on the bead side, 0 on the string side) changed.
+fn theory_snapped(before: &StepAnswer, after: &StepAnswer) -> bool {
+    before.bead_fraction != after.bead_fraction
 }
 
 /// `, gent (Jm = 20)` after a figure's Gamma; nothing for neo-Hookean (its titles as before).
@@ -406,7 +515,7 @@ pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError
     std::fs::create_dir_all(dir).map_err(|source| ReportError::Write { path: dir.to_owned(), source })?;
     let mut written = Vec::new();
     let good: Vec<&RigState> = record.states.iter().filter(|s| !s.is_error()).collect();
-    let curve = theory_loop(record.gamma, record.material, &record.states);
+    let curve = theory_loop(record);
     let x_range = range(good.iter().map(|s| s.stretch).chain(curve.iter().map(|c| c.0)));
     let label = format!("{} (run)", record.model);
     let tension_panel = {
@@ -470,6 +579,7 @@ pub fn write(record: &RunRecord, dir: &Path) -> Result<Vec<PathBuf>, ReportError
     let png = dir.join("tension_amplitude.png");
     render_png(&png, &[tension_panel, amplitude_panel], 2, (1400, 560))?;
     written.push(png);
+    written.extend(load::write_figure(record, dir)?);
     if record.figures.iter().any(|f| matches!(f, PaperFigure::Fig2 | PaperFigure::Fig3)) {
         written.extend(crate::plot::theory::write_figures(dir, GradientCoefficient::NeoHookean)?);
     }
@@ -499,7 +609,7 @@ pub fn write_comparison(records: &[RunRecord], dir: &Path) -> Result<PathBuf, Re
     for (i, record) in records.iter().enumerate() {
         let color = PALETTE[(2 * i) % PALETTE.len()];
         let theory_color = PALETTE[(2 * i + 1) % PALETTE.len()];
-        let curve = theory_loop(record.gamma, record.material, &record.states);
+        let curve = theory_loop(record);
         let good: Vec<&RigState> = record.states.iter().filter(|s| !s.is_error()).collect();
         let name = format!("{}, Γ = {}, {}", record.scene, record.gamma, record.material);
         for (panel, value) in [(&mut tension, 0), (&mut amplitude, 1)] {

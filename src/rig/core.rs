@@ -73,6 +73,11 @@ pub enum Refusal {
     #[error("stretch rate must be finite, got {}", Short(*rate))]
     Rate { rate: f64 },
     #[error(
+        "unknown control {value}: StretchCommand.control must be CONTROL_STRETCH (0, impose `stretch`) \
+         or CONTROL_TENSION (1, impose `tension`)"
+    )]
+    Control { value: u8 },
+    #[error(
         "stretch jump {} -> {} is a factor {}, more than this solver takes in one step (x{})",
         Short(*from), Short(*to), Short(*ratio), Short(*max_ratio)
     )]
@@ -287,8 +292,13 @@ impl SolverCore {
     /// what was wrong. A rejected command leaves the rig's cylinder as it was; a rejection's
     /// `solve_time` is the time spent on it (a failed model step included).
     pub fn answer(&mut self, command: &StretchCommand) -> (RigState, Option<CylinderProfile>) {
-        if command.has_rate && !command.rate.is_finite() {
-            let refusal = Refusal::Rate { rate: command.rate };
+        let control = command.command();
+        let refusal = match control {
+            _ if command.has_rate && !command.rate.is_finite() => Some(Refusal::Rate { rate: command.rate }),
+            Err(value) => Some(Refusal::Control { value }),
+            Ok(_) => None,
+        };
+        if let Some(refusal) = refusal {
             let mut state = RigState::rejection(
                 command.seq,
                 command.stretch,
@@ -297,10 +307,14 @@ impl SolverCore {
                 refusal.to_string(),
             );
             self.clock += 1;
+            if let Ok(Command::Tension(t)) = control {
+                (state.stretch, state.tension) = (f64::NAN, t);
+            }
             command.rig_id.clone_into(&mut state.rig_id);
             return (state, None);
         }
-        self.answer_control(command.seq, &command.rig_id, Command::Stretch(command.stretch))
+        let control = control.expect("an unknown control is refused above");
+        self.answer_control(command.seq, &command.rig_id, control)
     }
 
     /// The answer to one command that imposes a stretch or (load control) a tension, as
@@ -613,6 +627,29 @@ mod tests {
         // Back to stretch control from the string state.
         let (c, _) = core.answer_control(6, "", Command::Stretch(5.0));
         assert!(!c.is_error() && c.phase == RigState::PHASE_HOMOGENEOUS, "{c:?}");
+    }
+
+    #[test]
+    fn a_command_says_its_control_and_an_unknown_one_is_refused_naming_the_allowed_values() {
+        let mut core =
+            SolverCore::new(Box::new(TheoryModel::new(10.0).unwrap()), DEFAULT_MAX_JUMP_RATIO).unwrap();
+        let (a, _) = core.answer(&command(1, 0.4));
+        let (b, _) = core.answer(&StretchCommand::imposing(2, Command::Tension(10.8)));
+        assert!(!b.is_error() && b.tension == 10.8 && b.stretch > 6.9, "{b:?}");
+        let mut odd = StretchCommand::imposing(3, Command::Tension(9.0));
+        odd.control = 7;
+        let (refused, _) = core.answer(&odd);
+        assert!(refused.is_error(), "{refused:?}");
+        for needle in ["unknown control 7", "CONTROL_STRETCH (0", "CONTROL_TENSION (1"] {
+            assert!(refused.error.contains(needle), "{}", refused.error);
+        }
+        assert_eq!(core.model("").unwrap().stretch(), b.stretch, "the state is kept");
+        // A bad rate of a tension command echoes the tension.
+        let mut fast = StretchCommand::imposing(4, Command::Tension(9.0));
+        (fast.has_rate, fast.rate) = (true, f64::INFINITY);
+        let (rate, _) = core.answer(&fast);
+        assert!(rate.error.contains("rate") && rate.tension == 9.0 && rate.stretch.is_nan(), "{rate:?}");
+        assert!(a.stretch == 0.4 && !a.is_error());
     }
 
     #[test]

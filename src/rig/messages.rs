@@ -10,6 +10,8 @@ use serde::{Deserialize, Serialize};
 use crate::physics::hysteresis::Phase;
 use crate::physics::model::{AxialProfile, StepAnswer};
 
+use super::protocol::Command;
+
 /// builtin_interfaces/msg/Time (wire form `int32 sec, uint32 nanosec`).
 pub use ros2_client::builtin_interfaces::Time;
 
@@ -27,7 +29,8 @@ impl Header {
     }
 }
 
-/// stretch_rig_msgs/msg/StretchCommand: one quasi-static step for the solver.
+/// stretch_rig_msgs/msg/StretchCommand: one quasi-static step for the solver, imposing a stretch
+/// or a tension (`control`).
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct StretchCommand {
     pub header: Header,
@@ -36,12 +39,66 @@ pub struct StretchCommand {
     pub stretch: f64,
     pub has_rate: bool,
     pub rate: f64,
+    pub control: u8,
+    pub tension: f64,
+}
+
+/// The StretchCommand layout before the control mode (issue 17): bags recorded then hold it.
+/// Its commands all imposed the stretch.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct LegacyStretchCommand {
+    pub header: Header,
+    pub seq: u64,
+    pub rig_id: String,
+    pub stretch: f64,
+    pub has_rate: bool,
+    pub rate: f64,
+}
+
+impl From<LegacyStretchCommand> for StretchCommand {
+    fn from(old: LegacyStretchCommand) -> Self {
+        let LegacyStretchCommand { header, seq, rig_id, stretch, has_rate, rate } = old;
+        Self { header, seq, rig_id, stretch, has_rate, rate, control: Self::CONTROL_STRETCH, tension: f64::NAN }
+    }
 }
 
 impl StretchCommand {
-    /// A quasi-static command (no rate) from no particular rig (`rig_id` empty), stamped now.
+    // The .msg constants are not on the wire; these mirror them.
+    pub const CONTROL_STRETCH: u8 = 0;
+    pub const CONTROL_TENSION: u8 = 1;
+
+    /// A quasi-static stretch command (no rate) from no particular rig (`rig_id` empty), stamped
+    /// now.
     pub fn quasi_static(seq: u64, stretch: f64) -> Self {
-        Self { header: Header::now(), seq, rig_id: String::new(), stretch, has_rate: false, rate: 0.0 }
+        Self::imposing(seq, Command::Stretch(stretch))
+    }
+
+    /// A quasi-static command imposing `command`'s stretch or tension; the field its mode does
+    /// not read is NaN (so nothing mistakes it for an imposed value).
+    pub fn imposing(seq: u64, command: Command) -> Self {
+        let (control, stretch, tension) = match command {
+            Command::Stretch(s) => (Self::CONTROL_STRETCH, s, f64::NAN),
+            Command::Tension(t) => (Self::CONTROL_TENSION, f64::NAN, t),
+        };
+        Self {
+            header: Header::now(),
+            seq,
+            rig_id: String::new(),
+            stretch,
+            has_rate: false,
+            rate: 0.0,
+            control,
+            tension,
+        }
+    }
+
+    /// What the command imposes, by its `control`; an unknown control value is returned as is.
+    pub fn command(&self) -> Result<Command, u8> {
+        match self.control {
+            Self::CONTROL_STRETCH => Ok(Command::Stretch(self.stretch)),
+            Self::CONTROL_TENSION => Ok(Command::Tension(self.tension)),
+            other => Err(other),
+        }
     }
 
     /// The same command sent by the rig `rig_id` (see [`rig_id`](crate::ros::rig::rig_id)).

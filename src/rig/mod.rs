@@ -1,5 +1,5 @@
 //! The rig without a transport: what a tensile test is made of between the physics and the
-//! ROS 2 graph. [`protocol`] turns a stretch protocol into the list of commanded stretches,
+//! ROS 2 graph. [`protocol`] turns a protocol into the list of commands (each a stretch or a tension),
 //! [`core`] answers one command with one quasi-static step of a
 //! [`RigModel`](crate::physics::model::RigModel) (one session, a cylinder, per rig),
 //! [`messages`] is the data the two exchange, [`model`] says which model the solver runs (its

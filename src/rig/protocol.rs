@@ -8,16 +8,16 @@
 //! * `steps:L1,L2,...`     the listed stretches;
 //! * `hold:N`              the previous command N more times (a hold at constant length or load);
 //! * `force-ramp:FROM:TO:STEP`, `force-cycle:FROM:TO:STEP`, `force-steps:T1,T2,...`: the same with
-//!   imposed tensions in `pi mu a^2` (any finite values; the model refuses, by name, a tension no
-//!   state carries).
+//!   imposed tensions in `pi mu a^2` (finite; [`Protocol::commands_for`] refuses, naming the range,
+//!   a tension no homogeneous state of the law carries, as the solver would).
 //!
 //! Stretch and force segments mix in one protocol (a rig switching mode mid-test, as real testers
 //! do): each command continues from the state the previous one left.
 //!
 //! `min` stands for the zero-tension stretch of the cylinder (`lambda_min` of Gamma), where a
 //! free cylinder rests. The default is `cycle:min:5:0.05`. A scene gives the same segments as
-//! TOML tables; both become a [`Protocol`], whose [`stretches`](Protocol::stretches) at a Gamma are
-//! the commands.
+//! TOML tables; both become a [`Protocol`], whose [`commands_for`](Protocol::commands_for) a cylinder
+//! are the commands.
 
 use std::fmt;
 
@@ -86,6 +86,30 @@ pub enum Command {
     Stretch(f64),
     /// A tension in `pi mu a^2` (load control).
     Tension(f64),
+}
+
+impl Command {
+    /// `stretch` or `tension`: what the command imposes (the CSV's `control` column).
+    pub fn control_name(self) -> &'static str {
+        match self {
+            Self::Stretch(_) => "stretch",
+            Self::Tension(_) => "tension",
+        }
+    }
+
+    /// The imposed value: a stretch, or a tension in `pi mu a^2`.
+    pub fn value(self) -> f64 {
+        match self {
+            Self::Stretch(v) | Self::Tension(v) => v,
+        }
+    }
+}
+
+impl fmt::Display for Command {
+    /// `stretch 1.5`, `tension 10.2`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} {}", self.control_name(), crate::numfmt::Short(self.value()))
+    }
 }
 
 /// One segment of a protocol.
@@ -270,68 +294,36 @@ impl Protocol {
     }
 
     /// The commands to the cylinder of `theory` (any law): `min` is its law's zero-tension
-    /// stretch, and each stretch is checked by the law too (inside Gent's locking stretches).
-    /// Neo-Hookean: the same as [`commands`](Self::commands) at its Gamma.
+    /// stretch, each stretch is checked by the law too (inside Gent's locking stretches), and each
+    /// tension against what the law's homogeneous states carry ([`Theory::check_tension`]: the
+    /// solver's own check, so a protocol it would refuse is refused before it runs).
+    /// Neo-Hookean: the stretches of [`commands`](Self::commands) at its Gamma.
     pub fn commands_for(&self, theory: &Theory) -> Result<Vec<Command>, ProtocolError> {
-        self.commands_resting_at(theory.lambda_min(), |s| {
-            theory.check_stretch(s).map(|_| ()).map_err(|e| e.to_string())
+        self.commands_resting_at(theory.lambda_min(), |c| match c {
+            Command::Stretch(s) => theory.check_stretch(s).map(|_| ()).map_err(|e| e.to_string()),
+            Command::Tension(t) => theory.check_tension(t).map(|_| ()).map_err(|e| e.to_string()),
         })
     }
 
     fn commands_resting_at(
         &self,
         rest: f64,
-        check: impl Fn(f64) -> Result<(), String>,
+        check: impl Fn(Command) -> Result<(), String>,
     ) -> Result<Vec<Command>, ProtocolError> {
         let mut commands = Vec::new();
         for (segment, text) in &self.segments {
             let from = commands.len();
             segment
                 .extend(rest, &mut commands)
-                .and_then(|()| {
-                    commands[from..].iter().try_for_each(|c| match c {
-                        Command::Stretch(s) => check(*s),
-                        Command::Tension(_) => Ok(()),
-                    })
-                })
+                .and_then(|()| commands[from..].iter().try_for_each(|&c| check(c)))
                 .map_err(|reason| ProtocolError { segment: text.clone(), reason })?;
         }
         Ok(commands)
     }
 
-    /// The commanded stretches at `gamma`, for a rig that imposes stretches only: a force
-    /// segment is refused by name.
-    pub fn stretches(&self, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
-        self.only_stretches(self.commands(gamma)?)
-    }
-
-    /// The commanded stretches of the cylinder of `theory` (any law), as
-    /// [`commands_for`](Self::commands_for) checks them; force segments refused as by
-    /// [`stretches`](Self::stretches).
-    pub fn stretches_for(&self, theory: &Theory) -> Result<Vec<f64>, ProtocolError> {
-        self.only_stretches(self.commands_for(theory)?)
-    }
-
-    /// The stretches of `commands` (every segment checked first, so a bad force segment gets its
-    /// own reason), or the first force segment refused by name.
-    fn only_stretches(&self, commands: Vec<Command>) -> Result<Vec<f64>, ProtocolError> {
-        if let Some((_, text)) = self.segments.iter().find(|(s, _)| {
-            matches!(s, Segment::ForceRamp { .. } | Segment::ForceCycle { .. } | Segment::ForceSteps(_))
-        }) {
-            return Err(ProtocolError {
-                segment: text.clone(),
-                reason: "a force segment imposes a tension; this path sends stretch commands only \
-                         (StretchCommand has no control mode yet)"
-                    .into(),
-            });
-        }
-        Ok(commands
-            .into_iter()
-            .map(|c| match c {
-                Command::Stretch(s) => s,
-                Command::Tension(_) => unreachable!("force segments are refused above"),
-            })
-            .collect())
+    /// Whether any segment imposes a tension.
+    pub fn has_force_segments(&self) -> bool {
+        self.segments().any(|s| matches!(s, Segment::ForceRamp { .. } | Segment::ForceCycle { .. } | Segment::ForceSteps(_)))
     }
 }
 
@@ -355,23 +347,34 @@ impl<'de> serde::Deserialize<'de> for Protocol {
     }
 }
 
-/// Parses a protocol (see the module docs) into its stretches; `gamma` resolves `min`.
-pub fn parse_protocol(text: &str, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
-    Protocol::parse(text)?.stretches(gamma)
+/// Parses a protocol (see the module docs) into its commands; `gamma` resolves `min`.
+pub fn parse_protocol(text: &str, gamma: f64) -> Result<Vec<Command>, ProtocolError> {
+    Protocol::parse(text)?.commands(gamma)
 }
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// The stretches of a stretch-only protocol.
+    fn stretches(text: &str, gamma: f64) -> Result<Vec<f64>, ProtocolError> {
+        Ok(parse_protocol(text, gamma)?
+            .into_iter()
+            .map(|c| match c {
+                Command::Stretch(s) => s,
+                Command::Tension(t) => panic!("a tension {t} in {text}"),
+            })
+            .collect())
+    }
+
     #[test]
     fn segments_compose_in_order() {
-        let stretches = parse_protocol("ramp:1:2:0.5; hold:2; steps:3,1.5 ;cycle:1:2:1", 10.0).unwrap();
+        let stretches = stretches("ramp:1:2:0.5; hold:2; steps:3,1.5 ;cycle:1:2:1", 10.0).unwrap();
         assert_eq!(stretches, [1.0, 1.5, 2.0, 2.0, 2.0, 3.0, 1.5, 1.0, 2.0, 1.0]);
     }
 
     #[test]
     fn the_default_cycles_from_rest_to_five_and_back() {
-        let stretches = parse_protocol(DEFAULT_PROTOCOL, 10.0).unwrap();
+        let stretches = stretches(DEFAULT_PROTOCOL, 10.0).unwrap();
         let lambda_min = zero_tension_stretch(10.0);
         assert_eq!(stretches[0], lambda_min);
         assert_eq!(*stretches.last().unwrap(), lambda_min);
@@ -394,8 +397,17 @@ mod tests {
         );
         let cycle = Protocol::parse("force-cycle:0:2:1").unwrap().commands(10.0).unwrap();
         assert_eq!(cycle, [T(0.0), T(1.0), T(2.0), T(1.0), T(0.0)]);
-        let e = p.stretches(10.0).unwrap_err().to_string();
-        assert!(e.contains("force-ramp:9:10:0.5") && e.contains("tension"), "{e}");
+        assert!(p.has_force_segments() && !Protocol::parse("cycle:1:2:1").unwrap().has_force_segments());
+        // The theory's checks name the segment and the limit.
+        let theory = Theory::new(10.0).unwrap();
+        for (text, needle) in [
+            ("ramp:1:2:1; force-steps:9,1e150", "force-steps:9,1e150"),
+            ("force-ramp:-1e250:0:1e249", "must lie in ["),
+        ] {
+            let e = Protocol::parse(text).unwrap().commands_for(&theory).unwrap_err().to_string();
+            assert!(e.contains(needle) && e.contains("beyond what any homogeneous state carries"), "{e}");
+        }
+        assert_eq!(Protocol::parse("force-steps:8.4,11").unwrap().commands_for(&theory).unwrap().len(), 2);
     }
 
     #[test]

@@ -100,10 +100,10 @@ pub enum RosError {
     )]
     NoSolver { topic: String, seconds: f64, domain_id: u16 },
     #[error(
-        "the solver did not answer command seq {seq} (stretch {}) within {} s",
-        crate::numfmt::Short(*stretch), crate::numfmt::Short(*seconds)
+        "the solver did not answer command seq {seq} ({command}) within {} s",
+        crate::numfmt::Short(*seconds)
     )]
-    AnswerTimeout { seq: u64, stretch: f64, seconds: f64 },
+    AnswerTimeout { seq: u64, command: crate::rig::protocol::Command, seconds: f64 },
     #[error("interrupted after {answered} of {total} commands")]
     Interrupted { answered: usize, total: usize },
     #[error("the async runtime failed: {0}")]

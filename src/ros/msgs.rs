@@ -7,7 +7,9 @@ use byteorder::LittleEndian;
 use ros2_client::dds::rustdds::cdr_encoding;
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
-pub use crate::rig::messages::{CylinderProfile, Header, RigState, StretchCommand, Time, phase_code};
+pub use crate::rig::messages::{
+    CylinderProfile, Header, LegacyStretchCommand, RigState, StretchCommand, Time, phase_code,
+};
 
 /// The interface package of `msg/` (its `package.xml` name): the messages, services and actions
 /// of the rig. ROS convention leaves the bare project name to the nodes.
@@ -32,6 +34,12 @@ pub trait RosMessage: Serialize + DeserializeOwned + Clone + Send + 'static {
     const NAME: &'static str;
     /// The .msg text of this type alone.
     const DEFINITION: &'static str;
+
+    /// The message in recorded bytes ([`from_cdr`]); a type whose layout grew reads its older
+    /// layouts too (bags recorded before).
+    fn decode(bytes: &[u8]) -> Result<Self, CdrError> {
+        from_cdr(bytes)
+    }
 
     /// `pkg/msg/Name`, as in `ros2 topic info` and MCAP schema names.
     fn type_name() -> String {
@@ -81,6 +89,14 @@ impl RosMessage for StretchCommand {
     const PACKAGE: &'static str = INTERFACE_PACKAGE;
     const NAME: &'static str = "StretchCommand";
     const DEFINITION: &'static str = include_str!("../../msg/msg/StretchCommand.msg");
+
+    /// The current layout, else the one before `control` and `tension` (issue 17), whose commands
+    /// all imposed the stretch. CDR has no field names or lengths, so the layout is told by where
+    /// the bytes end: the old body ends after `rate` (8-aligned, so no tail padding), where the
+    /// current one still needs `control`.
+    fn decode(bytes: &[u8]) -> Result<Self, CdrError> {
+        from_cdr(bytes).or_else(|current| from_cdr::<LegacyStretchCommand>(bytes).map(Self::from).map_err(|_| current))
+    }
 }
 
 impl RosMessage for RigState {
@@ -196,6 +212,8 @@ mod tests {
             stretch: 1.25,
             has_rate: true,
             rate: 0.5,
+            control: StretchCommand::CONTROL_TENSION,
+            tension: 10.25,
         }
     }
 
@@ -215,8 +233,26 @@ mod tests {
         expected.push(1); // has_rate
         expected.extend([0; 7]); // padding to the 8-aligned rate
         expected.extend(0.5f64.to_le_bytes());
+        expected.push(1); // control = CONTROL_TENSION
+        expected.extend([0; 7]); // padding to the 8-aligned tension
+        expected.extend(10.25f64.to_le_bytes());
         assert_eq!(bytes, expected);
         assert_eq!(from_cdr::<StretchCommand>(&bytes).unwrap(), sample_command());
+        assert_eq!(StretchCommand::decode(&bytes).unwrap(), sample_command());
+    }
+
+    #[test]
+    fn a_stretch_command_of_the_layout_before_the_control_mode_decodes_as_a_stretch_command() {
+        // The old layout: the bytes end after `rate`.
+        let old = &to_cdr(&sample_command()).unwrap()[..4 + 64];
+        assert!(from_cdr::<StretchCommand>(old).is_err(), "too short for the current layout");
+        let command = StretchCommand::decode(old).unwrap();
+        assert_eq!((command.seq, command.stretch, command.rate), (7, 1.25, 0.5));
+        assert_eq!(command.control, StretchCommand::CONTROL_STRETCH);
+        assert!(command.tension.is_nan());
+        assert_eq!(command.command(), Ok(crate::rig::protocol::Command::Stretch(1.25)));
+        // Bytes neither layout reads are refused with the current layout's reason.
+        assert!(matches!(StretchCommand::decode(&old[..20]), Err(CdrError::Codec(_))));
     }
 
     #[test]

@@ -33,13 +33,14 @@ use crate::physics::material::Material;
 use crate::physics::theory::Theory;
 use crate::rig::options::{MAX_SETTLE_S, MAX_TIMEOUT_S, RigOptions, wait_seconds};
 use crate::rig::params::Declared;
-use crate::rig::protocol::Protocol;
+use crate::rig::protocol::{Command, Protocol};
 
 type Server = AsyncActionServer<RunProtocolGoal, RunProtocolResult, RunProtocolFeedback>;
 type Executing = ExecutingGoalHandle<RunProtocolGoal>;
 
-/// The plateau of a run's states against the theory: (commands on it, max |T - T_theory| / T*).
-pub type PlateauError<'a> = &'a dyn Fn(&[RigState]) -> (usize, f64);
+/// The plateau of a run's states (answering the commands beside them) against the theory:
+/// (commands on it, max |T - T_theory| / T*).
+pub type PlateauError<'a> = &'a dyn Fn(&[Command], &[RigState]) -> (usize, f64);
 
 /// How the rig serves goals: its Gamma and law (for `min` in a protocol and the stretches the
 /// law admits), its own waits (a goal's 0 means these) and where its runs are recorded, if
@@ -70,10 +71,10 @@ pub const RESULT_REQUEST_WAIT: Duration = Duration::from_secs(10);
 /// uses 1000) loses none at the theory model's rate; the default client depth of 10 may.
 pub const FEEDBACK_DEPTH: usize = 1000;
 
-/// A goal made ready to run: its stretches and waits.
+/// A goal made ready to run: its commands and waits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GoalPlan {
-    pub stretches: Vec<f64>,
+    pub commands: Vec<Command>,
     pub options: RigOptions,
     /// The goal's own settle (`None`: the rig's, on its first goal only).
     pub settle: Option<Duration>,
@@ -86,11 +87,11 @@ pub fn plan(goal: &RunProtocolGoal, serve: &ServeOptions) -> Result<GoalPlan, St
         return Err("the goal names no protocol (e.g. \"cycle:min:5:0.05\")".into());
     }
     let theory = Theory::with_material(serve.gamma, serve.material).map_err(|e| e.to_string())?;
-    let stretches = Protocol::parse(text)
-        .and_then(|p| p.stretches_for(&theory))
+    let commands = Protocol::parse(text)
+        .and_then(|p| p.commands_for(&theory))
         .map_err(|e| format!("protocol \"{text}\": {e}"))?;
-    if u32::try_from(stretches.len()).is_err() {
-        return Err(format!("protocol \"{text}\" has {} commands, more than a goal counts", stretches.len()));
+    if u32::try_from(commands.len()).is_err() {
+        return Err(format!("protocol \"{text}\" has {} commands, more than a goal counts", commands.len()));
     }
     let mut options = serve.rig.clone();
     if goal.answer_timeout_s != 0.0 {
@@ -102,7 +103,7 @@ pub fn plan(goal: &RunProtocolGoal, serve: &ServeOptions) -> Result<GoalPlan, St
         s => Some(wait_seconds("settle_s", s, MAX_SETTLE_S).map_err(|e| e.to_string())?),
     };
     options.window = 1;
-    Ok(GoalPlan { stretches, options, settle })
+    Ok(GoalPlan { commands, options, settle })
 }
 
 /// Serves `RunProtocol` goals on the rig node `identity` until `shutdown` turns true (a goal
@@ -215,11 +216,11 @@ pub async fn serve_run_protocol(
                     Info,
                     "rig: goal {id:?}: protocol \"{}\", {} commands",
                     goal.protocol.trim(),
-                    goal_plan.stretches.len()
+                    goal_plan.commands.len()
                 );
                 let (cancel, canceled) = watch::channel(false);
                 running = Some((id, cancel));
-                progress.set((0, goal_plan.stretches.len() as u32));
+                progress.set((0, goal_plan.commands.len() as u32));
                 let run = Goal {
                     rig: &rig,
                     server: &server,
@@ -316,16 +317,16 @@ struct Goal<'a> {
 impl Goal<'_> {
     async fn execute(mut self) -> (Executing, GoalEndStatus, RunProtocolResult) {
         let started = Instant::now();
-        let total = self.plan.stretches.len() as u32;
+        let total = self.plan.commands.len() as u32;
         let settle = match self.plan.settle {
             Some(settle) => settle,
             None if self.rig.settled() => Duration::ZERO,
             None => self.plan.options.settle,
         };
-        let mut states: Vec<RigState> = Vec::with_capacity(self.plan.stretches.len());
+        let mut states: Vec<RigState> = Vec::with_capacity(self.plan.commands.len());
         let connected = self
             .rig
-            .connect(&self.plan.options, settle, self.plan.stretches.len(), &mut self.shutdown, None)
+            .connect(&self.plan.options, settle, self.plan.commands.len(), &mut self.shutdown, None)
             .await;
         let run = match connected {
             Err(e) => Err(e),
@@ -338,7 +339,7 @@ impl Goal<'_> {
                 self.rig
                     .run(
                         &rig_id,
-                        &self.plan.stretches,
+                        &self.plan.commands,
                         &self.plan.options,
                         &mut self.shutdown,
                         Some(canceled),
@@ -377,7 +378,7 @@ impl Goal<'_> {
             ),
             Err(e) => (GoalEndStatus::Aborted, format!("{e} (after command {k} of {total})")),
         };
-        let (plateau_commands, plateau_error) = (self.plateau)(&states);
+        let (plateau_commands, plateau_error) = (self.plateau)(&self.plan.commands[..states.len()], &states);
         let result = RunProtocolResult {
             commands: k,
             total,
@@ -411,7 +412,11 @@ mod tests {
         };
         let plan_of = |g| plan(&g, &serve);
         let ok = plan_of(goal("steps:1,2;hold:1", 0.0, 0.0)).unwrap();
-        assert_eq!(ok.stretches, vec![1.0, 2.0, 2.0]);
+        use Command::{Stretch as S, Tension as T};
+        assert_eq!(ok.commands, vec![S(1.0), S(2.0), S(2.0)]);
+        // Force segments run too (load control), their tensions checked as the solver checks them.
+        let mixed = plan_of(goal("steps:0.4;force-steps:10.8,9", 0.0, 0.0)).unwrap();
+        assert_eq!(mixed.commands, vec![S(0.4), T(10.8), T(9.0)]);
         assert_eq!((ok.settle, ok.options.answer_timeout), (None, serve.rig.answer_timeout));
         let own = plan_of(goal("steps:1", 0.25, 3.0)).unwrap();
         assert_eq!(
@@ -424,6 +429,8 @@ mod tests {
             (goal("steps:1", 61.0, 0.0), "settle_s must be a number of seconds from 0 to 60, got 61"),
             (goal("steps:1", 0.0, -1.0), "answer_timeout_s must be"),
             (goal("steps:1", f64::NAN, 0.0), "settle_s"),
+            (goal("force-steps:9,1e150", 0.0, 0.0), "T must lie in ["),
+            (goal("force-steps:nan", 0.0, 0.0), "tension must be finite"),
         ] {
             let reason = plan_of(bad.clone()).unwrap_err();
             assert!(reason.contains(needle), "{bad:?}: {reason}");

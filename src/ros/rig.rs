@@ -1,4 +1,5 @@
-//! The rig node: sends a protocol's stretch commands and collects the solver's answers.
+//! The rig node: sends a protocol's commands (each imposing a stretch or a tension) and collects
+//! the solver's answers.
 //! Quasi-static by default: each command waits for the `RigState` answering it.
 //!
 //! Every command carries the rig's identity for this run ([`rig_id`]), and the rig accepts a
@@ -20,6 +21,7 @@ use super::{
 };
 use crate::rig::options::RigOptions;
 use crate::rig::params::Declared;
+use crate::rig::protocol::Command;
 
 /// The `rig_id` of one rig run: `<namespace>/<node name>#<16 hex digits>`, the digits random
 /// per call (so two runs of one rig name, or a restarted rig, are told apart too).
@@ -37,24 +39,24 @@ pub fn rig_id(identity: &NodeIdentity) -> String {
 /// One answered command.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Answer {
-    /// The stretch the rig asked for.
-    pub commanded: f64,
+    /// What the rig imposed: a stretch or a tension.
+    pub commanded: Command,
     pub state: RigState,
     /// Command sent -> state received, on the rig's clock.
     pub round_trip: Duration,
 }
 
-/// Runs `stretches` through the solver; `on_answer` sees each answer as it arrives. Stops with
+/// Runs `commands` through the solver; `on_answer` sees each answer as it arrives. Stops with
 /// [`RosError::Interrupted`] when `shutdown` becomes true.
 pub async fn run_rig(
     context: &Context,
     identity: &NodeIdentity,
-    stretches: &[f64],
+    commands: &[Command],
     options: &RigOptions,
     shutdown: watch::Receiver<bool>,
     on_answer: impl FnMut(&Answer),
 ) -> Result<Vec<Answer>, RosError> {
-    run_rig_gated(context, identity, stretches, options, shutdown, None, on_answer).await
+    run_rig_gated(context, identity, commands, options, shutdown, None, on_answer).await
 }
 
 /// [`run_rig`] that, once the solver is matched, also waits (up to the discovery timeout) for
@@ -62,13 +64,13 @@ pub async fn run_rig(
 pub async fn run_rig_gated(
     context: &Context,
     identity: &NodeIdentity,
-    stretches: &[f64],
+    commands: &[Command],
     options: &RigOptions,
     shutdown: watch::Receiver<bool>,
     gate: Option<watch::Receiver<bool>>,
     on_answer: impl FnMut(&Answer),
 ) -> Result<Vec<Answer>, RosError> {
-    run_rig_with(context, identity, stretches, options, &Vec::new(), shutdown, gate, on_answer).await
+    run_rig_with(context, identity, commands, options, &Vec::new(), shutdown, gate, on_answer).await
 }
 
 /// [`run_rig_gated`] whose node declares and serves `parameters` (none: no parameter services);
@@ -77,7 +79,7 @@ pub async fn run_rig_gated(
 pub async fn run_rig_with(
     context: &Context,
     identity: &NodeIdentity,
-    stretches: &[f64],
+    commands: &[Command],
     options: &RigOptions,
     parameters: &Declared,
     mut shutdown: watch::Receiver<bool>,
@@ -86,9 +88,9 @@ pub async fn run_rig_with(
 ) -> Result<Vec<Answer>, RosError> {
     let rig = RigNode::start(context, identity, parameters)?;
     let outcome = async {
-        rig.connect(options, options.settle, stretches.len(), &mut shutdown, gate).await?;
+        rig.connect(options, options.settle, commands.len(), &mut shutdown, gate).await?;
         let rig_id = rig_id(identity);
-        rig.run(&rig_id, stretches, options, &mut shutdown, None, on_answer).await.map(|(answers, _)| answers)
+        rig.run(&rig_id, commands, options, &mut shutdown, None, on_answer).await.map(|(answers, _)| answers)
     }
     .await;
     rig.stop().await;
@@ -213,14 +215,14 @@ impl RigNode {
         Ok(())
     }
 
-    /// Runs `stretches` through the solver as rig `rig_id` (at most `options.window` commands in
+    /// Runs `commands` through the solver as rig `rig_id` (at most `options.window` commands in
     /// flight); `on_answer` sees each answer as it arrives. Stops with
     /// [`RosError::Interrupted`] when `shutdown` turns true, and after the commands in flight
     /// ([`RunEnd::Canceled`]) when `cancel` does.
     pub async fn run(
         &self,
         rig_id: &str,
-        stretches: &[f64],
+        commands: &[Command],
         options: &RigOptions,
         shutdown: &mut watch::Receiver<bool>,
         cancel: Option<&watch::Receiver<bool>>,
@@ -228,37 +230,37 @@ impl RigNode {
     ) -> Result<(Vec<Answer>, RunEnd), RosError> {
         let window = options.window.clamp(1, COMMAND_STATE_DEPTH);
         let mut stream = Box::pin(self.states.async_stream());
-        let mut answers = Vec::with_capacity(stretches.len());
-        let mut in_flight: HashMap<u64, (f64, Instant)> = HashMap::with_capacity(window);
+        let mut answers = Vec::with_capacity(commands.len());
+        let mut in_flight: HashMap<u64, (Command, Instant)> = HashMap::with_capacity(window);
         let mut next = 0usize;
         let mut canceled = false;
-        while answers.len() < stretches.len() {
+        while answers.len() < commands.len() {
             canceled = canceled || cancel.as_ref().is_some_and(|c| *c.borrow());
-            while !canceled && in_flight.len() < window && next < stretches.len() {
+            while !canceled && in_flight.len() < window && next < commands.len() {
                 let seq = next as u64 + 1;
-                let stretch = stretches[next];
+                let command = commands[next];
                 let sent = Instant::now();
                 self.commands
-                    .async_publish(StretchCommand::quasi_static(seq, stretch).from_rig(rig_id))
+                    .async_publish(StretchCommand::imposing(seq, command).from_rig(rig_id))
                     .await
                     .map_err(|e| RosError::dds("publishing a stretch command", e))?;
-                in_flight.insert(seq, (stretch, sent));
+                in_flight.insert(seq, (command, sent));
                 next += 1;
             }
             let oldest = in_flight
                 .iter()
                 .min_by_key(|(seq, _)| **seq)
-                .map(|(&seq, &(stretch, sent))| (seq, stretch, sent));
-            let Some((oldest_seq, oldest_stretch, oldest_sent)) = oldest else { break };
+                .map(|(&seq, &(command, sent))| (seq, command, sent));
+            let Some((oldest_seq, oldest_command, oldest_sent)) = oldest else { break };
             let deadline = tokio::time::Instant::from_std(oldest_sent + options.answer_timeout);
             let item = tokio::select! {
                 _ = shutdown.wait_for(|stop| *stop) => {
-                    return Err(RosError::Interrupted { answered: answers.len(), total: stretches.len() });
+                    return Err(RosError::Interrupted { answered: answers.len(), total: commands.len() });
                 }
                 _ = tokio::time::sleep_until(deadline) => {
                     return Err(RosError::AnswerTimeout {
                         seq: oldest_seq,
-                        stretch: oldest_stretch,
+                        command: oldest_command,
                         seconds: options.answer_timeout.as_secs_f64(),
                     });
                 }
@@ -283,7 +285,7 @@ impl RigNode {
                 None => return Err(RosError::dds("reading states", "the subscription stream ended")),
             }
         }
-        let end = if answers.len() < stretches.len() { RunEnd::Canceled } else { RunEnd::Completed };
+        let end = if answers.len() < commands.len() { RunEnd::Canceled } else { RunEnd::Completed };
         Ok((answers, end))
     }
 

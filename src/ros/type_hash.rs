@@ -282,8 +282,10 @@ mod tests {
     const TIME_HASH: &str = "RIHS01_b106235e25a4c5ed35098aa0a61a3ee9c9b18d197f398b0e4206cea9acf9c197";
     const HEADER_HASH: &str = "RIHS01_f49fb3ae2cf070f793645ff749683ac6b06203e41c891e17701b1cb597ce6a01";
     const RIG_STATE_HASH: &str = "RIHS01_3f755304eace9ef9d2243376f276aa36a074b3a98e57d6431a1d83fabbee2abe";
+    // Issue 17 added `control` and `tension`; bags recorded before carry the hash of the layout
+    // without them, RIHS01_5736df9d8ee2cae1644254c34b06e7a5117e11df70196ec43a698f6d582f1298.
     const STRETCH_COMMAND_HASH: &str =
-        "RIHS01_5736df9d8ee2cae1644254c34b06e7a5117e11df70196ec43a698f6d582f1298";
+        "RIHS01_90aaf112824b61ab40afa6b78a9fe16fcbea5d3d8d0db18c3e13fdf89b7b42de";
     const CYLINDER_PROFILE_HASH: &str =
         "RIHS01_8ad932e3028e588e3e16805d8d3f67d38d0e475d4a9ffd5224c4456e33dcda39";
 

@@ -44,12 +44,22 @@ impl Scene {
         ));
         line(format!("material: {}", describe_material(&self.material)));
         line(format!("model:    {}", self.model.describe()));
+        // The span of each imposed quantity: `stretch 0.2 .. 5`, `tension 8.4 .. 11`.
+        let span = |control: &str| {
+            let values: Vec<f64> =
+                self.commands.iter().filter(|c| c.control_name() == control).map(|c| c.value()).collect();
+            (!values.is_empty()).then(|| {
+                let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                format!(", {control} {lo:.4} .. {hi:.4}")
+            })
+        };
         line(format!(
-            "protocol: {} ({} commands, stretch {:.4} .. {:.4})",
+            "protocol: {} ({} commands{}{})",
             self.protocol,
-            self.stretches.len(),
-            self.stretches.iter().copied().fold(f64::INFINITY, f64::min),
-            self.stretches.iter().copied().fold(0.0, f64::max)
+            self.commands.len(),
+            span("stretch").unwrap_or_default(),
+            span("tension").unwrap_or_default()
         ));
         let domain = self.ros.domain_id.map_or("ROS_DOMAIN_ID (default 0)".to_owned(), |d| d.to_string());
         line(format!(
@@ -74,7 +84,7 @@ impl Scene {
             "  {}/{} ({how}): {} commands, one in flight",
             self.ros.namespace.trim_end_matches('/'),
             self.ros.rig_name,
-            self.stretches.len()
+            self.commands.len()
         ));
         line(format!("    publishes {}; subscribes {}", ns(TOPIC_STRETCH_COMMAND), ns(TOPIC_STATE)));
         if self.outputs.record {

@@ -79,6 +79,8 @@ pub(super) struct Segment {
     pub(super) to: Option<StretchValue>,
     pub(super) step: Option<f64>,
     pub(super) stretches: Option<Vec<f64>>,
+    /// `force-steps`: the imposed tensions [pi mu a^2].
+    pub(super) tensions: Option<Vec<f64>>,
     pub(super) count: Option<usize>,
 }
 

@@ -64,7 +64,7 @@ use crate::physics::theory::Theory;
 use crate::report::PaperFigure;
 use crate::rig::material::material_json;
 use crate::rig::model::ModelSpec;
-use crate::rig::protocol::Protocol;
+use crate::rig::protocol::{Command, Protocol};
 use crate::ros::{TOPIC_AMPLITUDE, TOPIC_PROFILE, TOPIC_STATE, TOPIC_STRETCH_COMMAND, TOPIC_TENSION};
 
 use check::{Checker, line_of};
@@ -156,9 +156,9 @@ pub struct Scene {
     pub material: Material,
     pub model: ModelSpec,
     pub max_jump_ratio: f64,
-    /// The protocol, and its stretches.
+    /// The protocol, and its commands (each imposing a stretch or a tension).
     pub protocol: Protocol,
-    pub stretches: Vec<f64>,
+    pub commands: Vec<Command>,
     pub outputs: Outputs,
     pub ros: RosSettings,
     /// What the validation decided on the scene's behalf (shown by `--dry-run`).
@@ -205,7 +205,7 @@ impl Scene {
         // Both were checked: the law has a critical point, and Gamma is in range.
         let theory = Theory::with_material(cylinder.gamma, material)
             .or_else(|e| check.invalid(None, e.to_string()))?;
-        let (protocol, stretches) = sections::protocol(&check, &file.protocol, &theory)?;
+        let (protocol, commands) = sections::protocol(&check, &file.protocol, &theory)?;
         let ros = sections::ros(&check, &file.ros)?;
         let outputs = sections::outputs(&check, &file.outputs, &ros, &model, &mut notes)?;
         Ok(Self {
@@ -219,7 +219,7 @@ impl Scene {
             model,
             max_jump_ratio,
             protocol,
-            stretches,
+            commands,
             outputs,
             ros,
             notes,
@@ -250,7 +250,7 @@ impl Scene {
             },
             "rig": {
                 "protocol": self.protocol,
-                "commands": self.stretches.len(),
+                "commands": self.commands.len(),
                 "name": self.ros.rig_name,
                 "settle_s": self.ros.settle_s,
                 "answer_timeout_s": self.ros.answer_timeout_s,

@@ -21,7 +21,7 @@ use crate::rig::options::{
     DEFAULT_ANSWER_TIMEOUT_S, DEFAULT_DISCOVERY_TIMEOUT_S, DEFAULT_SETTLE_S, MAX_SETTLE_S, MAX_TIMEOUT_S,
 };
 use crate::rig::protocol::{
-    DEFAULT_PROTOCOL, Protocol, ProtocolError, Segment as ProtocolSegment, StretchPoint,
+    Command, DEFAULT_PROTOCOL, Protocol, ProtocolError, Segment as ProtocolSegment, StretchPoint,
 };
 use crate::ros::context::MAX_DOMAIN_ID;
 use crate::ros::{DEFAULT_NAMESPACE, DEFAULT_RIG_NODE, DEFAULT_SOLVER_NODE, NodeIdentity, TOPIC_PROFILE};
@@ -248,13 +248,13 @@ pub(super) fn model(
     Ok((model, max_jump_ratio))
 }
 
-/// `[protocol]`: the protocol in `--protocol` syntax and its stretches for the cylinder of
-/// `theory` (its law's `min`, and within its locking stretches).
+/// `[protocol]`: the protocol in `--protocol` syntax and its commands for the cylinder of
+/// `theory` (its law's `min`, within its locking stretches, tensions its states carry).
 pub(super) fn protocol(
     check: &Checker,
     p: &ProtocolSection,
     theory: &Theory,
-) -> Result<(Protocol, Vec<f64>), SceneError> {
+) -> Result<(Protocol, Vec<Command>), SceneError> {
     let bad = |span: Option<Range<usize>>| {
         move |e: ProtocolError| check.error(span.as_ref(), format!("[protocol] {e}"))
     };
@@ -275,8 +275,8 @@ pub(super) fn protocol(
         (None, Some(_)) => return check.invalid(None, "[protocol] segments is empty"),
         (None, None) => (Protocol::parse(DEFAULT_PROTOCOL).map_err(bad(None))?, None),
     };
-    let stretches = protocol.stretches_for(theory).map_err(bad(protocol_span))?;
-    Ok((protocol, stretches))
+    let commands = protocol.commands_for(theory).map_err(bad(protocol_span))?;
+    Ok((protocol, commands))
 }
 
 /// `[ros]`: the domain, namespace, node names and the rig's waits.
@@ -459,13 +459,17 @@ pub(super) fn typed_segment(
     let s = segment.get_ref();
     let fail = |m: String| check.error(Some(&span), format!("[protocol] segment kind = \"{}\": {m}", s.kind));
     let allowed: &[&str] = match s.kind.as_str() {
-        "ramp" | "cycle" => &["from", "to", "step"],
+        "ramp" | "cycle" | "force-ramp" | "force-cycle" => &["from", "to", "step"],
         "steps" => &["stretches"],
+        "force-steps" => &["tensions"],
         "hold" => &["count"],
         other => {
             return check.invalid(
                 Some(&span),
-                format!("[protocol] segment kind = \"{other}\" is not one of ramp, cycle, steps, hold"),
+                format!(
+                    "[protocol] segment kind = \"{other}\" is not one of ramp, cycle, steps, hold, \
+                     force-ramp, force-cycle, force-steps"
+                ),
             );
         }
     };
@@ -474,6 +478,7 @@ pub(super) fn typed_segment(
         ("to", s.to.is_some()),
         ("step", s.step.is_some()),
         ("stretches", s.stretches.is_some()),
+        ("tensions", s.tensions.is_some()),
         ("count", s.count.is_some()),
     ];
     for (key, is_set) in present {
@@ -490,6 +495,13 @@ pub(super) fn typed_segment(
         Some(StretchValue::Word(w)) => Err(fail(format!("{key} = '{w}' is not a number (or \"min\")"))),
         None => Err(fail(format!("needs {key}"))),
     };
+    // A tension is a number (`min` is a stretch), finite: the theory checks its range later.
+    let tension = |value: &Option<StretchValue>, key: &str| match value {
+        Some(StretchValue::Number(x)) if x.is_finite() => Ok(*x),
+        Some(StretchValue::Number(x)) => Err(fail(format!("{key} = {x}: a tension must be finite"))),
+        Some(StretchValue::Word(w)) => Err(fail(format!("{key} = '{w}' is not a tension (a number in pi mu a^2)"))),
+        None => Err(fail(format!("needs {key}"))),
+    };
     let step = s.step.unwrap_or_default();
     Ok(match s.kind.as_str() {
         "ramp" => ProtocolSegment::Ramp { from: point(&s.from, "from")?, to: point(&s.to, "to")?, step },
@@ -500,6 +512,22 @@ pub(super) fn typed_segment(
                 return Err(fail("stretches is empty".into()));
             }
             ProtocolSegment::Steps(list.iter().map(|&x| StretchPoint::Value(x)).collect())
+        }
+        "force-ramp" => {
+            ProtocolSegment::ForceRamp { from: tension(&s.from, "from")?, to: tension(&s.to, "to")?, step }
+        }
+        "force-cycle" => {
+            ProtocolSegment::ForceCycle { from: tension(&s.from, "from")?, to: tension(&s.to, "to")?, step }
+        }
+        "force-steps" => {
+            let list = s.tensions.as_deref().unwrap_or_default();
+            if list.is_empty() {
+                return Err(fail("tensions is empty".into()));
+            }
+            if let Some(bad) = list.iter().find(|t| !t.is_finite()) {
+                return Err(fail(format!("tensions holds {bad}: a tension must be finite")));
+            }
+            ProtocolSegment::ForceSteps(list.to_vec())
         }
         _ => ProtocolSegment::Hold(s.count.unwrap_or_default()),
     })

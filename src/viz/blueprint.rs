@@ -7,7 +7,7 @@ use rerun::blueprint::{
 };
 
 use super::entities::{
-    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
+    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_LOAD, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
     SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ,
 };
 
@@ -21,6 +21,9 @@ pub fn default_blueprint() -> Blueprint {
     let loops = Vertical::new([
         Spatial2DView::new("tension vs stretch (grey: theory)").with_origin(LOOP_TENSION).into(),
         Spatial2DView::new("amplitude vs stretch (grey: theory)").with_origin(LOOP_AMPLITUDE).into(),
+        Spatial2DView::new("load control: stretch vs imposed tension (grey: theory Z-loop, dashed: Maxwell T*)")
+            .with_origin(LOOP_LOAD)
+            .into(),
     ]);
     let diagnostics = Tabs::new([
         TimeSeriesView::new("Newton iterations").with_origin(SOLVER_ITERATIONS).into(),

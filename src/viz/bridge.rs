@@ -17,6 +17,7 @@ use futures::{StreamExt, stream::LocalBoxStream};
 use tokio::sync::watch;
 
 use crate::physics::material::Material;
+use crate::rig::protocol::Command;
 use crate::rig::material::parse_model_field;
 use crate::ros::drain::{Drain, Draining};
 use crate::ros::matching::until_matched;
@@ -28,12 +29,12 @@ use crate::ros::{
 
 use super::archetypes as arch;
 use super::entities::{
-    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
+    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_LOAD, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
     SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
 };
 use super::geometry::{
     ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror,
-    mirror_z, revolve, simplify, theory_loop, theory_loop_end, theory_profile,
+    load_control_loop, mirror_z, revolve, simplify, theory_loop, theory_loop_end, theory_profile,
 };
 use super::sink::GuardedGrpcSink;
 use super::{
@@ -58,6 +59,8 @@ const FINISH_TIMEOUT: Duration = Duration::from_secs(15);
 pub enum Input {
     State(Box<RigState>),
     Profile(Box<CylinderProfile>),
+    /// A recorded command: what the state of its `seq` answers (counted as `other` too).
+    Command(u64, Command),
     /// A message on a topic the picture does not need (counted only).
     Other,
 }
@@ -98,6 +101,12 @@ pub struct Painter {
     theory: Option<TheoryLoop>,
     loops: [LoopPlot; 2],
     stretch_of_seq: HashMap<u64, f64>,
+    /// What each command imposed, by seq (a state whose command is unknown imposed its stretch).
+    controls: HashMap<u64, Command>,
+    /// Load-controlled answers in arrival order: (imposed tension, stretch).
+    loaded: Vec<(f64, f64)>,
+    /// The load plot's frame (recomputed when an answer falls outside it).
+    load_frame: Option<PlotFrame>,
     pending: HashMap<u64, CylinderProfile>,
     pressure_range: ColourRange,
     stretch_range: ColourRange,
@@ -110,7 +119,9 @@ fn warn_log(result: Result<(), rerun::RecordingStreamError>) {
 }
 
 impl Painter {
-    pub fn new(rec: rerun::RecordingStream, finishing: Arc<AtomicBool>) -> Self {
+    /// A painter of a run whose commands, if known beforehand, are `commands` (seq k answers the
+    /// k-th).
+    pub fn new(rec: rerun::RecordingStream, finishing: Arc<AtomicBool>, commands: &[Command]) -> Self {
         warn_log(rec.log_static(CYLINDER, &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()));
         Self {
             rec,
@@ -124,6 +135,9 @@ impl Painter {
                 LoopPlot { entity: LOOP_AMPLITUDE, y_title: "amplitude [a]", frame: None },
             ],
             stretch_of_seq: HashMap::new(),
+            controls: commands.iter().enumerate().map(|(i, &c)| (i as u64 + 1, c)).collect(),
+            loaded: Vec::new(),
+            load_frame: None,
             pending: HashMap::new(),
             pressure_range: ColourRange::empty(),
             stretch_range: ColourRange::empty(),
@@ -134,6 +148,10 @@ impl Painter {
         match input {
             Input::State(state) => self.state(&state),
             Input::Profile(profile) => self.profile(*profile),
+            Input::Command(seq, command) => {
+                self.controls.insert(seq, command);
+                self.report.other += 1;
+            }
             Input::Other => self.report.other += 1,
         }
     }
@@ -158,10 +176,11 @@ impl Painter {
         self.stretch_of_seq.insert(state.seq, state.stretch);
         if state.is_error() {
             self.report.errors += 1;
-            let text = format!(
-                "seq {}: stretch {} rejected by the {} model: {}",
-                state.seq, state.stretch, state.model, state.error
-            );
+            let command = match self.controls.get(&state.seq) {
+                Some(Command::Tension(_)) => format!("tension {}", state.tension),
+                _ => format!("stretch {}", state.stretch),
+            };
+            let text = format!("seq {}: {command} rejected by the {} model: {}", state.seq, state.model, state.error);
             warn_log(self.rec.log(ERRORS, &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::ERROR)));
             return;
         }
@@ -183,6 +202,10 @@ impl Painter {
         self.measured.push((state.stretch, state.tension, state.amplitude));
         let (fidelity, material) = fidelity_and_law(state);
         self.draw_loops(state, material);
+        if let Some(Command::Tension(_)) = self.controls.get(&state.seq) {
+            self.loaded.push((state.tension, state.stretch));
+            self.draw_load(state, material);
+        }
         // The closed-form theory resolves no shape: draw the sharp-walled one it implies.
         if fidelity == "theory" {
             if let Some(profile) = theory_profile(state, material, THEORY_DRAWN_LENGTH) {
@@ -286,6 +309,44 @@ impl Painter {
         if redraw || grown {
             self.drawn = self.measured.len();
         }
+    }
+
+    /// The load plot: the load-controlled answers as stretch against the imposed tension, over
+    /// the theory's Z-loop (its jumps vertical at T_max and T_min) and the Maxwell plateau at T*
+    /// (dashed: a line of short pieces). Its frame holds every answer and both theory jumps; the
+    /// whole plot is redrawn when it grows (load-controlled runs are a few hundred commands).
+    fn draw_load(&mut self, state: &RigState, material: Material) {
+        let inside = self.load_frame.is_some_and(|f| f.contains(state.tension, state.stretch));
+        let (s_lo, s_hi) =
+            self.loaded.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+        let Some((z, maxwell)) = load_control_loop(state.gamma, material, s_lo, s_hi) else { return };
+        let swap = |points: &mut dyn Iterator<Item = &(f64, f64)>| points.map(|&(l, t)| (t, l)).collect::<Vec<_>>();
+        let z = swap(&mut z.iter());
+        if !inside {
+            let points = || z.iter().chain(&self.loaded);
+            let (x_lo, x_hi) = points().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.0), hi.max(p.0)));
+            let (y_lo, y_hi) = points().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+            let pad = 0.05 * (x_hi - x_lo).max(1e-3);
+            let frame = PlotFrame::around((x_lo - pad, x_hi + pad), (y_lo.min(0.0), y_hi * 1.05), PLOT_WIDTH, PLOT_HEIGHT);
+            self.load_frame = Some(frame);
+            let axes = frame.axes("imposed tension [pi mu a^2]", "stretch");
+            warn_log(self.rec.log_static(format!("{LOOP_LOAD}/axes"), &arch::axis_lines(&axes)));
+            warn_log(self.rec.log_static(format!("{LOOP_LOAD}/labels"), &arch::axis_labels(&axes)));
+            let line = frame.polyline(z.iter().copied());
+            warn_log(self.rec.log_static(format!("{LOOP_LOAD}/theory"), &arch::strips(vec![line], arch::THEORY, 1.5)));
+            // Dashed: 20 pieces, every other one drawn.
+            let [(l1, t), (l2, _)] = maxwell;
+            let dashes = (0..20)
+                .step_by(2)
+                .map(|k| frame.polyline([(t, l1 + (l2 - l1) * k as f64 / 20.0), (t, l1 + (l2 - l1) * (k + 1) as f64 / 20.0)]))
+                .collect();
+            warn_log(self.rec.log_static(format!("{LOOP_LOAD}/maxwell"), &arch::strips(dashes, arch::THEORY, 1.0)));
+        }
+        let Some(frame) = self.load_frame else { return };
+        let line = frame.polyline(self.loaded.iter().copied());
+        warn_log(self.rec.log(format!("{LOOP_LOAD}/measured"), &arch::strips(vec![line], arch::MEASURED, 2.0)));
+        let label = format!("seq {}: T {:.4} -> stretch {:.4}", state.seq, state.tension, state.stretch);
+        warn_log(self.rec.log(format!("{LOOP_LOAD}/current"), &arch::marker(frame.map(state.tension, state.stretch), label)));
     }
 
     fn draw_profile(&mut self, profile: &CylinderProfile) {
@@ -455,7 +516,15 @@ async fn run_node(
         ];
         if let Some(c) = &commands {
             streams.push(
-                c.async_stream().map(|r| r.map(|_| Input::Other).map_err(|e| format!("{e:?}"))).boxed_local(),
+                c.async_stream()
+                    .map(|r| {
+                        r.map(|(m, _)| match m.command() {
+                            Ok(command) => Input::Command(m.seq, command),
+                            Err(_) => Input::Other,
+                        })
+                        .map_err(|e| format!("{e:?}"))
+                    })
+                    .boxed_local(),
             );
         }
         for s in [&tensions, &amplitudes].into_iter().flatten() {
@@ -523,11 +592,12 @@ impl Running {
         let rec =
             open_recording(sink, &options.recording_name, Arc::clone(&warning), Arc::clone(&finishing))?;
         let (inputs, received) = mpsc::channel::<Input>();
+        let commands = options.commands.clone();
         let (report_tx, done) = mpsc::channel();
         std::thread::Builder::new()
             .name("rerun-draw".into())
             .spawn(move || {
-                let mut painter = Painter::new(rec, finishing);
+                let mut painter = Painter::new(rec, finishing, &commands);
                 while let Ok(input) = received.recv() {
                     painter.handle(input);
                 }

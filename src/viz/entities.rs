@@ -6,6 +6,8 @@ pub const PROFILE_MERIDIAN: &str = "profile/meridian";
 pub const PROFILE_STRETCH: &str = "profile/stretch";
 pub const LOOP_TENSION: &str = "loop/tension";
 pub const LOOP_AMPLITUDE: &str = "loop/amplitude";
+/// Load control: stretch against the imposed tension, with the theory's Z-loop and Maxwell plateau.
+pub const LOOP_LOAD: &str = "loop/load";
 pub const SERIES: &str = "series";
 pub const SOLVER_ITERATIONS: &str = "solver/newton_iterations";
 pub const SOLVER_RESIDUAL: &str = "solver/residual";

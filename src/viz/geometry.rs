@@ -420,6 +420,37 @@ pub fn theory_loop(gamma: f64, material: Material, to: f64, points: usize) -> Op
         .collect()
 }
 
+/// Points per homogeneous branch of [`load_control_loop`].
+const BRANCH_POINTS: usize = 200;
+
+/// The theory's load-controlled Z-loop at `gamma` for `material`, as one polyline in
+/// `(stretch, tension)`: the bead branch from `lo` up to `lambda_-` (`T_max`), the loading jump to
+/// the string branch, the string branch up to `hi` and back down to `lambda_+` (`T_min`), the
+/// unloading jump to the bead side; and the Maxwell plateau `(lambda1, T*) - (lambda2, T*)`.
+/// `None` without phase separation (no loop).
+pub fn load_control_loop(
+    gamma: f64,
+    material: Material,
+    lo: f64,
+    hi: f64,
+) -> Option<(Vec<(f64, f64)>, [(f64, f64); 2])> {
+    let theory = Theory::with_material(gamma, material).ok()?;
+    let (snap, co) = (theory.load_control()?, theory.coexistence()?);
+    let branch = |from: f64, to: f64| -> Vec<(f64, f64)> {
+        (0..=BRANCH_POINTS)
+            .map(|k| from + (to - from) * k as f64 / BRANCH_POINTS as f64)
+            .map(|l| (l, theory.tension(l)))
+            .collect()
+    };
+    let (load, unload) = (snap.loading, snap.unloading);
+    let (lo, hi) = (lo.min(unload.to).min(load.from), hi.max(load.to));
+    let mut points = branch(lo, load.from);
+    points.extend(branch(load.to, hi));
+    points.extend(branch(hi, unload.from));
+    points.push((unload.to, unload.tension));
+    Some((points, [(co.lambda1, co.tension), (co.lambda2, co.tension)]))
+}
+
 /// The far end of the drawn theory loop: past the observed stretches and past the theory's
 /// string binodal `lambda2` (so the loop closes), at least 5 (the default protocol's top).
 pub fn theory_loop_end(gamma: f64, material: Material, observed_max: f64) -> f64 {

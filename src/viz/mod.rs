@@ -28,6 +28,7 @@ mod gallery;
 #[cfg(feature = "rerun")]
 mod sink;
 
+use crate::rig::protocol::Command;
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -133,6 +134,10 @@ pub struct BridgeOptions {
     pub topics: BridgeTopics,
     /// Name of the Rerun recording (shown in the viewer), e.g. the scene or bag name.
     pub recording_name: String,
+    /// The run's commands, when known beforehand (a scene's: state `seq` k answers the k-th), so
+    /// load-controlled answers are drawn as such; with [`BridgeTopics::All`] the recorded
+    /// commands say it too.
+    pub commands: Vec<Command>,
 }
 
 /// Why the bridge could not start or finish.
@@ -245,6 +250,7 @@ impl RerunArgs {
             namespace: namespace.to_owned(),
             topics,
             recording_name: recording_name.to_owned(),
+            commands: Vec::new(),
         };
         BridgeHandle::start(sink, &options).map(Some)
     }

@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
 """The real-ROS 2 side of tests/ros_interop.rs (rclpy, rmw_fastrtps_cpp).
 
-  peer.py drive NAMESPACE STRETCH...   drive the Rust solver: one StretchCommand per stretch on
+  peer.py drive NAMESPACE COMMAND...   drive the Rust solver: one StretchCommand per COMMAND on
                                        NAMESPACE/stretch_command, each after the RigState of the
                                        previous one; print one JSON line per answer with the state
                                        and the std_msgs/Float64 received on NAMESPACE/tension.
+                                       COMMAND: a stretch (CONTROL_STRETCH, the default control),
+                                       tension=T (CONTROL_TENSION, stretch left at 0.0) or
+                                       control=N:T (control N, tension T).
   peer.py params NAMESPACE NODE        drive the Rust solver's parameters with rclpy's parameter
                                        client (list, get, describe, set: one taken, two refused),
                                        then a command whose jump only the new limit refuses, and
@@ -44,7 +47,8 @@ def samples():
     from stretch_rig_msgs.msg import CylinderProfile, RigState, StretchCommand
     header = Header(stamp=Time(sec=1700000000, nanosec=123456789), frame_id='rig_frame')
     command = StretchCommand(header=header, seq=42, rig_id='/rig/rig#00ff00ff00ff00ff',
-                             stretch=1.75, has_rate=True, rate=-0.125)
+                             stretch=1.75, has_rate=True, rate=-0.125,
+                             control=StretchCommand.CONTROL_TENSION, tension=10.5)
     state = RigState(header=Header(stamp=Time(sec=-5, nanosec=7), frame_id=''), seq=2**40 + 3,
                      rig_id='odd', stretch=2.5, gamma=10.0, tension=9.25,
                      amplitude=1.2111097100082966, bead_fraction=0.25,
@@ -106,8 +110,17 @@ def drive(namespace, stretches):
     commands = node.create_publisher(StretchCommand, 'stretch_command', reliable(1000))
     if not wait_for_solver(node, commands, [namespace + '/state', namespace + '/tension']):
         return 1
-    for seq, stretch in enumerate(stretches, start=1):
-        command = StretchCommand(seq=seq, rig_id='interop_peer', stretch=stretch)
+    for seq, text in enumerate(stretches, start=1):
+        if text.startswith('tension='):
+            command = StretchCommand(seq=seq, rig_id='interop_peer',
+                                     control=StretchCommand.CONTROL_TENSION,
+                                     tension=float(text[len('tension='):]))
+        elif text.startswith('control='):
+            control, tension = text[len('control='):].split(':')
+            command = StretchCommand(seq=seq, rig_id='interop_peer', control=int(control),
+                                     tension=float(tension))
+        else:
+            command = StretchCommand(seq=seq, rig_id='interop_peer', stretch=float(text))
         command.header.stamp = node.get_clock().now().to_msg()
         seen = len(tensions)
         commands.publish(command)
@@ -438,7 +451,7 @@ def main(argv):
     if argv[:1] == ['serialize']:
         return serialize()
     if argv[:1] == ['drive'] and len(argv) >= 3:
-        return drive(argv[1], [float(s) for s in argv[2:]])
+        return drive(argv[1], argv[2:])
     print(__doc__, file=sys.stderr)
     return 2
 
