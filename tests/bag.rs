@@ -39,7 +39,9 @@ fn command(seq: u64) -> StretchCommand {
         has_rate: false,
         rate: 0.0,
         control: StretchCommand::CONTROL_STRETCH,
-        tension: f64::NAN,
+        // Not read under stretch control (0.0: what a peer leaving it at its default sends; NaN,
+        // what our rig sends, would not compare equal to itself).
+        tension: 0.0,
     }
 }
 

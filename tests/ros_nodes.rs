@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use stretch_rig::physics::model::{RigModel, TheoryModel};
 use stretch_rig::rig::core::{DEFAULT_MAX_JUMP_RATIO, SolverCore};
 use stretch_rig::rig::options::RigOptions;
-use stretch_rig::rig::protocol::{Command, DEFAULT_PROTOCOL, parse_protocol};
+use stretch_rig::rig::protocol::{Command as RigCommand, DEFAULT_PROTOCOL, parse_protocol};
 use stretch_rig::ros::msgs::RigState;
 use stretch_rig::ros::rig::{Answer, run_rig};
 use stretch_rig::ros::solver::run_solver;
@@ -31,7 +31,7 @@ fn fast_options() -> RigOptions {
 }
 
 /// Runs the solver and the rig in one process, each with its own participant.
-fn run_scene(domain_id: u16, commands: &[Command], options: &RigOptions) -> Result<Vec<Answer>, RosError> {
+fn run_scene(domain_id: u16, commands: &[RigCommand], options: &RigOptions) -> Result<Vec<Answer>, RosError> {
     common::require_loopback_only_network();
     let rt = runtime().unwrap();
     rt.block_on(async {
@@ -77,7 +77,7 @@ fn rig_and_solver_reproduce_the_theory_hysteresis_cycle_over_dds() {
         let expected = theory.step(stretch).unwrap();
         let state = &answer.state;
         assert_eq!(state.seq, i as u64 + 1);
-        assert_eq!((state.stretch, answer.commanded), (stretch, Command::Stretch(stretch)));
+        assert_eq!((state.stretch, answer.commanded), (stretch, RigCommand::Stretch(stretch)));
         assert_eq!(state.tension, expected.tension, "seq {}", state.seq);
         assert_eq!(state.amplitude, expected.amplitude);
         assert_eq!(state.bead_fraction, expected.bead_fraction);
@@ -96,7 +96,7 @@ fn the_solver_rejects_bad_commands_with_error_states_and_keeps_serving() {
         return;
     }
     let stretches = [1.0, f64::NAN, -1.0, 0.0, 1000.0, 1.5];
-    let answers = run_scene(22, &stretches, &fast_options()).unwrap();
+    let answers = run_scene(22, &stretches.map(RigCommand::Stretch), &fast_options()).unwrap();
     assert_eq!(answers.len(), 6);
     for (answer, needle) in answers[1..5].iter().zip(["finite", "> 0", "> 0", "jump"]) {
         assert_eq!(answer.state.phase, RigState::PHASE_ERROR);
@@ -119,7 +119,7 @@ fn the_rig_reports_a_missing_solver() {
     let result = rt.block_on(async {
         let context = make_context(loopback(23))?;
         let (_never, no_interrupt) = watch::channel(false);
-        run_rig(&context, &NodeIdentity::new("/rig", "rig"), &[Command::Stretch(1.0)], &options, no_interrupt, |_| {}).await
+        run_rig(&context, &NodeIdentity::new("/rig", "rig"), &[RigCommand::Stretch(1.0)], &options, no_interrupt, |_| {}).await
     });
     let message = result.unwrap_err().to_string();
     assert!(message.contains("no solver on /rig/stretch_command within 1.5 s (domain 23)"), "{message}");
