@@ -169,6 +169,58 @@ mod with_sdk {
         assert!(std > 10.0, "the replay's screenshot is blank (pixel std {std})");
     }
 
+    /// Issue 17: a load-controlled run draws its loop as stretch against the imposed tension
+    /// (`loop/load`: the answers, the theory's Z-loop and the Maxwell plateau), live (the scene's
+    /// commands say which states are load-controlled) and replayed from its bag (the recorded
+    /// commands say it).
+    #[test]
+    fn a_load_controlled_run_draws_its_loop_against_the_imposed_tension() {
+        let python = common::bag_venv_python();
+        let vulkan = common::vulkan_env();
+        if !common::isolated("with_sdk::a_load_controlled_run_draws_its_loop_against_the_imposed_tension") {
+            return;
+        }
+        let rerun = python.with_file_name("rerun");
+        let temp = tempfile::tempdir().unwrap();
+        let bags = temp.path().join("bags");
+        let live = temp.path().join("load.rrd");
+        let output = common::cli(72)
+            .arg("run")
+            .arg(repo().join("launch_scripts/gamma10_wall1d_load_cycle.toml"))
+            .args(["--csv", "-", "--settle", "0.3", "--discovery-timeout", "60", "--no-report"])
+            .args(["--protocol", "force-ramp:0:8:1;force-cycle:8:11:0.05", "--bag-dir"])
+            .arg(&bags)
+            .arg("--rerun")
+            .arg(format!("save={}", live.display()))
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "{stderr}");
+        verify(&rerun, &live);
+        let entities = |rrd: &Path| {
+            let printed = Command::new(&rerun).args(["rrd", "print"]).arg(rrd).output().unwrap();
+            String::from_utf8_lossy(&printed.stdout).into_owned()
+        };
+        let text = entities(&live);
+        for part in ["/loop/load/measured", "/loop/load/theory", "/loop/load/maxwell", "/loop/load/axes"] {
+            assert!(text.contains(part), "no {part} in the live recording");
+        }
+        let shot = temp.path().join("load.png");
+        let std = render(&python, &vulkan, &live, &shot);
+        assert!(std > 10.0, "the screenshot is blank (pixel std {std})");
+        let _ = std::fs::copy(&shot, repo().join("target/rerun_bridge_load.png"));
+        let replay = temp.path().join("replay.rrd");
+        let output = common::cli(72)
+            .args(["play", "--fast", "--wait", "10"])
+            .arg(common::only_bag(&bags))
+            .arg("--rerun")
+            .arg(format!("save={}", replay.display()))
+            .output()
+            .unwrap();
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        assert!(entities(&replay).contains("/loop/load/measured"), "the replay draws the load loop too");
+    }
+
     #[test]
     fn streaming_to_a_running_viewer_delivers_every_state() {
         let python = common::bag_venv_python();

@@ -21,7 +21,7 @@ pub fn default_blueprint() -> Blueprint {
     let loops = Vertical::new([
         Spatial2DView::new("tension vs stretch (grey: theory)").with_origin(LOOP_TENSION).into(),
         Spatial2DView::new("amplitude vs stretch (grey: theory)").with_origin(LOOP_AMPLITUDE).into(),
-        Spatial2DView::new("load control: stretch vs imposed tension (grey: theory Z-loop, dashed: Maxwell T*)")
+        Spatial2DView::new("stretch vs imposed tension (grey: theory, dashed: T*)")
             .with_origin(LOOP_LOAD)
             .into(),
     ]);
