@@ -625,7 +625,8 @@ fn a_bag_of_stretch_commands_without_a_control_mode_reads_as_stretch_control() {
     let topics: Vec<BagTopic> = topics()
         .into_iter()
         .map(|t| {
-            let schema = if t.type_name.ends_with("StretchCommand") { old_schema(t.schema) } else { t.schema };
+            let schema =
+                if t.type_name.ends_with("StretchCommand") { old_schema(t.schema) } else { t.schema };
             BagTopic { type_name: old_name(t.type_name), schema, ..t }
         })
         .collect();
@@ -660,14 +661,20 @@ fn a_bag_of_stretch_commands_without_a_control_mode_reads_as_stretch_control() {
         .collect();
     assert_eq!(commands.len(), 3);
     for (seq, c) in (1..=3u64).zip(&commands) {
-        assert_eq!((c.seq, c.stretch, c.control), (seq, command(seq).stretch, StretchCommand::CONTROL_STRETCH));
+        assert_eq!(
+            (c.seq, c.stretch, c.control),
+            (seq, command(seq).stretch, StretchCommand::CONTROL_STRETCH)
+        );
         assert_eq!(c.command(), Ok(stretch_rig::rig::protocol::Command::Stretch(command(seq).stretch)));
     }
     let export = Command::new(BIN).args(["bag", "export", "--csv"]).arg(&dir).output().unwrap();
     let text = String::from_utf8_lossy(&export.stdout);
     assert!(export.status.success(), "{}", String::from_utf8_lossy(&export.stderr));
     let lines: Vec<&str> = text.lines().collect();
-    assert!(lines[0].starts_with("time_s,seq,commanded,stretch,") && lines[0].ends_with(",control"), "{text}");
+    assert!(
+        lines[0].starts_with("time_s,seq,commanded,stretch,") && lines[0].ends_with(",control"),
+        "{text}"
+    );
     for (seq, line) in (1..=3u64).zip(&lines[1..]) {
         let fields: Vec<&str> = line.split(',').collect();
         assert_eq!(fields[2].parse::<f64>().unwrap(), command(seq).stretch, "{line}");

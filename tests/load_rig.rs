@@ -32,7 +32,15 @@ fn rows(csv: &str) -> Vec<(String, f64, f64, f64, String)> {
         (column("control"), column("commanded"), column("stretch"), column("tension"), column("phase"));
     lines
         .map(|l| l.split(',').collect::<Vec<_>>())
-        .map(|f| (f[c].to_owned(), f[v].parse().unwrap(), f[s].parse().unwrap(), f[t].parse().unwrap(), f[p].to_owned()))
+        .map(|f| {
+            (
+                f[c].to_owned(),
+                f[v].parse().unwrap(),
+                f[s].parse().unwrap(),
+                f[t].parse().unwrap(),
+                f[p].to_owned(),
+            )
+        })
         .collect()
 }
 
@@ -43,7 +51,8 @@ fn rows(csv: &str) -> Vec<(String, f64, f64, f64, String)> {
 /// the bag, its export and the report say which control each command had.
 #[test]
 fn the_load_scene_runs_over_ros_and_snaps_at_the_theorys_tension_maximum_and_minimum() {
-    if !common::isolated("the_load_scene_runs_over_ros_and_snaps_at_the_theorys_tension_maximum_and_minimum") {
+    if !common::isolated("the_load_scene_runs_over_ros_and_snaps_at_the_theorys_tension_maximum_and_minimum")
+    {
         return;
     }
     common::require_loopback_only_network();
@@ -110,7 +119,8 @@ fn the_load_scene_runs_over_ros_and_snaps_at_the_theorys_tension_maximum_and_min
     // The report of the run (the scene's) and of the bag draw the load loop and compare stretches.
     for dir in [temp.path().join("out/report/gamma10_wall1d_load_cycle"), temp.path().join("from_bag")] {
         if dir.ends_with("from_bag") {
-            let output = Command::new(BIN).args(["report"]).arg(&bag).arg("--out").arg(&dir).output().unwrap();
+            let output =
+                Command::new(BIN).args(["report"]).arg(&bag).arg("--out").arg(&dir).output().unwrap();
             assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
         }
         assert!(dir.join("load_control.png").is_file(), "{}", dir.display());
@@ -126,7 +136,11 @@ fn bad_tensions_exit_2_naming_the_limit() {
     let temp = tempfile::tempdir().unwrap();
     let head = "[cylinder]\ngamma = 10.0\nlength = 100.0\n[model]\nkind = \"wall1d\"\n[protocol]\n";
     let cases = [
-        ("nan.toml", "segments = [{ kind = \"force-steps\", tensions = [9.0, nan] }]", "a tension must be finite"),
+        (
+            "nan.toml",
+            "segments = [{ kind = \"force-steps\", tensions = [9.0, nan] }]",
+            "a tension must be finite",
+        ),
         (
             "compressed.toml",
             "segments = [{ kind = \"force-steps\", tensions = [-1e250] }]",
@@ -137,7 +151,11 @@ fn bad_tensions_exit_2_naming_the_limit() {
             "spec = \"force-ramp:8:9:0.5; force-steps:1e150\"",
             "tension T = 1e150 (pi mu a^2) is beyond what any homogeneous state carries",
         ),
-        ("word.toml", "segments = [{ kind = \"force-ramp\", from = \"min\", to = 9.0, step = 0.5 }]", "is not a tension"),
+        (
+            "word.toml",
+            "segments = [{ kind = \"force-ramp\", from = \"min\", to = 9.0, step = 0.5 }]",
+            "is not a tension",
+        ),
         ("spec_nan.toml", "spec = \"force-cycle:8:nan:0.1\"", "tension must be finite"),
     ];
     let work = temp.path().join("work");

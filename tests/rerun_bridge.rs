@@ -96,6 +96,17 @@ mod with_sdk {
         fields[2]
     }
 
+    /// `play --fast` of the only bag in `bags` on domain `domain_id`, drawn into `rrd`.
+    fn play_to_rrd(domain_id: u16, bags: &Path, rrd: &Path) -> std::process::Output {
+        common::cli(domain_id)
+            .args(["play", "--fast", "--wait", "10"])
+            .arg(common::only_bag(bags))
+            .arg("--rerun")
+            .arg(format!("save={}", rrd.display()))
+            .output()
+            .unwrap()
+    }
+
     #[test]
     fn a_live_run_saved_to_rrd_verifies_renders_and_replays_to_the_same_picture() {
         let python = common::bag_venv_python();
@@ -154,13 +165,7 @@ mod with_sdk {
 
         // The bag of the same run, replayed through the same bridge, draws the same.
         let replay = temp.path().join("replay.rrd");
-        let output = common::cli(71)
-            .args(["play", "--fast", "--wait", "10"])
-            .arg(common::only_bag(&bags))
-            .arg("--rerun")
-            .arg(format!("save={}", replay.display()))
-            .output()
-            .unwrap();
+        let output = play_to_rrd(71, &bags, &replay);
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(output.status.success(), "{stderr}");
         assert_eq!(drawn_line(&stderr), expected, "{stderr}");
@@ -205,18 +210,12 @@ mod with_sdk {
         for part in ["/loop/load/measured", "/loop/load/theory", "/loop/load/maxwell", "/loop/load/axes"] {
             assert!(text.contains(part), "no {part} in the live recording");
         }
+        // Kept for a look: target/rerun_bridge_load.png.
         let shot = temp.path().join("load.png");
-        let std = render(&python, &vulkan, &live, &shot);
-        assert!(std > 10.0, "the screenshot is blank (pixel std {std})");
+        assert!(render(&python, &vulkan, &live, &shot) > 10.0, "the screenshot is blank");
         let _ = std::fs::copy(&shot, repo().join("target/rerun_bridge_load.png"));
         let replay = temp.path().join("replay.rrd");
-        let output = common::cli(72)
-            .args(["play", "--fast", "--wait", "10"])
-            .arg(common::only_bag(&bags))
-            .arg("--rerun")
-            .arg(format!("save={}", replay.display()))
-            .output()
-            .unwrap();
+        let output = play_to_rrd(72, &bags, &replay);
         assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
         assert!(entities(&replay).contains("/loop/load/measured"), "the replay draws the load loop too");
     }

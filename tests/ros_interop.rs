@@ -66,23 +66,29 @@ fn field<'a>(line: &'a str, key: &str) -> &'a str {
     rest[..end].trim_matches('"')
 }
 
+/// `peer.py drive /rig COMMANDS` against a Gamma = 10 theory solver in `domain_id`; the peer's
+/// stdout (one JSON line per answer) once both ended cleanly.
+fn drive(domain_id: u16, commands: &[&str]) -> String {
+    let mut solver = solver(domain_id, &["--gamma", "10"]);
+    let mut args = vec!["drive".to_owned(), "/rig".to_owned()];
+    args.extend(commands.iter().map(|s| s.to_string()));
+    let output = peer(domain_id, &args);
+    let _ = Command::new("kill").args(["-TERM", &solver.id().to_string()]).status();
+    let solver_status = solver.wait().unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "rclpy peer failed:\n{stdout}\n{stderr}");
+    assert!(solver_status.success(), "the solver did not stop cleanly: {solver_status}");
+    stdout
+}
+
 #[test]
 fn an_rclpy_node_drives_the_rust_solver_and_receives_its_tension() {
     if !isolated_with_venv("an_rclpy_node_drives_the_rust_solver_and_receives_its_tension") {
         return;
     }
-    let domain_id = 41;
-    let mut solver = solver(domain_id, &["--gamma", "10"]);
     let stretches = ["1.0", "1.5", "nan", "3.0", "0.9"];
-    let mut args = vec!["drive".to_owned(), "/rig".to_owned()];
-    args.extend(stretches.iter().map(|s| s.to_string()));
-    let output = peer(domain_id, &args);
-    let _ = Command::new("kill").args(["-TERM", &solver.id().to_string()]).status();
-    let solver_status = solver.wait().unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "rclpy peer failed:\n{stdout}\n{stderr}");
-    assert!(solver_status.success(), "the solver did not stop cleanly: {solver_status}");
+    let stdout = drive(41, &stretches);
     let lines: Vec<&str> = stdout.lines().collect();
     assert_eq!(lines.len(), stretches.len(), "{stdout}");
     let mut theory = TheoryModel::new(10.0).unwrap();
@@ -117,19 +123,17 @@ fn an_rclpy_node_imposes_tensions_and_gets_stretch_and_tension_back() {
     }
     use stretch_rig::physics::load_control::HomogeneousBranch;
     use stretch_rig::physics::theory::Theory;
-    let domain_id = 47;
-    let mut solver = solver(domain_id, &["--gamma", "10"]);
-    let commands =
-        ["0.4", "tension=10", "tension=10.8", "control=7:9", "tension=nan", "tension=1e150", "tension=9", "1.0"];
-    let mut args = vec!["drive".to_owned(), "/rig".to_owned()];
-    args.extend(commands.iter().map(|s| s.to_string()));
-    let output = peer(domain_id, &args);
-    let _ = Command::new("kill").args(["-TERM", &solver.id().to_string()]).status();
-    let solver_status = solver.wait().unwrap();
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(output.status.success(), "rclpy peer failed:\n{stdout}\n{stderr}");
-    assert!(solver_status.success(), "the solver did not stop cleanly: {solver_status}");
+    let commands = [
+        "0.4",
+        "tension=10",
+        "tension=10.8",
+        "control=7:9",
+        "tension=nan",
+        "tension=1e150",
+        "tension=9",
+        "1.0",
+    ];
+    let stdout = drive(47, &commands);
     let lines: Vec<&str> = stdout.lines().collect();
     assert_eq!(lines.len(), commands.len(), "{stdout}");
     let theory = Theory::new(10.0).unwrap();

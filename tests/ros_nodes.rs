@@ -119,7 +119,15 @@ fn the_rig_reports_a_missing_solver() {
     let result = rt.block_on(async {
         let context = make_context(loopback(23))?;
         let (_never, no_interrupt) = watch::channel(false);
-        run_rig(&context, &NodeIdentity::new("/rig", "rig"), &[RigCommand::Stretch(1.0)], &options, no_interrupt, |_| {}).await
+        run_rig(
+            &context,
+            &NodeIdentity::new("/rig", "rig"),
+            &[RigCommand::Stretch(1.0)],
+            &options,
+            no_interrupt,
+            |_| {},
+        )
+        .await
     });
     let message = result.unwrap_err().to_string();
     assert!(message.contains("no solver on /rig/stretch_command within 1.5 s (domain 23)"), "{message}");

@@ -28,9 +28,9 @@ uint8 PHASE_ERROR = 255
 std_msgs/Header header   # stamp: when the answer was computed
 uint64 seq               # seq of the StretchCommand this answers
 string rig_id            # rig_id of the StretchCommand this answers
-float64 stretch          # imposed mean stretch
+float64 stretch          # mean stretch: the imposed one, or under CONTROL_TENSION the one the cylinder took
 float64 gamma            # elastocapillary number Gamma = gamma / (mu a)
-float64 tension          # axial force [pi mu a^2]
+float64 tension          # axial force [pi mu a^2]: the imposed one under CONTROL_TENSION (see StretchCommand.msg)
 float64 amplitude        # bead radius minus string radius [a] (0 when homogeneous)
 float64 bead_fraction    # reference-length fraction of the bead phase (see above)
 uint8 phase              # PHASE_* above
@@ -38,7 +38,7 @@ string model             # fidelity that answered: theory, wall1d or fem; then t
 float64 solve_time       # wall-clock time of the step [s], failed steps included
 uint32 newton_iterations # Newton iterations of the step (0 for the closed-form theory)
 float64 residual         # final residual norm of the step, in the model's units
-float64 error_vs_theory  # relative tension difference from the infinite-cylinder theory
+float64 error_vs_theory  # relative tension difference from the infinite-cylinder theory (under CONTROL_TENSION: relative stretch difference)
 float64 tension_error_estimate    # [pi mu a^2], see above; -1: no estimate
 float64 amplitude_error_estimate  # [a], see above; -1: no estimate
 string error             # why the command was rejected; empty unless phase == PHASE_ERROR

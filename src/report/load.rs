@@ -47,11 +47,17 @@ pub fn write_figure(record: &RunRecord, dir: &Path) -> Result<Option<PathBuf>, R
     // The tensions shown: the run's and the theory's jumps; the branches are drawn between the
     // stretches where they carry the ends of that range.
     let (t_lo, t_hi) = range(
-        loaded.iter().map(|p| p.0).chain(held.iter().map(|p| p.1)).chain([snap.unloading.tension, snap.loading.tension]),
+        loaded
+            .iter()
+            .map(|p| p.0)
+            .chain(held.iter().map(|p| p.1))
+            .chain([snap.unloading.tension, snap.loading.tension]),
     );
     let lo = branch_stretch(&theory, t_lo, HomogeneousBranch::Bead).unwrap_or(snap.unloading.to);
     let hi = branch_stretch(&theory, t_hi, HomogeneousBranch::String).unwrap_or(snap.loading.to);
-    let Some((z, maxwell)) = load_control_loop(record.gamma, record.material, lo, hi) else { return Ok(None) };
+    let Some((z, maxwell)) = load_control_loop(record.gamma, record.material, lo, hi) else {
+        return Ok(None);
+    };
     let maxwell = maxwell.to_vec();
     let swap = |points: &[(f64, f64)]| points.iter().map(|&(a, b)| (b, a)).collect::<Vec<_>>();
     let label = format!("{} (run)", record.model);
@@ -59,7 +65,8 @@ pub fn write_figure(record: &RunRecord, dir: &Path) -> Result<Option<PathBuf>, R
         "theory, load control: jumps at T_max = {:.4}, T_min = {:.4}",
         snap.loading.tension, snap.unloading.tension
     );
-    let maxwell_label = format!("Maxwell plateau T* = {:.4} (λ {:.3} – {:.3})", co.tension, co.lambda1, co.lambda2);
+    let maxwell_label =
+        format!("Maxwell plateau T* = {:.4} (λ {:.3} – {:.3})", co.tension, co.lambda1, co.lambda2);
     let mut panels = Vec::new();
     {
         let series = vec![
@@ -69,7 +76,11 @@ pub fn write_figure(record: &RunRecord, dir: &Path) -> Result<Option<PathBuf>, R
         ];
         let (y_lo, y_hi) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
         panels.push(Panel {
-            title: format!("Load control: stretch against imposed tension, Γ = {}{}", record.gamma, law_title(&record.material)),
+            title: format!(
+                "Load control: stretch against imposed tension, Γ = {}{}",
+                record.gamma,
+                law_title(&record.material)
+            ),
             x_label: "imposed tension T [π μ a²]".into(),
             y_label: "stretch λ".into(),
             x_range: (t_lo, t_hi),
@@ -83,20 +94,37 @@ pub fn write_figure(record: &RunRecord, dir: &Path) -> Result<Option<PathBuf>, R
     }
     if !held.is_empty() {
         let stretch_only = RunRecord {
-            states: answered.iter().filter(|(_, c)| matches!(c, Command::Stretch(_))).map(|(s, _)| (*s).clone()).collect(),
-            commands: answered.iter().filter(|(_, c)| matches!(c, Command::Stretch(_))).map(|(_, c)| *c).collect(),
+            states: answered
+                .iter()
+                .filter(|(_, c)| matches!(c, Command::Stretch(_)))
+                .map(|(s, _)| (*s).clone())
+                .collect(),
+            commands: answered
+                .iter()
+                .filter(|(_, c)| matches!(c, Command::Stretch(_)))
+                .map(|(_, c)| *c)
+                .collect(),
             ..record.clone()
         };
         let displacement: Vec<(f64, f64)> = theory_loop(&stretch_only).iter().map(|p| (p.0, p.1)).collect();
         let series = vec![
-            Series::new("theory, displacement control (same stretches)", displacement, PALETTE[3], Stroke::Solid),
+            Series::new(
+                "theory, displacement control (same stretches)",
+                displacement,
+                PALETTE[3],
+                Stroke::Solid,
+            ),
             Series::new(z_label, z, PALETTE[1], Stroke::Dashed),
             Series::new(maxwell_label, maxwell, PALETTE[2], Stroke::Dashed),
             Series::new(format!("{label}, imposed stretch"), held, PALETTE[0], Stroke::Markers),
         ];
         let x_range = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
         panels.push(Panel {
-            title: format!("Displacement control: tension against imposed stretch, Γ = {}{}", record.gamma, law_title(&record.material)),
+            title: format!(
+                "Displacement control: tension against imposed stretch, Γ = {}{}",
+                record.gamma,
+                law_title(&record.material)
+            ),
             x_label: "imposed stretch λ".into(),
             y_label: "T [π μ a²]".into(),
             x_range,

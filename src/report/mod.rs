@@ -216,7 +216,8 @@ pub fn compare(record: &RunRecord) -> Result<(Vec<CommandRow>, Summary), ReportE
                 Command::Stretch(_) => Command::Stretch(state.stretch),
                 Command::Tension(_) => Command::Tension(state.tension),
             };
-            last = theory_step(&mut model, imposed).map_err(|source| ReportError::Stretch { seq: state.seq, source })?;
+            last = theory_step(&mut model, imposed)
+                .map_err(|source| ReportError::Stretch { seq: state.seq, source })?;
         }
         predictions.push((state, command, last.clone(), rejected));
     }
@@ -359,10 +360,8 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
             summary.load_stretch_error, summary.load_stretch_error_median, summary.load_commands
         ),
     )];
-    let rows_summary: Vec<(&str, String)> = rows_summary
-        .into_iter()
-        .chain(load_rows.into_iter().filter(|_| summary.load_commands > 0))
-        .collect();
+    let rows_summary: Vec<(&str, String)> =
+        rows_summary.into_iter().chain(load_rows.into_iter().filter(|_| summary.load_commands > 0)).collect();
     for (k, v) in rows_summary {
         let _ = writeln!(md, "| {k} | {v} |");
     }

@@ -44,7 +44,8 @@ pub struct StretchCommand {
 }
 
 /// The StretchCommand layout before the control mode (issue 17): bags recorded then hold it.
-/// Its commands all imposed the stretch.
+/// Its commands all imposed the stretch. The fields repeat the current struct's first six on
+/// purpose: this is a frozen, recorded layout that must not follow later changes.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct LegacyStretchCommand {
     pub header: Header,
@@ -58,7 +59,16 @@ pub struct LegacyStretchCommand {
 impl From<LegacyStretchCommand> for StretchCommand {
     fn from(old: LegacyStretchCommand) -> Self {
         let LegacyStretchCommand { header, seq, rig_id, stretch, has_rate, rate } = old;
-        Self { header, seq, rig_id, stretch, has_rate, rate, control: Self::CONTROL_STRETCH, tension: f64::NAN }
+        Self {
+            header,
+            seq,
+            rig_id,
+            stretch,
+            has_rate,
+            rate,
+            control: Self::CONTROL_STRETCH,
+            tension: f64::NAN,
+        }
     }
 }
 

@@ -323,7 +323,9 @@ impl Protocol {
 
     /// Whether any segment imposes a tension.
     pub fn has_force_segments(&self) -> bool {
-        self.segments().any(|s| matches!(s, Segment::ForceRamp { .. } | Segment::ForceCycle { .. } | Segment::ForceSteps(_)))
+        self.segments().any(|s| {
+            matches!(s, Segment::ForceRamp { .. } | Segment::ForceCycle { .. } | Segment::ForceSteps(_))
+        })
     }
 }
 

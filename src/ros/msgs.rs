@@ -95,7 +95,8 @@ impl RosMessage for StretchCommand {
     /// the bytes end: the old body ends after `rate` (8-aligned, so no tail padding), where the
     /// current one still needs `control`.
     fn decode(bytes: &[u8]) -> Result<Self, CdrError> {
-        from_cdr(bytes).or_else(|current| from_cdr::<LegacyStretchCommand>(bytes).map(Self::from).map_err(|_| current))
+        from_cdr(bytes)
+            .or_else(|current| from_cdr::<LegacyStretchCommand>(bytes).map(Self::from).map_err(|_| current))
     }
 }
 

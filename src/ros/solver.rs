@@ -1,5 +1,6 @@
 //! The solver node: answers each `StretchCommand` on `stretch_command` with
-//! [`SolverCore::answer`] and publishes the `RigState` on `state` (plus `tension`, `amplitude`
+//! [`SolverCore::answer`] (which reads its `control` and calls [`SolverCore::answer_control`] with
+//! the stretch or the tension it imposes; an unknown control is refused by name) and publishes the `RigState` on `state` (plus `tension`, `amplitude`
 //! and, for models that resolve the shape, `profile`). The command handling itself is the
 //! transport-free [`crate::rig::core`]; this module is the DDS adapter around it.
 

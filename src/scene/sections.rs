@@ -499,7 +499,9 @@ pub(super) fn typed_segment(
     let tension = |value: &Option<StretchValue>, key: &str| match value {
         Some(StretchValue::Number(x)) if x.is_finite() => Ok(*x),
         Some(StretchValue::Number(x)) => Err(fail(format!("{key} = {x}: a tension must be finite"))),
-        Some(StretchValue::Word(w)) => Err(fail(format!("{key} = '{w}' is not a tension (a number in pi mu a^2)"))),
+        Some(StretchValue::Word(w)) => {
+            Err(fail(format!("{key} = '{w}' is not a tension (a number in pi mu a^2)")))
+        }
         None => Err(fail(format!("needs {key}"))),
     };
     let step = s.step.unwrap_or_default();

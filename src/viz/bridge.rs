@@ -17,8 +17,8 @@ use futures::{StreamExt, stream::LocalBoxStream};
 use tokio::sync::watch;
 
 use crate::physics::material::Material;
-use crate::rig::protocol::Command;
 use crate::rig::material::parse_model_field;
+use crate::rig::protocol::Command;
 use crate::ros::drain::{Drain, Draining};
 use crate::ros::matching::until_matched;
 use crate::ros::msgs::{CylinderProfile, Float64, RigState, StretchCommand};
@@ -29,12 +29,12 @@ use crate::ros::{
 
 use super::archetypes as arch;
 use super::entities::{
-    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_LOAD, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
-    SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
+    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_LOAD, LOOP_TENSION, PROFILE_MERIDIAN,
+    PROFILE_STRETCH, SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ, TIMELINE_STRETCH,
 };
 use super::geometry::{
-    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap, mirror,
-    load_control_loop, mirror_z, revolve, simplify, theory_loop, theory_loop_end, theory_profile,
+    ColourBy, ColourRange, DEFAULT_SEGMENTS, PlotFrame, THEORY_DRAWN_LENGTH, check_profile, colormap,
+    load_control_loop, mirror, mirror_z, revolve, simplify, theory_loop, theory_loop_end, theory_profile,
 };
 use super::sink::GuardedGrpcSink;
 use super::{
@@ -180,7 +180,10 @@ impl Painter {
                 Some(Command::Tension(_)) => format!("tension {}", state.tension),
                 _ => format!("stretch {}", state.stretch),
             };
-            let text = format!("seq {}: {command} rejected by the {} model: {}", state.seq, state.model, state.error);
+            let text = format!(
+                "seq {}: {command} rejected by the {} model: {}",
+                state.seq, state.model, state.error
+            );
             warn_log(self.rec.log(ERRORS, &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::ERROR)));
             return;
         }
@@ -320,33 +323,56 @@ impl Painter {
         let (s_lo, s_hi) =
             self.loaded.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
         let Some((z, maxwell)) = load_control_loop(state.gamma, material, s_lo, s_hi) else { return };
-        let swap = |points: &mut dyn Iterator<Item = &(f64, f64)>| points.map(|&(l, t)| (t, l)).collect::<Vec<_>>();
+        let swap =
+            |points: &mut dyn Iterator<Item = &(f64, f64)>| points.map(|&(l, t)| (t, l)).collect::<Vec<_>>();
         let z = swap(&mut z.iter());
         if !inside {
             let points = || z.iter().chain(&self.loaded);
-            let (x_lo, x_hi) = points().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.0), hi.max(p.0)));
-            let (y_lo, y_hi) = points().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+            let (x_lo, x_hi) =
+                points().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.0), hi.max(p.0)));
+            let (y_lo, y_hi) =
+                points().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
             let pad = 0.05 * (x_hi - x_lo).max(1e-3);
-            let frame = PlotFrame::around((x_lo - pad, x_hi + pad), (y_lo.min(0.0), y_hi * 1.05), PLOT_WIDTH, PLOT_HEIGHT);
+            let frame = PlotFrame::around(
+                (x_lo - pad, x_hi + pad),
+                (y_lo.min(0.0), y_hi * 1.05),
+                PLOT_WIDTH,
+                PLOT_HEIGHT,
+            );
             self.load_frame = Some(frame);
             let axes = frame.axes("imposed tension [pi mu a^2]", "stretch");
             warn_log(self.rec.log_static(format!("{LOOP_LOAD}/axes"), &arch::axis_lines(&axes)));
             warn_log(self.rec.log_static(format!("{LOOP_LOAD}/labels"), &arch::axis_labels(&axes)));
             let line = frame.polyline(z.iter().copied());
-            warn_log(self.rec.log_static(format!("{LOOP_LOAD}/theory"), &arch::strips(vec![line], arch::THEORY, 1.5)));
+            warn_log(
+                self.rec
+                    .log_static(format!("{LOOP_LOAD}/theory"), &arch::strips(vec![line], arch::THEORY, 1.5)),
+            );
             // Dashed: 20 pieces, every other one drawn.
             let [(l1, t), (l2, _)] = maxwell;
             let dashes = (0..20)
                 .step_by(2)
-                .map(|k| frame.polyline([(t, l1 + (l2 - l1) * k as f64 / 20.0), (t, l1 + (l2 - l1) * (k + 1) as f64 / 20.0)]))
+                .map(|k| {
+                    frame.polyline([
+                        (t, l1 + (l2 - l1) * k as f64 / 20.0),
+                        (t, l1 + (l2 - l1) * (k + 1) as f64 / 20.0),
+                    ])
+                })
                 .collect();
-            warn_log(self.rec.log_static(format!("{LOOP_LOAD}/maxwell"), &arch::strips(dashes, arch::THEORY, 1.0)));
+            warn_log(
+                self.rec.log_static(format!("{LOOP_LOAD}/maxwell"), &arch::strips(dashes, arch::THEORY, 1.0)),
+            );
         }
         let Some(frame) = self.load_frame else { return };
         let line = frame.polyline(self.loaded.iter().copied());
-        warn_log(self.rec.log(format!("{LOOP_LOAD}/measured"), &arch::strips(vec![line], arch::MEASURED, 2.0)));
+        warn_log(
+            self.rec.log(format!("{LOOP_LOAD}/measured"), &arch::strips(vec![line], arch::MEASURED, 2.0)),
+        );
         let label = format!("seq {}: T {:.4} -> stretch {:.4}", state.seq, state.tension, state.stretch);
-        warn_log(self.rec.log(format!("{LOOP_LOAD}/current"), &arch::marker(frame.map(state.tension, state.stretch), label)));
+        warn_log(self.rec.log(
+            format!("{LOOP_LOAD}/current"),
+            &arch::marker(frame.map(state.tension, state.stretch), label),
+        ));
     }
 
     fn draw_profile(&mut self, profile: &CylinderProfile) {
