@@ -398,11 +398,13 @@ pub fn markdown(record: &RunRecord, rows: &[CommandRow], summary: &Summary) -> S
                 "| {} | {} | {} | {:.6} | {} | {} | {} | {:.9} | – | – | – | {:.6} | – | – | {:.3} | {:.3} | {} |",
                 r.seq,
                 r.control,
-                Short(r.stretch),
+                // A refused tension command has no stretch (NaN): a dash, as for what was not measured.
+                if r.stretch.is_finite() { Short(r.stretch).to_string() } else { "–".to_owned() },
                 r.theory_stretch,
                 r.phase,
                 r.theory_phase,
-                Short(r.tension),
+                // The commanded tension of a refused load-controlled command; nothing was measured.
+                if r.control == "tension" { Short(r.tension).to_string() } else { "–".to_owned() },
                 r.theory_tension,
                 r.theory_amplitude,
                 r.solve_time_s * 1e3,
