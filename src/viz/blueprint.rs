@@ -18,8 +18,8 @@ use rerun::{EntityPath, RecordingStream, RecordingStreamBuilder, RecordingStream
 use super::APPLICATION_ID;
 
 use super::entities::{
-    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_TENSION, PROFILE_MERIDIAN, PROFILE_STRETCH,
-    SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ,
+    CYLINDER, ERROR_ESTIMATE, ERRORS, LOOP_AMPLITUDE, LOOP_LOAD, LOOP_TENSION, PROFILE_MERIDIAN,
+    PROFILE_STRETCH, SERIES, SOLVER_ITERATIONS, SOLVER_RESIDUAL, SOLVER_TIME, TIMELINE_SEQ,
 };
 
 /// Where the 3-D view's eye sits, in the drawn frame (the axis along x, z up, the ends at +-1):
@@ -88,6 +88,9 @@ fn default_blueprint() -> (Blueprint, EntityPath) {
     let loops = Vertical::new([
         Spatial2DView::new("tension vs stretch (grey: theory)").with_origin(LOOP_TENSION).into(),
         Spatial2DView::new("amplitude vs stretch (grey: theory)").with_origin(LOOP_AMPLITUDE).into(),
+        Spatial2DView::new("stretch vs imposed tension (grey: theory, dashed: T*)")
+            .with_origin(LOOP_LOAD)
+            .into(),
     ]);
     let diagnostics = Tabs::new([
         TimeSeriesView::new("Newton iterations").with_origin(SOLVER_ITERATIONS).into(),
