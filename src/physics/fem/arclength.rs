@@ -136,7 +136,7 @@ impl Cylinder {
     }
 
     /// The global state with free unknowns `y` and the grip at `stretch`.
-    fn compose(&self, y: &[f64], stretch: f64) -> Vec<f64> {
+    pub(super) fn compose(&self, y: &[f64], stretch: f64) -> Vec<f64> {
         let mut state = self.state.clone();
         for (k, f) in self.free.iter().enumerate() {
             if let Some(f) = f {

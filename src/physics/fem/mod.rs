@@ -108,6 +108,7 @@ pub mod element;
 pub mod estimate;
 mod imperfection;
 mod linear;
+pub mod load;
 pub mod rig;
 pub mod transfer;
 
@@ -192,6 +193,10 @@ pub enum FemError {
     Stagnated { stretch: f64, iterations: usize, residual: f64, tolerance: f64 },
     #[error("no stable state found at stretch {stretch}: {reason}")]
     NoStableState { stretch: f64, reason: String },
+    #[error("no equilibrium at tension {tension} (pi mu a^2) near stretch {stretch}: {reason}")]
+    NoEquilibriumAtTension { tension: f64, stretch: f64, reason: String },
+    #[error("no state stable under the imposed tension {tension} (pi mu a^2): {reason}")]
+    NoStableStateAtTension { tension: f64, reason: String },
     #[error("imperfection amplitude must be finite and > 0 (in mu), got {value}")]
     InvalidImperfection { value: f64 },
     #[error("arc-length continuation stopped at stretch {stretch} after {steps} steps: {reason}")]
@@ -386,6 +391,10 @@ struct Assembled {
     /// With the tangent: `dR/dlambda` of the free unknowns (the grip's `z = lambda L/2`
     /// columns of the tangent times `L/2`), for the arc-length continuation.
     stretch_column: Option<Vec<f64>>,
+    /// With the tangent: `d^2 Pi / d lambda^2` at fixed free unknowns (the grip-grip block of the
+    /// tangent times `(L/2)^2`), the corner of the load-controlled problem's bordered tangent
+    /// ([`load`]).
+    stretch_stiffness: Option<f64>,
     volume: VolumeReport,
 }
 
@@ -743,6 +752,7 @@ impl Cylinder {
             m_inv: Vec::with_capacity(self.mesh.elements()),
         });
         let mut stretch_column = with_tangent.then(|| vec![0.0; self.free_count]);
+        let mut stretch_stiffness = with_tangent.then_some(0.0);
         let grip_row = 2 * self.mesh.nz;
         let is_grip_z =
             |d: usize| d < 2 * self.mesh.nodes() && d % 2 == 1 && (d / 2) / self.mesh.cols() == grip_row;
@@ -783,12 +793,16 @@ impl Cylinder {
             if let (Some(column), Some(t)) = (stretch_column.as_mut(), out.tangent.as_ref())
                 && self.mesh.touches_grip(e)
             {
+                let corner = stretch_stiffness.as_mut().expect("with the column");
                 for (i, &di) in dofs.iter().enumerate() {
-                    if let Some(fi) = self.free[di] {
-                        for (j, &dj) in dofs.iter().enumerate() {
-                            if is_grip_z(dj) {
-                                column[fi] += t[i * LOCAL + j] * half_length;
-                            }
+                    for (j, &dj) in dofs.iter().enumerate() {
+                        if !is_grip_z(dj) {
+                            continue;
+                        }
+                        if let Some(fi) = self.free[di] {
+                            column[fi] += t[i * LOCAL + j] * half_length;
+                        } else if is_grip_z(di) {
+                            *corner += t[i * LOCAL + j] * half_length * half_length;
                         }
                     }
                 }
@@ -833,7 +847,7 @@ impl Cylinder {
             max_element_change,
             max_j_error,
         };
-        Ok(Assembled { lagrangian, residual, scale, values, condensed, stretch_column, volume })
+        Ok(Assembled { lagrangian, residual, scale, values, condensed, stretch_column, stretch_stiffness, volume })
     }
 
     fn volume_from(&self, state: &[f64]) -> f64 {

@@ -45,6 +45,7 @@ use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, R
 use super::super::theory::{Coexistence, GradientCoefficient, Theory};
 use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, swept_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
+use super::load::{LoadSolve, LoadStability};
 use super::estimate::{Estimator, FemEstimate, radius_spread};
 use super::{Cylinder, FemConfig, FemError, FemStep};
 
@@ -93,6 +94,9 @@ pub struct FemModel {
     /// Whether a homogeneous cylinder that loses stability is separated directly from the
     /// continuum wall ([`Self::separate_from_wall`]) before the continuation is tried.
     direct_jumps: bool,
+    /// Amplitude of the imperfection load of the arc-length continuation ([`IMPERFECTION`]).
+    imperfection: f64,
+    last_load_report: Option<FemLoadReport>,
 }
 
 /// Rounds of refinement within one command before the best answer is given with its estimate.
@@ -124,6 +128,8 @@ impl FemModel {
             estimator: Some(Estimator::default()),
             last_estimate: None,
             direct_jumps: true,
+            imperfection: IMPERFECTION,
+            last_load_report: None,
         })
     }
 
@@ -171,6 +177,16 @@ impl FemModel {
     pub fn with_direct_jumps(mut self, on: bool) -> Self {
         self.direct_jumps = on;
         self
+    }
+
+    /// The continuation's imperfection load (default [`IMPERFECTION`]): the answers do not depend
+    /// on it (tests/fem.rs, tests/fem_load.rs compare sizes).
+    pub fn with_imperfection(mut self, epsilon: f64) -> Result<Self, FemError> {
+        if !(epsilon.is_finite() && epsilon > 0.0) {
+            return Err(FemError::InvalidImperfection { value: epsilon });
+        }
+        self.imperfection = epsilon;
+        Ok(self)
     }
 
     /// The estimate of the last successful command's answer.
@@ -648,7 +664,7 @@ impl FemModel {
                         last = Some(step);
                         continue;
                     }
-                    match self.cylinder.continue_to_stable(stretch, IMPERFECTION) {
+                    match self.cylinder.continue_to_stable(stretch, self.imperfection) {
                         Ok((step, arc)) => {
                             arc_steps += arc.steps;
                             arcs.push(arc);
@@ -742,6 +758,216 @@ impl FemModel {
     }
 }
 
+/// Largest change of `ln lambda` of one Newton iteration under load (a trust region: near a fold
+/// the bordered step `dT / (dT/dlambda)` is long, and a landing beyond the enthalpy barrier would
+/// skip the snap-through's detection).
+pub const LOAD_NEWTON_STEP: f64 = 0.02;
+/// Largest change of `ln lambda` of one load-controlled solve: a tension sub-step is sized to move
+/// the stretch by at most [`MAX_LOG_STEP`], so a solve that wanders further has left its branch.
+pub const LOAD_MOVE: f64 = 2.0 * MAX_LOG_STEP;
+/// The tension sub-step below which a failed sub-step is taken as the end of the branch (a fold
+/// between the last held tension and the next), relative to `max(1, |T|)`: the resolution of the
+/// snap-through's tension.
+pub const LOAD_TENSION_RESOLUTION: f64 = 1e-6;
+/// Tension sub-steps of one command before it gives up (a ramp sized by the stretch it moves:
+/// 0.05 in `ln lambda` each).
+pub const MAX_TENSION_SUBSTEPS: usize = 2000;
+/// Stretch steps of [`MAX_LOG_STEP`] a snap-through may march (Gamma 10: about 45 from
+/// `lambda_-` to the string's state at `T_max`).
+pub const MAX_MARCH_STEPS: usize = 400;
+
+/// One snap-through under load: the branch held up to `held` and ended before `at`; the
+/// stretch-controlled march from the last held state found the stable state at `at`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoadSnap {
+    /// Last tension the branch held, in `pi mu a^2` (`NaN` when the command started from a state
+    /// the load cannot hold, e.g. a separated one left by stretch control).
+    pub held: f64,
+    /// The tension the cylinder snapped at (within [`LOAD_TENSION_RESOLUTION`] of `held`).
+    pub at: f64,
+    pub from_stretch: f64,
+    pub to_stretch: f64,
+    /// Stretch-controlled steps of the march.
+    pub march_steps: usize,
+    /// Of the march's states, how many were phase-separated (the finite cylinder passes through
+    /// its separated branch, unstable under load, on the way).
+    pub separated_on_the_way: usize,
+}
+
+/// What one tension command did, besides the rig's answer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FemLoadReport {
+    /// Imposed tension, in `pi mu a^2`.
+    pub tension: f64,
+    /// The grip force of the answer's state (equal to `tension` to the solver's tolerance).
+    pub grip_force: f64,
+    /// Tension sub-steps accepted on a branch.
+    pub substeps: usize,
+    /// Sub-steps that failed and were halved (near a fold).
+    pub halvings: usize,
+    pub snaps: Vec<LoadSnap>,
+    pub newton_iterations: usize,
+    /// The answer's stability under load (`slope > 0` and stable under stretch).
+    pub stability: LoadStability,
+    /// Estimated absolute error of the answer's mean stretch: the estimator's tension error over
+    /// `dT/dlambda` (the error at fixed tension, to first order); `None` without an estimate.
+    /// Exactly 0 for a homogeneous answer (the patch test).
+    pub stretch_error: Option<f64>,
+    pub last: FemStep,
+}
+
+impl FemModel {
+    /// The record of the last successful tension command.
+    pub fn last_load_report(&self) -> Option<&FemLoadReport> {
+        self.last_load_report.as_ref()
+    }
+
+    /// One tension command: a quasi-static ramp from the current grip force to `tension` in
+    /// sub-steps, each a load-controlled Newton solve from the last state ([`Cylinder::solve_at_tension`])
+    /// accepted only if the state is stable under load; a sub-step that fails is halved down to
+    /// [`LOAD_TENSION_RESOLUTION`], below which the branch has ended (a fold: the tension maximum
+    /// on loading, the minimum on unloading) and the cylinder snaps through ([`Self::snap`]). A
+    /// sub-step moves the stretch by about [`MAX_LOG_STEP`] (`dT = dT/dlambda lambda MAX_LOG_STEP`),
+    /// as a stretch command's sub-step does. On error the caller restores the state.
+    fn command_at_tension(&mut self, tension: f64) -> Result<FemLoadReport, FemError> {
+        let resolution = LOAD_TENSION_RESOLUTION * tension.abs().max(1.0);
+        let mut now = self.cylinder.tension()?;
+        let mut stability = self.cylinder.load_stability()?;
+        let mut report = FemLoadReport {
+            tension,
+            grip_force: f64::NAN,
+            substeps: 0,
+            halvings: 0,
+            snaps: Vec::new(),
+            newton_iterations: 0,
+            stability,
+            stretch_error: None,
+            last: self.cylinder.report(super::NewtonReport { iterations: 0, residual: 0.0, damped_steps: 0, stable: None }, 0)?,
+        };
+        let mut last: Option<LoadSolve> = None;
+        if !stability.stable_under_load() {
+            // A state the load cannot hold (left by stretch control: separated, or homogeneous
+            // between the spinodals): it goes at once, towards the imposed tension.
+            let (solve, snap) = self.snap(f64::NAN, now, tension)?;
+            report.snaps.push(snap);
+            report.newton_iterations += solve.step.newton.iterations;
+            (now, stability) = (tension, solve.stability);
+            last = Some(solve);
+        }
+        let mut cap = f64::INFINITY;
+        while now != tension {
+            if report.substeps + report.halvings >= MAX_TENSION_SUBSTEPS {
+                return Err(FemError::NoStableStateAtTension {
+                    tension,
+                    reason: format!(
+                        "the ramp from {now} needs more than {MAX_TENSION_SUBSTEPS} sub-steps (each moves ln lambda by \
+                         at most {MAX_LOG_STEP})"
+                    ),
+                });
+            }
+            let size = (stability.slope * self.cylinder.stretch() * MAX_LOG_STEP).max(resolution).min(cap);
+            let next = if (tension - now).abs() <= size { tension } else { now + size.copysign(tension - now) };
+            let kept = self.cylinder.clone();
+            match self.cylinder.solve_at_tension(next, LOAD_NEWTON_STEP, LOAD_MOVE) {
+                Ok(solve) if solve.stability.stable_under_load() => {
+                    report.substeps += 1;
+                    report.newton_iterations += solve.step.newton.iterations;
+                    (now, stability) = (next, solve.stability);
+                    last = Some(solve);
+                }
+                _ => {
+                    self.cylinder = kept;
+                    if (next - now).abs() > resolution {
+                        report.halvings += 1;
+                        cap = 0.5 * (next - now).abs();
+                        continue;
+                    }
+                    // No stable state next to the last one within the resolution: the branch has
+                    // ended between `now` and `next`.
+                    let (solve, snap) = self.snap(now, next, next)?;
+                    report.snaps.push(snap);
+                    report.newton_iterations += solve.step.newton.iterations;
+                    (now, stability) = (next, solve.stability);
+                    last = Some(solve);
+                    cap = f64::INFINITY;
+                }
+            }
+        }
+        let solve = match last {
+            Some(solve) => solve,
+            // Already at the tension (a repeated command): the state re-solved in place.
+            None => self.cylinder.solve_at_tension(tension, LOAD_NEWTON_STEP, LOAD_MOVE)?,
+        };
+        report.grip_force = solve.step.tension;
+        report.stability = solve.stability;
+        report.last = solve.step;
+        Ok(report)
+    }
+
+    /// The snap-through from the current state, which holds `held` (`NaN`: none) but no state
+    /// next to it holds `at`: the stable state at `at` found by stretch control. The march steps
+    /// the mean stretch by [`MAX_LOG_STEP`] (up if `at` is above the current grip force
+    /// `now`, down otherwise) with the stretch-controlled path following (its jumps included:
+    /// the finite cylinder passes through its separated branch), until the grip force has come
+    /// back to `at` on a state stable under load; Newton under load then solves the crossing from
+    /// there. The state before the march is not kept (the caller restores on error).
+    fn snap(&mut self, held: f64, now: f64, at: f64) -> Result<(LoadSolve, LoadSnap), FemError> {
+        let direction = if at >= now { 1.0 } else { -1.0 };
+        let from_stretch = self.cylinder.stretch();
+        let mut separated_on_the_way = 0;
+        for march_steps in 1..=MAX_MARCH_STEPS {
+            let next = self.cylinder.stretch() * (direction * MAX_LOG_STEP).exp();
+            if self.theory.check_stretch(next).is_err() {
+                return Err(FemError::NoStableStateAtTension {
+                    tension: at,
+                    reason: format!(
+                        "no state stable under load between stretch {from_stretch} and the model's limit {}",
+                        self.cylinder.stretch()
+                    ),
+                });
+            }
+            let step = if self.adaptive.is_some() {
+                self.solve_command(next)?.0.last
+            } else {
+                self.command(next, true)?.last
+            };
+            if self.separated(&step) {
+                separated_on_the_way += 1;
+            }
+            if (step.tension - at) * direction < 0.0 {
+                continue;
+            }
+            if !self.cylinder.load_stability()?.stable_under_load() {
+                continue;
+            }
+            // Past the imposed tension on a branch stable under load: the crossing lies within
+            // the last march step.
+            let kept = self.cylinder.clone();
+            match self.cylinder.solve_at_tension(at, LOAD_NEWTON_STEP, LOAD_MOVE) {
+                Ok(solve) if solve.stability.stable_under_load() => {
+                    let snap = LoadSnap {
+                        held,
+                        at,
+                        from_stretch,
+                        to_stretch: self.cylinder.stretch(),
+                        march_steps,
+                        separated_on_the_way,
+                    };
+                    return Ok((solve, snap));
+                }
+                _ => self.cylinder = kept,
+            }
+        }
+        Err(FemError::NoStableStateAtTension {
+            tension: at,
+            reason: format!(
+                "the stretch-controlled march from {from_stretch} found no state stable under load within \
+                 {MAX_MARCH_STEPS} steps of {MAX_LOG_STEP} in ln lambda"
+            ),
+        })
+    }
+}
+
 impl RigModel for FemModel {
     fn name(&self) -> &'static str {
         "fem"
@@ -771,6 +997,38 @@ impl RigModel for FemModel {
                 self.adaptive = adaptive;
             })
             .is_some()
+    }
+
+    /// Load control (module [`super::load`]): the answer's `stretch` is the mean stretch the
+    /// cylinder takes, `tension` the imposed one (the state's grip force equals it to the
+    /// solver's tolerance: [`FemLoadReport::grip_force`]), and the error estimate's `tension` is
+    /// exactly 0 (imposed); its `amplitude` is the amplitude's estimated error, and the mean
+    /// stretch's is [`FemLoadReport::stretch_error`] (the rig's state has no field for it).
+    fn step_tension(&mut self, tension: f64) -> Result<StepAnswer, ModelError> {
+        let tension = self.theory.check_tension(tension)?;
+        let saved = (self.cylinder.clone(), self.adaptive);
+        match self.command_at_tension(tension) {
+            Ok(mut report) => {
+                let mut answer = self.answer(&report.last);
+                answer.tension = tension;
+                answer.newton_iterations = report.newton_iterations as u32;
+                let estimate = self.estimator.as_mut().and_then(|e| e.estimate(&self.cylinder).ok());
+                let separated = answer.phase == Phase::Separated;
+                answer.error_estimate = estimate.map(|e| ErrorEstimate {
+                    tension: 0.0,
+                    amplitude: if separated { e.amplitude } else { 0.0 },
+                });
+                report.stretch_error = estimate.map(|e| e.tension / report.stability.slope);
+                self.last_estimate = estimate;
+                self.last_load_report = Some(report);
+                Ok(answer)
+            }
+            Err(e) => {
+                (self.cylinder, self.adaptive) = saved;
+                self.cylinder.previous = None;
+                Err(ModelError::TensionSolveFailed { model: "fem", tension, reason: e.to_string() })
+            }
+        }
     }
 
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
