@@ -27,8 +27,10 @@ fn held(model: &mut FemModel, theory: &Theory, tension: f64, branch: Homogeneous
         panic!("T = {tension}: the theory has no {branch:?} state (the FEM answered {})", a.stretch)
     });
     assert!((a.stretch / expected - 1.0).abs() < 1e-9, "T = {tension}: stretch {} vs theory {expected}", a.stretch);
+    // The imposed tension is exact, a homogeneous amplitude 0 by definition; the stretch's
+    // estimated error is the refined solves' rounding (or exactly 0 by the patch test).
     assert_eq!(a.error_estimate.map(|e| (e.tension, e.amplitude)), Some((0.0, 0.0)));
-    assert_eq!(r.stretch_error, Some(0.0));
+    assert!(r.stretch_error.is_some_and(|e| e.abs() < 1e-12), "T = {tension}: {:?}", r.stretch_error);
     a
 }
 
@@ -62,7 +64,7 @@ fn cycle(gamma: f64, length: f64, nr: usize, nz: usize, imperfection: f64, direc
     );
     let loading = snap.held;
     let landed = a.stretch;
-    held(&mut model, &theory, 1.05 * t_max, HomogeneousBranch::String);
+    held(&mut model, &theory, 1.02 * t_max, HomogeneousBranch::String);
     held(&mut model, &theory, 0.5 * (t_min + t_max), HomogeneousBranch::String);
     let tick = Instant::now();
     let a = held(&mut model, &theory, 0.99 * t_min, HomogeneousBranch::Bead);
@@ -84,9 +86,9 @@ fn a_long_cylinder_snaps_at_the_theory_tension_maximum_and_minimum() {
     println!("Gamma  L [a]  mesh    loading snap / T_max - 1   unloading snap / T_min - 1   time [s]");
     for gamma in [8.0, 10.0] {
         let lc = Theory::new(gamma).unwrap().load_control().unwrap();
-        let [load, unload, _, _, time] = cycle(gamma, 100.0, 2, 100, 1e-3, true);
+        let [load, unload, _, _, time] = cycle(gamma, 100.0, 2, 200, 1e-3, true);
         let (e_load, e_unload) = (load / lc.loading.tension - 1.0, unload / lc.unloading.tension - 1.0);
-        println!("{gamma:<5}  100    2x100   {e_load:+.2e}                  {e_unload:+.2e}                    {time:.1}");
+        println!("{gamma:<5}  100    2x200   {e_load:+.2e}                  {e_unload:+.2e}                    {time:.1}");
         // The acceptance bound is 1%; the homogeneous fold is the theory's on every mesh (the
         // patch test), so the snap is within the ramp's resolution of it.
         assert!(e_load.abs() < 1e-2 && e_unload.abs() < 1e-2, "Gamma {gamma}: {e_load:e} {e_unload:e}");
@@ -98,12 +100,17 @@ fn a_long_cylinder_snaps_at_the_theory_tension_maximum_and_minimum() {
 fn the_snap_does_not_depend_on_the_imperfection() {
     // The continuation only (no direct separation), so the imperfection load is what carries the
     // march through the separated branch.
-    let a = cycle(10.0, 40.0, 2, 40, 3e-4, false);
-    let b = cycle(10.0, 40.0, 2, 40, 3e-3, false);
-    println!("imperfection 3e-4: {a:?}\nimperfection 3e-3: {b:?}");
-    for i in 0..4 {
-        assert!((a[i] / b[i] - 1.0).abs() < 1e-9, "{i}: {} vs {}", a[i], b[i]);
-    }
+    let a = cycle(10.0, 40.0, 2, 80, 3e-4, false);
+    let b = cycle(10.0, 40.0, 2, 80, 3e-3, false);
+    let d: Vec<f64> = (0..4).map(|i| (a[i] / b[i] - 1.0).abs()).collect();
+    println!(
+        "imperfection 3e-4: {a:?}\nimperfection 3e-3: {b:?}\nrelative differences (loading snap, unloading \
+         snap, landed, landed): {d:.1e?}"
+    );
+    // The snaps are bracketed to the ramp's resolution (1e-6 of T): the brackets agree within it
+    // (measured: to 0 and 6e-11); the landed states to rounding.
+    assert!(d[0] < 1e-6 && d[1] < 1e-6, "{d:?}");
+    assert!(d[2] < 1e-9 && d[3] < 1e-9, "{d:?}");
 }
 
 #[test]
@@ -132,7 +139,7 @@ fn bad_tensions_are_refused_and_keep_the_state() {
     for bad in [f64::NAN, f64::INFINITY, -1e250, 1e150] {
         let e = model.step_tension(bad).unwrap_err();
         assert!(matches!(e, ModelError::Tension(_)), "{e}");
-        println!("T = {bad}: {e}");
+        println!("T = {bad:e}: {e}");
     }
     assert_eq!((model.stretch(), model.cylinder().free_values()), before);
     assert!(matches!(
@@ -140,3 +147,4 @@ fn bad_tensions_are_refused_and_keep_the_state() {
         Err(FemError::InvalidImperfection { .. })
     ));
 }
+

@@ -884,7 +884,7 @@ impl FemModel {
                     }
                     // No stable state next to the last one within the resolution: the branch has
                     // ended between `now` and `next`.
-                    let (solve, snap) = self.snap(now, next, next)?;
+                    let (solve, snap) = self.snap(now, now, next)?;
                     report.snaps.push(snap);
                     report.newton_iterations += solve.step.newton.iterations;
                     (now, stability) = (next, solve.stability);
