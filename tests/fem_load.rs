@@ -103,9 +103,10 @@ fn the_snap_does_not_depend_on_the_imperfection() {
     let a = cycle(10.0, 40.0, 2, 80, 3e-4, false);
     let b = cycle(10.0, 40.0, 2, 80, 3e-3, false);
     let d: Vec<f64> = (0..4).map(|i| (a[i] / b[i] - 1.0).abs()).collect();
+    let shown: Vec<String> = d.iter().map(|x| format!("{x:.1e}")).collect();
     println!(
         "imperfection 3e-4: {a:?}\nimperfection 3e-3: {b:?}\nrelative differences (loading snap, unloading \
-         snap, landed, landed): {d:.1e?}"
+         snap, landed, landed): {shown:?}"
     );
     // The snaps are bracketed to the ramp's resolution (1e-6 of T): the brackets agree within it
     // (measured: to 0 and 6e-11); the landed states to rounding.
