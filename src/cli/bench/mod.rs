@@ -2,6 +2,7 @@
 //! them, never by a timed test that could flake on a busy machine).
 
 mod accuracy;
+mod load;
 mod stiff;
 
 use std::hint::black_box;
@@ -85,6 +86,23 @@ pub enum BenchCommand {
         #[arg(long, default_value = "2x100")]
         long_mesh: String,
     },
+    /// The FEM under an imposed tension: the loading and unloading snap-throughs against the
+    /// theory's tension maximum and minimum at each length (issue 17), landings, times.
+    FemLoad {
+        #[arg(long, value_delimiter = ',', default_values_t = [8.0, 10.0])]
+        gammas: Vec<f64>,
+        /// Cylinder lengths L, in a.
+        #[arg(long, value_delimiter = ',', default_values_t = [40.0, 100.0, 200.0])]
+        lengths: Vec<f64>,
+        /// Axial elements per a of the half-cylinder (2 radial): 4 keeps the string's elements
+        /// below the aspect at which the coarse mesh's homogeneous string turns spuriously
+        /// unstable (docs/fem.md, "Load control").
+        #[arg(long, default_value_t = 4.0)]
+        axial_density: f64,
+        /// Commands of the ramp from rest to 0.99 T_max.
+        #[arg(long, default_value_t = 9)]
+        ramp: usize,
+    },
     /// Error against run time: the cycle lambda_min -> ... on fixed meshes and on the adaptive
     /// mesh at each accuracy, every answer's true error (against a reference cycle at a much
     /// finer accuracy) beside its estimate, and the theory and the 1-D model as points; prints a
@@ -149,6 +167,17 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
         }
         BenchCommand::Fem { gamma, length, ref meshes, cycle_meshes, step, long, ref long_mesh } => {
             return bench_fem(gamma, length, meshes, cycle_meshes, step, long, long_mesh);
+        }
+        BenchCommand::FemLoad { ref gammas, ref lengths, axial_density, ramp } => {
+            if !(axial_density.is_finite() && axial_density > 0.0) {
+                return Err(CliError::Usage(format!("--axial-density must be finite and > 0, got {axial_density}")));
+            }
+            return load::run(&load::Settings {
+                gammas: gammas.clone(),
+                lengths: lengths.clone(),
+                axial_density,
+                ramp: ramp.max(1),
+            });
         }
         BenchCommand::Stiff { ref gammas, accuracy, commands, budget, ref groups } => {
             return stiff::run(&stiff::Settings {
