@@ -34,6 +34,28 @@ fn held(model: &mut FemModel, theory: &Theory, tension: f64, branch: Homogeneous
     a
 }
 
+/// A tension command past a fold: exactly one snap-through, whose bracket `[held, at]` (the last
+/// tension the branch held, the first it did not) must contain the theory's fold tension
+/// `fold` (the homogeneous fold is exact on every mesh); returns the held tension and the answer's
+/// stretch.
+fn snapped(model: &mut FemModel, theory: &Theory, tension: f64, branch: HomogeneousBranch, fold: f64) -> (f64, f64) {
+    let tick = Instant::now();
+    let a = held(model, theory, tension, branch);
+    let seconds = tick.elapsed().as_secs_f64();
+    let r = model.last_load_report().unwrap();
+    assert_eq!(r.snaps.len(), 1, "{r:?}");
+    let snap = r.snaps[0];
+    println!(
+        "  snap at T = {tension:.6}: held {:.9} at {:.9} (theory {fold:.9}), lambda {:.5} -> {:.5}, {} march steps \
+         ({} separated), {} sub-steps, {} halvings, {seconds:.2} s",
+        snap.held, snap.at, snap.from_stretch, snap.to_stretch, snap.march_steps, snap.separated_on_the_way,
+        r.substeps, r.halvings
+    );
+    let (lo, hi) = (snap.held.min(snap.at), snap.held.max(snap.at));
+    assert!(lo - 1e-9 * fold <= fold && fold <= hi + 1e-9 * fold, "[{lo}, {hi}] misses {fold}");
+    (snap.held, a.stretch)
+}
+
 /// Loading from rest through the tension maximum and unloading through the minimum on a cylinder
 /// of length `length` on `nr x nz` elements: (the snap tension on loading, on unloading, the
 /// stretches landed at, the run time in s).
@@ -50,35 +72,11 @@ fn cycle(gamma: f64, length: f64, nr: usize, nz: usize, imperfection: f64, direc
     for i in 1..=9 {
         held(&mut model, &theory, 0.11 * t_max * i as f64, HomogeneousBranch::Bead);
     }
-    let tick = Instant::now();
-    let a = held(&mut model, &theory, 1.01 * t_max, HomogeneousBranch::String);
-    let load_time = tick.elapsed().as_secs_f64();
-    let r = model.last_load_report().unwrap();
-    assert_eq!(r.snaps.len(), 1, "{r:?}");
-    let snap = r.snaps[0];
-    println!(
-        "  loading snap: held {:.9} at {:.9} (T_max {t_max:.9}), lambda {:.5} -> {:.5}, {} march steps ({} \
-         separated), {} sub-steps, {} halvings, {load_time:.2} s",
-        snap.held, snap.at, snap.from_stretch, snap.to_stretch, snap.march_steps, snap.separated_on_the_way,
-        r.substeps, r.halvings
-    );
-    let loading = snap.held;
-    let landed = a.stretch;
+    let (load, landed) = snapped(&mut model, &theory, 1.01 * t_max, HomogeneousBranch::String, t_max);
     held(&mut model, &theory, 1.02 * t_max, HomogeneousBranch::String);
     held(&mut model, &theory, 0.5 * (t_min + t_max), HomogeneousBranch::String);
-    let tick = Instant::now();
-    let a = held(&mut model, &theory, 0.99 * t_min, HomogeneousBranch::Bead);
-    let unload_time = tick.elapsed().as_secs_f64();
-    let r = model.last_load_report().unwrap();
-    assert_eq!(r.snaps.len(), 1, "{r:?}");
-    let snap = r.snaps[0];
-    println!(
-        "  unloading snap: held {:.9} at {:.9} (T_min {t_min:.9}), lambda {:.5} -> {:.5}, {} march steps ({} \
-         separated), {} sub-steps, {} halvings, {unload_time:.2} s",
-        snap.held, snap.at, snap.from_stretch, snap.to_stretch, snap.march_steps, snap.separated_on_the_way,
-        r.substeps, r.halvings
-    );
-    [loading, snap.held, landed, a.stretch, clock.elapsed().as_secs_f64()]
+    let (unload, landed2) = snapped(&mut model, &theory, 0.99 * t_min, HomogeneousBranch::Bead, t_min);
+    [load, unload, landed, landed2, clock.elapsed().as_secs_f64()]
 }
 
 #[test]

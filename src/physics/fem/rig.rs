@@ -35,6 +35,15 @@
 //!    [`FemCommandReport::ansatz_jumps`] counts these; the Gamma 8 and 10 cycles need none.
 //!
 //! The answer depends, to within one sub-step, on where along the ramp instability is detected.
+//!
+//! # Load control
+//!
+//! [`RigModel::step_tension`] ramps the grip force instead ([`FemModel::command_at_tension`]):
+//! sub-steps of the load-controlled Newton ([`super::load`]), each accepted only if stable under
+//! load; where the branch ends (a fold, to [`LOAD_TENSION_RESOLUTION`]) the cylinder snaps
+//! through, found by marching the stretch with the path following above until the grip force
+//! returns to the imposed one on a state stable under load ([`FemModel::snap`]). docs/fem.md,
+//! "Load control".
 
 use serde::Serialize;
 
