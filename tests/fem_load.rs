@@ -22,11 +22,19 @@ fn held(model: &mut FemModel, theory: &Theory, tension: f64, branch: Homogeneous
     assert!(r.stability.stable_under_load(), "T = {tension}: not stable under load: {:?}", r.stability);
     assert_eq!(a.phase, Phase::Homogeneous, "T = {tension}");
     assert_eq!(a.tension, tension);
-    assert!((r.grip_force - tension).abs() < 1e-10 * tension.abs().max(1.0), "grip {} vs {tension}", r.grip_force);
+    assert!(
+        (r.grip_force - tension).abs() < 1e-10 * tension.abs().max(1.0),
+        "grip {} vs {tension}",
+        r.grip_force
+    );
     let expected = theory.stretch_at_tension(tension, branch).unwrap().unwrap_or_else(|| {
         panic!("T = {tension}: the theory has no {branch:?} state (the FEM answered {})", a.stretch)
     });
-    assert!((a.stretch / expected - 1.0).abs() < 1e-9, "T = {tension}: stretch {} vs theory {expected}", a.stretch);
+    assert!(
+        (a.stretch / expected - 1.0).abs() < 1e-9,
+        "T = {tension}: stretch {} vs theory {expected}",
+        a.stretch
+    );
     // The imposed tension is exact, a homogeneous amplitude 0 by definition; the stretch's
     // estimated error is the refined solves' rounding (or exactly 0 by the patch test).
     assert_eq!(a.error_estimate.map(|e| (e.tension, e.amplitude)), Some((0.0, 0.0)));
@@ -38,7 +46,13 @@ fn held(model: &mut FemModel, theory: &Theory, tension: f64, branch: Homogeneous
 /// tension the branch held, the first it did not) must contain the theory's fold tension
 /// `fold` (the homogeneous fold is exact on every mesh); returns the held tension and the answer's
 /// stretch.
-fn snapped(model: &mut FemModel, theory: &Theory, tension: f64, branch: HomogeneousBranch, fold: f64) -> (f64, f64) {
+fn snapped(
+    model: &mut FemModel,
+    theory: &Theory,
+    tension: f64,
+    branch: HomogeneousBranch,
+    fold: f64,
+) -> (f64, f64) {
     let tick = Instant::now();
     let a = held(model, theory, tension, branch);
     let seconds = tick.elapsed().as_secs_f64();
@@ -48,8 +62,14 @@ fn snapped(model: &mut FemModel, theory: &Theory, tension: f64, branch: Homogene
     println!(
         "  snap at T = {tension:.6}: held {:.9} at {:.9} (theory {fold:.9}), lambda {:.5} -> {:.5}, {} march steps \
          ({} separated), {} sub-steps, {} halvings, {seconds:.2} s",
-        snap.held, snap.at, snap.from_stretch, snap.to_stretch, snap.march_steps, snap.separated_on_the_way,
-        r.substeps, r.halvings
+        snap.held,
+        snap.at,
+        snap.from_stretch,
+        snap.to_stretch,
+        snap.march_steps,
+        snap.separated_on_the_way,
+        r.substeps,
+        r.halvings
     );
     let (lo, hi) = (snap.held.min(snap.at), snap.held.max(snap.at));
     assert!(lo - 1e-9 * fold <= fold && fold <= hi + 1e-9 * fold, "[{lo}, {hi}] misses {fold}");
@@ -86,7 +106,9 @@ fn a_long_cylinder_snaps_at_the_theory_tension_maximum_and_minimum() {
         let lc = Theory::new(gamma).unwrap().load_control().unwrap();
         let [load, unload, _, _, time] = cycle(gamma, 100.0, 2, 200, 1e-3, true);
         let (e_load, e_unload) = (load / lc.loading.tension - 1.0, unload / lc.unloading.tension - 1.0);
-        println!("{gamma:<5}  100    2x200   {e_load:+.2e}                  {e_unload:+.2e}                    {time:.1}");
+        println!(
+            "{gamma:<5}  100    2x200   {e_load:+.2e}                  {e_unload:+.2e}                    {time:.1}"
+        );
         // The acceptance bound is 1%; the homogeneous fold is the theory's on every mesh (the
         // patch test), so the snap is within the ramp's resolution of it.
         assert!(e_load.abs() < 1e-2 && e_unload.abs() < 1e-2, "Gamma {gamma}: {e_load:e} {e_unload:e}");
@@ -146,4 +168,3 @@ fn bad_tensions_are_refused_and_keep_the_state() {
         Err(FemError::InvalidImperfection { .. })
     ));
 }
-

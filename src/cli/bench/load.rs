@@ -29,8 +29,18 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     );
     println!(
         "{:>5} {:>6} {:>7} {:>24} {:>10} {:>9} {:>7} {:>24} {:>10} {:>9} {:>7} {:>8}",
-        "Gamma", "L [a]", "mesh", "loading snap [held, at]", "/T_max-1", "lands", "load s",
-        "unloading snap [at, held]", "/T_min-1", "lands", "unl. s", "total s"
+        "Gamma",
+        "L [a]",
+        "mesh",
+        "loading snap [held, at]",
+        "/T_max-1",
+        "lands",
+        "load s",
+        "unloading snap [at, held]",
+        "/T_min-1",
+        "lands",
+        "unl. s",
+        "total s"
     );
     for &gamma in &settings.gammas {
         let theory = Theory::new(gamma).map_err(CliError::solve)?;
@@ -53,7 +63,8 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
                 let answer = model.step_tension(tension).map_err(|e| fail(&e))?;
                 let seconds = t0.elapsed().as_secs_f64();
                 let report = model.last_load_report().expect("answered");
-                let snap = report.snaps.first().ok_or_else(|| fail(&format!("no snap-through at T = {tension}")))?;
+                let snap =
+                    report.snaps.first().ok_or_else(|| fail(&format!("no snap-through at T = {tension}")))?;
                 Ok((snap.held, snap.at, answer.stretch, seconds))
             };
             let (held, at, landed, load_s) = snap_at(&mut model, 1.01 * t_max)?;
@@ -77,11 +88,16 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
             "{gamma:>5} theory: T_max {t_max:.7} (lambda_- {:.5}) -> lambda {:.5} at 1.01 T_max; T_min {t_min:.7} \
              (lambda_+ {:.5}) -> lambda {:.5} at 0.99 T_min",
             lc.loading.from,
-            theory.stretch_at_tension(1.01 * t_max, stretch_rig::physics::load_control::HomogeneousBranch::String)
+            theory
+                .stretch_at_tension(
+                    1.01 * t_max,
+                    stretch_rig::physics::load_control::HomogeneousBranch::String
+                )
                 .map_err(CliError::solve)?
                 .unwrap_or(f64::NAN),
             lc.unloading.from,
-            theory.stretch_at_tension(0.99 * t_min, stretch_rig::physics::load_control::HomogeneousBranch::Bead)
+            theory
+                .stretch_at_tension(0.99 * t_min, stretch_rig::physics::load_control::HomogeneousBranch::Bead)
                 .map_err(CliError::solve)?
                 .unwrap_or(f64::NAN),
         );

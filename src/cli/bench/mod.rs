@@ -170,7 +170,9 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
         }
         BenchCommand::FemLoad { ref gammas, ref lengths, axial_density, ramp } => {
             if !(axial_density.is_finite() && axial_density > 0.0) {
-                return Err(CliError::Usage(format!("--axial-density must be finite and > 0, got {axial_density}")));
+                return Err(CliError::Usage(format!(
+                    "--axial-density must be finite and > 0, got {axial_density}"
+                )));
             }
             return load::run(&load::Settings {
                 gammas: gammas.clone(),

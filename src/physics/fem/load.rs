@@ -162,7 +162,9 @@ impl Cylinder {
             if iteration == MAX_ITERATIONS || stagnant {
                 return Err(failed(
                     lambda,
-                    format!("Newton stagnated after {iteration} iterations at relative residual {relative:e}"),
+                    format!(
+                        "Newton stagnated after {iteration} iterations at relative residual {relative:e}"
+                    ),
                 ));
             }
             if current.values.is_none() {
@@ -196,7 +198,9 @@ impl Cylinder {
             let accepted = loop {
                 let trial_y: Vec<f64> = y.iter().zip(&dy).map(|(y, d)| y + alpha * d).collect();
                 let trial_l = lambda + alpha * dl;
-                let trial = if trial_l > 0.0 { self.assemble(&self.compose(&trial_y, trial_l), false) } else {
+                let trial = if trial_l > 0.0 {
+                    self.assemble(&self.compose(&trial_y, trial_l), false)
+                } else {
                     Err(failed(trial_l, "a non-positive stretch".into()))
                 };
                 match trial {
@@ -219,7 +223,10 @@ impl Cylinder {
             let Some((next_y, next_l, next)) = accepted else {
                 return Err(match last_error {
                     Some(e @ FemError::InvertedElement { .. }) => e,
-                    _ => failed(lambda, format!("the line search found no decrease at relative residual {relative:e}")),
+                    _ => failed(
+                        lambda,
+                        format!("the line search found no decrease at relative residual {relative:e}"),
+                    ),
                 });
             };
             if alpha < 1.0 {
@@ -255,7 +262,8 @@ mod tests {
         cylinder.perturb(|r, z| (0.02 * r * (0.7 * z).sin(), 0.03 * (1.1 * z).sin() * (1.0 + r)));
         let y = cylinder.restrict(&cylinder.state);
         let lambda = cylinder.stretch;
-        let corner = cylinder.assemble(&cylinder.compose(&y, lambda), true).unwrap().stretch_stiffness.unwrap();
+        let corner =
+            cylinder.assemble(&cylinder.compose(&y, lambda), true).unwrap().stretch_stiffness.unwrap();
         let h = 1e-6;
         let reaction = |l: f64| {
             let a = cylinder.assemble(&cylinder.compose(&y, l), false).unwrap();

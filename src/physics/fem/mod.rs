@@ -847,7 +847,16 @@ impl Cylinder {
             max_element_change,
             max_j_error,
         };
-        Ok(Assembled { lagrangian, residual, scale, values, condensed, stretch_column, stretch_stiffness, volume })
+        Ok(Assembled {
+            lagrangian,
+            residual,
+            scale,
+            values,
+            condensed,
+            stretch_column,
+            stretch_stiffness,
+            volume,
+        })
     }
 
     fn volume_from(&self, state: &[f64]) -> f64 {

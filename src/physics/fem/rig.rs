@@ -54,8 +54,8 @@ use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, R
 use super::super::theory::{Coexistence, GradientCoefficient, Theory};
 use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, swept_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
-use super::load::{LoadSolve, LoadStability};
 use super::estimate::{Estimator, FemEstimate, radius_spread};
+use super::load::{LoadSolve, LoadStability};
 use super::{Cylinder, FemConfig, FemError, FemStep};
 
 /// A jump candidate: the stretch its ansatz is solved at, and its axial stretch field.
@@ -851,7 +851,10 @@ impl FemModel {
             newton_iterations: 0,
             stability,
             stretch_error: None,
-            last: self.cylinder.report(super::NewtonReport { iterations: 0, residual: 0.0, damped_steps: 0, stable: None }, 0)?,
+            last: self.cylinder.report(
+                super::NewtonReport { iterations: 0, residual: 0.0, damped_steps: 0, stable: None },
+                0,
+            )?,
         };
         let mut last: Option<LoadSolve> = None;
         if !stability.stable_under_load() {
@@ -875,7 +878,8 @@ impl FemModel {
                 });
             }
             let size = (stability.slope * self.cylinder.stretch() * MAX_LOG_STEP).max(resolution).min(cap);
-            let next = if (tension - now).abs() <= size { tension } else { now + size.copysign(tension - now) };
+            let next =
+                if (tension - now).abs() <= size { tension } else { now + size.copysign(tension - now) };
             let kept = self.cylinder.clone();
             match self.cylinder.solve_at_tension(next, LOAD_NEWTON_STEP, LOAD_MOVE) {
                 Ok(solve) if solve.stability.stable_under_load() => {
