@@ -168,3 +168,17 @@ fn bad_tensions_are_refused_and_keep_the_state() {
         Err(FemError::InvalidImperfection { .. })
     ));
 }
+
+#[test]
+fn the_adaptive_mesh_snaps_too() {
+    // The rig's default FEM is the adaptive mesh: its march refines through the separated
+    // branch (and its aspect bound keeps the string stable).
+    let theory = Theory::new(10.0).unwrap();
+    let lc = theory.load_control().unwrap();
+    let mut model = FemModel::adaptive(10.0, 40.0, 1e-3).unwrap();
+    held(&mut model, &theory, 0.99 * lc.loading.tension, HomogeneousBranch::Bead);
+    snapped(&mut model, &theory, 1.01 * lc.loading.tension, HomogeneousBranch::String, lc.loading.tension);
+    let t_min = lc.unloading.tension;
+    snapped(&mut model, &theory, 0.99 * t_min, HomogeneousBranch::Bead, t_min);
+    println!("adaptive mesh after the cycle: {:?}", model.adaptive_mesh().map(|m| (m.radial, m.axial, m.largest)));
+}
