@@ -86,6 +86,9 @@
 //! path: sub-stepped commands, a stability test after every sub-step, and, when the branch
 //! loses stability or ends, pseudo-arclength continuation of the slightly imperfect problem
 //! from the last stable state through the folds to the next stable state ([`arclength`]).
+//! Under an imposed tension the stretch is an unknown and the grip force the natural boundary
+//! condition: [`load`] (bordered Newton, stability under load), [`rig::FemModel`] (the ramp and
+//! the snap-through).
 //!
 //! # Measured (tests/fem.rs, 2-core machine)
 //!

@@ -38,11 +38,11 @@
 //!
 //! # Load control
 //!
-//! [`RigModel::step_tension`] ramps the grip force instead ([`FemModel::command_at_tension`]):
+//! [`RigModel::step_tension`] ramps the grip force instead (`FemModel::command_at_tension`):
 //! sub-steps of the load-controlled Newton ([`super::load`]), each accepted only if stable under
 //! load; where the branch ends (a fold, to [`LOAD_TENSION_RESOLUTION`]) the cylinder snaps
 //! through, found by marching the stretch with the path following above until the grip force
-//! returns to the imposed one on a state stable under load ([`FemModel::snap`]). docs/fem.md,
+//! returns to the imposed one on a state stable under load (`FemModel::snap`). docs/fem.md,
 //! "Load control".
 
 use serde::Serialize;
