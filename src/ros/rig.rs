@@ -13,6 +13,7 @@ use futures::StreamExt;
 use ros2_client::{Context, Publisher};
 use tokio::sync::watch;
 
+use super::drain::Drain;
 use super::matching::until_matched;
 use super::msgs::{RigState, StretchCommand};
 use super::{
@@ -87,12 +88,20 @@ pub async fn run_rig_with(
     on_answer: impl FnMut(&Answer),
 ) -> Result<Vec<Answer>, RosError> {
     let rig = RigNode::start(context, identity, parameters)?;
+    let recorded = gate.is_some();
     let outcome = async {
         rig.connect(options, options.settle, commands.len(), &mut shutdown, gate).await?;
         let rig_id = rig_id(identity);
         rig.run(&rig_id, commands, options, &mut shutdown, None, on_answer).await.map(|(answers, _)| answers)
     }
     .await;
+    if recorded && outcome.is_ok() {
+        // A command the recorder's reader lost (a loaded loopback drops datagrams) is repaired
+        // at the writer's next heartbeat, but only while the writer lives: it is kept for one
+        // repair round, the recorder's drain idle. (Without this a bag once held 18 of a theory
+        // run's 21 commands: the whole run took milliseconds, and its writer went with it.)
+        tokio::time::sleep(Drain::default().idle).await;
+    }
     rig.stop().await;
     outcome
 }
