@@ -145,6 +145,13 @@ impl Progress {
             bar.inc(1);
         }
     }
+
+    /// Says where it is without a step done (e.g. how long the current step has run).
+    pub fn say(&self, message: String) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(message);
+        }
+    }
 }
 
 impl Drop for Progress {

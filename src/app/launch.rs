@@ -38,21 +38,26 @@ struct ChildNode<'a, C: Serialize> {
 
 impl<C: Serialize> ChildNode<'_, C> {
     fn spawn(&self, program: &Path, domain_id: u16) -> Result<Child, AppError> {
-        use std::os::unix::process::CommandExt;
         let json = serde_json::to_string(self.config).expect("a node configuration serializes");
         let mut command = Command::new(program);
         command.args([self.subcommand, RESOLVED_FLAG, &json]).env("ROS_DOMAIN_ID", domain_id.to_string());
-        // SAFETY: the closure runs in the forked child before exec; prctl is async-signal-safe
-        // and only sets this child's parent-death signal.
-        unsafe {
-            command
-                .pre_exec(|| nix::sys::prctl::set_pdeathsig(Signal::SIGTERM).map_err(std::io::Error::from));
-        }
+        die_with_parent(&mut command);
         command.spawn().map_err(|source| AppError::Spawn {
             program: program.to_owned(),
             node: self.subcommand,
             source,
         })
+    }
+}
+
+/// Makes the process `command` spawns get SIGTERM when this one dies (`PR_SET_PDEATHSIG`), so
+/// a child is not left running after a killed parent.
+pub fn die_with_parent(command: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: the closure runs in the forked child before exec; prctl is async-signal-safe
+    // and only sets this child's parent-death signal.
+    unsafe {
+        command.pre_exec(|| nix::sys::prctl::set_pdeathsig(Signal::SIGTERM).map_err(std::io::Error::from));
     }
 }
 

@@ -2,6 +2,7 @@
 //! them, never by a timed test that could flake on a busy machine).
 
 mod accuracy;
+mod case_process;
 mod load;
 mod stiff;
 
@@ -148,12 +149,22 @@ pub enum BenchCommand {
         /// Commands each way of a cycle.
         #[arg(long, default_value_t = 40)]
         commands: usize,
-        /// Seconds a case may run before it stops (and says so).
+        /// Seconds a case may run before it stops (and says so), even within a command: each
+        /// case runs in a child process, killed when its budget is spent.
         #[arg(long, default_value_t = 600.0)]
         budget: f64,
         /// Groups of cases: cycles, jumps, extremes, lengths, all.
         #[arg(long, value_delimiter = ',', default_values_t = ["all".to_string()])]
         groups: Vec<String>,
+        /// Only these cases of the groups, by the key in the table's first column: gamma<G> (the
+        /// cycle at each --gammas value, e.g. gamma100), jump-up, jump-down, jump-far, extremes,
+        /// length10, length100, length400 (default: every case of the groups).
+        #[arg(long, value_delimiter = ',')]
+        cases: Vec<String>,
+        /// Internal: runs one resolved case (JSON, as the bench hands it to its child process)
+        /// and writes one JSON line per command on stdout.
+        #[arg(long, hide = true, value_name = "JSON")]
+        run_case: Option<String>,
     },
 }
 
@@ -181,13 +192,17 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
                 ramp: ramp.max(1),
             });
         }
-        BenchCommand::Stiff { ref gammas, accuracy, commands, budget, ref groups } => {
+        BenchCommand::Stiff { ref gammas, accuracy, commands, budget, ref groups, ref cases, ref run_case } => {
+            if let Some(case) = run_case {
+                return stiff::run_child(case);
+            }
             return stiff::run(&stiff::Settings {
                 gammas: gammas.clone(),
                 accuracy,
                 commands,
                 budget,
                 groups: groups.clone(),
+                cases: cases.clone(),
             });
         }
         BenchCommand::Accuracy {
@@ -308,7 +323,13 @@ pub(super) fn parse_mesh(text: &str) -> Result<(usize, usize), CliError> {
 
 /// Peak resident memory of this process (`VmHWM`), in bytes; 0 where /proc is missing.
 pub(super) fn peak_rss() -> u64 {
-    std::fs::read_to_string("/proc/self/status")
+    peak_rss_of("/proc/self/status")
+}
+
+/// `VmHWM` of the process whose `/proc/<pid>/status` is `status`, in bytes; 0 where it is
+/// missing (no /proc, or the process has ended).
+fn peak_rss_of(status: &str) -> u64 {
+    std::fs::read_to_string(status)
         .ok()
         .and_then(|s| {
             s.lines()

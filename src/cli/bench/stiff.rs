@@ -3,10 +3,13 @@
 //! stable equilibrium whose estimated error meets the accuracy, or fail with a message that says
 //! why, the state kept. Per case: answers, failures (the first message), answers whose estimate
 //! meets the accuracy, the jumps against the infinite-cylinder predictor, the plateau against
-//! the theory, run time (total, slowest command), the largest mesh and the peak RSS.
+//! the theory, run time (total, slowest command), the largest mesh and the case's peak RSS.
+//! Each case runs in a child process ([`case_process`](super::case_process)): its budget stops
+//! it even within a command, and its peak memory is its own.
 
 use std::time::Instant;
 
+use serde::{Deserialize, Serialize};
 use stretch_rig::numfmt::Short;
 use stretch_rig::physics::fem::adapt::{AMPLITUDE_FLOOR, TENSION_FLOOR};
 use stretch_rig::physics::fem::rig::FemModel;
@@ -15,6 +18,7 @@ use stretch_rig::physics::model::{RigModel, StepAnswer, TheoryModel};
 use stretch_rig::physics::theory::{GradientCoefficient, Theory};
 use stretch_rig::physics::wall1d::ContinuumWall;
 
+use super::case_process::{self, Answer, End, Estimate, Event, Received};
 use crate::cli::CliError;
 
 pub struct Settings {
@@ -26,46 +30,56 @@ pub struct Settings {
     pub budget: f64,
     /// Which groups to run: cycles, jumps, extremes, lengths.
     pub groups: Vec<String>,
+    /// Only the cases with these keys (empty: all of the groups).
+    pub cases: Vec<String>,
 }
 
-struct Case {
+/// One case, resolved: what its child process is handed (as JSON after `--run-case`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Case {
+    /// What `--cases` selects it by.
+    key: String,
     name: String,
     gamma: f64,
     length: f64,
+    accuracy: f64,
     commands: Vec<f64>,
 }
 
-/// What one case did.
-struct Outcome {
-    answers: Vec<(f64, Result<StepAnswer, String>, f64)>,
-    stopped: bool,
-    largest: (usize, usize),
+impl Answer {
+    fn of(a: &StepAnswer) -> Self {
+        Self {
+            separated: a.phase == Phase::Separated,
+            tension: a.tension,
+            amplitude: a.amplitude,
+            estimate: a.error_estimate.map(|e| Estimate { tension: e.tension, amplitude: e.amplitude }),
+        }
+    }
 }
 
-fn run_case(case: &Case, accuracy: f64, budget: f64) -> Result<Outcome, CliError> {
-    let mut model = FemModel::adaptive(case.gamma, case.length, accuracy)
+/// The child's side of a case: its commands in order, one [`Event`] line each on stdout.
+pub fn run_child(json: &str) -> Result<(), CliError> {
+    let case: Case =
+        serde_json::from_str(json).map_err(|e| CliError::Usage(format!("--run-case is not a bench case: {e}")))?;
+    let mut model = FemModel::adaptive(case.gamma, case.length, case.accuracy)
         .map_err(|e| CliError::solve_in(case.name.clone(), e))?;
-    let started = Instant::now();
-    let mut answers = Vec::with_capacity(case.commands.len());
-    let mut stopped = false;
+    let mut out = std::io::stdout().lock();
+    case_process::emit(&mut out, &Event::Started { peak_rss: super::peak_rss() })?;
     for &stretch in &case.commands {
-        if started.elapsed().as_secs_f64() > budget {
-            stopped = true;
-            break;
-        }
         let t0 = Instant::now();
-        let answer = model.step(stretch).map_err(|e| e.to_string());
-        answers.push((stretch, answer, t0.elapsed().as_secs_f64()));
+        let answer = model.step(stretch).map(|a| Answer::of(&a)).map_err(|e| e.to_string());
+        let seconds = t0.elapsed().as_secs_f64();
+        case_process::emit(&mut out, &Event::Command { stretch, seconds, peak_rss: super::peak_rss(), answer })?;
     }
     let largest = model.adaptive_mesh().map_or((0, 0), |m| m.largest);
-    Ok(Outcome { answers, stopped, largest })
+    case_process::emit(&mut out, &Event::Done { largest, peak_rss: super::peak_rss() })
 }
 
 /// Stretches of the first separated answer on the way up and of the last one on the way down.
-fn jumps(answers: &[(f64, Result<StepAnswer, String>, f64)], turn: usize) -> (Option<f64>, Option<f64>) {
-    let separated = |a: &Result<StepAnswer, String>| a.as_ref().is_ok_and(|a| a.phase == Phase::Separated);
-    let up = answers[..turn.min(answers.len())].iter().find(|a| separated(&a.1)).map(|a| a.0);
-    let down = answers.get(turn..).and_then(|d| d.iter().rev().find(|a| separated(&a.1))).map(|a| a.0);
+fn jumps(answers: &[Received], turn: usize) -> (Option<f64>, Option<f64>) {
+    let separated = |a: &Received| a.answer.as_ref().is_ok_and(|a| a.separated);
+    let up = answers[..turn.min(answers.len())].iter().find(|a| separated(a)).map(|a| a.stretch);
+    let down = answers.get(turn..).and_then(|d| d.iter().rev().find(|a| separated(a))).map(|a| a.stretch);
     (up, down)
 }
 
@@ -76,6 +90,54 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     if settings.commands == 0 {
         return Err(CliError::Usage("--commands must be at least 1".into()));
     }
+    if !(settings.budget.is_finite() && settings.budget > 0.0) {
+        return Err(CliError::Usage(format!(
+            "--budget must be a finite number of seconds > 0, got {}",
+            settings.budget
+        )));
+    }
+    let cases = select(cases(settings)?, &settings.cases)?;
+    let program = std::env::current_exe()?;
+    println!(
+        "adaptive FEM at accuracy {} (relative; floors {TENSION_FLOOR} pi mu a^2 in T, {AMPLITUDE_FLOOR} a in A), \
+         no mesh options; budget {} s per case, each case in a process of its own (its peak RSS)",
+        Short(accuracy),
+        settings.budget
+    );
+    println!(
+        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8} {:>17} {:>17} {:>10} {:>9} {:>8} {:>8} {:>8} {:>9} {:>9}",
+        "key",
+        "case",
+        "cmds",
+        "fail",
+        "met",
+        "max est",
+        "jump up FEM/thy",
+        "jump dn FEM/thy",
+        "T plat",
+        "dT/T*",
+        "A/A*",
+        "time s",
+        "max s",
+        "mesh",
+        "peak MiB"
+    );
+    for case in &cases {
+        let json = serde_json::to_string(case).expect("a case serializes");
+        let mut command = std::process::Command::new(&program);
+        command.args(["bench", "stiff", "--run-case", &json]);
+        let mut watch = case_process::Printed::new(&case.key, case.commands.len());
+        let run = case_process::run(command, &case.commands, settings.budget, &mut watch)?;
+        // The progress bar is cleared before the row.
+        drop(watch);
+        print_row(case, &run)?;
+    }
+    Ok(())
+}
+
+/// The cases of the selected groups, in the table's order.
+fn cases(settings: &Settings) -> Result<Vec<Case>, CliError> {
+    let accuracy = settings.accuracy;
     let wants = |g: &str| settings.groups.iter().any(|x| x == g || x == "all");
     let mut cases = Vec::new();
     let cycle = |gamma: f64, n: usize| -> Result<Vec<f64>, CliError> {
@@ -90,9 +152,11 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
             let l_wall = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).map_or(0.0, |w| w.l_wall);
             let length = 40f64.max(12.0 * l_wall).round();
             cases.push(Case {
+                key: format!("gamma{gamma}"),
                 name: format!("cycle Gamma {gamma} L {length}"),
                 gamma,
                 length,
+                accuracy,
                 commands: cycle(gamma, settings.commands)?,
             });
         }
@@ -100,128 +164,152 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     if wants("jumps") {
         let co = Theory::new(10.0).ok().and_then(|t| t.coexistence()).expect("Gamma 10 separates");
         let lmin = Theory::new(10.0).map(|t| t.lambda_min()).unwrap_or(0.3);
-        for (name, commands) in [
-            ("jump lambda_min -> lambda2", vec![lmin, co.lambda2]),
-            ("jump lambda2 -> lambda1", vec![lmin, co.lambda2, co.lambda1]),
-            ("jump 0.3 -> 4", vec![0.3, 4.0]),
+        for (key, name, commands) in [
+            ("jump-up", "jump lambda_min -> lambda2", vec![lmin, co.lambda2]),
+            ("jump-down", "jump lambda2 -> lambda1", vec![lmin, co.lambda2, co.lambda1]),
+            ("jump-far", "jump 0.3 -> 4", vec![0.3, 4.0]),
         ] {
-            cases.push(Case { name: format!("{name} (Gamma 10)"), gamma: 10.0, length: 40.0, commands });
+            cases.push(Case {
+                key: key.into(),
+                name: format!("{name} (Gamma 10)"),
+                gamma: 10.0,
+                length: 40.0,
+                accuracy,
+                commands,
+            });
         }
     }
     if wants("extremes") {
         cases.push(Case {
+            key: "extremes".into(),
             name: "Gamma 10 to 50 and to 0.05".into(),
             gamma: 10.0,
             length: 40.0,
+            accuracy,
             commands: vec![0.3, 1.0, 5.0, 10.0, 20.0, 50.0, 10.0, 1.0, 0.3, 0.1, 0.05, 0.3],
         });
     }
     if wants("lengths") {
         for length in [10.0, 100.0, 400.0] {
             cases.push(Case {
+                key: format!("length{length}"),
                 name: format!("cycle Gamma 10 L {length}"),
                 gamma: 10.0,
                 length,
+                accuracy,
                 commands: cycle(10.0, settings.commands)?,
             });
         }
     }
-    println!(
-        "adaptive FEM at accuracy {} (relative; floors {TENSION_FLOOR} pi mu a^2 in T, {AMPLITUDE_FLOOR} a in A), \
-         no mesh options; budget {} s per case",
-        Short(accuracy),
-        settings.budget
-    );
-    println!(
-        "{:<34} {:>5} {:>5} {:>5} {:>8} {:>17} {:>17} {:>10} {:>9} {:>8} {:>8} {:>8} {:>9}",
-        "case",
-        "cmds",
-        "fail",
-        "met",
-        "max est",
-        "jump up FEM/thy",
-        "jump dn FEM/thy",
-        "T plat",
-        "dT/T*",
-        "A/A*",
-        "time s",
-        "max s",
-        "mesh"
-    );
-    for case in &cases {
-        let outcome = run_case(case, accuracy, settings.budget)?;
-        let theory = Theory::new(case.gamma).map_err(|e| CliError::Usage(e.to_string()))?;
-        let co = theory.coexistence();
-        // The infinite-cylinder predictor through the same commands.
-        let mut predictor = TheoryModel::new(case.gamma).map_err(|e| CliError::Usage(e.to_string()))?;
-        let predicted: Vec<(f64, Result<StepAnswer, String>, f64)> =
-            case.commands.iter().map(|&s| (s, predictor.step(s).map_err(|e| e.to_string()), 0.0)).collect();
-        let turn = case.commands.len().div_ceil(2);
-        let (up, down) = jumps(&outcome.answers, turn);
-        let (up_t, down_t) = jumps(&predicted, turn);
-        let mut failures = Vec::new();
-        let (mut met, mut worst) = (0, 0.0f64);
-        let mut plateau = Vec::new();
-        let mut amplitude = 0.0f64;
-        for (stretch, answer, _) in &outcome.answers {
-            match answer {
-                Ok(a) => {
-                    if let Some(e) = a.error_estimate {
-                        let rel = (e.tension / a.tension.abs().max(TENSION_FLOOR))
-                            .max(e.amplitude / a.amplitude.abs().max(AMPLITUDE_FLOOR));
-                        worst = worst.max(rel);
-                        if rel <= accuracy {
-                            met += 1;
-                        }
-                    }
-                    if a.phase == Phase::Separated
-                        && let Some(co) = co
-                        && *stretch > co.lambda1
-                        && *stretch < co.lambda2
-                    {
-                        plateau.push(a.tension);
-                        amplitude = amplitude.max(a.amplitude);
+    Ok(cases)
+}
+
+/// The cases named by `--cases` (all when it is empty); an unknown key is a usage error that
+/// lists the keys there are.
+fn select(cases: Vec<Case>, keys: &[String]) -> Result<Vec<Case>, CliError> {
+    if keys.is_empty() {
+        return Ok(cases);
+    }
+    if let Some(unknown) = keys.iter().find(|k| !cases.iter().any(|c| &c.key == *k)) {
+        let known: Vec<&str> = cases.iter().map(|c| c.key.as_str()).collect();
+        return Err(CliError::Usage(format!(
+            "--cases: no case {unknown:?} in the selected --groups and --gammas; there are: {}",
+            known.join(", ")
+        )));
+    }
+    Ok(cases.into_iter().filter(|c| keys.contains(&c.key)).collect())
+}
+
+/// The case's row, from the commands its process answered, and lines under it for a stop by
+/// the budget, a failed process and the first failed commands.
+fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
+    let accuracy = case.accuracy;
+    let theory = Theory::new(case.gamma).map_err(|e| CliError::Usage(e.to_string()))?;
+    let co = theory.coexistence();
+    // The infinite-cylinder predictor through the same commands.
+    let mut predictor = TheoryModel::new(case.gamma).map_err(|e| CliError::Usage(e.to_string()))?;
+    let predicted: Vec<Received> = case
+        .commands
+        .iter()
+        .map(|&s| Received {
+            stretch: s,
+            seconds: 0.0,
+            answer: predictor.step(s).map(|a| Answer::of(&a)).map_err(|e| e.to_string()),
+        })
+        .collect();
+    let turn = case.commands.len().div_ceil(2);
+    let (up, down) = jumps(&run.received, turn);
+    let (up_t, down_t) = jumps(&predicted, turn);
+    let mut failures = Vec::new();
+    let (mut met, mut worst) = (0, 0.0f64);
+    let mut plateau = Vec::new();
+    let mut amplitude = 0.0f64;
+    for received in &run.received {
+        match &received.answer {
+            Ok(a) => {
+                if let Some(e) = a.estimate {
+                    let rel = (e.tension / a.tension.abs().max(TENSION_FLOOR))
+                        .max(e.amplitude / a.amplitude.abs().max(AMPLITUDE_FLOOR));
+                    worst = worst.max(rel);
+                    if rel <= accuracy {
+                        met += 1;
                     }
                 }
-                Err(e) => failures.push(format!("{}: {e}", Short(*stretch))),
+                if a.separated
+                    && let Some(co) = co
+                    && received.stretch > co.lambda1
+                    && received.stretch < co.lambda2
+                {
+                    plateau.push(a.tension);
+                    amplitude = amplitude.max(a.amplitude);
+                }
             }
-        }
-        plateau.sort_by(f64::total_cmp);
-        let median = plateau.get(plateau.len() / 2).copied();
-        let total: f64 = outcome.answers.iter().map(|a| a.2).sum();
-        let slowest = outcome.answers.iter().map(|a| a.2).fold(0.0, f64::max);
-        let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
-        println!(
-            "{:<34} {:>5} {:>5} {:>5} {:>8.1e} {:>17} {:>17} {:>10} {:>9} {:>8} {:>8.1} {:>8.2} {:>9}",
-            case.name,
-            outcome.answers.len(),
-            failures.len(),
-            met,
-            worst,
-            format!("{}/{}", show(up), show(up_t)),
-            format!("{}/{}", show(down), show(down_t)),
-            median.map_or("-".into(), |t| format!("{t:.5}")),
-            match (median, co) {
-                (Some(t), Some(co)) => format!("{:+.1e}", (t - co.tension) / co.tension),
-                _ => "-".into(),
-            },
-            co.filter(|_| amplitude > 0.0)
-                .map_or("-".into(), |co| format!("{:.4}", amplitude / co.amplitude)),
-            total,
-            slowest,
-            format!("{}x{}", outcome.largest.0, outcome.largest.1),
-        );
-        if outcome.stopped {
-            println!(
-                "    stopped by the budget after {} of {} commands",
-                outcome.answers.len(),
-                case.commands.len()
-            );
-        }
-        for f in failures.iter().take(3) {
-            println!("    failed at {f}");
+            Err(e) => failures.push(format!("{}: {e}", Short(received.stretch))),
         }
     }
-    println!("peak RSS {:.1} MiB", super::peak_rss() as f64 / (1024.0 * 1024.0));
+    plateau.sort_by(f64::total_cmp);
+    let median = plateau.get(plateau.len() / 2).copied();
+    let total: f64 = run.received.iter().map(|a| a.seconds).sum();
+    let slowest = run.received.iter().map(|a| a.seconds).fold(0.0, f64::max);
+    let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+    println!(
+        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8.1e} {:>17} {:>17} {:>10} {:>9} {:>8} {:>8.1} {:>8.2} {:>9} {:>9.1}",
+        case.key,
+        case.name,
+        run.received.len(),
+        failures.len(),
+        met,
+        worst,
+        format!("{}/{}", show(up), show(up_t)),
+        format!("{}/{}", show(down), show(down_t)),
+        median.map_or("-".into(), |t| format!("{t:.5}")),
+        match (median, co) {
+            (Some(t), Some(co)) => format!("{:+.1e}", (t - co.tension) / co.tension),
+            _ => "-".into(),
+        },
+        co.filter(|_| amplitude > 0.0).map_or("-".into(), |co| format!("{:.4}", amplitude / co.amplitude)),
+        total,
+        slowest,
+        // The largest mesh comes with the process's last line: unknown when it was stopped.
+        if run.end == End::Done { format!("{}x{}", run.largest.0, run.largest.1) } else { "-".into() },
+        run.peak_rss as f64 / (1024.0 * 1024.0),
+    );
+    match &run.end {
+        End::Done => {}
+        End::Stopped { stretch, into } => println!(
+            "    stopped by the budget after {} of {} commands, during the command to stretch {} ({into:.1} s into it)",
+            run.received.len(),
+            case.commands.len(),
+            stretch.map_or("?".into(), |s| format!("{s:.4}")),
+        ),
+        End::Failed(why) => println!(
+            "    case failed after {} of {} commands: its process {why}",
+            run.received.len(),
+            case.commands.len()
+        ),
+    }
+    for f in failures.iter().take(3) {
+        println!("    failed at {f}");
+    }
     Ok(())
 }
