@@ -19,7 +19,10 @@ fn text(bytes: &[u8]) -> String {
 
 /// The table row of the case `key`, split at whitespace.
 fn row(stdout: &str, key: &str) -> Vec<String> {
-    let line = stdout.lines().find(|l| l.starts_with(&format!("{key} "))).unwrap_or_else(|| panic!("no row {key}:\n{stdout}"));
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with(&format!("{key} ")))
+        .unwrap_or_else(|| panic!("no row {key}:\n{stdout}"));
     line.split_whitespace().map(str::to_owned).collect()
 }
 
@@ -53,16 +56,19 @@ fn a_tiny_cycle_answers_every_command_in_its_own_process() {
 fn the_budget_stops_a_case_within_a_long_command() {
     // The Gamma 100 cycle's second command (the jump to 9.52 in 4 commands each way) runs for
     // minutes: the budget of 2 s kills the child during it.
-    let (out, elapsed) = bench_stiff(&["--gammas", "100", "--groups", "cycles", "--commands", "4", "--budget", "2"]);
+    let (out, elapsed) =
+        bench_stiff(&["--gammas", "100", "--groups", "cycles", "--commands", "4", "--budget", "2"]);
     let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
     assert!(out.status.success(), "{stdout}\n{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(elapsed < Duration::from_secs(30), "the child was not stopped: {elapsed:?}");
     assert!(
-        stdout.contains("stopped by the budget after 1 of 9 commands, during the command to stretch 9.5237 ("),
+        stdout
+            .contains("stopped by the budget after 1 of 9 commands, during the command to stretch 9.5237 ("),
         "{stdout}"
     );
-    let into: f64 = stdout.split("9.5237 (").nth(1).and_then(|t| t.split(' ').next()).unwrap().parse().unwrap();
+    let into: f64 =
+        stdout.split("9.5237 (").nth(1).and_then(|t| t.split(' ').next()).unwrap().parse().unwrap();
     assert!(into > 0.5 && into <= 2.0, "{stdout}");
     let row = row(&stdout, "gamma100");
     assert_eq!(row[6], "1", "{stdout}");
@@ -83,7 +89,9 @@ fn cases_picks_single_cases_and_names_the_ones_there_are() {
     let (out, _) = bench_stiff(&["--cases", "gamma12", "--gammas", "8", "--groups", "cycles"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
-        text(&out.stderr).contains("--cases: no case \"gamma12\" in the selected --groups and --gammas; there are: gamma8"),
+        text(&out.stderr).contains(
+            "--cases: no case \"gamma12\" in the selected --groups and --gammas; there are: gamma8"
+        ),
         "{}",
         text(&out.stderr)
     );

@@ -111,7 +111,12 @@ pub trait Watch {
 /// The parent's side: runs `command` (whose stdout must carry [`Event`] lines) until it ends or
 /// `budget` seconds have passed; `commands` are the case's stretches, in order (to name the one
 /// the budget stopped).
-pub fn run(mut command: Command, commands: &[f64], budget: f64, watch: &mut dyn Watch) -> Result<CaseRun, CliError> {
+pub fn run(
+    mut command: Command,
+    commands: &[f64],
+    budget: f64,
+    watch: &mut dyn Watch,
+) -> Result<CaseRun, CliError> {
     command.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
     stretch_rig::app::launch::die_with_parent(&mut command);
     let started = Instant::now();
@@ -290,27 +295,30 @@ mod tests {
         })
         .unwrap();
         let script = format!("echo '{line}'; echo first >&2; echo 'the last words' >&2; exit 3");
-        let run = run(sh(&script), &[1.5, 2.0], 10.0, &mut Silent).unwrap();
-        assert_eq!(run.received.len(), 1);
-        assert_eq!(run.received[0].answer, Err("no equilibrium".into()));
-        assert_eq!(run.peak_rss, 1 << 20);
-        assert_eq!(run.end, End::Failed("exited with status 3: the last words".into()));
+        let case = run(sh(&script), &[1.5, 2.0], 10.0, &mut Silent).unwrap();
+        assert_eq!(case.received.len(), 1);
+        assert_eq!(case.received[0].answer, Err("no equilibrium".into()));
+        assert_eq!(case.peak_rss, 1 << 20);
+        assert_eq!(case.end, End::Failed("exited with status 3: the last words".into()));
         // Killed by a signal, and a clean exit before the last command.
-        let run = run(sh("kill -SEGV $$"), &[1.0], 10.0, &mut Silent).unwrap();
-        assert_eq!(run.end, End::Failed("killed by signal 11".into()));
-        let run = run(sh("exit 0"), &[1.0], 10.0, &mut Silent).unwrap();
-        assert_eq!(run.end, End::Failed("exited before its last command".into()));
-        let run = run(sh("echo garbage"), &[1.0], 10.0, &mut Silent).unwrap();
-        assert!(matches!(run.end, End::Failed(ref e) if e.contains("unreadable line") && e.contains("garbage")));
+        let case = run(sh("kill -SEGV $$"), &[1.0], 10.0, &mut Silent).unwrap();
+        assert_eq!(case.end, End::Failed("killed by signal 11".into()));
+        let case = run(sh("exit 0"), &[1.0], 10.0, &mut Silent).unwrap();
+        assert_eq!(case.end, End::Failed("exited before its last command".into()));
+        let case = run(sh("echo garbage"), &[1.0], 10.0, &mut Silent).unwrap();
+        assert!(
+            matches!(case.end, End::Failed(ref e) if e.contains("unreadable line") && e.contains("garbage"))
+        );
     }
 
     #[test]
     fn the_budget_kills_a_long_command_and_names_it() {
         let started = serde_json::to_string(&Event::Started { peak_rss: 0 }).unwrap();
         let t0 = Instant::now();
-        let run = run(sh(&format!("echo '{started}'; exec sleep 30")), &[0.5, 2.0], 0.4, &mut Silent).unwrap();
+        let case =
+            run(sh(&format!("echo '{started}'; exec sleep 30")), &[0.5, 2.0], 0.4, &mut Silent).unwrap();
         assert!(t0.elapsed() < Duration::from_secs(5), "the child was not killed");
-        match run.end {
+        match case.end {
             End::Stopped { stretch, into } => {
                 assert_eq!(stretch, Some(0.5));
                 assert!(into > 0.2 && into < 2.0, "{into}");
@@ -318,7 +326,7 @@ mod tests {
             other => panic!("{other:?}"),
         }
         // The shell's own peak memory, read from /proc before the kill.
-        assert!(run.peak_rss > 0);
+        assert!(case.peak_rss > 0);
     }
 
     #[test]

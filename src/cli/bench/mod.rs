@@ -192,7 +192,15 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
                 ramp: ramp.max(1),
             });
         }
-        BenchCommand::Stiff { ref gammas, accuracy, commands, budget, ref groups, ref cases, ref run_case } => {
+        BenchCommand::Stiff {
+            ref gammas,
+            accuracy,
+            commands,
+            budget,
+            ref groups,
+            ref cases,
+            ref run_case,
+        } => {
             if let Some(case) = run_case {
                 return stiff::run_child(case);
             }

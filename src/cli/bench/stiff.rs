@@ -59,8 +59,8 @@ impl Answer {
 
 /// The child's side of a case: its commands in order, one [`Event`] line each on stdout.
 pub fn run_child(json: &str) -> Result<(), CliError> {
-    let case: Case =
-        serde_json::from_str(json).map_err(|e| CliError::Usage(format!("--run-case is not a bench case: {e}")))?;
+    let case: Case = serde_json::from_str(json)
+        .map_err(|e| CliError::Usage(format!("--run-case is not a bench case: {e}")))?;
     let mut model = FemModel::adaptive(case.gamma, case.length, case.accuracy)
         .map_err(|e| CliError::solve_in(case.name.clone(), e))?;
     let mut out = std::io::stdout().lock();
@@ -69,7 +69,10 @@ pub fn run_child(json: &str) -> Result<(), CliError> {
         let t0 = Instant::now();
         let answer = model.step(stretch).map(|a| Answer::of(&a)).map_err(|e| e.to_string());
         let seconds = t0.elapsed().as_secs_f64();
-        case_process::emit(&mut out, &Event::Command { stretch, seconds, peak_rss: super::peak_rss(), answer })?;
+        case_process::emit(
+            &mut out,
+            &Event::Command { stretch, seconds, peak_rss: super::peak_rss(), answer },
+        )?;
     }
     let largest = model.adaptive_mesh().map_or((0, 0), |m| m.largest);
     case_process::emit(&mut out, &Event::Done { largest, peak_rss: super::peak_rss() })
