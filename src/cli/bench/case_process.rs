@@ -11,7 +11,7 @@
 //! kept). A child that crashes or exits non-zero ends its case as failed, with the last line of
 //! its stderr.
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{BufRead, BufReader, Write};
 use std::process::{Command, ExitStatus, Stdio};
 use std::sync::mpsc::{self, RecvTimeoutError};
 use std::time::{Duration, Instant};
@@ -132,11 +132,18 @@ pub fn run(
             }
         }
     });
-    // All of stderr is read (a child blocked on a full pipe would look hung); the last line is kept.
+    // All of stderr is read (a child blocked on a full pipe would look hung); only the last
+    // non-empty line is kept (RUST_LOG=debug makes a lot of it).
     let errors = std::thread::spawn(move || {
-        let mut text = Vec::new();
-        let _ = BufReader::new(stderr).read_to_end(&mut text);
-        String::from_utf8_lossy(&text).lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").to_owned()
+        let (mut stderr, mut line, mut last) = (BufReader::new(stderr), Vec::new(), String::new());
+        while stderr.read_until(b'\n', &mut line).is_ok_and(|n| n > 0) {
+            let text = String::from_utf8_lossy(&line);
+            if !text.trim().is_empty() {
+                last = text.trim_end().to_owned();
+            }
+            line.clear();
+        }
+        last
     });
     let pid = child.id();
     let mut run = CaseRun { received: Vec::new(), largest: (0, 0), peak_rss: 0, end: End::Done };
