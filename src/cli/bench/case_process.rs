@@ -3,7 +3,7 @@
 //!
 //! The physics has no cancellation: a single FEM command may run for twenty minutes, and a
 //! budget checked between commands cannot stop it. So the parent spawns
-//! `stretch-rig bench stiff --run-case JSON` (the resolved case, not a rebuilt argv), reads the
+//! `stretch-rig bench stiff --resolved JSON` (the resolved case, not a rebuilt argv), reads the
 //! child's [`Event`]s (one JSON line per answered or failed command on its stdout), shows
 //! progress, and kills the child (SIGKILL) when the case's budget is spent. The child's peak
 //! resident memory is the largest of the `VmHWM` it reports with each line and the one the parent

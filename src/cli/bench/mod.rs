@@ -139,7 +139,8 @@ pub enum BenchCommand {
     /// The adaptive FEM on stiff and extreme cases (the acceptance matrix): cycles lambda_min ->
     /// 1.2 lambda2 -> lambda_min at each Gamma, one-command jumps, stretches to 50 and 0.05, long
     /// and short cylinders; failures with their messages, estimates against the accuracy, jumps
-    /// and plateau against the theory, times, largest mesh and peak RSS.
+    /// and plateau against the theory, times, largest mesh and each case's peak RSS (every case
+    /// runs in a child process of its own, stopped by --budget even within a command).
     Stiff {
         #[arg(long, value_delimiter = ',', default_values_t = [5.8, 6.0, 7.0, 8.0, 10.0, 15.0, 20.0, 30.0, 50.0, 100.0])]
         gammas: Vec<f64>,
@@ -161,10 +162,11 @@ pub enum BenchCommand {
         /// length10, length100, length400 (default: every case of the groups).
         #[arg(long, value_delimiter = ',')]
         cases: Vec<String>,
-        /// Internal: runs one resolved case (JSON, as the bench hands it to its child process)
-        /// and writes one JSON line per command on stdout.
-        #[arg(long, hide = true, value_name = "JSON")]
-        run_case: Option<String>,
+        // Internal (`--resolved JSON`, hidden, as for `launch`'s nodes): runs one resolved case,
+        // as the bench hands it to its child process, and writes one JSON line per command on
+        // stdout; the other flags are then ignored.
+        #[command(flatten)]
+        resolved: super::ros::ResolvedArg,
     },
 }
 
@@ -199,9 +201,9 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
             budget,
             ref groups,
             ref cases,
-            ref run_case,
+            ref resolved,
         } => {
-            if let Some(case) = run_case {
+            if let Some(case) = &resolved.resolved {
                 return stiff::run_child(case);
             }
             return stiff::run(&stiff::Settings {

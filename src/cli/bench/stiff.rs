@@ -10,6 +10,7 @@
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
+use stretch_rig::app::launch::RESOLVED_FLAG;
 use stretch_rig::numfmt::Short;
 use stretch_rig::physics::fem::adapt::{AMPLITUDE_FLOOR, TENSION_FLOOR};
 use stretch_rig::physics::fem::rig::FemModel;
@@ -34,7 +35,7 @@ pub struct Settings {
     pub cases: Vec<String>,
 }
 
-/// One case, resolved: what its child process is handed (as JSON after `--run-case`).
+/// One case, resolved: what its child process is handed (as JSON after `--resolved`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Case {
     /// What `--cases` selects it by.
@@ -60,7 +61,7 @@ impl Answer {
 /// The child's side of a case: its commands in order, one [`Event`] line each on stdout.
 pub fn run_child(json: &str) -> Result<(), CliError> {
     let case: Case = serde_json::from_str(json)
-        .map_err(|e| CliError::Usage(format!("--run-case is not a bench case: {e}")))?;
+        .map_err(|e| CliError::Usage(format!("{RESOLVED_FLAG}: not a bench case: {e}")))?;
     let mut model = FemModel::adaptive(case.gamma, case.length, case.accuracy)
         .map_err(|e| CliError::solve_in(case.name.clone(), e))?;
     let mut out = std::io::stdout().lock();
@@ -128,7 +129,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     for case in &cases {
         let json = serde_json::to_string(case).expect("a case serializes");
         let mut command = std::process::Command::new(&program);
-        command.args(["bench", "stiff", "--run-case", &json]);
+        command.args(["bench", "stiff", RESOLVED_FLAG, &json]);
         let mut watch = case_process::Printed::new(&case.key, case.commands.len());
         let run = case_process::run(command, &case.commands, settings.budget, &mut watch)?;
         // The progress bar is cleared before the row.
