@@ -180,5 +180,8 @@ fn the_adaptive_mesh_snaps_too() {
     snapped(&mut model, &theory, 1.01 * lc.loading.tension, HomogeneousBranch::String, lc.loading.tension);
     let t_min = lc.unloading.tension;
     snapped(&mut model, &theory, 0.99 * t_min, HomogeneousBranch::Bead, t_min);
-    println!("adaptive mesh after the cycle: {:?}", model.adaptive_mesh().map(|m| (m.radial, m.axial, m.largest)));
+    println!(
+        "adaptive mesh after the cycle: {:?}",
+        model.adaptive_mesh().map(|m| (m.radial, m.axial, m.largest))
+    );
 }

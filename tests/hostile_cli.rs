@@ -42,7 +42,10 @@ fn absurd_flags_exit_2_naming_the_flag_and_the_limit() {
         (&["bench", "stiff", "--commands", "0"], "--commands must be at least 1"),
         (&["bench", "stiff", "--budget", "nan"], "--budget must be a finite number of seconds > 0, got NaN"),
         (&["bench", "stiff", "--budget=-1"], "got -1"),
-        (&["bench", "stiff", "--cases", "gamma7.5"], "no case \"gamma7.5\" in the selected --groups and --gammas"),
+        (
+            &["bench", "stiff", "--cases", "gamma7.5"],
+            "no case \"gamma7.5\" in the selected --groups and --gammas",
+        ),
         (&["bench", "stiff", "--resolved", "{}"], "--resolved: not a bench case: missing field"),
         (
             &["bench", "accuracy", "--accuracies", "1e-3,1e-12"],

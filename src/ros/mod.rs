@@ -17,8 +17,8 @@
 //! served by [`protocol_action`] when the rig runs without a protocol).
 
 pub mod context;
-pub mod matching;
 pub mod drain;
+pub mod matching;
 pub mod msgs;
 pub mod params;
 pub mod protocol_action;

@@ -13,11 +13,11 @@ use crate::node_log;
 use crate::rig::core::{ExpectedReaders, READER_WAIT, SolverCore};
 use crate::rig::params::{Declared, MAX_JUMP_RATIO, ParamValue};
 
+use super::matching::until_matched;
 use super::msgs::{
     CylinderProfile, Float64, INTERFACE_PACKAGE, RESET_SERVICE_TYPE, ResetRequest, ResetResponse, RigState,
     StretchCommand,
 };
-use super::matching::until_matched;
 use super::params;
 use super::{
     COMMAND_STATE_DEPTH, NodeIdentity, RESET_SERVICE, RosError, SCALAR_DEPTH, SpinningNode, TOPIC_AMPLITUDE,

@@ -52,7 +52,7 @@ use super::super::hysteresis::Phase;
 use super::super::material::Material;
 use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, RigModel, StepAnswer};
 use super::super::theory::{Coexistence, GradientCoefficient, Theory};
-use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, swept_bounds};
+use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, stabilisation, swept_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
 use super::estimate::{Estimator, FemEstimate, radius_spread};
 use super::load::{LoadSolve, LoadStability};
@@ -239,8 +239,12 @@ impl FemModel {
         mesh.note_elements((nr, z_bounds.len() - 1));
         let nz = z_bounds.len() - 1;
         let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
+        let kappa = stabilisation(&axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l));
         let (old_r, old_z) = self.cylinder.bounds();
-        if old_r.len() == r_bounds.len() && old_z.len() == z_bounds.len() {
+        if old_r.len() == r_bounds.len()
+            && old_z.len() == z_bounds.len()
+            && kappa == self.cylinder.stabilisation()
+        {
             let drift = (1..nz)
                 .map(|j| {
                     let local = (old_z[j] - old_z[j - 1]).min(old_z[j + 1] - old_z[j]);
@@ -252,6 +256,7 @@ impl FemModel {
             }
         }
         let mut moved = self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder))?;
+        moved.set_stabilisation(kappa)?;
         let step = moved.relax()?;
         self.cylinder = moved;
         Ok(Some(step))
@@ -480,7 +485,10 @@ impl FemModel {
                 .collect();
             let z_bounds = swept_bounds(&axis, 0.0, half, nz, nr);
             let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
-            self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder)).ok()?
+            let kappa = stabilisation(&axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l));
+            let mut fitted = self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder)).ok()?;
+            fitted.set_stabilisation(kappa).ok()?;
+            fitted
         } else {
             self.cylinder.clone()
         };
