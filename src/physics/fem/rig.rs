@@ -52,7 +52,7 @@ use super::super::hysteresis::Phase;
 use super::super::material::Material;
 use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, RigModel, StepAnswer};
 use super::super::theory::{Coexistence, GradientCoefficient, Theory};
-use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, stabilisation, swept_bounds};
+use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, swept_bounds};
 use super::arclength::{ArcReport, IMPERFECTION};
 use super::estimate::{Estimator, FemEstimate, radius_spread};
 use super::load::{LoadSolve, LoadStability};
@@ -239,12 +239,8 @@ impl FemModel {
         mesh.note_elements((nr, z_bounds.len() - 1));
         let nz = z_bounds.len() - 1;
         let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
-        let kappa = stabilisation(&axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l));
         let (old_r, old_z) = self.cylinder.bounds();
-        if old_r.len() == r_bounds.len()
-            && old_z.len() == z_bounds.len()
-            && kappa == self.cylinder.stabilisation()
-        {
+        if old_r.len() == r_bounds.len() && old_z.len() == z_bounds.len() {
             let drift = (1..nz)
                 .map(|j| {
                     let local = (old_z[j] - old_z[j - 1]).min(old_z[j + 1] - old_z[j]);
@@ -256,7 +252,6 @@ impl FemModel {
             }
         }
         let mut moved = self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder))?;
-        moved.set_stabilisation(kappa)?;
         let step = moved.relax()?;
         self.cylinder = moved;
         Ok(Some(step))
@@ -476,19 +471,20 @@ impl FemModel {
         // the adaptive mesh's, which is updated when the command is answered).
         let (nr, nz) = (self.cylinder.config.radial_elements, self.cylinder.config.axial_elements);
         let mut fitted = if self.adaptive.is_some() {
+            // The on-axis stretch of the ansatz: the profile scaled to the mean `stretch`, as
+            // `solve_from_ansatz` scales it (the profile's own mean is close to it already).
             let samples = 1000;
-            let axis: Vec<(f64, f64)> = (0..samples)
+            let shape: Vec<(f64, f64)> = (0..samples)
                 .map(|i| {
                     let z = (i as f64 + 0.5) * half / samples as f64;
-                    (z, stretch * profile(z))
+                    (z, profile(z))
                 })
                 .collect();
+            let scale = stretch * samples as f64 / shape.iter().map(|s| s.1).sum::<f64>();
+            let axis: Vec<(f64, f64)> = shape.into_iter().map(|(z, l)| (z, scale * l)).collect();
             let z_bounds = swept_bounds(&axis, 0.0, half, nz, nr);
             let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
-            let kappa = stabilisation(&axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l));
-            let mut fitted = self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder)).ok()?;
-            fitted.set_stabilisation(kappa).ok()?;
-            fitted
+            self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder)).ok()?
         } else {
             self.cylinder.clone()
         };
