@@ -336,6 +336,87 @@ fn wall_model_as_a_rig_fidelity_traces_the_hysteresis_loop_independently_of_its_
     }
 }
 
+/// The stiff cycle `from -> to -> from` of the rig's 1-D model on `L = 40 a`, `n` steps each way:
+/// every answer (or the first error) with its wall-clock time in seconds.
+fn wall1d_cycle(
+    gamma: f64,
+    from: f64,
+    to: f64,
+    n: usize,
+) -> (Vec<Result<stretch_rig::physics::model::StepAnswer, String>>, f64) {
+    use stretch_rig::physics::model::RigModel;
+    use stretch_rig::physics::wall1d::Wall1dModel;
+    let up: Vec<f64> = (0..=n).map(|i| from + (to - from) * i as f64 / n as f64).collect();
+    let commands: Vec<f64> = up.iter().chain(up.iter().rev().skip(1)).copied().collect();
+    let mut model = Wall1dModel::new(gamma, 40.0, GradientCoefficient::NeoHookean).unwrap();
+    let start = std::time::Instant::now();
+    let answers = commands.iter().map(|&s| model.step(s).map_err(|e| e.to_string())).collect();
+    (answers, start.elapsed().as_secs_f64())
+}
+
+#[test]
+fn the_rig_model_answers_every_command_of_the_gamma_20_cycle() {
+    // Issue 13: `bench accuracy --gamma 20`'s cycle (lambda_min -> 10.8 -> lambda_min, there in
+    // steps of ~0.1, here of ~0.2: 107 commands) on L = 40 a. Past the finite cylinder's
+    // homogeneous stability (~0.53) Newton used to crawl (its shift 6000x the negative curvature)
+    // and stagnate, on 41 of the bench's 215 commands.
+    let gamma = 20.0;
+    let theory = Theory::new(gamma).unwrap();
+    let (co, sp) = (theory.coexistence().unwrap(), theory.spinodals().unwrap());
+    let (answers, seconds) = wall1d_cycle(gamma, theory.lambda_min(), 10.8, 53);
+    let failed: Vec<&String> = answers.iter().filter_map(|a| a.as_ref().err()).collect();
+    println!("Gamma 20, L = 40 a: {} commands in {seconds:.1} s, {} failed", answers.len(), failed.len());
+    assert!(failed.is_empty(), "{} failed, first: {}", failed.len(), failed[0]);
+    let answers: Vec<_> = answers.into_iter().map(Result::unwrap).collect();
+    let turn = answers.len() / 2;
+    let first_separated =
+        |range: std::ops::Range<usize>| range.clone().find(|&i| answers[i].phase == Phase::Separated).unwrap();
+    let (load_jump, unload_jump) =
+        (answers[first_separated(0..turn)].stretch, answers[first_separated(turn..answers.len())].stretch);
+    println!("separates at {load_jump:.4} on loading, at {unload_jump:.4} on unloading");
+    // The finite cylinder's homogeneous state outlives the infinite one's spinodal (0.347) up to
+    // ~0.5 (its first admissible modulation costs gradient energy), and the unloading jump is
+    // within a step below lambda_+.
+    assert!(load_jump > sp.lambda_minus + 0.1 && load_jump < 0.6, "{load_jump}");
+    assert!(unload_jump < sp.lambda_plus && unload_jump > sp.lambda_plus - 0.2, "{unload_jump}");
+    // Every answer is a constrained minimum (the rig rejects saddles); the separated ones are the
+    // standalone solver's minimum at the same length and mean stretch (its own graded mesh and
+    // lever-rule start), and their tension is the Maxwell tension to within L = 40 a's offset
+    // (the bead shorter than a few of its decay lengths: 6e-4 at 0.53, 1.6e-3 at 2.7).
+    for a in answers.iter().filter(|a| a.phase == Phase::Separated && a.stretch < 3.0) {
+        assert!(rel(a.tension, co.tension) < 2e-3, "stretch {}: T {} vs {}", a.stretch, a.tension, co.tension);
+    }
+    for i in [first_separated(0..turn), turn / 4, first_separated(turn..answers.len()) + 5] {
+        let a = &answers[i];
+        assert_eq!(a.phase, Phase::Separated, "stretch {}", a.stretch);
+        let r = solved(WallConfig { mean_stretch: Some(a.stretch), length: Some(40.0), ..WallConfig::new(gamma) });
+        assert!(r.separated.newton.minimum && r.phase == Phase::Separated, "stretch {}", a.stretch);
+        assert!(rel(a.tension, r.tension) < 1e-7, "stretch {}: {} vs standalone {}", a.stretch, a.tension, r.tension);
+    }
+}
+
+#[test]
+#[ignore = "minutes: the stiff cycles of docs/theory.md's 1-D model section (--ignored --nocapture)"]
+fn stiff_cycles_of_the_rig_model() {
+    for gamma in [30.0, 50.0, 100.0] {
+        let theory = Theory::new(gamma).unwrap();
+        let co = theory.coexistence().unwrap();
+        let (answers, seconds) = wall1d_cycle(gamma, theory.lambda_min(), 1.2 * co.lambda2, 40);
+        let ok = answers.iter().filter(|a| a.is_ok()).count();
+        println!("Gamma {gamma}: {ok} of {} commands answered in {seconds:.1} s", answers.len());
+        for a in answers.iter().filter_map(|a| a.as_ref().err()) {
+            println!("  {a}");
+        }
+        let plateau: Vec<f64> = answers
+            .iter()
+            .filter_map(|a| a.as_ref().ok())
+            .filter(|a| a.phase == Phase::Separated)
+            .map(|a| rel(a.tension, co.tension))
+            .collect();
+        println!("  separated answers' |T / T_Maxwell - 1|: {}", sci(&plateau));
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Beyond neo-Hookean (issue 18): the 1-D model of every law against that law's theory.
 

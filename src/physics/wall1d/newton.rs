@@ -64,9 +64,21 @@ pub struct NewtonSettings {
     pub refinement_rounds: usize,
     /// Escapes from a converged saddle before it is reported as not a minimum.
     pub saddle_escapes: usize,
-    /// The shift that makes `K` positive on the tangent space at a saddle (for the escape).
+    /// Where `K` is not positive on the tangent space (a saddle, or a Newton step that is not a
+    /// descent step): the bracket search for the smallest shift `sigma*` that makes
+    /// `K + sigma diag(b)` positive there, read off the KKT inertia. It must start far below the
+    /// negative curvature it is to find, which does not scale with the largest curvature: at
+    /// Gamma = 20 that scale is 4e8 (the stiff bead's gradient term on a fine mesh) and the
+    /// negative curvature of a growing string 0.07 (issue 13).
     pub inertia_shift: ShiftSchedule,
-    /// The shift (Levenberg-Marquardt on the constraint manifold) that makes a step a descent step.
+    /// ... then this many geometric bisections of the bracket's last factor ...
+    pub shift_bisections: usize,
+    /// ... and the shift used is this multiple of the bracket's upper end: positive on the tangent
+    /// space with a margin, yet close enough to `sigma*` that inverse iteration with it converges
+    /// to the negative-curvature direction (by `(sigma - sigma*) / (sigma + mu_2)` per iteration).
+    pub shift_margin: f64,
+    /// The fallback (Levenberg-Marquardt on the constraint manifold) where `K` is positive on the
+    /// tangent space and the Newton step is still not a descent step (rounding).
     pub descent_shift: ShiftSchedule,
     pub line_search: LineSearch,
     pub negative_curvature: NegativeCurvatureSearch,
@@ -82,7 +94,9 @@ impl NewtonSettings {
         slope_noise_residual: 1e-8,
         refinement_rounds: 2,
         saddle_escapes: 4,
-        inertia_shift: ShiftSchedule { start: 1e-8, growth: 4.0, limit: 1e8 },
+        inertia_shift: ShiftSchedule { start: 1e-16, growth: 4.0, limit: 1e8 },
+        shift_bisections: 4,
+        shift_margin: 2.0,
         descent_shift: ShiftSchedule { start: 1e-6, growth: 10.0, limit: 1e12 },
         line_search: LineSearch {
             sufficient_decrease: 1e-4,
@@ -243,14 +257,10 @@ impl Discretisation {
                 // equilibrium): find the shift that makes K positive on the tangent space, and
                 // descend along the negative-curvature direction it exposes.
                 if !minimum && escapes < settings.saddle_escapes {
-                    let ShiftSchedule { start, growth, limit } = settings.inertia_shift;
-                    let curvature = curvature(&a);
-                    let mut shift = start * curvature;
-                    while !self.is_constrained_minimum(&a.hessian, shift) && shift < limit * curvature {
-                        shift *= growth;
-                    }
-                    if let Some(lowered) =
-                        self.descend_negative_curvature(settings, &a, &lambda, shift, target)
+                    let shift = self.tangent_shift(settings, &a.hessian, curvature(&a)).unwrap_or(0.0);
+                    if shift > 0.0
+                        && let Some(lowered) =
+                            self.descend_negative_curvature(settings, &a, &lambda, shift, target)
                     {
                         escapes += 1;
                         lambda = lowered;
@@ -274,6 +284,19 @@ impl Discretisation {
             // diagonal (a Levenberg-Marquardt step on the constraint manifold) until it is.
             // Near convergence the slope is rounding noise and the Newton step is kept.
             let mut shift = 0.0;
+            if slope >= 0.0 && residual > settings.slope_noise_residual {
+                // K is not positive on the tangent space: the smallest shift that makes it so
+                // (with its margin) turns the step into a descent step and exposes the
+                // negative-curvature direction to the escape below.
+                if let Some(tangent) = self.tangent_shift(settings, &a.hessian, curvature(&a)) {
+                    let (shifted, _) =
+                        self.solve_kkt(settings, &a.hessian, tangent, &neg_g, -c).map_err(singular)?;
+                    shift = tangent;
+                    step = shifted;
+                    slope = descent(&step);
+                    shifted_steps += 1;
+                }
+            }
             while slope >= 0.0 && residual > settings.slope_noise_residual {
                 let ShiftSchedule { start, growth, limit } = settings.descent_shift;
                 let curvature = curvature(&a);
@@ -353,6 +376,35 @@ impl Discretisation {
             alpha *= 0.5;
         }
         None
+    }
+
+    /// The shift `sigma` with which `K + sigma diag(b)` is positive on the tangent space
+    /// `b^T x = 0`, `shift_margin` times the smallest such shift to within the bisected bracket
+    /// (`inertia_shift`, relative to `curvature`); `None` where `K` is already positive there (no
+    /// shift needed) or no shift of the schedule suffices.
+    fn tangent_shift(&self, settings: &NewtonSettings, hessian: &[f64], curvature: f64) -> Option<f64> {
+        if self.is_constrained_minimum(hessian, 0.0) {
+            return None;
+        }
+        let ShiftSchedule { start, growth, limit } = settings.inertia_shift;
+        let mut high = start * curvature;
+        while !self.is_constrained_minimum(hessian, high) {
+            if high > limit * curvature {
+                return None;
+            }
+            high *= growth;
+        }
+        // sigma* lies in (high / growth, high] (or below the start): bisect geometrically.
+        let mut low = high / growth;
+        for _ in 0..settings.shift_bisections {
+            let mid = (low * high).sqrt();
+            if self.is_constrained_minimum(hessian, mid) {
+                high = mid;
+            } else {
+                low = mid;
+            }
+        }
+        Some(settings.shift_margin * high)
     }
 
     /// KKT inertia test: `K` positive definite on `b^T x = 0`.

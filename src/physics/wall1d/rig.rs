@@ -171,6 +171,11 @@ impl RigModel for Wall1dModel {
         }
         let (lambda, tension, newton) =
             self.disc.minimise(&NewtonSettings::DEFAULT, start, target).map_err(|e| failed(e.to_string()))?;
+        // Every answer is a verified constrained minimum (the KKT inertia), never a saddle the
+        // escapes could not leave.
+        if !newton.minimum {
+            return Err(failed("the equilibrium found is not a constrained minimum (saddle)".into()));
+        }
         Ok(self.accept(lambda, stretch, tension, &newton))
     }
 
