@@ -58,6 +58,13 @@ pub struct NewtonSettings {
     /// negligible step: the noise floor.
     pub noise_floor: f64,
     pub stall: f64,
+    /// Or when the residual stopped falling and the Newton step is at most this fraction of the
+    /// largest stretch: a correction in the last bits of `lambda`, so nothing is left to gain.
+    /// The floor of a stiff gradient term: at Gamma = 50 on a homogeneous state at
+    /// `lambda_min`, `f_ss ~ 3e6` turns the rounding of `lambda'` into a residual of 6e-8 that
+    /// the term magnitudes do not show (`|f_s| ~ 0`), with steps of 1e-14 of the stretch
+    /// (issue 13).
+    pub rounding_step: f64,
     /// Below this residual an ascent slope is rounding noise and the Newton step is kept unshifted.
     pub slope_noise_residual: f64,
     /// Rounds of iterative refinement of each bordered solve.
@@ -91,6 +98,7 @@ impl NewtonSettings {
         step_tolerance: 1e-9,
         noise_floor: 1e-8,
         stall: 0.5,
+        rounding_step: 1e-13,
         slope_noise_residual: 1e-8,
         refinement_rounds: 2,
         saddle_escapes: 4,
@@ -247,9 +255,10 @@ impl Discretisation {
             // rounding of g exceeds the tolerance) a small residual that stopped falling: the
             // noise floor, where Newton's steps are themselves below `step_tolerance` of the stretch.
             let small_step = step_size <= step_tolerance * scale;
-            let at_noise_floor = residual <= settings.noise_floor
-                && residual >= settings.stall * previous_residual
-                && small_step;
+            let stalled = residual >= settings.stall * previous_residual;
+            let at_noise_floor = stalled
+                && small_step
+                && (residual <= settings.noise_floor || step_size <= settings.rounding_step * scale);
             previous_residual = residual;
             if (residual <= tolerance || at_noise_floor) && small_step {
                 let minimum = self.is_constrained_minimum(&a.hessian, 0.0);
