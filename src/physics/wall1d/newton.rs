@@ -46,7 +46,7 @@ pub struct NegativeCurvatureSearch {
 pub struct NewtonSettings {
     /// Iterations before a solve is reported as stagnated. Far from the critical point
     /// (Gamma ~ 100) the last stage crawls along a very soft mode of the bordered system (the
-    /// bead's decay length is ~56 a) and needs ~220 iterations.
+    /// bead's decay length is ~56 a) and needs ~190 iterations.
     pub max_iterations: usize,
     /// Converged when `max |g - T b|`, relative to the magnitude of the terms that make up the
     /// gradient (its rounding scale), is at most this ...
