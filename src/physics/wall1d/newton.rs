@@ -46,7 +46,7 @@ pub struct NegativeCurvatureSearch {
 pub struct NewtonSettings {
     /// Iterations before a solve is reported as stagnated. Far from the critical point
     /// (Gamma ~ 100) the last stage crawls along a very soft mode of the bordered system (the
-    /// bead's decay length is ~56 a) and needs ~220 iterations.
+    /// bead's decay length is ~56 a) and needs ~190 iterations.
     pub max_iterations: usize,
     /// Converged when `max |g - T b|`, relative to the magnitude of the terms that make up the
     /// gradient (its rounding scale), is at most this ...
@@ -58,15 +58,34 @@ pub struct NewtonSettings {
     /// negligible step: the noise floor.
     pub noise_floor: f64,
     pub stall: f64,
+    /// Or when the residual stopped falling and the Newton step is at most this fraction of the
+    /// largest stretch: a correction in the last bits of `lambda`, so nothing is left to gain.
+    /// The floor of a stiff gradient term: at Gamma = 50 on a homogeneous state at
+    /// `lambda_min`, `f_ss ~ 3e6` turns the rounding of `lambda'` into a residual of 6e-8 that
+    /// the term magnitudes do not show (`|f_s| ~ 0`), with steps of 1e-14 of the stretch
+    /// (issue 13).
+    pub rounding_step: f64,
     /// Below this residual an ascent slope is rounding noise and the Newton step is kept unshifted.
     pub slope_noise_residual: f64,
     /// Rounds of iterative refinement of each bordered solve.
     pub refinement_rounds: usize,
     /// Escapes from a converged saddle before it is reported as not a minimum.
     pub saddle_escapes: usize,
-    /// The shift that makes `K` positive on the tangent space at a saddle (for the escape).
+    /// Where `K` is not positive on the tangent space (a saddle, or a Newton step that is not a
+    /// descent step): the bracket search for the smallest shift `sigma*` that makes
+    /// `K + sigma diag(b)` positive there, read off the KKT inertia. It must start far below the
+    /// negative curvature it is to find, which does not scale with the largest curvature: at
+    /// Gamma = 20 that scale is 4e8 (the stiff bead's gradient term on a fine mesh) and the
+    /// negative curvature of a growing string 0.07 (issue 13).
     pub inertia_shift: ShiftSchedule,
-    /// The shift (Levenberg-Marquardt on the constraint manifold) that makes a step a descent step.
+    /// ... then this many geometric bisections of the bracket's last factor ...
+    pub shift_bisections: usize,
+    /// ... and the shift used is this multiple of the bracket's upper end: positive on the tangent
+    /// space with a margin, yet close enough to `sigma*` that inverse iteration with it converges
+    /// to the negative-curvature direction (by `(sigma - sigma*) / (sigma + mu_2)` per iteration).
+    pub shift_margin: f64,
+    /// The fallback (Levenberg-Marquardt on the constraint manifold) where `K` is positive on the
+    /// tangent space and the Newton step is still not a descent step (rounding).
     pub descent_shift: ShiftSchedule,
     pub line_search: LineSearch,
     pub negative_curvature: NegativeCurvatureSearch,
@@ -79,10 +98,13 @@ impl NewtonSettings {
         step_tolerance: 1e-9,
         noise_floor: 1e-8,
         stall: 0.5,
+        rounding_step: 1e-13,
         slope_noise_residual: 1e-8,
         refinement_rounds: 2,
         saddle_escapes: 4,
-        inertia_shift: ShiftSchedule { start: 1e-8, growth: 4.0, limit: 1e8 },
+        inertia_shift: ShiftSchedule { start: 1e-16, growth: 4.0, limit: 1e8 },
+        shift_bisections: 4,
+        shift_margin: 2.0,
         descent_shift: ShiftSchedule { start: 1e-6, growth: 10.0, limit: 1e12 },
         line_search: LineSearch {
             sufficient_decrease: 1e-4,
@@ -233,9 +255,10 @@ impl Discretisation {
             // rounding of g exceeds the tolerance) a small residual that stopped falling: the
             // noise floor, where Newton's steps are themselves below `step_tolerance` of the stretch.
             let small_step = step_size <= step_tolerance * scale;
-            let at_noise_floor = residual <= settings.noise_floor
-                && residual >= settings.stall * previous_residual
-                && small_step;
+            let stalled = residual >= settings.stall * previous_residual;
+            let at_noise_floor = stalled
+                && small_step
+                && (residual <= settings.noise_floor || step_size <= settings.rounding_step * scale);
             previous_residual = residual;
             if (residual <= tolerance || at_noise_floor) && small_step {
                 let minimum = self.is_constrained_minimum(&a.hessian, 0.0);
@@ -243,14 +266,10 @@ impl Discretisation {
                 // equilibrium): find the shift that makes K positive on the tangent space, and
                 // descend along the negative-curvature direction it exposes.
                 if !minimum && escapes < settings.saddle_escapes {
-                    let ShiftSchedule { start, growth, limit } = settings.inertia_shift;
-                    let curvature = curvature(&a);
-                    let mut shift = start * curvature;
-                    while !self.is_constrained_minimum(&a.hessian, shift) && shift < limit * curvature {
-                        shift *= growth;
-                    }
-                    if let Some(lowered) =
-                        self.descend_negative_curvature(settings, &a, &lambda, shift, target)
+                    let shift = self.tangent_shift(settings, &a.hessian, curvature(&a)).unwrap_or(0.0);
+                    if shift > 0.0
+                        && let Some(lowered) =
+                            self.descend_negative_curvature(settings, &a, &lambda, shift, target)
                     {
                         escapes += 1;
                         lambda = lowered;
@@ -274,6 +293,19 @@ impl Discretisation {
             // diagonal (a Levenberg-Marquardt step on the constraint manifold) until it is.
             // Near convergence the slope is rounding noise and the Newton step is kept.
             let mut shift = 0.0;
+            if slope >= 0.0 && residual > settings.slope_noise_residual {
+                // K is not positive on the tangent space: the smallest shift that makes it so
+                // (with its margin) turns the step into a descent step and exposes the
+                // negative-curvature direction to the escape below.
+                if let Some(tangent) = self.tangent_shift(settings, &a.hessian, curvature(&a)) {
+                    let (shifted, _) =
+                        self.solve_kkt(settings, &a.hessian, tangent, &neg_g, -c).map_err(singular)?;
+                    shift = tangent;
+                    step = shifted;
+                    slope = descent(&step);
+                    shifted_steps += 1;
+                }
+            }
             while slope >= 0.0 && residual > settings.slope_noise_residual {
                 let ShiftSchedule { start, growth, limit } = settings.descent_shift;
                 let curvature = curvature(&a);
@@ -353,6 +385,35 @@ impl Discretisation {
             alpha *= 0.5;
         }
         None
+    }
+
+    /// The shift `sigma` with which `K + sigma diag(b)` is positive on the tangent space
+    /// `b^T x = 0`, `shift_margin` times the smallest such shift to within the bisected bracket
+    /// (`inertia_shift`, relative to `curvature`); `None` where `K` is already positive there (no
+    /// shift needed) or no shift of the schedule suffices.
+    fn tangent_shift(&self, settings: &NewtonSettings, hessian: &[f64], curvature: f64) -> Option<f64> {
+        if self.is_constrained_minimum(hessian, 0.0) {
+            return None;
+        }
+        let ShiftSchedule { start, growth, limit } = settings.inertia_shift;
+        let mut high = start * curvature;
+        while !self.is_constrained_minimum(hessian, high) {
+            if high > limit * curvature {
+                return None;
+            }
+            high *= growth;
+        }
+        // sigma* lies in (high / growth, high] (or below the start): bisect geometrically.
+        let mut low = high / growth;
+        for _ in 0..settings.shift_bisections {
+            let mid = (low * high).sqrt();
+            if self.is_constrained_minimum(hessian, mid) {
+                high = mid;
+            } else {
+                low = mid;
+            }
+        }
+        Some(settings.shift_margin * high)
     }
 
     /// KKT inertia test: `K` positive definite on `b^T x = 0`.
