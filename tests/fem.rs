@@ -29,6 +29,18 @@ fn tangent_matches_central_differences_of_the_residual_on_a_distorted_state() {
     );
     assert!(worst < 1e-7 * scale, "tangent vs central differences: {worst:e} (scale {scale:e})");
     assert!(asymmetry < 1e-12 * scale, "tangent not symmetric: {asymmetry:e}");
+    // The volume stabilisation `kappa (J - 1)^2` of long string elements, on every element of
+    // this distorted state (where `J != 1`, so its gradient and Hessian terms all count).
+    let elements = cylinder.config().radial_elements * cylinder.config().axial_elements;
+    cylinder.set_stabilisation((0..elements).map(|e| 50.0 + e as f64).collect()).unwrap();
+    let (worst, asymmetry, scale) = fem_support::tangent_errors(&mut cylinder);
+    println!(
+        "stabilised (kappa 50-55 mu): max |K - K_fd| = {worst:.2e}, max |K - K^T| = {asymmetry:.2e} (scale {scale:.2e})"
+    );
+    assert!(worst < 1e-7 * scale, "stabilised tangent vs central differences: {worst:e} (scale {scale:e})");
+    assert!(asymmetry < 1e-12 * scale, "stabilised tangent not symmetric: {asymmetry:e}");
+    assert!(cylinder.set_stabilisation(vec![1.0; elements + 1]).is_err(), "one value per element");
+    assert!(cylinder.set_stabilisation(vec![f64::NAN; elements]).is_err(), "finite values");
 }
 
 /// Steps to `stretch`, distorts the state and relaxes it: Newton must come back to the

@@ -237,7 +237,7 @@ fn locking_inside_an_element_is_reported_like_an_inverted_element() {
     // A Gauss point with I1 - 3 >= Jm: the element refuses it (the line search backs off),
     // never a NaN residual.
     let reference = Reference::new();
-    let geometry = Geometry { r0: 0.5, hr: 0.5, z0: 0.0, hz: 1.0, on_surface: true };
+    let geometry = Geometry { r0: 0.5, hr: 0.5, z0: 0.0, hz: 1.0, on_surface: true, stabilisation: 0.0 };
     let gent = Material::gent(2.0).unwrap();
     let mut x = [0.0; LOCAL];
     let at = |x: &mut [f64; LOCAL], lambda: f64| {
@@ -268,7 +268,7 @@ fn locking_inside_an_element_is_reported_like_an_inverted_element() {
 #[ignore]
 fn element_cost_per_law() {
     let reference = Reference::new();
-    let geometry = Geometry { r0: 0.5, hr: 0.5, z0: 0.0, hz: 1.0, on_surface: true };
+    let geometry = Geometry { r0: 0.5, hr: 0.5, z0: 0.0, hz: 1.0, on_surface: true, stabilisation: 0.0 };
     let mut x = [0.0; LOCAL];
     for b in 0..3 {
         for a in 0..3 {

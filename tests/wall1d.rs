@@ -369,8 +369,9 @@ fn the_rig_model_answers_every_command_of_the_gamma_20_cycle() {
     assert!(failed.is_empty(), "{} failed, first: {}", failed.len(), failed[0]);
     let answers: Vec<_> = answers.into_iter().map(Result::unwrap).collect();
     let turn = answers.len() / 2;
-    let first_separated =
-        |range: std::ops::Range<usize>| range.clone().find(|&i| answers[i].phase == Phase::Separated).unwrap();
+    let first_separated = |range: std::ops::Range<usize>| {
+        range.clone().find(|&i| answers[i].phase == Phase::Separated).unwrap()
+    };
     let (load_jump, unload_jump) =
         (answers[first_separated(0..turn)].stretch, answers[first_separated(turn..answers.len())].stretch);
     println!("separates at {load_jump:.4} on loading, at {unload_jump:.4} on unloading");
@@ -384,14 +385,30 @@ fn the_rig_model_answers_every_command_of_the_gamma_20_cycle() {
     // lever-rule start), and their tension is the Maxwell tension to within L = 40 a's offset
     // (the bead shorter than a few of its decay lengths: 6e-4 at 0.53, 1.6e-3 at 2.7).
     for a in answers.iter().filter(|a| a.phase == Phase::Separated && a.stretch < 3.0) {
-        assert!(rel(a.tension, co.tension) < 2e-3, "stretch {}: T {} vs {}", a.stretch, a.tension, co.tension);
+        assert!(
+            rel(a.tension, co.tension) < 2e-3,
+            "stretch {}: T {} vs {}",
+            a.stretch,
+            a.tension,
+            co.tension
+        );
     }
     for i in [first_separated(0..turn), turn / 4, first_separated(turn..answers.len()) + 5] {
         let a = &answers[i];
         assert_eq!(a.phase, Phase::Separated, "stretch {}", a.stretch);
-        let r = solved(WallConfig { mean_stretch: Some(a.stretch), length: Some(40.0), ..WallConfig::new(gamma) });
+        let r = solved(WallConfig {
+            mean_stretch: Some(a.stretch),
+            length: Some(40.0),
+            ..WallConfig::new(gamma)
+        });
         assert!(r.separated.newton.minimum && r.phase == Phase::Separated, "stretch {}", a.stretch);
-        assert!(rel(a.tension, r.tension) < 1e-7, "stretch {}: {} vs standalone {}", a.stretch, a.tension, r.tension);
+        assert!(
+            rel(a.tension, r.tension) < 1e-7,
+            "stretch {}: {} vs standalone {}",
+            a.stretch,
+            a.tension,
+            r.tension
+        );
     }
 }
 

@@ -61,10 +61,64 @@ const RADIAL_COARSEN_MARGIN: f64 = 30.0;
 /// Largest element counts of the adaptive mesh.
 pub const MAX_RADIAL: usize = 12;
 pub const MAX_AXIAL: usize = 2048;
-/// Largest ratio of an element's current axial to radial size: long thin elements give the
-/// discrete homogeneous state spurious soft modes (a saddle where the continuum is stable; seen
-/// at aspect ratios of about 17, gone below 10).
+/// Largest ratio of an element's current axial to radial size without stabilisation: long thin
+/// elements give the discrete homogeneous state spurious soft modes (a saddle where the
+/// continuum is stable; seen at aspect ratios of about 17, gone below 10). The modes change `J`
+/// inside an element in ways its linear pressure does not see, so the geometric stiffness
+/// `-2 p J_vv` of a string's large pressure (`p ~ Gamma sqrt(lambda)`) makes them negative;
+/// a volume stabilisation `kappa (J - 1)^2` with `kappa` of about twice `p` removes them
+/// (measured, homogeneous strings on 2 x 40 ... 4 x 160 at L 40 a: Gamma 10 stable to aspect 17
+/// with `kappa = 0`, to 31 with 10, to 253 (stretch 40) with 100; Gamma 100 at stretch 31.6 and 38
+/// unstable at aspect 44 with `kappa` up to 100, stable at aspect 234 with 1000).
 pub const MAX_ASPECT: f64 = 8.0;
+/// Largest aspect ratio of a stabilised element: longer elements get `kappa`
+/// ([`stabilisation`]) and may be up to this long.
+pub const MAX_STABILISED_ASPECT: f64 = 64.0;
+/// `kappa` over the element's homogeneous pressure: twice is the measured edge, four the margin
+/// (then rounded up to a power of two: a string stretched a little more from one command to the
+/// next keeps its `kappa`, and with it its discrete problem and its mesh).
+pub const STABILISATION_FACTOR: f64 = 4.0;
+
+/// The volume stabilisation of each element (`e = ez nr + er`) of the mesh with boundaries
+/// `r_bounds` x `z_bounds` in the state whose on-axis stretch is `axis` (as for
+/// [`swept_bounds`]): `STABILISATION_FACTOR |pressure(lambda)|`, rounded up to a power of two,
+/// where the element is more than
+/// [`MAX_ASPECT`] times longer than wide in the current configuration, 0 elsewhere (walls and
+/// beads keep the unstabilised discretisation, and so their answers).
+pub fn stabilisation(
+    axis: &[(f64, f64)],
+    r_bounds: &[f64],
+    z_bounds: &[f64],
+    pressure: impl Fn(f64) -> f64,
+) -> Vec<f64> {
+    let nr = r_bounds.len() - 1;
+    let h_r = r_bounds.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    let mut kappa = Vec::with_capacity(nr * (z_bounds.len() - 1));
+    for w in z_bounds.windows(2) {
+        let lambda = stretch_at(0.5 * (w[0] + w[1]), axis).max(1e-6);
+        let aspect = (w[1] - w[0]) * lambda.powf(1.5) / h_r;
+        let k = STABILISATION_FACTOR * pressure(lambda).abs();
+        let k = if aspect > MAX_ASPECT && k > 0.0 { 2f64.powf(k.log2().ceil()) } else { 0.0 };
+        kappa.extend(std::iter::repeat_n(k, nr));
+    }
+    kappa
+}
+
+/// The on-axis stretch at `z`, linear between the samples of `axis` (constant beyond them).
+fn stretch_at(z: f64, axis: &[(f64, f64)]) -> f64 {
+    if axis.is_empty() {
+        return 1.0;
+    }
+    let i = axis.partition_point(|s| s.0 < z);
+    match i {
+        0 => axis[0].1,
+        i if i == axis.len() => axis[axis.len() - 1].1,
+        i => {
+            let (a, b) = (axis[i - 1], axis[i]);
+            a.1 + (b.1 - a.1) * (z - a.0) / (b.0 - a.0)
+        }
+    }
+}
 /// Floors of the error scales: tension in `pi mu a^2`, amplitude in `a` (near zero tension and
 /// for vanishing beads a relative accuracy means nothing).
 pub const TENSION_FLOOR: f64 = 1.0;
@@ -73,37 +127,38 @@ pub const AMPLITUDE_FLOOR: f64 = 1e-2;
 /// Axial element boundaries `0 = Z_0 < ... < Z_n = half` that equidistribute the monitor of the
 /// on-axis stretch `axis` (pairs `(Z, lambda)` ordered along the axis, e.g.
 /// [`super::Cylinder::axis_stretch`]) over `nz` elements, uniform when `lambda` is constant, and
-/// keep every element within [`MAX_ASPECT`] of the radial size `1/nr` in the current
-/// configuration (`h_Z lambda <= MAX_ASPECT h_R / sqrt(lambda)`); where that asks for more
+/// keep every element within [`MAX_STABILISED_ASPECT`] of the radial size `1/nr` in the current
+/// configuration (`h_Z lambda <= MAX_STABILISED_ASPECT h_R / sqrt(lambda)`; the longer ones than
+/// [`MAX_ASPECT`] are stabilised, [`stabilisation`]); where that asks for more
 /// elements than the monitor's `nz` put there, they are added (`n >= nz`).
 pub fn equidistributed_bounds(axis: &[(f64, f64)], half: f64, nz: usize, nr: usize) -> Vec<f64> {
-    swept_bounds(axis, 0.0, half, nz, nr)
+    swept_bounds(axis, 0.0, half, nz, nr, MAX_STABILISED_ASPECT)
 }
 
 /// [`equidistributed_bounds`] for walls that will move by `sweep` along `Z` during the command
 /// (negative: towards the mirror plane): the monitor is the largest of the state's and of its
 /// translates by fractions of `sweep`, so the walls stay on refined elements all the way.
-pub fn swept_bounds(axis: &[(f64, f64)], sweep: f64, half: f64, nz: usize, nr: usize) -> Vec<f64> {
+///
+/// `max_aspect`: [`MAX_STABILISED_ASPECT`] for a mesh whose long elements are stabilised,
+/// [`MAX_ASPECT`] for one without stabilisation.
+pub fn swept_bounds(
+    axis: &[(f64, f64)],
+    sweep: f64,
+    half: f64,
+    nz: usize,
+    nr: usize,
+    max_aspect: f64,
+) -> Vec<f64> {
     let m = MONITOR_SAMPLES;
     let dz = half / m as f64;
-    let at = |z: f64, values: &[(f64, f64)]| -> f64 {
-        let i = values.partition_point(|s| s.0 < z);
-        match i {
-            0 => values[0].1,
-            i if i == values.len() => values[values.len() - 1].1,
-            i => {
-                let (a, b) = (values[i - 1], values[i]);
-                a.1 + (b.1 - a.1) * (z - a.0) / (b.0 - a.0)
-            }
-        }
-    };
+    let at = |z: f64, values: &[(f64, f64)]| stretch_at(z, values);
     let samples: Vec<f64> = (0..m).map(|i| (i as f64 + 0.5) * dz).collect();
     // Elements per unit length the aspect bound asks for.
     let floor: Vec<f64> = samples
         .iter()
         .map(|&z| {
             let lambda = if axis.is_empty() { 1.0 } else { at(z, axis).max(1e-6) };
-            lambda.powf(1.5) * nr as f64 / MAX_ASPECT
+            lambda.powf(1.5) * nr as f64 / max_aspect
         })
         .collect();
     // The monitor density (integrating to 1 over L/2).
@@ -375,12 +430,23 @@ mod tests {
             .collect();
         let b = equidistributed_bounds(&wall, 20.0, 20, 1);
         assert_eq!(b.len(), 21);
-        let stretched = equidistributed_bounds(&flat, 20.0, 10, 2);
+        let string: Vec<(f64, f64)> = flat.iter().map(|&(z, _)| (z, 16.0)).collect();
+        let stretched = equidistributed_bounds(&string, 20.0, 10, 2);
         let longest = stretched.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
         assert!(
-            stretched.len() > 15 && longest <= MAX_ASPECT / (2f64.powf(1.5) * 2.0),
-            "aspect floor at stretch 2 on 2 radial elements: {stretched:?}"
+            stretched.len() > 30 && longest <= MAX_STABILISED_ASPECT / (16f64.powf(1.5) * 2.0) + 1e-12,
+            "aspect floor at stretch 16 on 2 radial elements: {stretched:?}"
         );
+        let r_bounds = [0.0, 0.5, 1.0];
+        let kappa = stabilisation(&string, &r_bounds, &stretched, |l| 1.0 / l + 10.0 * l.sqrt());
+        assert!(
+            kappa.iter().all(|&k| k == 256.0 && k >= STABILISATION_FACTOR * (1.0 / 16.0 + 40.0)),
+            "every element of the string is stabilised: {kappa:?}"
+        );
+        // Stretch 2 on elements 0.5 a long and wide: aspect 2.8.
+        let uniform = equidistributed_bounds(&flat, 20.0, 40, 2);
+        let short = stabilisation(&flat, &r_bounds, &uniform, |l| 1.0 / l + 10.0 * l.sqrt());
+        assert!(short.iter().all(|&k| k == 0.0), "elements within MAX_ASPECT are not: {short:?}");
         assert!(b.windows(2).all(|w| w[1] > w[0]));
         let inside = b.iter().filter(|&&z| (z - 8.0).abs() < 1.6).count();
         assert!(inside >= 6, "{inside} of 21 boundaries within two wall half-widths: {b:?}");

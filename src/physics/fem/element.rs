@@ -132,6 +132,11 @@ pub struct Geometry {
     pub hz: f64,
     /// Whether the element's `R = r0 + hr` side is the lateral surface `R = 1`.
     pub on_surface: bool,
+    /// Coefficient `kappa` of the volume stabilisation `kappa (J - 1)^2` added to the density
+    /// (in `mu`; 0 on most elements): it vanishes with `J = 1`, so exact and homogeneous states
+    /// are unchanged, and it stiffens the modes with `J != 1` that the element's linear pressure
+    /// does not see (see [`super::adapt::stabilisation`]).
+    pub stabilisation: f64,
 }
 
 /// Why an element cannot be evaluated: a quadrature point with `J <= 0`, `dr/dR <= 0` or a
@@ -317,7 +322,8 @@ pub fn evaluate(
             }
         };
         let two_w = law.as_ref().map_or(i1 - 3.0, |l| l.two_w);
-        out.lagrangian += w * (two_w - 2.0 * p * (j - 1.0));
+        let kappa = geometry.stabilisation;
+        out.lagrangian += w * (two_w - 2.0 * p * (j - 1.0) + kappa * (j - 1.0) * (j - 1.0));
         out.max_j_error = out.max_j_error.max((j - 1.0).abs());
         out.volume_change += w * (j - 1.0);
         out.volume += w;
@@ -331,13 +337,13 @@ pub fn evaluate(
         match &law {
             None => {
                 for k in 0..5 {
-                    fv[k] = 2.0 * v[k] - 2.0 * p * dj[k];
+                    fv[k] = 2.0 * v[k] - 2.0 * p * dj[k] + 2.0 * kappa * (j - 1.0) * dj[k];
                     fv_scale[k] = 2.0 * v[k].abs() + 2.0 * (p * dj[k]).abs();
                 }
             }
             Some(l) => {
                 for k in 0..5 {
-                    fv[k] = l.fv[k] - 2.0 * p * dj[k];
+                    fv[k] = l.fv[k] - 2.0 * p * dj[k] + 2.0 * kappa * (j - 1.0) * dj[k];
                     fv_scale[k] = l.fv_scale[k] + 2.0 * (p * dj[k]).abs();
                 }
             }
@@ -357,18 +363,23 @@ pub fn evaluate(
             // unknown (c, d) = rows (2, 3), so each 2 x 2 node block is a few short dot
             // products of f_vv G's columns (no sparse 5 x 18 products).
             let mut fvv = [[0.0; 5]; 5];
+            for k in 0..5 {
+                for l in 0..5 {
+                    fvv[k][l] = 2.0 * kappa * (dj[k] * dj[l] + (j - 1.0) * d2j[k][l]);
+                }
+            }
             match &law {
                 None => {
                     for k in 0..5 {
                         for l in 0..5 {
-                            fvv[k][l] = -2.0 * p * d2j[k][l] + if k == l { 2.0 } else { 0.0 };
+                            fvv[k][l] += -2.0 * p * d2j[k][l] + if k == l { 2.0 } else { 0.0 };
                         }
                     }
                 }
                 Some(law) => {
                     for k in 0..5 {
                         for l in 0..5 {
-                            fvv[k][l] = -2.0 * p * d2j[k][l] + law.fvv[k][l];
+                            fvv[k][l] += -2.0 * p * d2j[k][l] + law.fvv[k][l];
                         }
                     }
                 }

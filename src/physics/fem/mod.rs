@@ -273,6 +273,8 @@ struct Mesh {
     /// Reference nodal coordinates.
     node_r: Vec<f64>,
     node_z: Vec<f64>,
+    /// Volume stabilisation of each element ([`Geometry::stabilisation`]; all 0 unless set).
+    stabilisation: Vec<f64>,
 }
 
 impl Mesh {
@@ -308,7 +310,7 @@ impl Mesh {
                 node_z[j * cols + i] = z;
             }
         }
-        Self { nr, nz, r_bounds, z_bounds, node_r, node_z }
+        Self { nr, nz, r_bounds, z_bounds, node_r, node_z, stabilisation: vec![0.0; nr * nz] }
     }
 
     fn cols(&self) -> usize {
@@ -360,6 +362,7 @@ impl Mesh {
             z0: self.z_bounds[ez],
             hz: self.z_bounds[ez + 1] - self.z_bounds[ez],
             on_surface: er + 1 == self.nr,
+            stabilisation: self.stabilisation[e],
         }
     }
 

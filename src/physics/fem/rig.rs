@@ -52,7 +52,9 @@ use super::super::hysteresis::Phase;
 use super::super::material::Material;
 use super::super::model::{AxialProfile, Checkpoint, ErrorEstimate, ModelError, RigModel, StepAnswer};
 use super::super::theory::{Coexistence, GradientCoefficient, Theory};
-use super::adapt::{ACCURACY_RANGE, AdaptiveMesh, Verdict, swept_bounds};
+use super::adapt::{
+    ACCURACY_RANGE, AdaptiveMesh, MAX_ASPECT, MAX_STABILISED_ASPECT, Verdict, stabilisation, swept_bounds,
+};
 use super::arclength::{ArcReport, IMPERFECTION};
 use super::estimate::{Estimator, FemEstimate, radius_spread};
 use super::load::{LoadSolve, LoadStability};
@@ -106,6 +108,12 @@ pub struct FemModel {
     /// Amplitude of the imperfection load of the arc-length continuation ([`IMPERFECTION`]).
     imperfection: f64,
     last_load_report: Option<FemLoadReport>,
+    /// Whether the adaptive mesh stabilises its long string elements ([`stabilisation`]): under
+    /// stretch control. Under load it does not: Newton under load next to the homogeneous
+    /// string's fold stagnated on stabilised elements (at a relative residual of 7e-8, Gamma 10),
+    /// so the snap came 2.3e-5 above `T_min`; those meshes keep every element within
+    /// [`MAX_ASPECT`] instead.
+    stabilised: bool,
 }
 
 /// Rounds of refinement within one command before the best answer is given with its estimate.
@@ -139,6 +147,7 @@ impl FemModel {
             direct_jumps: true,
             imperfection: IMPERFECTION,
             last_load_report: None,
+            stabilised: true,
         })
     }
 
@@ -234,13 +243,22 @@ impl FemModel {
             }
             _ => 0.0,
         };
-        let z_bounds = swept_bounds(&axis, sweep, half, nz, nr);
+        let max_aspect = if self.stabilised { MAX_STABILISED_ASPECT } else { MAX_ASPECT };
+        let z_bounds = swept_bounds(&axis, sweep, half, nz, nr, max_aspect);
         mesh.set_counts((nr, nz));
         mesh.note_elements((nr, z_bounds.len() - 1));
         let nz = z_bounds.len() - 1;
         let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
+        let kappa = if self.stabilised {
+            stabilisation(&axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l))
+        } else {
+            vec![0.0; nr * nz]
+        };
         let (old_r, old_z) = self.cylinder.bounds();
-        if old_r.len() == r_bounds.len() && old_z.len() == z_bounds.len() {
+        if old_r.len() == r_bounds.len()
+            && old_z.len() == z_bounds.len()
+            && kappa == self.cylinder.stabilisation()
+        {
             let drift = (1..nz)
                 .map(|j| {
                     let local = (old_z[j] - old_z[j - 1]).min(old_z[j + 1] - old_z[j]);
@@ -252,6 +270,7 @@ impl FemModel {
             }
         }
         let mut moved = self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder))?;
+        moved.set_stabilisation(kappa)?;
         let step = moved.relax()?;
         self.cylinder = moved;
         Ok(Some(step))
@@ -482,9 +501,17 @@ impl FemModel {
                 .collect();
             let scale = stretch * samples as f64 / shape.iter().map(|s| s.1).sum::<f64>();
             let axis: Vec<(f64, f64)> = shape.into_iter().map(|(z, l)| (z, scale * l)).collect();
-            let z_bounds = swept_bounds(&axis, 0.0, half, nz, nr);
+            let max_aspect = if self.stabilised { MAX_STABILISED_ASPECT } else { MAX_ASPECT };
+            let z_bounds = swept_bounds(&axis, 0.0, half, nz, nr, max_aspect);
             let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
-            self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder)).ok()?
+            let kappa = if self.stabilised {
+                stabilisation(&axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l))
+            } else {
+                vec![0.0; nr * (z_bounds.len() - 1)]
+            };
+            let mut fitted = self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder)).ok()?;
+            fitted.set_stabilisation(kappa).ok()?;
+            fitted
         } else {
             self.cylinder.clone()
         };
@@ -1025,6 +1052,18 @@ impl RigModel for FemModel {
     fn step_tension(&mut self, tension: f64) -> Result<StepAnswer, ModelError> {
         let tension = self.theory.check_tension(tension)?;
         let saved = (self.cylinder.clone(), self.adaptive);
+        self.stabilised = false;
+        if let Some(mut mesh) = self.adaptive
+            && self.cylinder.stabilisation().iter().any(|&k| k > 0.0)
+        {
+            // Onto an unstabilised mesh first (the state stays an equilibrium: the
+            // stabilisation vanishes with `J = 1`, so only the walls' elements move).
+            let (nr, nz) = (mesh.radial, mesh.axial);
+            let stretch = self.cylinder.stretch;
+            if self.fit_mesh(&mut mesh, nr, nz, stretch).is_ok() {
+                self.adaptive = Some(mesh);
+            }
+        }
         match self.command_at_tension(tension) {
             Ok(mut report) => {
                 let mut answer = self.answer(&report.last);
@@ -1052,6 +1091,7 @@ impl RigModel for FemModel {
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
         let stretch = self.theory.check_stretch(stretch)?;
         let saved = (self.cylinder.clone(), self.adaptive);
+        self.stabilised = true;
         match self.solve_command(stretch) {
             Ok((report, estimate)) => {
                 let mut answer = self.answer(&report.last);

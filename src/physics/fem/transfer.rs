@@ -169,7 +169,39 @@ impl Cylinder {
             out.push(b[b.len() - 1]);
             out
         };
-        self.on_mesh(split(&self.mesh.r_bounds, radial), split(&self.mesh.z_bounds, axial), like)
+        let mut refined =
+            self.on_mesh(split(&self.mesh.r_bounds, radial), split(&self.mesh.z_bounds, axial), like)?;
+        // The children keep their parent's stabilisation: the same discrete problem, refined.
+        let (nr, nz) = (refined.mesh.nr, refined.mesh.nz);
+        refined.mesh.stabilisation = (0..nr * nz)
+            .map(|e| {
+                let (er, ez) = (e % nr, e / nr);
+                let (pr, pz) = (if radial { er / 2 } else { er }, if axial { ez / 2 } else { ez });
+                self.mesh.stabilisation[pz * self.mesh.nr + pr]
+            })
+            .collect();
+        Ok(refined)
+    }
+
+    /// Sets each element's volume stabilisation ([`super::element::Geometry::stabilisation`],
+    /// `e = ez nr + er`); refused unless there is one finite, non-negative value per element.
+    pub fn set_stabilisation(&mut self, kappa: Vec<f64>) -> Result<(), FemError> {
+        if kappa.len() != self.mesh.elements() || !kappa.iter().all(|k| k.is_finite() && *k >= 0.0) {
+            return Err(FemError::InvalidMesh {
+                reason: format!(
+                    "a stabilisation needs one finite, non-negative value per element ({} given for {})",
+                    kappa.len(),
+                    self.mesh.elements()
+                ),
+            });
+        }
+        self.mesh.stabilisation = kappa;
+        Ok(())
+    }
+
+    /// Each element's volume stabilisation (`e = ez nr + er`; 0 unless set).
+    pub fn stabilisation(&self) -> &[f64] {
+        &self.mesh.stabilisation
     }
 
     /// Sets every element's linear pressure in `state` to the `L2` projection (on the element's
