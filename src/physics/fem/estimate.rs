@@ -39,13 +39,15 @@ use super::{Cylinder, FemError, FemStep, NewtonReport};
 pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
 
 /// The accuracy down to which [`ONE_STEP_RESIDUAL`] holds (`bench accuracy`, Gamma 10, L 40 a:
-/// effectivity 0.92-1.48 at 1e-2 ... 1e-4). A finer accuracy asks for an estimate that small,
+/// effectivity 0.92-1.49 at 1e-2 and 1e-3). A finer accuracy asks for an estimate that small,
 /// and what one step leaves is the residual over the tangent, not smaller: at 1e-5 the same
 /// threshold gave effectivity 0.39 and 0.46 at stretch 3.6 and 3.4 (the separated branch
 /// approaching its fold, T 6.7e-6 and 4.0e-6 off against estimates of 2.6e-6 and 1.8e-6);
 /// converged refined solves gave 0.93-1.32 there. So the threshold scales with the accuracy below
-/// this one.
-pub const CALIBRATED_ACCURACY: f64 = 1e-4;
+/// this one. With the stabilised string elements the meshes at 1e-4 are coarser (2 x 36 instead
+/// of 2 x 144) and the same happened at 1e-4 (stretch 3.6: 0.34, T 1.2e-5 off against 3.9e-6):
+/// from 1e-3 the threshold scales, and the effectivity at 1e-4 is 0.92-2.05.
+pub const CALIBRATED_ACCURACY: f64 = 1e-3;
 
 /// Further full Newton steps of a refined solve whose first step left a residual above
 /// [`ONE_STEP_RESIDUAL`], before it is converged with the line search (a converged solve from
