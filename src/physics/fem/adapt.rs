@@ -104,7 +104,8 @@ pub fn stabilisation(
     kappa
 }
 
-/// The on-axis stretch at `z`, linear between the samples of `axis` (constant beyond them).
+/// The on-axis stretch at `z`, linear between the samples of `axis` (constant beyond them; 1
+/// without samples). Also interpolates any other `(Z, value)` samples (the monitor's slopes).
 fn stretch_at(z: f64, axis: &[(f64, f64)]) -> f64 {
     if axis.is_empty() {
         return 1.0;
@@ -151,13 +152,12 @@ pub fn swept_bounds(
 ) -> Vec<f64> {
     let m = MONITOR_SAMPLES;
     let dz = half / m as f64;
-    let at = |z: f64, values: &[(f64, f64)]| stretch_at(z, values);
     let samples: Vec<f64> = (0..m).map(|i| (i as f64 + 0.5) * dz).collect();
     // Elements per unit length the aspect bound asks for.
     let floor: Vec<f64> = samples
         .iter()
         .map(|&z| {
-            let lambda = if axis.is_empty() { 1.0 } else { at(z, axis).max(1e-6) };
+            let lambda = stretch_at(z, axis).max(1e-6);
             lambda.powf(1.5) * nr as f64 / max_aspect
         })
         .collect();
@@ -178,7 +178,7 @@ pub fn swept_bounds(
         let translates = ((sweep.abs() / (wall_length / 3.0)).ceil() as usize).min(SWEEP_TRANSLATES);
         // The slope on the sample grid once; a translate by `shift` is then a shift of indices
         // (to the nearest sample, `dz = L/2 / MONITOR_SAMPLES` apart).
-        let sampled: Vec<f64> = samples.iter().map(|&z| at(z, &slopes)).collect();
+        let sampled: Vec<f64> = samples.iter().map(|&z| stretch_at(z, &slopes)).collect();
         let mut wall = sampled.clone();
         for k in 1..=translates {
             let offset = (sweep * k as f64 / translates as f64 / dz).round() as isize;

@@ -243,17 +243,10 @@ impl FemModel {
             }
             _ => 0.0,
         };
-        let max_aspect = if self.stabilised { MAX_STABILISED_ASPECT } else { MAX_ASPECT };
-        let z_bounds = swept_bounds(&axis, sweep, half, nz, nr, max_aspect);
+        let (r_bounds, z_bounds, kappa) = self.fitted_bounds(&axis, sweep, nr, nz);
         mesh.set_counts((nr, nz));
         mesh.note_elements((nr, z_bounds.len() - 1));
         let nz = z_bounds.len() - 1;
-        let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
-        let kappa = if self.stabilised {
-            stabilisation(&axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l))
-        } else {
-            vec![0.0; nr * nz]
-        };
         let (old_r, old_z) = self.cylinder.bounds();
         if old_r.len() == r_bounds.len()
             && old_z.len() == z_bounds.len()
@@ -274,6 +267,30 @@ impl FemModel {
         let step = moved.relax()?;
         self.cylinder = moved;
         Ok(Some(step))
+    }
+
+    /// The adaptive mesh's element boundaries for the on-axis stretch `axis` with walls moving by
+    /// `sweep` ([`swept_bounds`]; uniform in `R`) and each element's stabilisation: under stretch
+    /// control long string elements are stabilised ([`stabilisation`]) and bounded by
+    /// [`MAX_STABILISED_ASPECT`], under load none is and every element stays within
+    /// [`MAX_ASPECT`] ([`Self::stabilised`]).
+    fn fitted_bounds(
+        &self,
+        axis: &[(f64, f64)],
+        sweep: f64,
+        nr: usize,
+        nz: usize,
+    ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let half = 0.5 * self.cylinder.config.length;
+        let max_aspect = if self.stabilised { MAX_STABILISED_ASPECT } else { MAX_ASPECT };
+        let z_bounds = swept_bounds(axis, sweep, half, nz, nr, max_aspect);
+        let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
+        let kappa = if self.stabilised {
+            stabilisation(axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l))
+        } else {
+            vec![0.0; nr * (z_bounds.len() - 1)]
+        };
+        (r_bounds, z_bounds, kappa)
     }
 
     /// One command and its estimate on the fixed mesh, or on the adaptive mesh refined until the
@@ -501,14 +518,7 @@ impl FemModel {
                 .collect();
             let scale = stretch * samples as f64 / shape.iter().map(|s| s.1).sum::<f64>();
             let axis: Vec<(f64, f64)> = shape.into_iter().map(|(z, l)| (z, scale * l)).collect();
-            let max_aspect = if self.stabilised { MAX_STABILISED_ASPECT } else { MAX_ASPECT };
-            let z_bounds = swept_bounds(&axis, 0.0, half, nz, nr, max_aspect);
-            let r_bounds: Vec<f64> = (0..=nr).map(|i| i as f64 / nr as f64).collect();
-            let kappa = if self.stabilised {
-                stabilisation(&axis, &r_bounds, &z_bounds, |l| self.cylinder.homogeneous_pressure(l))
-            } else {
-                vec![0.0; nr * (z_bounds.len() - 1)]
-            };
+            let (r_bounds, z_bounds, kappa) = self.fitted_bounds(&axis, 0.0, nr, nz);
             let mut fitted = self.cylinder.on_mesh(r_bounds, z_bounds, Some(&self.cylinder)).ok()?;
             fitted.set_stabilisation(kappa).ok()?;
             fitted
@@ -1056,8 +1066,8 @@ impl RigModel for FemModel {
         if let Some(mut mesh) = self.adaptive
             && self.cylinder.stabilisation().iter().any(|&k| k > 0.0)
         {
-            // Onto an unstabilised mesh first (the state stays an equilibrium: the
-            // stabilisation vanishes with `J = 1`, so only the walls' elements move).
+            // Onto an unstabilised mesh first: the string gets the elements MAX_ASPECT asks for,
+            // and the state, moved there, is re-solved without stabilisation (`fit_mesh`).
             let (nr, nz) = (mesh.radial, mesh.axial);
             let stretch = self.cylinder.stretch;
             if self.fit_mesh(&mut mesh, nr, nz, stretch).is_ok() {
