@@ -412,10 +412,117 @@ fn the_rig_model_answers_every_command_of_the_gamma_20_cycle() {
     }
 }
 
+/// The finite cylinder's homogeneous stability against its first admissible modulation
+/// (wavelength `L`, `L = 40 a`), in closed form for the neo-Hookean density with `c = 8`:
+/// `e'' + f_ss (pi / (L/2))^2 > 0`, `f_ss = Gamma / (2 lambda^4.5) + 1 / (8 lambda^3)` at
+/// `lambda' = 0`.
+fn homogeneous_stable_at_40a(theory: &Theory, stretch: f64) -> bool {
+    let f_ss = theory.gamma() / (2.0 * stretch.powf(4.5)) + 1.0 / (8.0 * stretch.powi(3));
+    theory.stiffness(stretch) + f_ss * (std::f64::consts::PI / 20.0).powi(2) > 0.0
+}
+
+/// The checks every stiff cycle must pass (see the Gamma 50 test); returns the jumps.
+fn check_stiff_cycle(gamma: f64, answers: &[stretch_rig::physics::model::StepAnswer]) -> (f64, f64) {
+    let theory = Theory::new(gamma).unwrap();
+    let (co, sp) = (theory.coexistence().unwrap(), theory.spinodals().unwrap());
+    let turn = answers.len() / 2;
+    let first_separated = |range: std::ops::Range<usize>| {
+        range.clone().find(|&i| answers[i].phase == Phase::Separated).unwrap()
+    };
+    let (load, unload) = (first_separated(0..turn), first_separated(turn..answers.len()));
+    // The homogeneous state is abandoned at the first command where it is unstable, on either
+    // branch: the stability test fixes the jump, not the start the solver jumps from.
+    for (i, branch) in [(load, "loading"), (unload, "unloading")] {
+        let (before, at) = (answers[i - 1].stretch, answers[i].stretch);
+        assert!(
+            homogeneous_stable_at_40a(&theory, before) && !homogeneous_stable_at_40a(&theory, at),
+            "Gamma {gamma}, {branch}: jumped at {at}, previous command {before}"
+        );
+        assert_eq!(answers[i - 1].phase, Phase::Homogeneous, "Gamma {gamma}, {branch}");
+    }
+    assert!(answers[unload].stretch < sp.lambda_plus, "Gamma {gamma}: {}", answers[unload].stretch);
+    // One branch of separated states both ways: the same tension at the same stretch.
+    for i in 0..turn {
+        let (up, down) = (&answers[i], &answers[answers.len() - 1 - i]);
+        if up.phase == Phase::Separated && down.phase == Phase::Separated {
+            assert!(
+                rel(up.tension, down.tension) < 1e-9,
+                "Gamma {gamma}, stretch {}: {} vs {}",
+                up.stretch,
+                up.tension,
+                down.tension
+            );
+        }
+    }
+    // On the plateau the tension is the Maxwell tension less L = 40 a's offset (the bead shorter
+    // than a few of its decay lengths), below 1% while the bead fills more than 60%.
+    for a in answers.iter().filter(|a| a.phase == Phase::Separated && a.bead_fraction > 0.6) {
+        assert!(
+            a.tension < co.tension && rel(a.tension, co.tension) < 1e-2,
+            "stretch {}: {}",
+            a.stretch,
+            a.tension
+        );
+    }
+    (answers[load].stretch, answers[unload].stretch)
+}
+
 #[test]
-#[ignore = "minutes: the stiff cycles of docs/theory.md's 1-D model section (--ignored --nocapture)"]
+fn the_rig_model_answers_every_command_of_the_gamma_50_cycle_by_jumping_off_the_saddle() {
+    // Issue 13: L = 40 a, lambda_min -> 1.2 lambda2 -> lambda_min in 40 commands each way. Two
+    // unloading commands (8.00, 7.44) used to fail: the slide from the homogeneous string, a
+    // saddle past the finite cylinder's lambda_+, took over 1000 Newton iterations of
+    // negative-curvature moves (681 s for the cycle). The jump from one continuum wall placed on
+    // the constraint takes a few tens, and the carried wall moves by the lever rule.
+    let gamma = 50.0;
+    let theory = Theory::new(gamma).unwrap();
+    let co = theory.coexistence().unwrap();
+    let (answers, seconds) = wall1d_cycle(gamma, theory.lambda_min(), 1.2 * co.lambda2, 40);
+    let failed: Vec<&String> = answers.iter().filter_map(|a| a.as_ref().err()).collect();
+    assert!(failed.is_empty(), "{} failed, first: {}", failed.len(), failed[0]);
+    let answers: Vec<_> = answers.into_iter().map(Result::unwrap).collect();
+    let (load_jump, unload_jump) = check_stiff_cycle(gamma, &answers);
+    let iterations: Vec<u32> = answers.iter().map(|a| a.newton_iterations).collect();
+    let jumps: Vec<u32> = answers
+        .windows(2)
+        .filter(|w| w[0].phase == Phase::Homogeneous && w[1].phase == Phase::Separated)
+        .map(|w| w[1].newton_iterations)
+        .collect();
+    println!(
+        "Gamma 50, L = 40 a: {} commands in {seconds:.1} s; separates at {load_jump:.4} / {unload_jump:.4} \
+         in {jumps:?} Newton iterations, at most {} a command",
+        answers.len(),
+        iterations.iter().max().unwrap()
+    );
+    // No command slides: the jumps are Newton from a near start, and so is every other command
+    // (the early drop before lambda2, where the separated branch ends, is the longest: ~125).
+    assert!(jumps.len() == 2 && jumps.iter().all(|&n| n < 60), "{jumps:?}");
+    assert!(iterations.iter().all(|&n| n < 200), "{iterations:?}");
+    // The separated answers are the standalone solver's minimum at the same length and mean
+    // stretch (its own graded mesh and lever-rule start), on either branch.
+    let unloading_jump = answers.iter().rposition(|a| a.stretch == unload_jump).unwrap();
+    for a in [&answers[8], &answers[unloading_jump]] {
+        assert_eq!(a.phase, Phase::Separated, "stretch {}", a.stretch);
+        let r = solved(WallConfig {
+            mean_stretch: Some(a.stretch),
+            length: Some(40.0),
+            ..WallConfig::new(gamma)
+        });
+        assert!(r.separated.newton.minimum && r.phase == Phase::Separated, "stretch {}", a.stretch);
+        assert!(
+            rel(a.tension, r.tension) < 1e-7,
+            "stretch {}: {} vs standalone {}",
+            a.stretch,
+            a.tension,
+            r.tension
+        );
+    }
+}
+
+#[test]
+#[ignore = "~40 s: the Gamma 30 and 100 cycles of docs/theory.md's 1-D model section (--ignored --nocapture)"]
 fn stiff_cycles_of_the_rig_model() {
-    for gamma in [30.0, 50.0, 100.0] {
+    for gamma in [30.0, 100.0] {
         let theory = Theory::new(gamma).unwrap();
         let co = theory.coexistence().unwrap();
         let (answers, seconds) = wall1d_cycle(gamma, theory.lambda_min(), 1.2 * co.lambda2, 40);
@@ -424,13 +531,21 @@ fn stiff_cycles_of_the_rig_model() {
         for a in answers.iter().filter_map(|a| a.as_ref().err()) {
             println!("  {a}");
         }
+        assert_eq!(ok, answers.len(), "Gamma {gamma}");
+        let answers: Vec<_> = answers.into_iter().map(Result::unwrap).collect();
+        let (load_jump, unload_jump) = check_stiff_cycle(gamma, &answers);
         let plateau: Vec<f64> = answers
             .iter()
-            .filter_map(|a| a.as_ref().ok())
             .filter(|a| a.phase == Phase::Separated)
             .map(|a| rel(a.tension, co.tension))
             .collect();
-        println!("  separated answers' |T / T_Maxwell - 1|: {}", sci(&plateau));
+        println!(
+            "  separates at {load_jump:.4} / {unload_jump:.4} (lambda_+ {:.4}), at most {} Newton iterations a \
+             command; separated answers' |T / T_Maxwell - 1|: {}",
+            theory.spinodals().unwrap().lambda_plus,
+            answers.iter().map(|a| a.newton_iterations).max().unwrap(),
+            sci(&plateau)
+        );
     }
 }
 

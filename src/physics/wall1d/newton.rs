@@ -140,23 +140,74 @@ pub struct NewtonReport {
     pub minimum: bool,
 }
 
+/// One factorisation of the bordered matrix `[K + shift diag(b), b; b^T, 0]` for any number of
+/// solves ([`KktFactor::solve`]): the inverse iteration of the negative-curvature escape and the
+/// shifted Newton step share the shift, and the LU is the cost of an iteration.
+struct KktFactor<'a> {
+    disc: &'a Discretisation,
+    hessian: &'a [f64],
+    shift: f64,
+    refinement_rounds: usize,
+    lu: Lu<usize, f64>,
+    /// `(K + shift diag(b))^-1 b` and `b^T` of it (the border's Schur complement).
+    v: Vec<f64>,
+    schur: f64,
+}
+
+impl KktFactor<'_> {
+    fn solve_k(&self, r: &[f64]) -> Vec<f64> {
+        let n = r.len();
+        let mut x = Mat::<f64>::from_fn(n, 1, |i, _| r[i]);
+        self.lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
+        (0..n).map(|i| x[(i, 0)]).collect()
+    }
+
+    /// One bordered solve: `x = K^-1 (r - b y)`, `b^T x = r_c`.
+    fn bordered(&self, r: &[f64], r_c: f64) -> (Vec<f64>, f64) {
+        let u = self.solve_k(r);
+        let y = (dot(&self.disc.b, &u) - r_c) / self.schur;
+        (u.iter().zip(&self.v).map(|(u, v)| u - v * y).collect(), y)
+    }
+
+    /// Solves `[K + shift diag(b), b; b^T, 0] [x; y] = [rhs; rhs_c]`, with `refinement_rounds`
+    /// rounds of iterative refinement on the whole bordered system.
+    fn solve(&self, rhs: &[f64], rhs_constraint: f64) -> Result<(Vec<f64>, f64), String> {
+        let b = &self.disc.b;
+        let (mut x, mut y) = self.bordered(rhs, rhs_constraint);
+        for _ in 0..self.refinement_rounds {
+            let kx = self.disc.hessian_times(self.hessian, &x);
+            let r: Vec<f64> =
+                (0..rhs.len()).map(|i| rhs[i] - kx[i] - self.shift * b[i] * x[i] - b[i] * y).collect();
+            let r_c = rhs_constraint - dot(b, &x);
+            let (dx, dy) = self.bordered(&r, r_c);
+            x.iter_mut().zip(&dx).for_each(|(x, d)| *x += d);
+            y += dy;
+        }
+        if x.iter().any(|v| !v.is_finite()) || !y.is_finite() {
+            return Err("non-finite solution (singular matrix)".into());
+        }
+        Ok((x, y))
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(a, b)| a * b).sum()
+}
+
 impl Discretisation {
-    /// Solves `[K + shift diag(b), b; b^T, 0] [x; y] = [rhs; rhs_c]`: sparse LU of the banded
-    /// `K` (pivoting, so an indefinite `K` is fine), the border by its Schur complement, then two
-    /// rounds (`settings.refinement_rounds`) of iterative refinement on the whole bordered system. The refinement is what keeps
-    /// the answer accurate when `K` is nearly singular along the wall-translation mode (the
-    /// bordered matrix is not: the constraint pins the wall), and a banded factorisation keeps the
-    /// cost linear in the mesh, which a sparse LU of the bordered matrix (a dense row and column)
-    /// does not.
-    fn solve_kkt(
-        &self,
+    /// Factorises `[K + shift diag(b), b; b^T, 0]` for [`KktFactor::solve`]: sparse LU of the
+    /// banded `K` (pivoting, so an indefinite `K` is fine), the border by its Schur complement;
+    /// each solve then takes `settings.refinement_rounds` rounds of iterative refinement on the
+    /// whole bordered system. The refinement is what keeps the answer accurate when `K` is nearly
+    /// singular along the wall-translation mode (the bordered matrix is not: the constraint pins
+    /// the wall), and a banded factorisation keeps the cost linear in the mesh, which a sparse LU
+    /// of the bordered matrix (a dense row and column) does not.
+    fn factor_kkt<'a>(
+        &'a self,
         settings: &NewtonSettings,
-        hessian: &[f64],
+        hessian: &'a [f64],
         shift: f64,
-        rhs: &[f64],
-        rhs_constraint: f64,
-    ) -> Result<(Vec<f64>, f64), String> {
-        let n = self.dofs();
+    ) -> Result<KktFactor<'a>, String> {
         let p = self.degree();
         let m = p + 1;
         let mut values = Vec::with_capacity(hessian.len());
@@ -178,43 +229,21 @@ impl Discretisation {
             .map_err(|e| format!("{e:?}"))?;
         let lu = Lu::try_new_with_symbolic(self.lu_symbolic.clone(), matrix.as_ref())
             .map_err(|e| format!("{e:?}"))?;
-        let solve = |r: &[f64]| -> Vec<f64> {
-            let mut x = Mat::<f64>::from_fn(n, 1, |i, _| r[i]);
-            lu.solve_in_place_with_conj(faer::Conj::No, x.as_mut());
-            (0..n).map(|i| x[(i, 0)]).collect()
+        let mut factor = KktFactor {
+            disc: self,
+            hessian,
+            shift,
+            refinement_rounds: settings.refinement_rounds,
+            lu,
+            v: Vec::new(),
+            schur: 0.0,
         };
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(a, b)| a * b).sum::<f64>();
-        let v = solve(&self.b);
-        let schur = dot(&self.b, &v);
-        if !(schur.is_finite() && schur != 0.0) {
-            return Err(format!("zero or non-finite Schur complement b^T K^-1 b = {schur}"));
+        factor.v = factor.solve_k(&self.b);
+        factor.schur = dot(&self.b, &factor.v);
+        if !(factor.schur.is_finite() && factor.schur != 0.0) {
+            return Err(format!("zero or non-finite Schur complement b^T K^-1 b = {}", factor.schur));
         }
-        // One bordered solve: x = K^-1 (r - b y), b^T x = r_c.
-        let bordered = |r: &[f64], r_c: f64| -> (Vec<f64>, f64) {
-            let u = solve(r);
-            let y = (dot(&self.b, &u) - r_c) / schur;
-            (u.iter().zip(&v).map(|(u, v)| u - v * y).collect(), y)
-        };
-        let (mut x, mut y) = bordered(rhs, rhs_constraint);
-        let diag_shift: Vec<f64> = {
-            let mut d = vec![0.0; n];
-            for (k, b) in self.b.iter().enumerate() {
-                d[k] = shift * b;
-            }
-            d
-        };
-        for _ in 0..settings.refinement_rounds {
-            let kx = self.hessian_times(hessian, &x);
-            let r: Vec<f64> = (0..n).map(|i| rhs[i] - kx[i] - diag_shift[i] * x[i] - self.b[i] * y).collect();
-            let r_c = rhs_constraint - dot(&self.b, &x);
-            let (dx, dy) = bordered(&r, r_c);
-            x.iter_mut().zip(&dx).for_each(|(x, d)| *x += d);
-            y += dy;
-        }
-        if x.iter().any(|v| !v.is_finite()) || !y.is_finite() {
-            return Err("non-finite solution (singular matrix)".into());
-        }
-        Ok((x, y))
+        Ok(factor)
     }
 
     /// Minimises `E` on `b^T lambda = target` from a feasible start.
@@ -238,7 +267,10 @@ impl Discretisation {
             let c = self.constraint(&lambda, target);
             let neg_g: Vec<f64> = a.gradient.iter().map(|g| -g).collect();
             let singular = |reason: String| WallError::Singular { iteration, reason };
-            let (mut step, nu) = self.solve_kkt(settings, &a.hessian, 0.0, &neg_g, -c).map_err(singular)?;
+            let (mut step, nu) = self
+                .factor_kkt(settings, &a.hessian, 0.0)
+                .and_then(|f| f.solve(&neg_g, -c))
+                .map_err(singular)?;
             let tension = -nu;
             let scale = a
                 .gradient_scale
@@ -268,8 +300,9 @@ impl Discretisation {
                 if !minimum && escapes < settings.saddle_escapes {
                     let shift = self.tangent_shift(settings, &a.hessian, curvature(&a)).unwrap_or(0.0);
                     if shift > 0.0
+                        && let Ok(factor) = self.factor_kkt(settings, &a.hessian, shift)
                         && let Some(lowered) =
-                            self.descend_negative_curvature(settings, &a, &lambda, shift, target)
+                            self.descend_negative_curvature(settings, &a, &factor, &lambda, target)
                     {
                         escapes += 1;
                         lambda = lowered;
@@ -293,13 +326,16 @@ impl Discretisation {
             // diagonal (a Levenberg-Marquardt step on the constraint manifold) until it is.
             // Near convergence the slope is rounding noise and the Newton step is kept.
             let mut shift = 0.0;
+            // The factorisation of the last shift tried, reused by the escape below.
+            let mut shifted_factor = None;
             if slope >= 0.0 && residual > settings.slope_noise_residual {
                 // K is not positive on the tangent space: the smallest shift that makes it so
                 // (with its margin) turns the step into a descent step and exposes the
                 // negative-curvature direction to the escape below.
                 if let Some(tangent) = self.tangent_shift(settings, &a.hessian, curvature(&a)) {
-                    let (shifted, _) =
-                        self.solve_kkt(settings, &a.hessian, tangent, &neg_g, -c).map_err(singular)?;
+                    let factor = self.factor_kkt(settings, &a.hessian, tangent).map_err(singular)?;
+                    let (shifted, _) = factor.solve(&neg_g, -c).map_err(singular)?;
+                    shifted_factor = Some(factor);
                     shift = tangent;
                     step = shifted;
                     slope = descent(&step);
@@ -313,8 +349,9 @@ impl Discretisation {
                 if shift > limit * curvature {
                     return Err(WallError::Stagnated { iterations: iteration, residual, tolerance });
                 }
-                let (shifted, _) =
-                    self.solve_kkt(settings, &a.hessian, shift, &neg_g, -c).map_err(singular)?;
+                let factor = self.factor_kkt(settings, &a.hessian, shift).map_err(singular)?;
+                let (shifted, _) = factor.solve(&neg_g, -c).map_err(singular)?;
+                shifted_factor = Some(factor);
                 step = shifted;
                 slope = descent(&step);
                 shifted_steps += 1;
@@ -322,8 +359,8 @@ impl Discretisation {
             // Where the plain Newton step was not a descent step, K has negative curvature on the
             // tangent space and the iterate may sit near a saddle, where shifted steps crawl.
             // Descend along the most negative curvature direction instead, when it lowers E.
-            if shift > 0.0
-                && let Some(lowered) = self.descend_negative_curvature(settings, &a, &lambda, shift, target)
+            if let Some(factor) = &shifted_factor
+                && let Some(lowered) = self.descend_negative_curvature(settings, &a, factor, &lambda, target)
             {
                 lambda = lowered;
                 continue;
@@ -338,15 +375,15 @@ impl Discretisation {
     }
 
     /// The direction of most negative curvature of `K` on the tangent space `b^T v = 0`, by
-    /// inverse iteration with `K + shift diag(b)` (positive there: the shift made the Newton step a
-    /// descent step), then a backtracking search along it. Returns the lowered iterate, or `None`
+    /// inverse iteration with the factored `K + shift diag(b)` (positive there: the shift made the
+    /// Newton step a descent step), then a backtracking search along it. Returns the lowered iterate, or `None`
     /// if the curvature along the direction is not negative or no step lowers `E`.
     fn descend_negative_curvature(
         &self,
         settings: &NewtonSettings,
         a: &Assembled,
+        factor: &KktFactor,
         lambda: &[f64],
-        shift: f64,
         target: f64,
     ) -> Option<Vec<f64>> {
         let search = settings.negative_curvature;
@@ -355,7 +392,7 @@ impl Discretisation {
         let mut v: Vec<f64> = (0..n).map(|i| ((i as f64 + 0.5) * 2.399_963).sin()).collect();
         for _ in 0..search.inverse_iterations {
             let rhs: Vec<f64> = v.iter().zip(&self.b).map(|(v, b)| v * b).collect();
-            let (next, _) = self.solve_kkt(settings, &a.hessian, shift, &rhs, 0.0).ok()?;
+            let (next, _) = factor.solve(&rhs, 0.0).ok()?;
             let norm = next.iter().map(|x| x.abs()).fold(0.0, f64::max);
             if norm.is_nan() || norm <= 0.0 {
                 return None;
@@ -414,6 +451,14 @@ impl Discretisation {
             }
         }
         Some(settings.shift_margin * high)
+    }
+
+    /// Whether the homogeneous state at `stretch` (an exact equilibrium) is a constrained
+    /// minimum: the KKT inertia at it, the test by which Newton from a slightly imperfect
+    /// homogeneous start stays there or escapes, and so where the rig abandons a homogeneous state.
+    pub(super) fn homogeneous_is_minimum(&self, stretch: f64) -> bool {
+        let a = self.assemble(&vec![stretch; self.dofs()]);
+        self.is_constrained_minimum(&a.hessian, 0.0)
     }
 
     /// KKT inertia test: `K` positive definite on `b^T x = 0`.

@@ -1,8 +1,9 @@
 //! The 1-D wall model behind the rig's [`RigModel`] seam.
 
-use super::discretisation::{Discretisation, profile};
+use super::discretisation::{Discretisation, interpolate, profile};
 use super::measure::crossing;
 use super::newton::NewtonSettings;
+use super::solve::{BeadAt, wall_start};
 use super::{ContinuumWall, WallError};
 use crate::physics::hysteresis::Phase;
 use crate::physics::material::Material;
@@ -16,16 +17,25 @@ pub const IMPERFECTION: f64 = 1e-7;
 const DEGREE: usize = 4;
 const ELEMENTS_PER_WALL: f64 = 16.0;
 const ELEMENTS: (usize, usize) = (40, 200_000);
+/// Bisections of the bead fraction that places the jump's starting wall on the constraint
+/// (to `2^-30` of the half-length).
+const WALL_PLACEMENT_BISECTIONS: usize = 30;
 
 /// The 1-D wall model as a rig fidelity ([`RigModel`]): one fixed cylinder whose stretch
 /// profile is carried from command to command, so that metastable states persist (hysteresis).
 ///
-/// Each step scales the previous profile to the new mean stretch (which keeps it positive and
-/// feasible) and minimises from there. A homogeneous profile is an exact equilibrium even where it
-/// is unstable, so every start carries a documented imperfection: `1e-7 (lambda2 - lambda1)` times
-/// `cos(pi z / (L/2))`, the longest admissible mode. Where the homogeneous state is stable it
-/// decays; where it is not, the solver's negative-curvature descent grows it into a bead. The
-/// answer does not depend on its size (a test varies it by 1e4).
+/// Each step moves the previous profile to the new mean stretch (`carried_start`:
+/// a homogeneous one is scaled, a phase-separated one keeps its plateaus and moves its wall by the
+/// lever rule) and minimises from there. A homogeneous profile is an exact equilibrium even where
+/// it is unstable, so every start carries a documented imperfection: `1e-7 (lambda2 - lambda1)`
+/// times `cos(pi z / (L/2))`, the longest admissible mode. Where the homogeneous state is stable
+/// it decays; where it is not, the step jumps: Newton from one exact continuum wall placed where
+/// it holds the mean stretch (`separate_by_lever_rule`), the minimum taken if it is
+/// a verified one below the abandoned saddle. Only if it is not does the solver's
+/// negative-curvature descent grow the imperfection into a bead (the slide: ~1000 Newton
+/// iterations at Gamma = 50 against ~40 for the jump, docs/theory.md "Stiff cycles"). Where the
+/// homogeneous state is abandoned is the KKT inertia's verdict on it alone, whichever start
+/// follows; the answer does not depend on the imperfection's size (a test varies it by 1e4).
 pub struct Wall1dModel {
     pub(super) disc: Discretisation,
     pub(super) theory: Theory,
@@ -33,6 +43,8 @@ pub struct Wall1dModel {
     pub(super) lambda: Vec<f64>,
     pub(super) stretch: f64,
     pub(super) imperfection: f64,
+    /// The exact infinite-cylinder wall, the profile of the lever-rule start.
+    pub(super) wall: ContinuumWall,
 }
 
 impl Wall1dModel {
@@ -68,18 +80,105 @@ impl Wall1dModel {
             return Err(WallError::InvalidLength { value: length });
         }
         let half_length = 0.5 * length;
-        let l_wall = ContinuumWall::with_material(gamma, gradient, material)?.l_wall;
+        let wall = ContinuumWall::with_material(gamma, gradient, material)?;
         let elements =
-            ((ELEMENTS_PER_WALL * half_length / l_wall).ceil() as usize).clamp(ELEMENTS.0, ELEMENTS.1);
+            ((ELEMENTS_PER_WALL * half_length / wall.l_wall).ceil() as usize).clamp(ELEMENTS.0, ELEMENTS.1);
         let bounds = (0..=elements).map(|i| half_length * i as f64 / elements as f64).collect();
         let disc = Discretisation::new(gamma, material, gradient, bounds, DEGREE);
         let stretch = theory.lambda_min();
         let lambda = vec![stretch; disc.dofs()];
-        Ok(Self { disc, theory, coexistence, lambda, stretch, imperfection })
+        Ok(Self { disc, theory, coexistence, lambda, stretch, imperfection, wall })
     }
 }
 
 impl Wall1dModel {
+    /// Whether a profile is phase-separated: its stretch varies by more than `1e-3` of the gap.
+    fn is_separated(&self, lambda: &[f64]) -> bool {
+        let (lo, hi) =
+            lambda.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &l| (lo.min(l), hi.max(l)));
+        hi - lo > 1e-3 * (self.coexistence.lambda2 - self.coexistence.lambda1)
+    }
+
+    /// The jump off a homogeneous state that is a saddle at `stretch`: Newton from one exact
+    /// continuum wall ([`wall_start`]) placed where it holds the mean stretch (the lever rule on
+    /// the continuum profile, which on a short cylinder differs from the plateaus' lever rule by
+    /// the long decay of the bead), the bead at the mirror plane where the imperfection lowers the
+    /// stretch (where the slide would grow it). `None` unless it converges to a verified
+    /// constrained minimum that is phase-separated and lies below the saddle (a state the slide
+    /// could reach); the caller then slides.
+    fn separate_by_lever_rule(&mut self, stretch: f64) -> Option<StepAnswer> {
+        let target = stretch * self.disc.half_length;
+        let bead = if self.imperfection > 0.0 { BeadAt::End } else { BeadAt::Centre };
+        let co = self.coexistence;
+        let start_at =
+            |fraction: f64| wall_start(&self.disc, &co, Some(&self.wall), self.wall.l_wall, fraction, bead);
+        // The start's mean falls as the bead grows: all string (fraction 0) is above the target
+        // inside the plateau, all bead (1) below it.
+        let excess = |fraction: f64| self.disc.constraint(&start_at(fraction), target);
+        let (mut string, mut bead_side) = (0.0, 1.0);
+        if !(excess(string) > 0.0 && excess(bead_side) < 0.0) {
+            return None;
+        }
+        for _ in 0..WALL_PLACEMENT_BISECTIONS {
+            let mid = 0.5 * (string + bead_side);
+            if excess(mid) > 0.0 {
+                string = mid;
+            } else {
+                bead_side = mid;
+            }
+        }
+        let mut start = start_at(0.5 * (string + bead_side));
+        self.disc.make_feasible(&mut start, target);
+        if start.iter().any(|l| *l <= 0.0) {
+            return None;
+        }
+        let (lambda, tension, newton) = self.disc.minimise(&NewtonSettings::DEFAULT, start, target).ok()?;
+        let saddle = self.disc.energy(&vec![stretch; self.disc.dofs()])?;
+        let below_saddle = self.disc.energy(&lambda)? < saddle;
+        (newton.minimum && below_saddle && self.is_separated(&lambda))
+            .then(|| self.accept(lambda, stretch, tension, &newton))
+    }
+
+    /// The carried state moved to the new mean stretch `stretch` (before the imperfection):
+    ///
+    /// - a homogeneous profile is scaled (it stays homogeneous);
+    /// - a phase-separated one keeps its profile and moves its wall by
+    ///   `(stretch - <lambda>) (L/2) / (lambda_string - lambda_bead)` (the lever rule on the
+    ///   profile's own plateaus), mirrored at both ends (`lambda' = 0` there): each phase stays on
+    ///   its plateau, where scaling the whole profile moves both off it and into states where
+    ///   Newton needs shifted steps (~80 iterations a command at Gamma = 50 against 6-10);
+    /// - where that wall would leave the domain, the phase it bounded is gone: homogeneous.
+    fn carried_start(&self, stretch: f64) -> Vec<f64> {
+        let lambda = &self.lambda;
+        if !self.is_separated(lambda) {
+            let scale = stretch / self.stretch;
+            return lambda.iter().map(|l| l * scale).collect();
+        }
+        let (lo, hi) =
+            lambda.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &l| (lo.min(l), hi.max(l)));
+        let half_length = self.disc.half_length;
+        // The bead grows (the wall moves into the string) as the stretch falls.
+        let bead_at_centre = lambda[0] <= lambda[lambda.len() - 1];
+        let shift = (stretch - self.stretch) * half_length / (hi - lo);
+        let shift = if bead_at_centre { -shift } else { shift };
+        match crossing(&self.disc, lambda, 0.5 * (lo + hi)) {
+            Some(wall) if (0.0..=half_length).contains(&(wall + shift)) => {
+                let mirrored = |z: f64| {
+                    let z = if z < 0.0 {
+                        -z
+                    } else if z > half_length {
+                        2.0 * half_length - z
+                    } else {
+                        z
+                    };
+                    interpolate(&self.disc, lambda, z.clamp(0.0, half_length))
+                };
+                self.disc.z.iter().map(|&z| mirrored(z - shift)).collect()
+            }
+            _ => vec![stretch; lambda.len()],
+        }
+    }
+
     /// Keeps a converged profile as the new state and reports it (the stretch- and the
     /// tension-controlled steps share this).
     pub(super) fn accept(
@@ -89,12 +188,10 @@ impl Wall1dModel {
         tension: f64,
         newton: &super::newton::NewtonReport,
     ) -> StepAnswer {
-        let co = self.coexistence;
-        let gap = co.lambda2 - co.lambda1;
         let half_length = self.disc.half_length;
         let (lo, hi) =
             lambda.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &l| (lo.min(l), hi.max(l)));
-        let separated = hi - lo > 1e-3 * gap;
+        let separated = self.is_separated(&lambda);
         let profile = profile(&self.disc, &lambda);
         // Bead fraction: reference length where the stretch is below the mid stretch.
         let mid = 0.5 * (lo + hi);
@@ -150,24 +247,29 @@ impl RigModel for Wall1dModel {
 
     fn step(&mut self, stretch: f64) -> Result<StepAnswer, ModelError> {
         let stretch = self.theory.check_stretch(stretch)?;
-        let co = self.coexistence;
-        let gap = co.lambda2 - co.lambda1;
+        let carried = self.carried_start(stretch);
+        // A homogeneous start that the KKT inertia says is no longer a minimum (that test alone
+        // decides where a homogeneous state is abandoned): jump to the separated state.
+        if !self.is_separated(&carried)
+            && !self.disc.homogeneous_is_minimum(stretch)
+            && let Some(answer) = self.separate_by_lever_rule(stretch)
+        {
+            return Ok(answer);
+        }
+        let gap = self.coexistence.lambda2 - self.coexistence.lambda1;
         let half_length = self.disc.half_length;
-        let scale = stretch / self.stretch;
         let mut start: Vec<f64> = self
             .disc
             .z
             .iter()
-            .zip(&self.lambda)
-            .map(|(&z, &l)| {
-                l * scale + self.imperfection * gap * (std::f64::consts::PI * z / half_length).cos()
-            })
+            .zip(&carried)
+            .map(|(&z, &l)| l + self.imperfection * gap * (std::f64::consts::PI * z / half_length).cos())
             .collect();
         let target = stretch * half_length;
         self.disc.make_feasible(&mut start, target);
         let failed = |reason: String| ModelError::SolverFailed { model: "wall1d", stretch, reason };
         if start.iter().any(|l| *l <= 0.0) {
-            return Err(failed("the scaled profile is not positive".into()));
+            return Err(failed("the carried profile is not positive".into()));
         }
         let (lambda, tension, newton) =
             self.disc.minimise(&NewtonSettings::DEFAULT, start, target).map_err(|e| failed(e.to_string()))?;

@@ -132,7 +132,6 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
     if let Some(n @ (0 | 10_000_001..)) = config.elements {
         return Err(WallError::InvalidElements { value: n });
     }
-    let gap = co.lambda2 - co.lambda1;
     // Graded mesh: 24 elements across the wall where it is expected (lever rule, continuum
     // width), growing by 4% per element away from it. The size then stays ~ 0.04 x the distance
     // d to the wall, which resolves the approach to each plateau, `~ exp(-d / xi)`, to ~1e-9 of
@@ -140,10 +139,7 @@ pub fn solve(config: &WallConfig) -> Result<WallReport, WallError> {
     // The exact infinite-cylinder wall gives the width to mesh for and the starting profile.
     let continuum = ContinuumWall::with_material(config.gamma, config.gradient, config.material).ok();
     let width = continuum.as_ref().map_or(l_asym, |w| w.l_wall);
-    let mut wall_guess = (
-        ((co.lambda2 - mean) / gap).clamp(LEVER_RULE_RANGE.0, LEVER_RULE_RANGE.1) * half_length,
-        width.min(half_length),
-    );
+    let mut wall_guess = (lever_rule_fraction(&co, mean) * half_length, width.min(half_length));
     let mut notes = Vec::new();
     let mut previous: Option<(Discretisation, Vec<f64>)> = None;
     let mut pass = 0;
@@ -278,21 +274,9 @@ fn solve_separated(
     start: Option<Vec<f64>>,
 ) -> Result<SeparatedState, WallError> {
     let lh = disc.half_length;
-    let gap = co.lambda2 - co.lambda1;
-    // Lever rule for the wall position, clamped inside the domain; tanh of the asymptotic width.
-    let bead_fraction = ((co.lambda2 - mean) / gap).clamp(LEVER_RULE_RANGE.0, LEVER_RULE_RANGE.1);
-    let z_wall = bead_fraction * lh;
-    let mut lambda: Vec<f64> = match start {
-        Some(start) => start,
-        None => match continuum {
-            Some(wall) => disc.z.iter().map(|&z| wall.stretch_at(z - z_wall)).collect(),
-            None => {
-                let w = (0.5 * l_asym).clamp(lh * 1e-4, lh / 8.0);
-                let mid = 0.5 * (co.lambda1 + co.lambda2);
-                disc.z.iter().map(|&z| mid + 0.5 * gap * ((z - z_wall) / w).tanh()).collect()
-            }
-        },
-    };
+    let mut lambda = start.unwrap_or_else(|| {
+        wall_start(disc, co, continuum, l_asym, lever_rule_fraction(co, mean), BeadAt::Centre)
+    });
     let target = mean * lh;
     disc.make_feasible(&mut lambda, target);
     // Keep the start positive even for a mean stretch far below the plateau.
@@ -304,4 +288,49 @@ fn solve_separated(
     let profile = profile(disc, &lambda);
     let wall = measure_wall(disc, theory, co, &lambda, &profile, mean, energy);
     Ok(SeparatedState { energy, tension, newton, wall, profile })
+}
+
+/// Which mirror plane of the half-cylinder a lever-rule start puts its bead at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum BeadAt {
+    /// `z = 0`, the mirror plane through the middle of the cylinder.
+    Centre,
+    /// `z = L/2`, the end grip.
+    End,
+}
+
+/// The lever rule's bead fraction at mean stretch `mean`, `(lambda2 - mean) / (lambda2 - lambda1)`,
+/// kept inside the domain.
+pub(super) fn lever_rule_fraction(co: &Coexistence, mean: f64) -> f64 {
+    ((co.lambda2 - mean) / (co.lambda2 - co.lambda1)).clamp(LEVER_RULE_RANGE.0, LEVER_RULE_RANGE.1)
+}
+
+/// A phase-separated start: one wall with the bead over `bead_fraction` of the half-cylinder at
+/// `bead`, with the exact infinite-cylinder profile `continuum` or, without it, a tanh of half
+/// the asymptotic width `l_asym`. Not yet on the constraint. The standalone solve places it by
+/// [`lever_rule_fraction`]; the rig model's jump off an unstable homogeneous state places it
+/// where it holds the mean stretch.
+pub(super) fn wall_start(
+    disc: &Discretisation,
+    co: &Coexistence,
+    continuum: Option<&ContinuumWall>,
+    l_asym: f64,
+    bead_fraction: f64,
+    bead: BeadAt,
+) -> Vec<f64> {
+    let lh = disc.half_length;
+    let gap = co.lambda2 - co.lambda1;
+    // Signed distance from the wall, negative in the bead.
+    let from_wall = |z: f64| match bead {
+        BeadAt::Centre => z - bead_fraction * lh,
+        BeadAt::End => (1.0 - bead_fraction) * lh - z,
+    };
+    match continuum {
+        Some(wall) => disc.z.iter().map(|&z| wall.stretch_at(from_wall(z))).collect(),
+        None => {
+            let w = (0.5 * l_asym).clamp(lh * 1e-4, lh / 8.0);
+            let mid = 0.5 * (co.lambda1 + co.lambda2);
+            disc.z.iter().map(|&z| mid + 0.5 * gap * (from_wall(z) / w).tanh()).collect()
+        }
+    }
 }
