@@ -394,22 +394,24 @@ fn the_rig_model_answers_every_command_of_the_gamma_20_cycle() {
         );
     }
     for i in [first_separated(0..turn), turn / 4, first_separated(turn..answers.len()) + 5] {
-        let a = &answers[i];
-        assert_eq!(a.phase, Phase::Separated, "stretch {}", a.stretch);
-        let r = solved(WallConfig {
-            mean_stretch: Some(a.stretch),
-            length: Some(40.0),
-            ..WallConfig::new(gamma)
-        });
-        assert!(r.separated.newton.minimum && r.phase == Phase::Separated, "stretch {}", a.stretch);
-        assert!(
-            rel(a.tension, r.tension) < 1e-7,
-            "stretch {}: {} vs standalone {}",
-            a.stretch,
-            a.tension,
-            r.tension
-        );
+        assert_is_the_standalone_minimum(gamma, &answers[i]);
     }
+}
+
+/// A separated answer of the rig model on `L = 40 a` is the standalone solver's minimum at the
+/// same length and mean stretch (its own graded mesh and lever-rule start) to 1e-7 in tension.
+fn assert_is_the_standalone_minimum(gamma: f64, a: &stretch_rig::physics::model::StepAnswer) {
+    assert_eq!(a.phase, Phase::Separated, "stretch {}", a.stretch);
+    let r =
+        solved(WallConfig { mean_stretch: Some(a.stretch), length: Some(40.0), ..WallConfig::new(gamma) });
+    assert!(r.separated.newton.minimum && r.phase == Phase::Separated, "stretch {}", a.stretch);
+    assert!(
+        rel(a.tension, r.tension) < 1e-7,
+        "stretch {}: {} vs standalone {}",
+        a.stretch,
+        a.tension,
+        r.tension
+    );
 }
 
 /// The finite cylinder's homogeneous stability against its first admissible modulation
@@ -502,21 +504,8 @@ fn the_rig_model_answers_every_command_of_the_gamma_50_cycle_by_jumping_off_the_
     // The separated answers are the standalone solver's minimum at the same length and mean
     // stretch (its own graded mesh and lever-rule start), on either branch.
     let unloading_jump = answers.iter().rposition(|a| a.stretch == unload_jump).unwrap();
-    for a in [&answers[8], &answers[unloading_jump]] {
-        assert_eq!(a.phase, Phase::Separated, "stretch {}", a.stretch);
-        let r = solved(WallConfig {
-            mean_stretch: Some(a.stretch),
-            length: Some(40.0),
-            ..WallConfig::new(gamma)
-        });
-        assert!(r.separated.newton.minimum && r.phase == Phase::Separated, "stretch {}", a.stretch);
-        assert!(
-            rel(a.tension, r.tension) < 1e-7,
-            "stretch {}: {} vs standalone {}",
-            a.stretch,
-            a.tension,
-            r.tension
-        );
+    for i in [8, unloading_jump] {
+        assert_is_the_standalone_minimum(gamma, &answers[i]);
     }
 }
 
