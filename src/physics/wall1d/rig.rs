@@ -296,3 +296,68 @@ impl RigModel for Wall1dModel {
             .is_some()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::effective_energy::density_for;
+
+    #[test]
+    fn the_homogeneous_state_is_abandoned_at_the_finite_cylinders_stability_limit() {
+        // The discrete KKT inertia that decides the jump against the continuum criterion
+        // `e'' + f_ss (pi / (L/2))^2 = 0` (the first admissible modulation), on both branches.
+        let gamma = 50.0;
+        let model = Wall1dModel::new(gamma, 40.0, GradientCoefficient::NeoHookean).unwrap();
+        let sp = model.theory.spinodals().unwrap();
+        let k = std::f64::consts::PI / model.disc.half_length;
+        let criterion = |l: f64| {
+            let d = density_for(&model.theory.material(), gamma, model.disc.c, l, 0.0);
+            d.f_ll + d.f_ss * k * k
+        };
+        let mid = 0.5 * (sp.lambda_minus + sp.lambda_plus);
+        assert!(criterion(mid) < 0.0);
+        for (stable, unstable) in [(sp.lambda_minus, mid), (sp.lambda_plus, mid)] {
+            let (mut a, mut b) = (stable, unstable);
+            // The finite cylinder is stable a little inside the infinite one's spinodals.
+            assert!(criterion(a) > 0.0);
+            for _ in 0..60 {
+                let m = 0.5 * (a + b);
+                if criterion(m) > 0.0 { a = m } else { b = m }
+            }
+            let limit = 0.5 * (a + b);
+            let outside = limit + (stable - limit).signum() * 1e-6 * limit;
+            let inside = limit - (stable - limit).signum() * 1e-6 * limit;
+            assert!(model.disc.homogeneous_is_minimum(outside), "stable at {outside} (limit {limit})");
+            assert!(!model.disc.homogeneous_is_minimum(inside), "unstable at {inside} (limit {limit})");
+        }
+    }
+
+    #[test]
+    fn the_carried_wall_moves_by_the_lever_rule_and_keeps_its_plateaus() {
+        // Gamma = 10 on L = 40 a separates at 0.668 on loading.
+        let mut model = Wall1dModel::new(10.0, 40.0, GradientCoefficient::NeoHookean).unwrap();
+        for stretch in [0.5, 1.0, 1.5, 2.0] {
+            model.step(stretch).unwrap();
+        }
+        assert!(model.is_separated(&model.lambda));
+        let extremes =
+            |l: &[f64]| l.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let plateaus = extremes(&model.lambda);
+        let half_length = model.disc.half_length;
+        let gap = model.coexistence.lambda2 - model.coexistence.lambda1;
+        for next in [1.8, 2.2] {
+            let start = model.carried_start(next);
+            let moved = extremes(&start);
+            // Each phase stays on its plateau (scaling by 2.2 / 2 would move the string's by 10%
+            // of its stretch, 12% of the gap); at the mirror planes the profile is not quite flat.
+            let off = (moved.0 - plateaus.0).abs().max((moved.1 - plateaus.1).abs());
+            assert!(off < 1e-2 * gap, "plateaus moved by {off:e}");
+            // The wall moved the right way by the right amount: the mean is the new one to a
+            // small part of the step (the ends are mirrored, not exactly flat).
+            let mean = model.disc.b.iter().zip(&start).map(|(b, l)| b * l).sum::<f64>() / half_length;
+            assert!((mean - next).abs() < 0.05 * (next - 2.0_f64).abs(), "{mean} for {next}");
+        }
+        // A wall pushed out of the domain leaves the homogeneous state.
+        assert!(model.carried_start(0.3).iter().all(|&l| l == 0.3));
+    }
+}
