@@ -109,6 +109,7 @@ pub mod adapt;
 pub mod arclength;
 pub mod element;
 pub mod estimate;
+mod gamma_path;
 mod imperfection;
 mod linear;
 pub mod load;
@@ -1076,6 +1077,25 @@ impl Cylinder {
         stretch: f64,
         lambda: impl Fn(f64) -> f64,
     ) -> Result<FemStep, FemError> {
+        self.solve_from_ansatz_with(stretch, lambda, true)
+    }
+
+    /// [`Self::solve_from_ansatz`] by Newton alone, without the pseudo-transient fallback (which
+    /// costs seconds to minutes where it fails): for a caller with a cheaper way on.
+    pub fn newton_from_ansatz(
+        &mut self,
+        stretch: f64,
+        lambda: impl Fn(f64) -> f64,
+    ) -> Result<FemStep, FemError> {
+        self.solve_from_ansatz_with(stretch, lambda, false)
+    }
+
+    fn solve_from_ansatz_with(
+        &mut self,
+        stretch: f64,
+        lambda: impl Fn(f64) -> f64,
+        pseudo_transient: bool,
+    ) -> Result<FemStep, FemError> {
         let stretch = self.check_stretch(stretch)?;
         let rows = 2 * self.mesh.nz + 1;
         let cols = self.mesh.cols();
@@ -1120,6 +1140,7 @@ impl Cylinder {
         }
         let (state, newton) = match self.newton(state.clone(), stretch) {
             Ok(solved) => solved,
+            Err(direct) if !pseudo_transient => return Err(direct),
             Err(direct) => self.pseudo_transient(state, stretch).map_err(|e| match e {
                 FemError::Stagnated { .. } => direct,
                 other => other,

@@ -116,6 +116,20 @@ pub struct FemModel {
     stabilised: bool,
 }
 
+/// Largest `Gamma` at which a homogeneous cylinder that lost stability is separated from the
+/// 1-D model's wall directly; above it, along a continuation in `Gamma` from this one
+/// ([`super::gamma_path`]). At Gamma 20 Newton converges from the wall; at Gamma 50 every Newton
+/// step from it folds the surface at the bead's edge.
+const DIRECT_SEPARATION_GAMMA: f64 = 20.0;
+/// First, smallest and largest step of that continuation in `ln Gamma`.
+const GAMMA_PATH_STEP: (f64, f64, f64) = (0.1, 1e-3, 0.4);
+/// Shortest reference length of either phase, in `a`, at the start of that continuation.
+const MIN_PHASE_LENGTH: f64 = 2.0;
+/// Halvings of a sub-step along the separated branch after that continuation.
+const MAX_HALVINGS_ON_BRANCH: usize = 2;
+/// Newton iterations up to which a step of the continuation counts as easy (the next doubles).
+const GAMMA_PATH_EASY: usize = 4;
+
 /// Rounds of refinement within one command before the best answer is given with its estimate.
 const MAX_ROUNDS: usize = 8;
 /// Finer meshes a failed command is retried on.
@@ -493,10 +507,33 @@ impl FemModel {
     /// iterations) for the unloading jump. On failure the state is left as it was.
     fn separate_from_wall(&mut self, stretch: f64) -> Option<FemStep> {
         let co = self.coexistence?;
-        let wall = self.continuum.clone()?;
         if !(stretch > co.lambda1 && stretch < co.lambda2) {
             return None;
         }
+        let gamma = self.cylinder.gamma();
+        if gamma <= DIRECT_SEPARATION_GAMMA {
+            let wall = self.continuum.clone()?;
+            return self.separate_on_fitted_mesh(co, wall, stretch, true);
+        }
+        let kept = self.cylinder.clone();
+        let solved = self.separate_along_gamma(co, stretch);
+        if solved.is_none() {
+            self.cylinder = kept;
+        }
+        solved
+    }
+
+    /// [`Self::separate_from_wall`] at the cylinder's `Gamma` with its coexistence `co` and 1-D
+    /// wall: Newton from the wall placed by the lever rule, on a mesh fitted to it, and the
+    /// pseudo-transient continuation where Newton fails (if `pseudo_transient`). On failure the
+    /// state is left as it was.
+    fn separate_on_fitted_mesh(
+        &mut self,
+        co: Coexistence,
+        wall: std::sync::Arc<ContinuumWall>,
+        stretch: f64,
+        pseudo_transient: bool,
+    ) -> Option<FemStep> {
         let half = 0.5 * self.cylinder.config.length;
         let bead = (co.lambda2 - stretch) / (co.lambda2 - co.lambda1) * half;
         let profile = move |z: f64| wall.stretch_at(z - bead);
@@ -525,7 +562,12 @@ impl FemModel {
         } else {
             self.cylinder.clone()
         };
-        let solved = fitted.solve_from_ansatz(stretch, profile).ok()?;
+        let solved = if pseudo_transient {
+            fitted.solve_from_ansatz(stretch, profile)
+        } else {
+            fitted.newton_from_ansatz(stretch, profile)
+        }
+        .ok()?;
         let landed = fitted.verdict(&solved.newton).unwrap_or(false)
             && fitted.mode_amplitude(&fitted.state) > 0.0
             && self.separated(&solved);
@@ -534,6 +576,148 @@ impl FemModel {
             self.cylinder = fitted;
             solved
         })
+    }
+
+    /// [`Self::separate_from_wall`] above [`DIRECT_SEPARATION_GAMMA`]: separated there, then
+    /// continued in `Gamma` to the cylinder's `Gamma` (the path of [`super::gamma_path`]) at the
+    /// lever rule's string fraction of `stretch`, and along the separated branch to `stretch`
+    /// where that fraction had to be moved to keep either phase at least [`MIN_PHASE_LENGTH`]
+    /// long (a shorter one has no separated state at the start's `Gamma`; along the path in
+    /// `Gamma` a moving fraction cost 5-10 times the steps at Gamma 100). Steps in `ln Gamma`
+    /// double after an easy step; a failed step is retried once on the adaptive mesh refitted to
+    /// the state, then halved. The answer is accepted as the direct separation's is. On failure
+    /// the cylinder is left anywhere on the path (the caller restores it).
+    fn separate_along_gamma(&mut self, co: Coexistence, stretch: f64) -> Option<FemStep> {
+        let material = self.cylinder.config.material;
+        let gamma = self.cylinder.gamma();
+        let half = 0.5 * self.cylinder.config.length;
+        let fraction = (stretch - co.lambda1) / (co.lambda2 - co.lambda1);
+        let margin = (MIN_PHASE_LENGTH / half).min(0.5);
+        let start_fraction = fraction.clamp(margin, 1.0 - margin);
+        let start_gamma = DIRECT_SEPARATION_GAMMA;
+        let (ln_start, ln_end) = (start_gamma.ln(), gamma.ln());
+        // The path's `Gamma` and stretch at `u` in [0, 1], and the coexistence there.
+        let on_path = |u: f64| -> Option<(f64, f64, Coexistence)> {
+            let g = (ln_start + u * (ln_end - ln_start)).exp();
+            let c = Theory::with_material(g, material).ok()?.coexistence()?;
+            Some((g, c.lambda1 + start_fraction * (c.lambda2 - c.lambda1), c))
+        };
+        // Where the path in `Gamma` ends: the command's stretch, or the start's fraction's.
+        let path_end = if start_fraction == fraction {
+            stretch
+        } else {
+            co.lambda1 + start_fraction * (co.lambda2 - co.lambda1)
+        };
+        let (_, start_stretch, start_co) = on_path(0.0)?;
+        let start_wall =
+            ContinuumWall::with_material(start_gamma, GradientCoefficient::NeoHookean, material).ok()?;
+        self.cylinder.set_gamma(start_gamma).ok()?;
+        let mut last =
+            self.separate_on_fitted_mesh(start_co, std::sync::Arc::new(start_wall), start_stretch, false)?;
+        let mut iterations = last.newton.iterations;
+        let counts = (self.cylinder.config.radial_elements, self.cylinder.config.axial_elements);
+        let mut u = 0.0;
+        let mut du = GAMMA_PATH_STEP.0 / (ln_end - ln_start);
+        // The state one step back on the current mesh and that step's length, for the secant.
+        let mut back: Option<(Vec<f64>, f64)> = None;
+        // Whether the mesh has been refitted since the last step (a refit moves the wall's
+        // elements to where it has gone, but loses the secant, so it waits for a failed step).
+        let mut refitted = false;
+        while u < 1.0 {
+            let next = (u + du).min(1.0);
+            let (g, s) =
+                if next == 1.0 { (gamma, path_end) } else { on_path(next).map(|(g, s, _)| (g, s))? };
+            let here = self.cylinder.state.clone();
+            let secant = back.as_ref().map(|(x0, h)| (x0.as_slice(), (next - u) / h));
+            match self.cylinder.step_in_gamma(g, s, secant) {
+                Ok(step) if self.separated(&step) => {
+                    iterations += step.newton.iterations;
+                    back = Some((here, next - u));
+                    u = next;
+                    refitted = false;
+                    if step.newton.iterations <= GAMMA_PATH_EASY {
+                        du = (2.0 * du).min(GAMMA_PATH_STEP.2 / (ln_end - ln_start));
+                    }
+                    last = step;
+                }
+                _ => {
+                    if !refitted
+                        && let Some(mut mesh) = self.adaptive
+                        && let Ok(Some(step)) =
+                            self.fit_mesh(&mut mesh, counts.0, counts.1, self.cylinder.stretch)
+                    {
+                        iterations += step.newton.iterations;
+                        back = None;
+                        refitted = true;
+                        continue;
+                    }
+                    du *= 0.5;
+                    if du * (ln_end - ln_start) < GAMMA_PATH_STEP.1 {
+                        return None;
+                    }
+                }
+            }
+        }
+        // The mesh fitted to the state reached and to the walls' sweep on to `stretch`.
+        if let Some(mut mesh) = self.adaptive
+            && let Ok(Some(step)) = self.fit_mesh(&mut mesh, counts.0, counts.1, stretch)
+        {
+            iterations += step.newton.iterations;
+            last = step;
+        }
+        if path_end != stretch {
+            last = self.follow_separated_branch(stretch, counts, &mut iterations)?;
+        }
+        let landed = self.cylinder.is_stable().unwrap_or(false)
+            && self.cylinder.mode_amplitude(&self.cylinder.state) > 0.0
+            && self.separated(&last);
+        last.newton.iterations = iterations;
+        landed.then_some(last)
+    }
+
+    /// From a separated state along its branch to `stretch` in the command's sub-steps, the
+    /// adaptive mesh (`counts`) refitted where a sub-step fails (the wall outran its elements) and
+    /// at the end; `None` where the branch is lost.
+    fn follow_separated_branch(
+        &mut self,
+        stretch: f64,
+        counts: (usize, usize),
+        iterations: &mut usize,
+    ) -> Option<FemStep> {
+        let from = self.cylinder.stretch;
+        let count = (((stretch / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
+        let mut last = None;
+        let mut i = 1;
+        let mut refitted = false;
+        while i <= count {
+            let s = if i == count {
+                stretch
+            } else {
+                from * ((stretch / from).ln() * i as f64 / count as f64).exp()
+            };
+            match self.cylinder.step_to_with(s, MAX_HALVINGS_ON_BRANCH) {
+                Ok(step) if self.separated(&step) => {
+                    *iterations += step.newton.iterations;
+                    last = Some(step);
+                    refitted = false;
+                    i += 1;
+                }
+                _ if !refitted => {
+                    let mut mesh = self.adaptive?;
+                    let step = self.fit_mesh(&mut mesh, counts.0, counts.1, stretch).ok()??;
+                    *iterations += step.newton.iterations;
+                    refitted = true;
+                }
+                _ => return None,
+            }
+        }
+        if let Some(mut mesh) = self.adaptive
+            && let Ok(Some(step)) = self.fit_mesh(&mut mesh, counts.0, counts.1, stretch)
+        {
+            *iterations += step.newton.iterations;
+            last = Some(step);
+        }
+        last
     }
 
     /// The homogeneous state at `stretch` on the current mesh if it is stable: its step and
@@ -676,6 +860,22 @@ impl FemModel {
                     // it for a fraction of the continuation's cost, and without the pinning's
                     // error in the answer.
                     let homogeneous = if from_separated { self.stable_homogeneous(stretch)? } else { None };
+                    // Inside the plateau the stable separated state with the bead at the mirror
+                    // plane is what the direct separation solves for, from scratch: where the
+                    // branch is lost from a neighbouring state (Gamma 50 at 8.0, one sub-step
+                    // after its separation at 8.28, on the separation's own mesh), it is found
+                    // again directly.
+                    if self.direct_jumps
+                        && from_separated
+                        && homogeneous.is_none()
+                        && let Some(step) = self.separate_from_wall(stretch)
+                    {
+                        jumps += 1;
+                        direct_jumps += 1;
+                        newton_iterations += step.newton.iterations;
+                        last = Some(step);
+                        continue;
+                    }
                     if !ansatz && from_separated && homogeneous.is_none() {
                         return Err(FemError::NoStableState {
                             stretch,
