@@ -419,6 +419,72 @@ fn direct_separation_lands_where_the_continuation_does() {
     }
 }
 
+/// The unloading separation of a long cylinder (Gamma 10, L = 400 a, accuracy 1e-3, the bench's
+/// `length400` case): the homogeneous string past its spinodal (2.75) separates directly, from
+/// the continuum wall whose dividing surface the lever rule places. With its centre placed there
+/// instead (0.46 a off), Newton did not converge on this cylinder (the wall's place is its
+/// softest mode), and the command ran for minutes through the continuation, retries and the
+/// ansatz fallback (over 150 s; docs/fem.md, "bench stiff").
+#[test]
+fn a_long_string_separates_directly_on_unloading() {
+    use stretch_rig::physics::continuum_wall::ContinuumWall;
+    use stretch_rig::physics::fem::rig::FemModel;
+    use stretch_rig::physics::hysteresis::Phase;
+    use stretch_rig::physics::model::RigModel;
+    use stretch_rig::physics::theory::{GradientCoefficient, Theory};
+    let (gamma, length, accuracy) = (10.0, 400.0, 1e-3);
+    let co = Theory::new(gamma).unwrap().coexistence().unwrap();
+    // The start the direct separation solves from has the mean it is placed for, with both
+    // phases at their binodals: the dividing surface holds the lever rule (to the table's and
+    // the quadrature's accuracy).
+    let wall = ContinuumWall::new(gamma, GradientCoefficient::NeoHookean).unwrap();
+    let (half, mean) = (0.5 * length, 2.67456);
+    let centre = wall.centre_for(mean, half);
+    let n = 200_000;
+    let profile_mean =
+        (0..n).map(|i| wall.stretch_at((i as f64 + 0.5) * half / n as f64 - centre)).sum::<f64>() / n as f64;
+    println!(
+        "dividing surface {:.4} a from the centre; profile mean {profile_mean:.8} for {mean}",
+        wall.dividing_surface()
+    );
+    assert!((profile_mean - mean).abs() < 1e-6, "profile mean {profile_mean} for {mean}");
+    assert!(wall.dividing_surface() < -0.1 * wall.l_wall, "the profile reaches the string slowly");
+    let mut model = FemModel::adaptive(gamma, length, accuracy).unwrap();
+    let t0 = std::time::Instant::now();
+    // Through the plateau to the homogeneous string, then down to its metastable end.
+    for s in [0.6, 1.2, 2.4, 3.6, 4.8, 5.394] {
+        model.step(s).unwrap_or_else(|e| panic!("stretch {s}: {e}"));
+    }
+    let string = model.step(2.804).unwrap();
+    assert_eq!(string.phase, Phase::Homogeneous, "the string is metastable above its spinodal");
+    let t1 = std::time::Instant::now();
+    let a = model.step(mean).unwrap_or_else(|e| panic!("stretch {mean}: {e}"));
+    let seconds = t1.elapsed().as_secs_f64();
+    let report = model.last_report().unwrap();
+    let e = a.error_estimate.unwrap();
+    let lever = (co.lambda2 - mean) / (co.lambda2 - co.lambda1);
+    println!(
+        "L {length} a, stretch {mean}: {:?}, T {:.8} (T* {:.8}), A {:.6} (A* {:.6}), bead {:.4} (lever rule \
+         {lever:.4}), estimate {e:?}; direct {} arcs {} ansatz {}; {seconds:.2} s ({:.2} s in all)",
+        a.phase,
+        a.tension,
+        co.tension,
+        a.amplitude,
+        co.amplitude,
+        a.bead_fraction,
+        report.direct_jumps,
+        report.arcs.len(),
+        report.ansatz_jumps,
+        t0.elapsed().as_secs_f64()
+    );
+    assert_eq!(a.phase, Phase::Separated);
+    assert!(report.direct_jumps == 1 && report.arcs.is_empty() && report.ansatz_jumps == 0, "{report:?}");
+    assert!(e.tension <= accuracy * a.tension.abs() && e.amplitude <= accuracy * a.amplitude, "{e:?}");
+    assert!(rel(a.tension, co.tension) < 1e-5, "T {} vs T* {}", a.tension, co.tension);
+    assert!((a.amplitude / co.amplitude - 1.0).abs() < 1e-3, "A {} vs A* {}", a.amplitude, co.amplitude);
+    assert!((a.bead_fraction - lever).abs() < 0.01, "bead {} vs the lever rule {lever}", a.bead_fraction);
+}
+
 #[test]
 fn fem_model_below_the_critical_point_never_separates() {
     // Acceptance (e): Gamma < sqrt(32) = 5.657 has a convex energy; 5.6 is just below the

@@ -142,6 +142,33 @@ impl ContinuumWall {
         Ok(Self { gamma, material, gradient, coexistence: co, l_wall, energy, table })
     }
 
+    /// The wall's dividing surface, in `a` from its centre (the mid stretch): where a sharp step
+    /// from `lambda1` to `lambda2` holds the same length of cylinder as the wall,
+    /// `int (lambda - step) dz = 0` (a Gibbs dividing surface). The profile is asymmetric (it
+    /// leaves the bead faster than it reaches the string), so the two differ by a fraction of
+    /// `l_wall`, and it is the dividing surface, not the centre, that the lever rule places.
+    pub fn dividing_surface(&self) -> f64 {
+        let t = &self.table;
+        let (first, last) = (t[0], t[t.len() - 1]);
+        // The table's profile is piecewise linear: the trapezoid rule integrates it exactly.
+        let area: f64 = t.windows(2).map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0)).sum();
+        let (l1, l2) = (self.coexistence.lambda1, self.coexistence.lambda2);
+        (l2 * last.0 - l1 * first.0 - area) / (l2 - l1)
+    }
+
+    /// The wall centre of the separated state with the bead at `Z = 0` and the string at
+    /// `half`, of mean stretch `mean`: the lever rule puts the dividing surface
+    /// ([`Self::dividing_surface`]) at `(lambda2 - mean) / (lambda2 - lambda1) half`, so that
+    /// `stretch_at(z - centre)` has the mean `mean` with both phases at their binodals (while the
+    /// wall lies inside `(0, half)`). On a long cylinder the wall's place is the problem's softest
+    /// mode and Newton's basin in it shrinks like `1 / L`: at Gamma 10, stretch 2.67, L 400 a, a
+    /// start with the centre at the lever rule (0.35 a off) does not converge, one with the
+    /// dividing surface there does (docs/fem.md, "bench stiff").
+    pub fn centre_for(&self, mean: f64, half: f64) -> f64 {
+        let co = &self.coexistence;
+        (co.lambda2 - mean) / (co.lambda2 - co.lambda1) * half - self.dividing_surface()
+    }
+
     /// The stretch at `z` from the wall's centre (plateau values beyond the table).
     pub fn stretch_at(&self, z: f64) -> f64 {
         let t = &self.table;

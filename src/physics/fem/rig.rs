@@ -498,7 +498,7 @@ impl FemModel {
             return None;
         }
         let half = 0.5 * self.cylinder.config.length;
-        let bead = (co.lambda2 - stretch) / (co.lambda2 - co.lambda1) * half;
+        let bead = wall.centre_for(stretch, half);
         let profile = move |z: f64| wall.stretch_at(z - bead);
         // The mesh fitted to the ansatz (its wall, and the aspect bound in the string), as the
         // adaptive mesh would fit it to the separated state: on the homogeneous state's uniform
@@ -576,7 +576,7 @@ impl FemModel {
             // L = 40, 2 x 40 it converges from half-widths 0.8-1.0 a only): a few are tried after.
             if let Some(wall) = &self.continuum {
                 for start in [stretch, mid] {
-                    let bead = (co.lambda2 - start) / (co.lambda2 - co.lambda1) * half;
+                    let bead = wall.centre_for(start, half);
                     let wall = wall.clone();
                     candidates.push((start, Box::new(move |z: f64| wall.stretch_at(z - bead))));
                 }
