@@ -513,7 +513,7 @@ impl FemModel {
         let gamma = self.cylinder.gamma();
         if gamma <= DIRECT_SEPARATION_GAMMA {
             let wall = self.continuum.clone()?;
-            return self.separate_on_fitted_mesh(co, wall, stretch, true);
+            return self.separate_on_fitted_mesh(wall, stretch, true);
         }
         let kept = self.cylinder.clone();
         let solved = self.separate_along_gamma(co, stretch);
@@ -523,13 +523,12 @@ impl FemModel {
         solved
     }
 
-    /// [`Self::separate_from_wall`] at the cylinder's `Gamma` with its coexistence `co` and 1-D
-    /// wall: Newton from the wall placed by the lever rule, on a mesh fitted to it, and the
+    /// [`Self::separate_from_wall`] at the `Gamma` of the 1-D `wall` (the cylinder's): Newton from
+    /// the wall placed by the lever rule, on a mesh fitted to it, and the
     /// pseudo-transient continuation where Newton fails (if `pseudo_transient`). On failure the
     /// state is left as it was.
     fn separate_on_fitted_mesh(
         &mut self,
-        co: Coexistence,
         wall: std::sync::Arc<ContinuumWall>,
         stretch: f64,
         pseudo_transient: bool,
@@ -596,11 +595,11 @@ impl FemModel {
         let start_fraction = fraction.clamp(margin, 1.0 - margin);
         let start_gamma = DIRECT_SEPARATION_GAMMA;
         let (ln_start, ln_end) = (start_gamma.ln(), gamma.ln());
-        // The path's `Gamma` and stretch at `u` in [0, 1], and the coexistence there.
-        let on_path = |u: f64| -> Option<(f64, f64, Coexistence)> {
+        // The path's `Gamma` and stretch at `u` in [0, 1].
+        let on_path = |u: f64| -> Option<(f64, f64)> {
             let g = (ln_start + u * (ln_end - ln_start)).exp();
             let c = Theory::with_material(g, material).ok()?.coexistence()?;
-            Some((g, c.lambda1 + start_fraction * (c.lambda2 - c.lambda1), c))
+            Some((g, c.lambda1 + start_fraction * (c.lambda2 - c.lambda1)))
         };
         // Where the path in `Gamma` ends: the command's stretch, or the start's fraction's.
         let path_end = if start_fraction == fraction {
@@ -608,12 +607,12 @@ impl FemModel {
         } else {
             co.lambda1 + start_fraction * (co.lambda2 - co.lambda1)
         };
-        let (_, start_stretch, start_co) = on_path(0.0)?;
+        let (_, start_stretch) = on_path(0.0)?;
         let start_wall =
             ContinuumWall::with_material(start_gamma, GradientCoefficient::NeoHookean, material).ok()?;
         self.cylinder.set_gamma(start_gamma).ok()?;
         let mut last =
-            self.separate_on_fitted_mesh(start_co, std::sync::Arc::new(start_wall), start_stretch, false)?;
+            self.separate_on_fitted_mesh(std::sync::Arc::new(start_wall), start_stretch, false)?;
         let mut iterations = last.newton.iterations;
         let counts = (self.cylinder.config.radial_elements, self.cylinder.config.axial_elements);
         let mut u = 0.0;
@@ -626,7 +625,7 @@ impl FemModel {
         while u < 1.0 {
             let next = (u + du).min(1.0);
             let (g, s) =
-                if next == 1.0 { (gamma, path_end) } else { on_path(next).map(|(g, s, _)| (g, s))? };
+                if next == 1.0 { (gamma, path_end) } else { on_path(next)? };
             let here = self.cylinder.state.clone();
             let secant = back.as_ref().map(|(x0, h)| (x0.as_slice(), (next - u) / h));
             match self.cylinder.step_in_gamma(g, s, secant) {
