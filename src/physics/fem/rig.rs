@@ -719,6 +719,27 @@ impl FemModel {
         last
     }
 
+    /// The sub-step to `stretch` of a command to `target` again, on the adaptive mesh refitted to
+    /// the current state: `Some` if it lands on a stable separated state; otherwise the state is
+    /// left as it was.
+    fn refit_and_retry(&mut self, stretch: f64, target: f64) -> Option<FemStep> {
+        let mut mesh = self.adaptive?;
+        let kept = self.cylinder.clone();
+        let counts = (self.cylinder.config.radial_elements, mesh.axial);
+        let landed = match self.fit_mesh(&mut mesh, counts.0, counts.1, target) {
+            Ok(Some(_)) => self
+                .cylinder
+                .step_to_with(stretch, 2)
+                .ok()
+                .filter(|step| self.separated(step) && self.cylinder.verdict(&step.newton).unwrap_or(false)),
+            _ => None,
+        };
+        if landed.is_none() {
+            self.cylinder = kept;
+        }
+        landed
+    }
+
     /// The homogeneous state at `stretch` on the current mesh if it is stable: its step and
     /// state (the cylinder's own state is left as it was, so the caller decides whether to take it).
     fn stable_homogeneous(&mut self, stretch: f64) -> Result<Option<(FemStep, Vec<f64>)>, FemError> {
@@ -859,6 +880,18 @@ impl FemModel {
                     // it for a fraction of the continuation's cost, and without the pinning's
                     // error in the answer.
                     let homogeneous = if from_separated { self.stable_homogeneous(stretch)? } else { None };
+                    // A separated branch lost where the homogeneous state is unstable, on an
+                    // adaptive mesh fitted at the command's start: the wall has moved out of its
+                    // elements over the sub-steps (Gamma 100 on loading, 62 sub-steps from
+                    // 0.046 to 0.994). Refitted to the last stable state and the sub-step retried.
+                    if from_separated
+                        && homogeneous.is_none()
+                        && let Some(step) = self.refit_and_retry(stretch, target)
+                    {
+                        newton_iterations += step.newton.iterations;
+                        last = Some(step);
+                        continue;
+                    }
                     // Inside the plateau the stable separated state with the bead at the mirror
                     // plane is what the direct separation solves for, from scratch: where the
                     // branch is lost from a neighbouring state (Gamma 50 at 8.0, one sub-step
