@@ -485,6 +485,49 @@ fn a_long_string_separates_directly_on_unloading() {
     assert!((a.bead_fraction - lever).abs() < 0.01, "bead {} vs the lever rule {lever}", a.bead_fraction);
 }
 
+/// Gamma 50: the loading separation the 1-D wall cannot start (every Newton step from it folds
+/// the surface) is reached along the continuation in `Gamma` from Gamma 20, directly (no
+/// arc-length continuation, no ansatz jump), where the stability test says, stable and within
+/// the accuracy, with the plateau tension at its finite-`L` offset below `T*` (6.0e-3 in the
+/// bench stiff cycle) and the string at the grip.
+#[test]
+fn a_stiff_cylinder_separates_along_gamma() {
+    use stretch_rig::physics::fem::rig::FemModel;
+    use stretch_rig::physics::hysteresis::Phase;
+    use stretch_rig::physics::model::RigModel;
+    use stretch_rig::physics::theory::Theory;
+    let (gamma, length, accuracy) = (50.0, 40.0, 1e-3);
+    let theory = Theory::new(gamma).unwrap();
+    let co = theory.coexistence().unwrap();
+    let mut model = FemModel::adaptive(gamma, length, accuracy).unwrap();
+    let t0 = std::time::Instant::now();
+    let a = model.step(0.64).unwrap_or_else(|e| panic!("stretch 0.64: {e}"));
+    let report = model.last_report().unwrap();
+    let e = a.error_estimate.unwrap();
+    println!(
+        "Gamma {gamma}, stretch 0.64: {:?}, T {:.6} (T* {:.6}, {:+.1e}), A {:.4} (A* {:.4}), bead {:.3}, estimate \
+         {e:?}; direct {} arcs {} ansatz {}; {:.2} s",
+        a.phase,
+        a.tension,
+        co.tension,
+        a.tension / co.tension - 1.0,
+        a.amplitude,
+        co.amplitude,
+        a.bead_fraction,
+        report.direct_jumps,
+        report.arcs.len(),
+        report.ansatz_jumps,
+        t0.elapsed().as_secs_f64()
+    );
+    assert_eq!(a.phase, Phase::Separated);
+    assert!(report.direct_jumps >= 1 && report.arcs.is_empty() && report.ansatz_jumps == 0, "{report:?}");
+    assert!(e.tension <= accuracy * a.tension.abs() && e.amplitude <= accuracy * a.amplitude, "{e:?}");
+    let offset = a.tension / co.tension - 1.0;
+    assert!((-1e-2..0.0).contains(&offset), "T {} vs T* {}", a.tension, co.tension);
+    assert!(a.amplitude > 0.5 * co.amplitude && a.amplitude < co.amplitude, "A {}", a.amplitude);
+    assert!(a.bead_fraction > 0.9, "the string is short on loading: bead {}", a.bead_fraction);
+}
+
 #[test]
 fn fem_model_below_the_critical_point_never_separates() {
     // Acceptance (e): Gamma < sqrt(32) = 5.657 has a convex energy; 5.6 is just below the

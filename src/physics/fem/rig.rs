@@ -611,8 +611,7 @@ impl FemModel {
         let start_wall =
             ContinuumWall::with_material(start_gamma, GradientCoefficient::NeoHookean, material).ok()?;
         self.cylinder.set_gamma(start_gamma).ok()?;
-        let mut last =
-            self.separate_on_fitted_mesh(std::sync::Arc::new(start_wall), start_stretch, false)?;
+        let mut last = self.separate_on_fitted_mesh(std::sync::Arc::new(start_wall), start_stretch, false)?;
         let mut iterations = last.newton.iterations;
         let counts = (self.cylinder.config.radial_elements, self.cylinder.config.axial_elements);
         let mut u = 0.0;
@@ -624,8 +623,7 @@ impl FemModel {
         let mut refitted = false;
         while u < 1.0 {
             let next = (u + du).min(1.0);
-            let (g, s) =
-                if next == 1.0 { (gamma, path_end) } else { on_path(next)? };
+            let (g, s) = if next == 1.0 { (gamma, path_end) } else { on_path(next)? };
             let here = self.cylinder.state.clone();
             let secant = back.as_ref().map(|(x0, h)| (x0.as_slice(), (next - u) / h));
             match self.cylinder.step_in_gamma(g, s, secant) {
@@ -726,14 +724,13 @@ impl FemModel {
         let mut mesh = self.adaptive?;
         let kept = self.cylinder.clone();
         let counts = (self.cylinder.config.radial_elements, mesh.axial);
-        let landed = match self.fit_mesh(&mut mesh, counts.0, counts.1, target) {
-            Ok(Some(_)) => self
-                .cylinder
-                .step_to_with(stretch, 2)
-                .ok()
-                .filter(|step| self.separated(step) && self.cylinder.verdict(&step.newton).unwrap_or(false)),
-            _ => None,
-        };
+        let landed =
+            match self.fit_mesh(&mut mesh, counts.0, counts.1, target) {
+                Ok(Some(_)) => self.cylinder.step_to_with(stretch, 2).ok().filter(|step| {
+                    self.separated(step) && self.cylinder.verdict(&step.newton).unwrap_or(false)
+                }),
+                _ => None,
+            };
         if landed.is_none() {
             self.cylinder = kept;
         }
@@ -1353,5 +1350,44 @@ impl RigModel for FemModel {
                 Err(ModelError::SolverFailed { model: "fem", stretch, reason: e.to_string() })
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Where both reach it, the continuation in `Gamma` lands on the state the direct separation
+    /// finds: Gamma 30, mid-plateau, from a homogeneous cylinder on the adaptive mesh.
+    #[test]
+    fn the_path_in_gamma_lands_where_the_direct_separation_does() {
+        let (gamma, stretch) = (30.0, 4.0);
+        let solve = |along_gamma: bool| {
+            let mut model = FemModel::adaptive(gamma, 40.0, 1e-3).unwrap();
+            let co = model.coexistence.unwrap();
+            let step = if along_gamma {
+                model.separate_along_gamma(co, stretch)
+            } else {
+                let wall = model.continuum.clone().unwrap();
+                model.separate_on_fitted_mesh(wall, stretch, true)
+            }
+            .unwrap_or_else(|| panic!("along Gamma: {along_gamma}"));
+            assert_eq!(model.cylinder.gamma(), gamma);
+            assert_eq!(model.cylinder.stretch, stretch);
+            assert!(model.cylinder.is_stable().unwrap());
+            let estimate = Estimator::default().estimate(&model.cylinder).unwrap();
+            (step, estimate)
+        };
+        let ((direct, e_direct), (path, e_path)) = (solve(false), solve(true));
+        let dt = (direct.tension - path.tension).abs();
+        let da = ((direct.radius_max - direct.radius_min) - (path.radius_max - path.radius_min)).abs();
+        println!(
+            "T {:.9} / {:.9} (difference {dt:.2e}, estimates {:.1e} / {:.1e}), A difference {da:.2e} a",
+            direct.tension, path.tension, e_direct.tension, e_path.tension
+        );
+        // The two meshes are fitted to the same state; the answers differ by their discretisation
+        // errors, not by a different state (another wall position would move T by ~1e-2).
+        assert!(dt <= 2.0 * (e_direct.tension + e_path.tension) + 1e-9, "{dt}");
+        assert!(da <= 2.0 * (e_direct.amplitude + e_path.amplitude) + 1e-9, "{da}");
     }
 }
