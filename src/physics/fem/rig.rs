@@ -15,9 +15,13 @@
 //!    1-D model's continuum wall placed by the lever rule, on a mesh fitted to it, solved by
 //!    Newton and accepted if stable with the bead at the mirror plane
 //!    ([`FemModel::separate_from_wall`]: the state the continuation below reaches, to 1e-14 in
-//!    the cycles of tests/fem.rs, at a fraction of its cost); a separated branch that cannot be
-//!    followed where the homogeneous state is unstable is the mesh pinning the wall, and the
-//!    adaptive mesh retries the command on a finer one; one that ends where the homogeneous
+//!    the cycles of tests/fem.rs, at a fraction of its cost). Above Gamma 20 Newton cannot start
+//!    from the 1-D wall (its steps fold the surface at the bead's edge): the cylinder is separated
+//!    at Gamma 20 and followed along a continuation in Gamma to its own ([`super::gamma_path`],
+//!    [`FemModel::separate_along_gamma`]). A separated branch that cannot be
+//!    followed where the homogeneous state is unstable has outrun its mesh: the sub-step is
+//!    retried on the adaptive mesh refitted to the last stable state, then separated again
+//!    directly, then the command is retried on a finer mesh; one that ends where the homogeneous
 //!    state is stable (its fold near either end of the plateau) lands on the homogeneous state
 //!    ([`FemModel::stable_homogeneous`]) — again where the continuation lands (the same cycles), without
 //!    following the curve;
