@@ -425,6 +425,37 @@ fn direct_separation_lands_where_the_continuation_does() {
 /// instead (0.46 a off), Newton did not converge on this cylinder (the wall's place is its
 /// softest mode), and the command ran for minutes through the continuation, retries and the
 /// ansatz fallback (over 150 s; docs/fem.md, "bench stiff").
+/// Prints a separated answer and checks that the direct separation made it (no arc-length
+/// continuation, no ansatz jump) within the accuracy by its estimate.
+fn separated_directly(
+    label: &str,
+    a: &stretch_rig::physics::model::StepAnswer,
+    model: &stretch_rig::physics::fem::rig::FemModel,
+    accuracy: f64,
+    co: &theory::Coexistence,
+    seconds: f64,
+) {
+    let report = model.last_report().unwrap();
+    let e = a.error_estimate.unwrap();
+    println!(
+        "{label}: {:?}, T {:.8} (T* {:.8}, {:+.1e}), A {:.6} (A* {:.6}), bead {:.4}, estimate {e:?}; direct {} \
+         arcs {} ansatz {}; {seconds:.2} s",
+        a.phase,
+        a.tension,
+        co.tension,
+        a.tension / co.tension - 1.0,
+        a.amplitude,
+        co.amplitude,
+        a.bead_fraction,
+        report.direct_jumps,
+        report.arcs.len(),
+        report.ansatz_jumps,
+    );
+    assert_eq!(a.phase, stretch_rig::physics::hysteresis::Phase::Separated);
+    assert!(report.direct_jumps == 1 && report.arcs.is_empty() && report.ansatz_jumps == 0, "{report:?}");
+    assert!(e.tension <= accuracy * a.tension.abs() && e.amplitude <= accuracy * a.amplitude, "{e:?}");
+}
+
 #[test]
 fn a_long_string_separates_directly_on_unloading() {
     use stretch_rig::physics::continuum_wall::ContinuumWall;
@@ -460,26 +491,9 @@ fn a_long_string_separates_directly_on_unloading() {
     let t1 = std::time::Instant::now();
     let a = model.step(mean).unwrap_or_else(|e| panic!("stretch {mean}: {e}"));
     let seconds = t1.elapsed().as_secs_f64();
-    let report = model.last_report().unwrap();
-    let e = a.error_estimate.unwrap();
     let lever = (co.lambda2 - mean) / (co.lambda2 - co.lambda1);
-    println!(
-        "L {length} a, stretch {mean}: {:?}, T {:.8} (T* {:.8}), A {:.6} (A* {:.6}), bead {:.4} (lever rule \
-         {lever:.4}), estimate {e:?}; direct {} arcs {} ansatz {}; {seconds:.2} s ({:.2} s in all)",
-        a.phase,
-        a.tension,
-        co.tension,
-        a.amplitude,
-        co.amplitude,
-        a.bead_fraction,
-        report.direct_jumps,
-        report.arcs.len(),
-        report.ansatz_jumps,
-        t0.elapsed().as_secs_f64()
-    );
-    assert_eq!(a.phase, Phase::Separated);
-    assert!(report.direct_jumps == 1 && report.arcs.is_empty() && report.ansatz_jumps == 0, "{report:?}");
-    assert!(e.tension <= accuracy * a.tension.abs() && e.amplitude <= accuracy * a.amplitude, "{e:?}");
+    println!("lever rule {lever:.4}; {:.2} s in all", t0.elapsed().as_secs_f64());
+    separated_directly(&format!("L {length} a, stretch {mean}"), &a, &model, accuracy, &co, seconds);
     assert!(rel(a.tension, co.tension) < 1e-5, "T {} vs T* {}", a.tension, co.tension);
     assert!((a.amplitude / co.amplitude - 1.0).abs() < 1e-3, "A {} vs A* {}", a.amplitude, co.amplitude);
     assert!((a.bead_fraction - lever).abs() < 0.01, "bead {} vs the lever rule {lever}", a.bead_fraction);
@@ -493,7 +507,6 @@ fn a_long_string_separates_directly_on_unloading() {
 #[test]
 fn a_stiff_cylinder_separates_along_gamma() {
     use stretch_rig::physics::fem::rig::FemModel;
-    use stretch_rig::physics::hysteresis::Phase;
     use stretch_rig::physics::model::RigModel;
     use stretch_rig::physics::theory::Theory;
     let (gamma, length, accuracy) = (50.0, 40.0, 1e-3);
@@ -502,26 +515,8 @@ fn a_stiff_cylinder_separates_along_gamma() {
     let mut model = FemModel::adaptive(gamma, length, accuracy).unwrap();
     let t0 = std::time::Instant::now();
     let a = model.step(0.64).unwrap_or_else(|e| panic!("stretch 0.64: {e}"));
-    let report = model.last_report().unwrap();
-    let e = a.error_estimate.unwrap();
-    println!(
-        "Gamma {gamma}, stretch 0.64: {:?}, T {:.6} (T* {:.6}, {:+.1e}), A {:.4} (A* {:.4}), bead {:.3}, estimate \
-         {e:?}; direct {} arcs {} ansatz {}; {:.2} s",
-        a.phase,
-        a.tension,
-        co.tension,
-        a.tension / co.tension - 1.0,
-        a.amplitude,
-        co.amplitude,
-        a.bead_fraction,
-        report.direct_jumps,
-        report.arcs.len(),
-        report.ansatz_jumps,
-        t0.elapsed().as_secs_f64()
-    );
-    assert_eq!(a.phase, Phase::Separated);
-    assert!(report.direct_jumps >= 1 && report.arcs.is_empty() && report.ansatz_jumps == 0, "{report:?}");
-    assert!(e.tension <= accuracy * a.tension.abs() && e.amplitude <= accuracy * a.amplitude, "{e:?}");
+    let seconds = t0.elapsed().as_secs_f64();
+    separated_directly(&format!("Gamma {gamma}, stretch 0.64"), &a, &model, accuracy, &co, seconds);
     let offset = a.tension / co.tension - 1.0;
     assert!((-1e-2..0.0).contains(&offset), "T {} vs T* {}", a.tension, co.tension);
     assert!(a.amplitude > 0.5 * co.amplitude && a.amplitude < co.amplitude, "A {}", a.amplitude);
