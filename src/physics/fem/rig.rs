@@ -70,6 +70,15 @@ type Candidate = (f64, Box<dyn Fn(f64) -> f64>);
 /// Largest sub-step of a command in `ln lambda`.
 pub const MAX_LOG_STEP: f64 = 0.05;
 
+/// The sub-steps of a command from `from` to `to`: equal in `ln lambda`, each at most
+/// [`MAX_LOG_STEP`], the last exactly `to`.
+fn substeps(from: f64, to: f64) -> Vec<f64> {
+    let count = (((to / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
+    (1..=count)
+        .map(|i| if i == count { to } else { from * ((to / from).ln() * i as f64 / count as f64).exp() })
+        .collect()
+}
+
 /// What one command did, besides the rig's answer.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FemCommandReport {
@@ -685,17 +694,12 @@ impl FemModel {
         counts: (usize, usize),
         iterations: &mut usize,
     ) -> Option<FemStep> {
-        let from = self.cylinder.stretch;
-        let count = (((stretch / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
+        let substeps = substeps(self.cylinder.stretch, stretch);
         let mut last = None;
-        let mut i = 1;
+        let mut i = 0;
         let mut refitted = false;
-        while i <= count {
-            let s = if i == count {
-                stretch
-            } else {
-                from * ((stretch / from).ln() * i as f64 / count as f64).exp()
-            };
+        while i < substeps.len() {
+            let s = substeps[i];
             match self.cylinder.step_to_with(s, MAX_HALVINGS_ON_BRANCH) {
                 Ok(step) if self.separated(&step) => {
                     *iterations += step.newton.iterations;
@@ -840,7 +844,8 @@ impl FemModel {
     /// jump the continuation cannot make is tried from the ansatz (step 5).
     fn command(&mut self, target: f64, ansatz: bool) -> Result<FemCommandReport, FemError> {
         let from = self.cylinder.stretch;
-        let count = (((target / from).ln().abs() / MAX_LOG_STEP).ceil() as usize).max(1);
+        let substeps = substeps(from, target);
+        let count = substeps.len();
         let mut jumps = 0;
         let mut direct_jumps = 0;
         let mut ansatz_jumps = 0;
@@ -848,12 +853,7 @@ impl FemModel {
         let mut arcs = Vec::new();
         let mut newton_iterations = 0;
         let mut last = None;
-        for i in 1..=count {
-            let stretch = if i == count {
-                target
-            } else {
-                from * ((target / from).ln() * i as f64 / count as f64).exp()
-            };
+        for stretch in substeps {
             let from_separated = self.separated_now();
             // Sub-steps are already small: two halvings, then the branch is taken to have ended.
             // The stability verdict of Newton's last factorisation (one correction before the
