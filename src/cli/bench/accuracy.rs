@@ -25,6 +25,8 @@ pub struct Settings {
     pub from: f64,
     pub to: f64,
     pub step: f64,
+    /// Seconds each cycle may run; checked between commands.
+    pub budget: f64,
     pub plot: PathBuf,
 }
 
@@ -46,21 +48,47 @@ impl Cycle {
     }
 }
 
-fn run_cycle<M: RigModel>(mut model: M, commands: &[f64]) -> (Cycle, M) {
+/// Commands slower than this are named on stderr as they finish, so a long bench shows where its
+/// time goes before the table is printed.
+const SLOW_COMMAND_SECONDS: f64 = 2.0;
+
+/// Runs `commands` on `model`, with progress on stderr. Once the cycle has run `budget` seconds,
+/// the commands left are failures that say so (a command in progress runs to its end).
+fn run_cycle<M: RigModel>(label: &str, mut model: M, commands: &[f64], budget: f64) -> (Cycle, M) {
     let mut answers = Vec::with_capacity(commands.len());
     let mut millis = Vec::with_capacity(commands.len());
-    for &stretch in commands {
+    let start = Instant::now();
+    for (k, &stretch) in commands.iter().enumerate() {
+        if start.elapsed().as_secs_f64() > budget {
+            let message = format!(
+                "not run: the cycle's budget of {budget} s (--budget) was spent after {k} of {} commands",
+                commands.len()
+            );
+            answers.resize(commands.len(), Err(message));
+            millis.resize(commands.len(), 0.0);
+            break;
+        }
         let t0 = Instant::now();
         let answer = model.step(stretch).map_err(|e| e.to_string());
-        millis.push(t0.elapsed().as_secs_f64() * 1e3);
+        let seconds = t0.elapsed().as_secs_f64();
+        if seconds > SLOW_COMMAND_SECONDS {
+            eprintln!("{label}: command {k} (stretch {stretch:.4}) took {seconds:.1} s");
+        }
+        millis.push(seconds * 1e3);
         answers.push(answer);
     }
+    let failures = answers.iter().filter(|a| a.is_err()).count();
+    eprintln!(
+        "{label}: {} commands in {:.1} s, {failures} failed",
+        commands.len(),
+        start.elapsed().as_secs_f64()
+    );
     (Cycle { answers, millis, largest_mesh: None, peak_rss: super::peak_rss() }, model)
 }
 
 /// [`run_cycle`] of the FEM, with the largest mesh the adaptive solver used.
-fn run_fem(model: FemModel, commands: &[f64]) -> Cycle {
-    let (mut cycle, model) = run_cycle(model, commands);
+fn run_fem(label: &str, model: FemModel, commands: &[f64], budget: f64) -> Cycle {
+    let (mut cycle, model) = run_cycle(label, model, commands, budget);
     cycle.largest_mesh = model.adaptive_mesh().map(|m| m.largest);
     cycle
 }
@@ -131,10 +159,11 @@ fn compare(cycle: &Cycle, reference: &Cycle) -> Errors {
 }
 
 pub fn run(settings: &Settings) -> Result<(), CliError> {
-    let &Settings { gamma, length, reference, step, .. } = settings;
+    let &Settings { gamma, length, reference, step, budget, .. } = settings;
     let usage = |m: String| CliError::Usage(m);
     // The user's input is checked before the first (long) cycle runs.
     super::check_accuracy("--reference", reference)?;
+    super::check_budget(budget)?;
     for &accuracy in &settings.accuracies {
         super::check_accuracy("--accuracies", accuracy)?;
     }
@@ -155,19 +184,24 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     );
     let fem_error = |e: stretch_rig::physics::fem::FemError| CliError::solve(e);
     let reference_cycle =
-        run_fem(FemModel::adaptive(gamma, length, reference).map_err(fem_error)?, &commands);
+        run_fem("reference", FemModel::adaptive(gamma, length, reference).map_err(fem_error)?, &commands, budget);
     let mut cycles = Vec::new();
     for &(nr, nz) in &settings.meshes {
         let model = FemModel::new(FemConfig::new(gamma, length, nr, nz)).map_err(fem_error)?;
-        cycles.push((format!("fixed {nr}x{nz}"), run_fem(model, &commands)));
+        let label = format!("fixed {nr}x{nz}");
+        let cycle = run_fem(&label, model, &commands, budget);
+        cycles.push((label, cycle));
     }
     for &accuracy in &settings.accuracies {
         let model = FemModel::adaptive(gamma, length, accuracy).map_err(fem_error)?;
-        cycles.push((format!("adaptive {accuracy:e}"), run_fem(model, &commands)));
+        let label = format!("adaptive {accuracy:e}");
+        let cycle = run_fem(&label, model, &commands, budget);
+        cycles.push((label, cycle));
     }
-    let (theory_cycle, _) = run_cycle(TheoryModel::new(gamma).map_err(|e| usage(e.to_string()))?, &commands);
+    let theory_model = TheoryModel::new(gamma).map_err(|e| usage(e.to_string()))?;
+    let (theory_cycle, _) = run_cycle("theory", theory_model, &commands, budget);
     let wall = Wall1dModel::new(gamma, length, GradientCoefficient::NeoHookean).map_err(CliError::solve)?;
-    let (wall_cycle, _) = run_cycle(wall, &commands);
+    let (wall_cycle, _) = run_cycle("wall1d", wall, &commands, budget);
     println!(
         "{:<18} {:>9} {:>10} {:>11} {:>11} {:>11} {:>22} {:>6} {:>6}",
         "model",

@@ -132,6 +132,10 @@ pub enum BenchCommand {
         /// Command spacing of the cycle.
         #[arg(long, default_value_t = 0.1)]
         step: f64,
+        /// Seconds each cycle may run (checked between commands): the commands left after it are
+        /// failures that say so, and the cycle is left out of the figure.
+        #[arg(long, default_value_t = 1800.0)]
+        budget: f64,
         /// The figure (log-log: worst true error per cycle against cycle time).
         #[arg(long, value_name = "PNG", default_value = "target/bench-accuracy.png")]
         plot: std::path::PathBuf,
@@ -224,6 +228,7 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
             from,
             to,
             step,
+            budget,
             ref plot,
         } => {
             return accuracy::run(&accuracy::Settings {
@@ -235,6 +240,7 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
                 from,
                 to,
                 step,
+                budget,
                 plot: plot.clone(),
             });
         }
@@ -310,6 +316,15 @@ fn bench_theory(count: usize, repeats: usize) {
 
 /// An adaptive accuracy given as `flag`: finite and within the FEM's accepted range, or a usage
 /// error naming the flag and the range.
+/// `--budget` of the benches that take one: seconds, finite and > 0.
+pub(super) fn check_budget(budget: f64) -> Result<(), CliError> {
+    if budget.is_finite() && budget > 0.0 {
+        Ok(())
+    } else {
+        Err(CliError::Usage(format!("--budget must be a finite number of seconds > 0, got {budget}")))
+    }
+}
+
 pub(super) fn check_accuracy(flag: &str, accuracy: f64) -> Result<(), CliError> {
     let (lo, hi) = stretch_rig::physics::fem::adapt::ACCURACY_RANGE;
     if accuracy.is_finite() && (lo..=hi).contains(&accuracy) {

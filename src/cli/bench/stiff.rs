@@ -94,12 +94,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     if settings.commands == 0 {
         return Err(CliError::Usage("--commands must be at least 1".into()));
     }
-    if !(settings.budget.is_finite() && settings.budget > 0.0) {
-        return Err(CliError::Usage(format!(
-            "--budget must be a finite number of seconds > 0, got {}",
-            settings.budget
-        )));
-    }
+    super::check_budget(settings.budget)?;
     let cases = select(cases(settings)?, &settings.cases)?;
     let program = std::env::current_exe()?;
     println!(
