@@ -676,22 +676,6 @@ fn separated_state_is_independent_of_the_ansatz_width() {
     }
 }
 
-/// `l_wall` of an on-axis stretch profile `(Z, lambda)` the way `wall1d` measures it: the
-/// reference length over which `lambda` covers the central `tanh(1)` of its variation from the
-/// mirror plane (bead) to the grip (string).
-fn wall_length(axis: &[(f64, f64)]) -> f64 {
-    let (bead, string) = (axis[0].1, axis[axis.len() - 1].1);
-    let mid = 0.5 * (bead + string);
-    let half_span = 0.5 * 1f64.tanh() * (string - bead);
-    let crossing = |level: f64| {
-        axis.windows(2)
-            .find(|w| (w[0].1 - level) * (w[1].1 - level) <= 0.0)
-            .map(|w| w[0].0 + (level - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0))
-            .expect("the profile crosses the level")
-    };
-    crossing(mid + half_span) - crossing(mid - half_span)
-}
-
 #[test]
 fn domain_wall_profiles_match_the_1d_model_and_the_tanh_law() {
     // Acceptance (d): the wall at mid-plateau, started from the exact continuum wall of the 1-D
@@ -723,7 +707,7 @@ fn domain_wall_profiles_match_the_1d_model_and_the_tanh_law() {
             .unwrap_or_else(|e| panic!("Gamma {gamma}: {e}"));
         assert!(cylinder.is_stable().unwrap(), "Gamma {gamma}: the separated state must be stable");
         let axis = cylinder.axis_stretch();
-        let fem = wall_length(&axis);
+        let fem = cylinder.wall_length().expect("a separated state has a wall");
         // The FEM on-axis stretch against the 1-D model's profile on the same cylinder.
         let profile = &wall.separated.profile;
         let deviation = axis

@@ -52,7 +52,10 @@ fn absurd_flags_exit_2_naming_the_flag_and_the_limit() {
             "--accuracies must be finite and in [1e-8, 1e-1]",
         ),
         (&["bench", "accuracy", "--meshes", "0x5"], "element counts must be between 1 and 100000"),
-        (&["bench", "accuracy", "--budget", "inf"], "--budget must be a finite number of seconds > 0, got inf"),
+        (
+            &["bench", "accuracy", "--budget", "inf"],
+            "--budget must be a finite number of seconds > 0, got inf",
+        ),
         // Issue 18: the law's parameters and Gent's locking stretch, in every command that takes
         // a law.
         (&["solver", "--law", "gent", "--jm", "0"], "Gent locking parameter Jm must be finite and > 0"),

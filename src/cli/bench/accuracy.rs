@@ -183,8 +183,12 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         commands.len()
     );
     let fem_error = |e: stretch_rig::physics::fem::FemError| CliError::solve(e);
-    let reference_cycle =
-        run_fem("reference", FemModel::adaptive(gamma, length, reference).map_err(fem_error)?, &commands, budget);
+    let reference_cycle = run_fem(
+        "reference",
+        FemModel::adaptive(gamma, length, reference).map_err(fem_error)?,
+        &commands,
+        budget,
+    );
     let mut cycles = Vec::new();
     for &(nr, nz) in &settings.meshes {
         let model = FemModel::new(FemConfig::new(gamma, length, nr, nz)).map_err(fem_error)?;

@@ -47,6 +47,10 @@ pub struct Answer {
     #[serde(deserialize_with = "nan_if_null")]
     pub amplitude: f64,
     pub estimate: Option<Estimate>,
+    /// Of a separated state: its wall's length in the reference, in `a`
+    /// (`Cylinder::wall_length`).
+    #[serde(default)]
+    pub wall_length: Option<f64>,
 }
 
 /// Estimated absolute errors of one answer (as [`ErrorEstimate`](stretch_rig::physics::model::ErrorEstimate)).
@@ -342,7 +346,13 @@ mod tests {
             stretch: 2.0,
             seconds: 0.0,
             peak_rss: 0,
-            answer: Ok(Answer { separated: false, tension: f64::NAN, amplitude: 0.0, estimate: None }),
+            answer: Ok(Answer {
+                separated: false,
+                tension: f64::NAN,
+                amplitude: 0.0,
+                estimate: None,
+                wall_length: None,
+            }),
         };
         let back: Event = serde_json::from_str(&serde_json::to_string(&event).unwrap()).unwrap();
         let Event::Command { answer: Ok(a), .. } = back else { panic!("{back:?}") };

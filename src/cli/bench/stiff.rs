@@ -3,7 +3,7 @@
 //! stable equilibrium whose estimated error meets the accuracy, or fail with a message that says
 //! why, the state kept. Per case: answers, failures (the first message), answers whose estimate
 //! meets the accuracy, the jumps against the infinite-cylinder predictor, the plateau against
-//! the theory, run time (total, slowest command), the largest mesh and the case's peak RSS.
+//! the theory, the wall's length (median over the plateau) against the 1-D model's, run time (total, slowest command), the largest mesh and the case's peak RSS.
 //! Each case runs in a child process ([`case_process`](super::case_process)): its budget stops
 //! it even within a command, and its peak memory is its own.
 
@@ -54,6 +54,7 @@ impl Answer {
             tension: a.tension,
             amplitude: a.amplitude,
             estimate: a.error_estimate.map(|e| Estimate { tension: e.tension, amplitude: e.amplitude }),
+            wall_length: None,
         }
     }
 }
@@ -68,7 +69,14 @@ pub fn run_child(json: &str) -> Result<(), CliError> {
     case_process::emit(&mut out, &Event::Started { peak_rss: super::peak_rss() })?;
     for &stretch in &case.commands {
         let t0 = Instant::now();
-        let answer = model.step(stretch).map(|a| Answer::of(&a)).map_err(|e| e.to_string());
+        let answer = model
+            .step(stretch)
+            .map(|a| {
+                let wall_length =
+                    if a.phase == Phase::Separated { model.cylinder().wall_length() } else { None };
+                Answer { wall_length, ..Answer::of(&a) }
+            })
+            .map_err(|e| e.to_string());
         let seconds = t0.elapsed().as_secs_f64();
         case_process::emit(
             &mut out,
@@ -104,7 +112,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         settings.budget
     );
     println!(
-        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8} {:>17} {:>17} {:>10} {:>9} {:>8} {:>8} {:>8} {:>9} {:>9}",
+        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8} {:>17} {:>17} {:>10} {:>9} {:>8} {:>15} {:>8} {:>8} {:>9} {:>9}",
         "key",
         "case",
         "cmds",
@@ -116,6 +124,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         "T plat",
         "dT/T*",
         "A/A*",
+        "l_wall FEM/1-D",
         "time s",
         "max s",
         "mesh",
@@ -242,6 +251,7 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
     let mut failures = Vec::new();
     let (mut met, mut worst) = (0, 0.0f64);
     let mut plateau = Vec::new();
+    let mut walls = Vec::new();
     let mut amplitude = 0.0f64;
     for received in &run.received {
         match &received.answer {
@@ -260,6 +270,7 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
                     && received.stretch < co.lambda2
                 {
                     plateau.push(a.tension);
+                    walls.extend(a.wall_length);
                     amplitude = amplitude.max(a.amplitude);
                 }
             }
@@ -268,11 +279,15 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
     }
     plateau.sort_by(f64::total_cmp);
     let median = plateau.get(plateau.len() / 2).copied();
+    walls.sort_by(f64::total_cmp);
+    let wall = walls.get(walls.len() / 2).copied();
+    // The 1-D model's wall on the infinite cylinder (the slowly-varying limit of the FEM's).
+    let wall_1d = ContinuumWall::new(case.gamma, GradientCoefficient::NeoHookean).ok().map(|w| w.l_wall);
     let total: f64 = run.received.iter().map(|a| a.seconds).sum();
     let slowest = run.received.iter().map(|a| a.seconds).fold(0.0, f64::max);
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
     println!(
-        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8.1e} {:>17} {:>17} {:>10} {:>9} {:>8} {:>8.1} {:>8.2} {:>9} {:>9.1}",
+        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8.1e} {:>17} {:>17} {:>10} {:>9} {:>8} {:>15} {:>8.1} {:>8.2} {:>9} {:>9.1}",
         case.key,
         case.name,
         run.received.len(),
@@ -287,6 +302,10 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
             _ => "-".into(),
         },
         co.filter(|_| amplitude > 0.0).map_or("-".into(), |co| format!("{:.4}", amplitude / co.amplitude)),
+        match (wall, wall_1d) {
+            (Some(w), Some(w1)) => format!("{w:.3}/{w1:.3}"),
+            _ => "-".into(),
+        },
         total,
         slowest,
         // The largest mesh comes with the process's last line: unknown when it was stopped.

@@ -1260,6 +1260,28 @@ impl Cylinder {
             .collect()
     }
 
+    /// Length of the wall, in `a` of the reference, measured as the 1-D model measures its own
+    /// (`wall1d::WallMeasurement::l_wall`): the reference length over which the on-axis stretch
+    /// covers the central `tanh(1)` of its variation from the mirror plane (bead) to the grip
+    /// (string), on the piecewise-linear [`Cylinder::axis_stretch`]. `None` when the state has no
+    /// wall: a variation below `1e-3` of the stretch, or a profile that is not monotone enough
+    /// to cross both levels.
+    pub fn wall_length(&self) -> Option<f64> {
+        let axis = self.axis_stretch();
+        let (bead, string) = (axis.first()?.1, axis.last()?.1);
+        if (string - bead).abs() < 1e-3 * bead.abs().max(string.abs()) {
+            return None;
+        }
+        let mid = 0.5 * (bead + string);
+        let half_span = 0.5 * 1f64.tanh() * (string - bead);
+        let crossing = |level: f64| {
+            axis.windows(2)
+                .find(|w| (w[0].1 - level) * (w[1].1 - level) <= 0.0 && w[0].1 != w[1].1)
+                .map(|w| w[0].0 + (level - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0))
+        };
+        Some((crossing(mid + half_span)? - crossing(mid - half_span)?).abs())
+    }
+
     /// A quasi-static step to `stretch`, carrying the state; the increment is halved (in
     /// `ln lambda`) up to 6 times when Newton fails. On error the state is unchanged.
     pub fn step_to(&mut self, stretch: f64) -> Result<FemStep, FemError> {
