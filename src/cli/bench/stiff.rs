@@ -3,7 +3,9 @@
 //! stable equilibrium whose estimated error meets the accuracy, or fail with a message that says
 //! why, the state kept. Per case: answers, failures (the first message), answers whose estimate
 //! meets the accuracy, the jumps against the infinite-cylinder predictor, the plateau against
-//! the theory, the wall's length (median over the plateau) against the 1-D model's, run time (total, slowest command), the largest mesh and the case's peak RSS.
+//! the theory, the plateau's median command against the 1-D wall model on the same cylinder
+//! (tension, amplitude, wall length), run time (total, slowest command), the largest mesh and
+//! the case's peak RSS.
 //! Each case runs in a child process ([`case_process`](super::case_process)): its budget stops
 //! it even within a command, and its peak memory is its own.
 
@@ -17,7 +19,7 @@ use stretch_rig::physics::fem::rig::FemModel;
 use stretch_rig::physics::hysteresis::{Phase, cycle_protocol};
 use stretch_rig::physics::model::{RigModel, StepAnswer, TheoryModel};
 use stretch_rig::physics::theory::{GradientCoefficient, Theory};
-use stretch_rig::physics::wall1d::ContinuumWall;
+use stretch_rig::physics::wall1d::{ContinuumWall, WallConfig, solve};
 
 use super::case_process::{self, Answer, End, Estimate, Event, Received};
 use crate::cli::CliError;
@@ -112,7 +114,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         settings.budget
     );
     println!(
-        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8} {:>17} {:>17} {:>10} {:>9} {:>8} {:>15} {:>8} {:>8} {:>9} {:>9}",
+        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8} {:>17} {:>17} {:>10} {:>9} {:>8} {:>7} {:>24} {:>8} {:>8} {:>9} {:>9}",
         "key",
         "case",
         "cmds",
@@ -124,7 +126,8 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         "T plat",
         "dT/T*",
         "A/A*",
-        "l_wall FEM/1-D",
+        "l_wall",
+        "vs 1-D dT/dA/dl",
         "time s",
         "max s",
         "mesh",
@@ -228,6 +231,26 @@ fn select(cases: Vec<Case>, keys: &[String]) -> Result<Vec<Case>, CliError> {
     Ok(cases.into_iter().filter(|c| keys.contains(&c.key)).collect())
 }
 
+/// The FEM's answer on the plateau, `(tension, stretch, amplitude, wall length)`, against the 1-D
+/// wall model's state at the same stretch on the same cylinder: the relative differences of
+/// tension, amplitude and wall length, `FEM / 1-D - 1` (the 1-D model is the slowly-varying
+/// limit: it leaves out the radial shear, which grows as the walls sharpen with Gamma).
+fn versus_wall1d(case: &Case, (tension, stretch, amplitude, wall): (f64, f64, f64, Option<f64>)) -> String {
+    let mut config = WallConfig::new(case.gamma);
+    config.length = Some(case.length);
+    config.mean_stretch = Some(stretch);
+    let Ok(report) = solve(&config) else { return "1-D failed".into() };
+    let Some(w) = report.separated.wall else { return "1-D homogeneous".into() };
+    let amplitude_1d = 1.0 / w.lambda_bead.sqrt() - 1.0 / w.lambda_string.sqrt();
+    let rel = |fem: f64, one_d: f64| format!("{:+.1e}", fem / one_d - 1.0);
+    format!(
+        "{}/{}/{}",
+        rel(tension, report.separated.tension),
+        rel(amplitude, amplitude_1d),
+        wall.map_or("-".into(), |l| rel(l, w.l_wall))
+    )
+}
+
 /// The case's row, from the commands its process answered, and lines under it for a stop by
 /// the budget, a failed process and the first failed commands.
 fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
@@ -250,8 +273,8 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
     let (up_t, down_t) = jumps(&predicted, turn);
     let mut failures = Vec::new();
     let (mut met, mut worst) = (0, 0.0f64);
-    let mut plateau = Vec::new();
-    let mut walls = Vec::new();
+    // The plateau's separated answers: (tension, stretch, amplitude, wall length).
+    let mut plateau: Vec<(f64, f64, f64, Option<f64>)> = Vec::new();
     let mut amplitude = 0.0f64;
     for received in &run.received {
         match &received.answer {
@@ -269,25 +292,22 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
                     && received.stretch > co.lambda1
                     && received.stretch < co.lambda2
                 {
-                    plateau.push(a.tension);
-                    walls.extend(a.wall_length);
+                    plateau.push((a.tension, received.stretch, a.amplitude, a.wall_length));
                     amplitude = amplitude.max(a.amplitude);
                 }
             }
             Err(e) => failures.push(format!("{}: {e}", Short(received.stretch))),
         }
     }
-    plateau.sort_by(f64::total_cmp);
-    let median = plateau.get(plateau.len() / 2).copied();
-    walls.sort_by(f64::total_cmp);
-    let wall = walls.get(walls.len() / 2).copied();
-    // The 1-D model's wall on the infinite cylinder (the slowly-varying limit of the FEM's).
-    let wall_1d = ContinuumWall::new(case.gamma, GradientCoefficient::NeoHookean).ok().map(|w| w.l_wall);
+    plateau.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let middle = plateau.get(plateau.len() / 2).copied();
+    let median = middle.map(|m| m.0);
+    let versus_1d = middle.map_or("-".into(), |m| versus_wall1d(case, m));
     let total: f64 = run.received.iter().map(|a| a.seconds).sum();
     let slowest = run.received.iter().map(|a| a.seconds).fold(0.0, f64::max);
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
     println!(
-        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8.1e} {:>17} {:>17} {:>10} {:>9} {:>8} {:>15} {:>8.1} {:>8.2} {:>9} {:>9.1}",
+        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8.1e} {:>17} {:>17} {:>10} {:>9} {:>8} {:>7} {:>24} {:>8.1} {:>8.2} {:>9} {:>9.1}",
         case.key,
         case.name,
         run.received.len(),
@@ -302,10 +322,8 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
             _ => "-".into(),
         },
         co.filter(|_| amplitude > 0.0).map_or("-".into(), |co| format!("{:.4}", amplitude / co.amplitude)),
-        match (wall, wall_1d) {
-            (Some(w), Some(w1)) => format!("{w:.3}/{w1:.3}"),
-            _ => "-".into(),
-        },
+        middle.and_then(|m| m.3).map_or("-".into(), |w| format!("{w:.3}")),
+        versus_1d,
         total,
         slowest,
         // The largest mesh comes with the process's last line: unknown when it was stopped.
