@@ -52,7 +52,7 @@ impl Cycle {
 /// time goes before the table is printed.
 const SLOW_COMMAND_SECONDS: f64 = 2.0;
 
-/// Runs `commands` on `model`, with progress on stderr. Once the cycle has run `budget` seconds,
+/// Runs `commands` on `model`, with progress on stderr (slow commands and the first failure). Once the cycle has run `budget` seconds,
 /// the commands left are failures that say so (a command in progress runs to its end).
 fn run_cycle<M: RigModel>(label: &str, mut model: M, commands: &[f64], budget: f64) -> (Cycle, M) {
     let mut answers = Vec::with_capacity(commands.len());
@@ -73,6 +73,11 @@ fn run_cycle<M: RigModel>(label: &str, mut model: M, commands: &[f64], budget: f
         let seconds = t0.elapsed().as_secs_f64();
         if seconds > SLOW_COMMAND_SECONDS {
             eprintln!("{label}: command {k} (stretch {stretch:.4}) took {seconds:.1} s");
+        }
+        if let Err(message) = &answer
+            && answers.iter().all(Result::is_ok)
+        {
+            eprintln!("{label}: first failure, command {k} (stretch {stretch:.4}): {message}");
         }
         millis.push(seconds * 1e3);
         answers.push(answer);
