@@ -28,6 +28,8 @@ pub struct Settings {
     /// Seconds each cycle may run; checked between commands.
     pub budget: f64,
     pub plot: PathBuf,
+    /// Where to write every command of every model with its true error (none: not written).
+    pub csv: Option<PathBuf>,
 }
 
 // The floors of the relative errors are the adaptive mesh's own.
@@ -228,6 +230,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     rows.extend(cycles.iter().map(|(l, c)| (l.clone(), c)));
     rows.push(("theory (L = inf)".into(), &theory_cycle));
     rows.push(("wall1d".into(), &wall_cycle));
+    let rows_of_csv = rows.clone();
     for (label, cycle) in rows {
         let e = compare(cycle, &reference_cycle);
         let mut eff = e.effectivity.clone();
@@ -280,9 +283,64 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         [one] => Short(*one).to_string(),
         [first, .., last] => format!("{} ... {}", Short(*first), Short(*last)),
     };
+    if let Some(path) = &settings.csv {
+        write_csv(path, &commands, &rows_of_csv, &reference_cycle)?;
+        println!("per-command table: {}", path.display());
+    }
     plot(&settings.plot, gamma, length, &accuracies, &points)?;
     println!("figure: {}", settings.plot.display());
     Ok(())
+}
+
+/// One line per command of each model: the answer, its estimate and its true error against the
+/// reference (empty fields where a side failed or has no estimate), so each effectivity of the
+/// table can be traced to its command.
+fn write_csv(
+    path: &std::path::Path,
+    commands: &[f64],
+    rows: &[(String, &Cycle)],
+    reference: &Cycle,
+) -> Result<(), CliError> {
+    use std::fmt::Write as _;
+    let mut text = String::from(
+        "model,command,stretch,phase,tension,amplitude,estimate_tension,estimate_amplitude,\
+         true_error_tension,true_error_amplitude,reference_phase,ms,error\n",
+    );
+    let number = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:e}"));
+    for (label, cycle) in rows {
+        for (k, (answer, truth)) in cycle.answers.iter().zip(&reference.answers).enumerate() {
+            let ms = cycle.millis[k];
+            let line = match answer {
+                Ok(a) => {
+                    let truth = truth.as_ref().ok();
+                    let est = a.error_estimate;
+                    format!(
+                        "{label},{k},{},{:?},{:e},{:e},{},{},{},{},{},{ms:.3},",
+                        commands[k],
+                        a.phase,
+                        a.tension,
+                        a.amplitude,
+                        number(est.map(|e| e.tension)),
+                        number(est.map(|e| e.amplitude)),
+                        number(truth.map(|r| (a.tension - r.tension).abs())),
+                        number(truth.map(|r| (a.amplitude - r.amplitude).abs())),
+                        truth.map_or(String::new(), |r| format!("{:?}", r.phase)),
+                    )
+                }
+                // The message's commas and quotes would split the field: it is quoted, quotes doubled.
+                Err(message) => format!(
+                    "{label},{k},{},,,,,,,,,{ms:.3},\"{}\"",
+                    commands[k],
+                    message.replace('"', "\"\"")
+                ),
+            };
+            writeln!(text, "{line}").expect("writing to a String");
+        }
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)?;
+    }
+    Ok(std::fs::write(path, text)?)
 }
 
 fn plot(

@@ -117,7 +117,7 @@ pub enum BenchCommand {
         /// Accuracies of the adaptive runs (relative error of tension and amplitude).
         #[arg(long, value_delimiter = ',', default_values_t = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6])]
         accuracies: Vec<f64>,
-        /// Fixed meshes RADIALxAXIAL (uniform).
+        /// Fixed meshes RADIALxAXIAL (uniform), or `none`.
         #[arg(long, value_delimiter = ',', default_values_t = ["2x40".to_string(), "3x60".into(), "4x80".into()])]
         meshes: Vec<String>,
         /// Accuracy of the reference cycle the true errors are measured against.
@@ -139,6 +139,9 @@ pub enum BenchCommand {
         /// The figure (log-log: worst true error per cycle against cycle time).
         #[arg(long, value_name = "PNG", default_value = "target/bench-accuracy.png")]
         plot: std::path::PathBuf,
+        /// Also write every command of every model, with its estimate and true error, as CSV.
+        #[arg(long, value_name = "CSV")]
+        csv: Option<std::path::PathBuf>,
     },
     /// The adaptive FEM on stiff and extreme cases (the acceptance matrix): cycles lambda_min ->
     /// 1.2 lambda2 -> lambda_min at each Gamma, one-command jumps, stretches to 50 and 0.05, long
@@ -230,18 +233,24 @@ pub fn run(command: &BenchCommand) -> Result<(), CliError> {
             step,
             budget,
             ref plot,
+            ref csv,
         } => {
             return accuracy::run(&accuracy::Settings {
                 gamma,
                 length,
                 accuracies: accuracies.clone(),
-                meshes: meshes.iter().map(|m| parse_mesh(m)).collect::<Result<_, _>>()?,
+                meshes: if meshes.len() == 1 && meshes[0] == "none" {
+                    Vec::new()
+                } else {
+                    meshes.iter().map(|m| parse_mesh(m)).collect::<Result<_, _>>()?
+                },
                 reference,
                 from,
                 to,
                 step,
                 budget,
                 plot: plot.clone(),
+                csv: csv.clone(),
             });
         }
     }

@@ -32,22 +32,22 @@ use super::{Cylinder, FemError, FemStep, NewtonReport};
 
 /// Relative residual left by the refined solve's one Newton step above which the step is taken
 /// to have started outside the quadratic basin and the refined solve goes on, for estimates at
-/// [`CALIBRATED_ACCURACY`] and coarser.
-/// Measured after one step (Gamma 10, L 40 a, accuracy 1e-3): 5e-8 .. 7e-7 where the estimate's
-/// effectivity is 0.8-1.6; 1e-5 at stretch 3.5 next to the fold of the separated branch, where one
-/// step overestimated the error 17-fold.
-pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
+/// [`CALIBRATED_ACCURACY`] and coarser. What one step leaves is part of the estimate, so it must
+/// lie below the discretisation error the estimate measures, and that error is set by the mesh,
+/// not by the accuracy asked: the smallest mesh the solver starts a wall on is already far finer
+/// than 1e-2 asks (`bench accuracy`, docs/fem.md). Measured after one step (Gamma 10, L 40 a):
+/// 5e-8 .. 7e-7 where the estimate's effectivity is 0.8-1.6; 1e-5 at stretch 3.5 next to the fold
+/// of the separated branch, where one step overestimated the error 17-fold. With `1e-6` at
+/// accuracies 1e-2 and 1e-3, Gamma 50's plateau had effectivity 10-12 at stretch 11.7 and 12.2
+/// (T estimate 1.3e-4 against a true 1.1e-5, both far below the accuracy); at `1e-7`, 1.1-2.2.
+pub const ONE_STEP_RESIDUAL: f64 = 1e-7;
 
-/// The accuracy down to which [`ONE_STEP_RESIDUAL`] holds (`bench accuracy`, Gamma 10, L 40 a:
-/// effectivity 0.92-1.49 at 1e-2 and 1e-3). A finer accuracy asks for an estimate that small,
-/// and what one step leaves is the residual over the tangent, not smaller: at 1e-5 the same
-/// threshold gave effectivity 0.39 and 0.46 at stretch 3.6 and 3.4 (the separated branch
-/// approaching its fold, T 6.7e-6 and 4.0e-6 off against estimates of 2.6e-6 and 1.8e-6);
-/// converged refined solves gave 0.93-1.32 there. So the threshold scales with the accuracy below
-/// this one. With the stabilised string elements the meshes at 1e-4 are coarser (2 x 36 instead
-/// of 2 x 144) and the same happened at 1e-4 (stretch 3.6: 0.34, T 1.2e-5 off against 3.9e-6):
-/// from 1e-3 the threshold scales, and the effectivity at 1e-4 is 0.92-2.05.
-pub const CALIBRATED_ACCURACY: f64 = 1e-3;
+/// The accuracy down to which [`ONE_STEP_RESIDUAL`] holds; a finer accuracy asks for an estimate
+/// that small, and the threshold scales with it (`bench accuracy`, Gamma 10, L 40 a: at 1e-5 a
+/// fixed threshold gave effectivity 0.39 and 0.46 at stretch 3.6 and 3.4, the separated branch
+/// approaching its fold, T 6.7e-6 and 4.0e-6 off against estimates of 2.6e-6 and 1.8e-6; scaled,
+/// 0.84-3.5).
+pub const CALIBRATED_ACCURACY: f64 = 1e-4;
 
 /// Further full Newton steps of a refined solve whose first step left a residual above
 /// [`ONE_STEP_RESIDUAL`], before it is converged with the line search (a converged solve from
