@@ -54,14 +54,15 @@ impl Cycle {
 /// time goes before the table is printed.
 const SLOW_COMMAND_SECONDS: f64 = 2.0;
 
-/// Runs `commands` on `model`, with progress on stderr (slow commands and the first failure). Once the cycle has run `budget` seconds,
-/// the commands left are failures that say so (a command in progress runs to its end).
+/// Runs `commands` on `model`, with progress on stderr (slow commands, the first failure, the
+/// cycle's total). Once the cycle has run `budget` seconds the commands left are failures that
+/// say so; a command in progress runs to its end, and the first command always runs.
 fn run_cycle<M: RigModel>(label: &str, mut model: M, commands: &[f64], budget: f64) -> (Cycle, M) {
     let mut answers = Vec::with_capacity(commands.len());
     let mut millis = Vec::with_capacity(commands.len());
     let start = Instant::now();
     for (k, &stretch) in commands.iter().enumerate() {
-        if start.elapsed().as_secs_f64() > budget {
+        if k > 0 && start.elapsed().as_secs_f64() > budget {
             let message = format!(
                 "not run: the cycle's budget of {budget} s (--budget) was spent after {k} of {} commands",
                 commands.len()
@@ -165,6 +166,26 @@ fn compare(cycle: &Cycle, reference: &Cycle) -> Errors {
     e
 }
 
+/// The signed true error of `quantity` ("T" or "A") at command `k`, where both answered in the
+/// same phase.
+fn signed_error(cycle: &Cycle, reference: &Cycle, k: usize, quantity: &str) -> Option<f64> {
+    match (cycle.answers.get(k)?, reference.answers.get(k)?) {
+        (Ok(a), Ok(r)) if a.phase == r.phase => {
+            Some(if quantity == "T" { a.tension - r.tension } else { a.amplitude - r.amplitude })
+        }
+        _ => None,
+    }
+}
+
+/// Where the true error changes sign between neighbouring commands it passes through zero, and an
+/// estimate (which measures the error's size on that mesh, not its phase) overestimates it there
+/// by any factor: the signed errors at `k - 1`, `k`, `k + 1` when they do not share one sign.
+fn sign_change(cycle: &Cycle, reference: &Cycle, k: usize, quantity: &str) -> Option<[f64; 3]> {
+    let at = |j: usize| signed_error(cycle, reference, j, quantity);
+    let errors = [at(k.checked_sub(1)?)?, at(k)?, at(k + 1)?];
+    (errors.iter().any(|&e| e > 0.0) && errors.iter().any(|&e| e < 0.0)).then_some(errors)
+}
+
 pub fn run(settings: &Settings) -> Result<(), CliError> {
     let &Settings { gamma, length, reference, step, budget, .. } = settings;
     let usage = |m: String| CliError::Usage(m);
@@ -257,8 +278,16 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
             println!("{:<18} first failure: {message}", "");
         }
         for &(k, quantity, value, estimate, truth) in &e.outliers {
+            let why = match sign_change(cycle, &reference_cycle, k, quantity) {
+                Some([before, here, after]) => format!(
+                    "; the true error changes sign here ({before:+.1e}, {here:+.1e}, {after:+.1e} at commands {}, {k}, {})",
+                    k - 1,
+                    k + 1
+                ),
+                None => String::new(),
+            };
             println!(
-                "{:<18} effectivity {:.2} outside [{}, {}]: command {k} (stretch {}), {quantity} = {value:.9}, estimate {estimate:.2e}, true error {truth:.2e}",
+                "{:<18} effectivity {:.2} outside [{}, {}]: command {k} (stretch {}), {quantity} = {value:.9}, estimate {estimate:.2e}, true error {truth:.2e}{why}",
                 "",
                 estimate / truth,
                 EFFECTIVITY_RANGE.0,
@@ -287,8 +316,12 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         write_csv(path, &commands, &rows_of_csv, &reference_cycle)?;
         println!("per-command table: {}", path.display());
     }
-    plot(&settings.plot, gamma, length, &accuracies, &points)?;
-    println!("figure: {}", settings.plot.display());
+    if points.is_empty() {
+        println!("no figure: every cycle had a failure (a cycle with one is left out of it)");
+    } else {
+        plot(&settings.plot, gamma, length, &accuracies, &points)?;
+        println!("figure: {}", settings.plot.display());
+    }
     Ok(())
 }
 

@@ -89,12 +89,19 @@ pub fn run_child(json: &str) -> Result<(), CliError> {
     case_process::emit(&mut out, &Event::Done { largest, peak_rss: super::peak_rss() })
 }
 
-/// Stretches of the first separated answer on the way up and of the last one on the way down.
-fn jumps(answers: &[Received], turn: usize) -> (Option<f64>, Option<f64>) {
-    let separated = |a: &Received| a.answer.as_ref().is_ok_and(|a| a.separated);
-    let up = answers[..turn.min(answers.len())].iter().find(|a| separated(a)).map(|a| a.stretch);
-    let down = answers.get(turn..).and_then(|d| d.iter().rev().find(|a| separated(a))).map(|a| a.stretch);
-    (up, down)
+/// Where each way of a cycle enters and leaves the separated branch: `[first, last]` separated
+/// answer on the way up (the homogeneous cylinder's separation, the bead's loss at the string
+/// end) and on the way down (the string's separation, the bead's loss at the bead end).
+fn jumps(answers: &[Received], turn: usize) -> [Option<f64>; 4] {
+    let separated = |a: &&Received| a.answer.as_ref().is_ok_and(|a| a.separated);
+    let (up, down) = answers.split_at(turn.min(answers.len()));
+    let stretch = |a: &Received| a.stretch;
+    [
+        up.iter().find(separated).map(stretch),
+        up.iter().rev().find(separated).map(stretch),
+        down.iter().find(separated).map(stretch),
+        down.iter().rev().find(separated).map(stretch),
+    ]
 }
 
 pub fn run(settings: &Settings) -> Result<(), CliError> {
@@ -114,15 +121,17 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         settings.budget
     );
     println!(
-        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8} {:>17} {:>17} {:>10} {:>9} {:>8} {:>7} {:>24} {:>8} {:>8} {:>9} {:>9}",
+        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8} {:>17} {:>17} {:>17} {:>17} {:>10} {:>9} {:>8} {:>7} {:>24} {:>8} {:>8} {:>9} {:>9}",
         "key",
         "case",
         "cmds",
         "fail",
         "met",
         "max est",
-        "jump up FEM/thy",
-        "jump dn FEM/thy",
+        "up 1st sep F/thy",
+        "up last sep F/thy",
+        "dn 1st sep F/thy",
+        "dn last sep F/thy",
         "T plat",
         "dT/T*",
         "A/A*",
@@ -143,6 +152,12 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         drop(watch);
         print_row(case, &run)?;
     }
+    println!(
+        "up/dn 1st/last sep: the first and the last separated answer of each way of the cycle, the FEM's and the \
+         infinite-cylinder predictor's; T plat: median separated tension inside the plateau; A/A*: largest \
+         amplitude there; l_wall, vs 1-D: the median command's wall length and its tension, amplitude and wall \
+         length against the 1-D wall model on the same cylinder (FEM / 1-D - 1)"
+    );
     Ok(())
 }
 
@@ -269,8 +284,8 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
         })
         .collect();
     let turn = case.commands.len().div_ceil(2);
-    let (up, down) = jumps(&run.received, turn);
-    let (up_t, down_t) = jumps(&predicted, turn);
+    let fem = jumps(&run.received, turn);
+    let thy = jumps(&predicted, turn);
     let mut failures = Vec::new();
     let (mut met, mut worst) = (0, 0.0f64);
     // The plateau's separated answers: (tension, stretch, amplitude, wall length).
@@ -307,15 +322,17 @@ fn print_row(case: &Case, run: &case_process::CaseRun) -> Result<(), CliError> {
     let slowest = run.received.iter().map(|a| a.seconds).fold(0.0, f64::max);
     let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
     println!(
-        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8.1e} {:>17} {:>17} {:>10} {:>9} {:>8} {:>7} {:>24} {:>8.1} {:>8.2} {:>9} {:>9.1}",
+        "{:<10} {:<34} {:>5} {:>5} {:>5} {:>8.1e} {:>17} {:>17} {:>17} {:>17} {:>10} {:>9} {:>8} {:>7} {:>24} {:>8.1} {:>8.2} {:>9} {:>9.1}",
         case.key,
         case.name,
         run.received.len(),
         failures.len(),
         met,
         worst,
-        format!("{}/{}", show(up), show(up_t)),
-        format!("{}/{}", show(down), show(down_t)),
+        format!("{}/{}", show(fem[0]), show(thy[0])),
+        format!("{}/{}", show(fem[1]), show(thy[1])),
+        format!("{}/{}", show(fem[2]), show(thy[2])),
+        format!("{}/{}", show(fem[3]), show(thy[3])),
         median.map_or("-".into(), |t| format!("{t:.5}")),
         match (median, co) {
             (Some(t), Some(co)) => format!("{:+.1e}", (t - co.tension) / co.tension),

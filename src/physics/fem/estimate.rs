@@ -40,14 +40,14 @@ use super::{Cylinder, FemError, FemStep, NewtonReport};
 /// of the separated branch, where one step overestimated the error 17-fold. With `1e-6` at
 /// accuracies 1e-2 and 1e-3, Gamma 50's plateau had effectivity 10-12 at stretch 11.7 and 12.2
 /// (T estimate 1.3e-4 against a true 1.1e-5, both far below the accuracy); at `1e-7`, 1.1-2.2.
-pub const ONE_STEP_RESIDUAL: f64 = 1e-7;
+pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
 
 /// The accuracy down to which [`ONE_STEP_RESIDUAL`] holds; a finer accuracy asks for an estimate
 /// that small, and the threshold scales with it (`bench accuracy`, Gamma 10, L 40 a: at 1e-5 a
 /// fixed threshold gave effectivity 0.39 and 0.46 at stretch 3.6 and 3.4, the separated branch
 /// approaching its fold, T 6.7e-6 and 4.0e-6 off against estimates of 2.6e-6 and 1.8e-6; scaled,
 /// 0.84-3.5).
-pub const CALIBRATED_ACCURACY: f64 = 1e-4;
+pub const CALIBRATED_ACCURACY: f64 = 1e-3;
 
 /// Further full Newton steps of a refined solve whose first step left a residual above
 /// [`ONE_STEP_RESIDUAL`], before it is converged with the line search (a converged solve from
