@@ -523,6 +523,34 @@ fn a_stiff_cylinder_separates_along_gamma() {
     assert!(a.bead_fraction > 0.9, "the string is short on loading: bead {}", a.bead_fraction);
 }
 
+/// Gamma 50, L 40 a, loading in commands 0.5 apart (the spacing of `bench accuracy --gamma 50`):
+/// the homogeneous string is metastable from 8.6 to the plateau's end at 18.9, so a separated
+/// branch lost in a long sub-step could land on it. The finite cylinder's separated branch goes
+/// on to its fold near 14.7 (steps of 0.1 follow it to 14.67); before the retry in finer steps a
+/// sub-step of 0.5 lost it at 11.7 to 13.7, with the bead 40-30% of the cylinder long.
+#[test]
+fn a_stiff_separated_branch_is_followed_to_its_fold_in_long_commands() {
+    use stretch_rig::physics::fem::rig::FemModel;
+    use stretch_rig::physics::hysteresis::Phase;
+    use stretch_rig::physics::model::RigModel;
+    let mut model = FemModel::adaptive(50.0, 40.0, 1e-3).unwrap();
+    let mut tension = f64::INFINITY;
+    for stretch in [11.15, 11.65, 12.16, 12.66, 13.16, 13.67, 14.17] {
+        let a = model.step(stretch).unwrap_or_else(|e| panic!("stretch {stretch}: {e}"));
+        println!(
+            "stretch {stretch}: {} T {:.6} A {:.4} bead {:.3}",
+            a.phase.as_str(),
+            a.tension,
+            a.amplitude,
+            a.bead_fraction
+        );
+        assert_eq!(a.phase, Phase::Separated, "stretch {stretch}: the bead is lost before the fold");
+        // The finite cylinder's branch: the tension falls towards the fold.
+        assert!(a.tension < tension, "stretch {stretch}: T {} after {tension}", a.tension);
+        tension = a.tension;
+    }
+}
+
 #[test]
 fn fem_model_below_the_critical_point_never_separates() {
     // Acceptance (e): Gamma < sqrt(32) = 5.657 has a convex energy; 5.6 is just below the

@@ -138,9 +138,10 @@ const DIRECT_SEPARATION_GAMMA: f64 = 20.0;
 const GAMMA_PATH_STEP: (f64, f64, f64) = (0.1, 1e-3, 0.4);
 /// Shortest reference length of either phase, in `a`, at the start of that continuation.
 const MIN_PHASE_LENGTH: f64 = 2.0;
-/// Halvings of a sub-step that lost a separated branch where the homogeneous state is stable,
-/// before the branch is taken to have ended (a command's sub-steps take two).
-const BRANCH_END_HALVINGS: usize = 5;
+/// Steps a sub-step that lost a separated branch where the homogeneous state is stable is
+/// retried in, before the branch is taken to have ended (Gamma 50: a sub-step of 0.5 from 13.16
+/// lost a branch that steps of 0.1 follow to its fold at 14.7).
+const BRANCH_END_SUBSTEPS: usize = 8;
 /// Halvings of a sub-step along the separated branch after that continuation.
 const MAX_HALVINGS_ON_BRANCH: usize = 2;
 /// Newton iterations up to which a step of the continuation counts as easy (the next doubles).
@@ -748,16 +749,29 @@ impl FemModel {
         landed
     }
 
-    /// The sub-step to `stretch` again with the increment halved up to
-    /// [`BRANCH_END_HALVINGS`] times: `Some` if it lands on a stable separated state; otherwise
-    /// the state is left as it was.
+    /// The sub-step to `stretch` again in [`BRANCH_END_SUBSTEPS`] equal steps in `ln lambda`,
+    /// each allowed two halvings: `Some` if it lands on a stable separated state; otherwise the
+    /// state is left as it was. Where the branch has ended this costs the march to its fold
+    /// and three failed Newton solves there, not the halvings of the full sub-step again.
     fn follow_in_finer_steps(&mut self, stretch: f64) -> Option<FemStep> {
         let kept = self.cylinder.clone();
-        let landed = self
-            .cylinder
-            .step_to_with(stretch, BRANCH_END_HALVINGS)
-            .ok()
-            .filter(|step| self.separated(step) && self.cylinder.verdict(&step.newton).unwrap_or(false));
+        let from = self.cylinder.stretch;
+        let mut last = None;
+        for i in 1..=BRANCH_END_SUBSTEPS {
+            let next = if i == BRANCH_END_SUBSTEPS {
+                stretch
+            } else {
+                from * (stretch / from).powf(i as f64 / BRANCH_END_SUBSTEPS as f64)
+            };
+            match self.cylinder.step_to_with(next, 2) {
+                Ok(step) if self.separated(&step) => last = Some(step),
+                _ => {
+                    last = None;
+                    break;
+                }
+            }
+        }
+        let landed = last.filter(|step| self.cylinder.verdict(&step.newton).unwrap_or(false));
         if landed.is_none() {
             self.cylinder = kept;
         }
@@ -900,26 +914,26 @@ impl FemModel {
                     // it for a fraction of the continuation's cost, and without the pinning's
                     // error in the answer.
                     let homogeneous = if from_separated { self.stable_homogeneous(stretch)? } else { None };
-                    // A separated branch lost on an adaptive mesh fitted at the command's start:
-                    // the wall has moved out of its elements over the sub-steps (Gamma 100 on
-                    // loading, 62 sub-steps from 0.046 to 0.994). Refitted to the last stable
-                    // state and the sub-step retried, also where the homogeneous state is stable:
-                    // at Gamma 50 the homogeneous string is metastable over half the plateau
-                    // (from 8.6 to 18.9), and without the retry a bead 40% of the cylinder long
-                    // was lost to it at 11.7, where the branch has not ended.
-                    if from_separated && let Some(step) = self.refit_and_retry(stretch, target) {
-                        newton_iterations += step.newton.iterations;
-                        last = Some(step);
-                        continue;
-                    }
                     // Where the homogeneous state is stable the branch may have ended (the finite
                     // cylinder's fold, Gamma 50 at 14.7) or only outrun a long sub-step: followed
-                    // in finer steps first (with the sub-step of 0.5 from 13.16, Gamma 50 lost a
-                    // branch that steps of 0.1 follow to 14.67).
+                    // in finer steps first. The homogeneous string is metastable over half of
+                    // Gamma 50's plateau (8.6 to 18.9): without this, a sub-step of 0.5 from
+                    // 11.2 lost to it a bead 40% of the cylinder long, on a branch that steps of
+                    // 0.1 follow to 14.67.
                     if from_separated
                         && homogeneous.is_some()
                         && let Some(step) = self.follow_in_finer_steps(stretch)
                     {
+                        newton_iterations += step.newton.iterations;
+                        last = Some(step);
+                        continue;
+                    }
+                    // A separated branch lost on an adaptive mesh fitted at the command's start:
+                    // the wall has moved out of its elements over the sub-steps (Gamma 100 on
+                    // loading, 62 sub-steps from 0.046 to 0.994; Gamma 50 from rest to 11.15,
+                    // where the homogeneous string is metastable). Refitted to the last stable
+                    // state and the sub-step retried.
+                    if from_separated && let Some(step) = self.refit_and_retry(stretch, target) {
                         newton_iterations += step.newton.iterations;
                         last = Some(step);
                         continue;
