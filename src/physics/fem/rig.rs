@@ -142,6 +142,10 @@ const MIN_PHASE_LENGTH: f64 = 2.0;
 /// retried in, before the branch is taken to have ended (Gamma 50: a sub-step of 0.5 from 13.16
 /// lost a branch that steps of 0.1 follow to its fold at 14.7).
 const BRANCH_END_SUBSTEPS: usize = 8;
+/// `|ln(stretch / start)|` from the command's start beyond which a separated branch lost where
+/// the homogeneous state is stable is also retried on the refitted mesh (the mesh was fitted to
+/// the wall's sweep at the start; a long command moves the wall further than it foresaw).
+const LONG_COMMAND_LOG: f64 = 0.5;
 /// Halvings of a sub-step along the separated branch after that continuation.
 const MAX_HALVINGS_ON_BRANCH: usize = 2;
 /// Newton iterations up to which a step of the continuation counts as easy (the next doubles).
@@ -932,8 +936,13 @@ impl FemModel {
                     // the wall has moved out of its elements over the sub-steps (Gamma 100 on
                     // loading, 62 sub-steps from 0.046 to 0.994; Gamma 50 from rest to 11.15,
                     // where the homogeneous string is metastable). Refitted to the last stable
-                    // state and the sub-step retried.
-                    if from_separated && let Some(step) = self.refit_and_retry(stretch, target) {
+                    // state and the sub-step retried. Where the homogeneous state is stable only
+                    // in a long command: at a fold a command of a cycle crosses, the refit costs
+                    // seconds and finds nothing (Gamma 100's cycle: 57 s without, 73 s with).
+                    if from_separated
+                        && (homogeneous.is_none() || (stretch / from).ln().abs() > LONG_COMMAND_LOG)
+                        && let Some(step) = self.refit_and_retry(stretch, target)
+                    {
                         newton_iterations += step.newton.iterations;
                         last = Some(step);
                         continue;
