@@ -119,6 +119,13 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel) 
     }
 }
 
+/// An axis tick's label: its value rounded to 6 significant digits, in the shortest form (a log
+/// axis computes `10^-5` as `9.99999...e-6`).
+fn tick_label(value: &f64) -> String {
+    let rounded: f64 = format!("{value:.5e}").parse().unwrap_or(*value);
+    crate::numfmt::Short(rounded).to_string()
+}
+
 fn draw_on<DB, X, Y>(area: &DrawingArea<DB, Shift>, panel: &Panel, x: X, y: Y) -> Result<(), String>
 where
     DB: DrawingBackend,
@@ -136,6 +143,8 @@ where
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
+        .x_label_formatter(&tick_label)
+        .y_label_formatter(&tick_label)
         .x_desc(panel.x_label.as_str())
         .y_desc(panel.y_label.as_str())
         .label_style(("sans-serif", 15))

@@ -32,21 +32,20 @@ use super::{Cylinder, FemError, FemStep, NewtonReport};
 
 /// Relative residual left by the refined solve's one Newton step above which the step is taken
 /// to have started outside the quadratic basin and the refined solve goes on, for estimates at
-/// [`CALIBRATED_ACCURACY`] and coarser. What one step leaves is part of the estimate, so it must
-/// lie below the discretisation error the estimate measures, and that error is set by the mesh,
-/// not by the accuracy asked: the smallest mesh the solver starts a wall on is already far finer
-/// than 1e-2 asks (`bench accuracy`, docs/fem.md). Measured after one step (Gamma 10, L 40 a):
-/// 5e-8 .. 7e-7 where the estimate's effectivity is 0.8-1.6; 1e-5 at stretch 3.5 next to the fold
-/// of the separated branch, where one step overestimated the error 17-fold. With `1e-6` at
-/// accuracies 1e-2 and 1e-3, Gamma 50's plateau had effectivity 10-12 at stretch 11.7 and 12.2
-/// (T estimate 1.3e-4 against a true 1.1e-5, both far below the accuracy); at `1e-7`, 1.1-2.2.
+/// [`CALIBRATED_ACCURACY`] and coarser. What one step leaves is part of the estimate. Measured
+/// after one step (Gamma 10, L 40 a, accuracy 1e-3): 5e-8 .. 7e-7 where the estimate's
+/// effectivity is 0.8-1.6; 1e-5 at stretch 3.5 next to the fold of the separated branch, where
+/// one step overestimated the error 17-fold. At Gamma 50, accuracies 1e-2 and 1e-3, it leaves
+/// overestimates of 10-12 on the plateau (T estimate 1.3e-4 against a true 1.1e-5, both four
+/// orders below the accuracy); `1e-7` there gave 1.1-2.2, but cost Gamma 100's cycle at 1e-3
+/// 44.5 -> 65.6 s, for estimates that decide nothing at that accuracy.
 pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
 
 /// The accuracy down to which [`ONE_STEP_RESIDUAL`] holds; a finer accuracy asks for an estimate
-/// that small, and the threshold scales with it (`bench accuracy`, Gamma 10, L 40 a: at 1e-5 a
-/// fixed threshold gave effectivity 0.39 and 0.46 at stretch 3.6 and 3.4, the separated branch
-/// approaching its fold, T 6.7e-6 and 4.0e-6 off against estimates of 2.6e-6 and 1.8e-6; scaled,
-/// 0.84-3.5).
+/// that small, and the threshold scales with it (`bench accuracy`, Gamma 10, L 40 a: at 1e-5 the
+/// unscaled threshold gave effectivity 0.39 and 0.46 at stretch 3.6 and 3.4, the separated branch
+/// approaching its fold, T 6.7e-6 and 4.0e-6 off against estimates of 2.6e-6 and 1.8e-6; with the
+/// stabilised string elements the same happened at 1e-4, so the scaling starts at 1e-3).
 pub const CALIBRATED_ACCURACY: f64 = 1e-3;
 
 /// Further full Newton steps of a refined solve whose first step left a residual above
