@@ -173,7 +173,10 @@ impl<W: Write> StateCsv<W> {
 /// when it holds a comma, a quote or a line break, quotes doubled; `\n` ends the record). The
 /// `csv` crate itself is not used: it would turn on features of `serde_core` that the Rerun SDK's
 /// crates build with, and so rebuild them.
-fn write_record<S: AsRef<str>>(out: &mut impl Write, fields: impl Iterator<Item = S>) -> std::io::Result<()> {
+pub fn write_record<S: AsRef<str>>(
+    out: &mut impl Write,
+    fields: impl Iterator<Item = S>,
+) -> std::io::Result<()> {
     use csv_core::WriteResult;
     // Every call gets room for its worst case, so none can run out of output.
     fn append(bytes: &mut Vec<u8>, room: usize, write: impl FnOnce(&mut [u8]) -> (WriteResult, usize)) {

@@ -6,6 +6,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use stretch_rig::app::csv::write_record;
 use stretch_rig::numfmt::Short;
 use stretch_rig::physics::fem::FemConfig;
 use stretch_rig::physics::fem::rig::FemModel;
@@ -251,8 +252,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     rows.extend(cycles.iter().map(|(l, c)| (l.clone(), c)));
     rows.push(("theory (L = inf)".into(), &theory_cycle));
     rows.push(("wall1d".into(), &wall_cycle));
-    let rows_of_csv = rows.clone();
-    for (label, cycle) in rows {
+    for (label, cycle) in &rows {
         let e = compare(cycle, &reference_cycle);
         let mut eff = e.effectivity.clone();
         eff.sort_by(f64::total_cmp);
@@ -299,7 +299,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
             println!("{:<18} largest mesh {nr}x{nz}, peak RSS {:.1} MB", "", cycle.peak_rss as f64 / 1e6);
         }
         if label != "reference" && e.failures == 0 {
-            points.push((label, cycle.seconds().max(1e-6), e.tension.max(e.amplitude).max(1e-16)));
+            points.push((label.clone(), cycle.seconds().max(1e-6), e.tension.max(e.amplitude).max(1e-16)));
         }
     }
     println!(
@@ -313,7 +313,7 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         [first, .., last] => format!("{} ... {}", Short(*first), Short(*last)),
     };
     if let Some(path) = &settings.csv {
-        write_csv(path, &commands, &rows_of_csv, &reference_cycle)?;
+        write_csv(path, &commands, &rows, &reference_cycle)?;
         println!("per-command table: {}", path.display());
     }
     if points.is_empty() {
@@ -325,55 +325,65 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     Ok(())
 }
 
-/// One line per command of each model: the answer, its estimate and its true error against the
-/// reference (empty fields where a side failed or has no estimate), so each effectivity of the
-/// table can be traced to its command.
+/// One record per command of each model: the answer, its estimate and its true error against
+/// the reference (empty fields where a side failed or has no estimate), so each effectivity of
+/// the table can be traced to its command.
 fn write_csv(
     path: &std::path::Path,
     commands: &[f64],
     rows: &[(String, &Cycle)],
     reference: &Cycle,
 ) -> Result<(), CliError> {
-    use std::fmt::Write as _;
-    let mut text = String::from(
-        "model,command,stretch,phase,tension,amplitude,estimate_tension,estimate_amplitude,\
-         true_error_tension,true_error_amplitude,reference_phase,ms,error\n",
-    );
+    const HEADER: [&str; 13] = [
+        "model",
+        "command",
+        "stretch",
+        "phase",
+        "tension",
+        "amplitude",
+        "estimate_tension",
+        "estimate_amplitude",
+        "true_error_tension",
+        "true_error_amplitude",
+        "reference_phase",
+        "ms",
+        "error",
+    ];
+    let mut out = Vec::new();
+    write_record(&mut out, HEADER.iter())?;
     let number = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:e}"));
     for (label, cycle) in rows {
         for (k, (answer, truth)) in cycle.answers.iter().zip(&reference.answers).enumerate() {
-            let ms = cycle.millis[k];
-            let line = match answer {
+            let mut fields = vec![label.clone(), k.to_string(), commands[k].to_string()];
+            match answer {
                 Ok(a) => {
                     let truth = truth.as_ref().ok();
                     let est = a.error_estimate;
-                    format!(
-                        "{label},{k},{},{:?},{:e},{:e},{},{},{},{},{},{ms:.3},",
-                        commands[k],
-                        a.phase,
-                        a.tension,
-                        a.amplitude,
+                    fields.extend([
+                        format!("{:?}", a.phase),
+                        format!("{:e}", a.tension),
+                        format!("{:e}", a.amplitude),
                         number(est.map(|e| e.tension)),
                         number(est.map(|e| e.amplitude)),
                         number(truth.map(|r| (a.tension - r.tension).abs())),
                         number(truth.map(|r| (a.amplitude - r.amplitude).abs())),
                         truth.map_or(String::new(), |r| format!("{:?}", r.phase)),
-                    )
+                        format!("{:.3}", cycle.millis[k]),
+                        String::new(),
+                    ]);
                 }
-                // The message's commas and quotes would split the field: it is quoted, quotes doubled.
-                Err(message) => format!(
-                    "{label},{k},{},,,,,,,,,{ms:.3},\"{}\"",
-                    commands[k],
-                    message.replace('"', "\"\"")
-                ),
-            };
-            writeln!(text, "{line}").expect("writing to a String");
+                Err(message) => {
+                    fields.extend(std::iter::repeat_n(String::new(), 8));
+                    fields.extend([format!("{:.3}", cycle.millis[k]), message.clone()]);
+                }
+            }
+            write_record(&mut out, fields.iter())?;
         }
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)?;
     }
-    Ok(std::fs::write(path, text)?)
+    Ok(std::fs::write(path, out)?)
 }
 
 fn plot(
