@@ -99,6 +99,28 @@ fn absurd_flags_exit_2_naming_the_flag_and_the_limit() {
     assert_eq!(std::fs::read_dir(temp.path()).unwrap().count(), 0, "nothing written");
 }
 
+/// `bench accuracy` wrote its CSV and figure after every cycle had run (minutes to an hour) and
+/// then failed without naming the path: both paths are now checked before the first cycle, the
+/// error names the path, and a file the check made is not left behind.
+#[test]
+fn bench_accuracy_output_paths_are_checked_before_the_first_cycle() {
+    let temp = tempfile::tempdir().unwrap();
+    std::fs::write(temp.path().join("blocker"), "a file where a folder is asked for").unwrap();
+    for (args, path) in [
+        (&["bench", "accuracy", "--csv", "blocker/table.csv"][..], "blocker/table.csv"),
+        (&["bench", "accuracy", "--csv", "ok.csv", "--plot", "blocker/figure.png"], "blocker/figure.png"),
+    ] {
+        let output = cli_in(temp.path(), args);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(&format!("cannot write {path}")), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(output.stdout.is_empty(), "no cycle ran: {}", String::from_utf8_lossy(&output.stdout));
+    }
+    let left: Vec<_> = std::fs::read_dir(temp.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(left, ["blocker"], "the CSV the check made is removed again");
+}
+
 /// Issue 14 item 4 / issue 13 item 5: `report` exited 0 on a run whose commands all failed, and
 /// showed NaN and a solve time of 0 without the error messages.
 #[test]

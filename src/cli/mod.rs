@@ -125,6 +125,8 @@ pub enum CliError {
     FailedCommands { failed: usize, total: usize, listed_in: PathBuf, seq: u64, error: String },
     #[error("cannot write output: {0}")]
     Output(#[from] std::io::Error),
+    #[error("cannot write {}: {source}", path.display())]
+    OutputPath { path: PathBuf, source: std::io::Error },
 }
 
 impl CliError {

@@ -196,6 +196,8 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     for &accuracy in &settings.accuracies {
         super::check_accuracy("--accuracies", accuracy)?;
     }
+    let csv_file = settings.csv.as_deref().map(Output::check).transpose()?;
+    let plot_file = Output::check(&settings.plot)?;
     let theory = Theory::new(gamma).map_err(|e| usage(e.to_string()))?;
     let co = theory.coexistence().ok_or_else(|| usage(format!("Gamma {gamma} has no phase separation")))?;
     let from = if settings.from > 0.0 { settings.from } else { theory.lambda_min() };
@@ -312,24 +314,66 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         [one] => Short(*one).to_string(),
         [first, .., last] => format!("{} ... {}", Short(*first), Short(*last)),
     };
-    if let Some(path) = &settings.csv {
-        write_csv(path, &commands, &rows, &reference_cycle)?;
+    if let Some(csv_file) = csv_file {
+        let path = csv_file.path.clone();
+        write_csv(csv_file, &commands, &rows, &reference_cycle)?;
         println!("per-command table: {}", path.display());
     }
     if points.is_empty() {
         println!("no figure: every cycle had a failure (a cycle with one is left out of it)");
     } else {
-        plot(&settings.plot, gamma, length, &accuracies, &points)?;
+        plot(plot_file, gamma, length, &accuracies, &points)?;
         println!("figure: {}", settings.plot.display());
     }
     Ok(())
+}
+
+/// An output file checked before the cycles run, so that a path that cannot be written fails in
+/// a second and not after an hour of cycles: its folder made and the file opened for writing,
+/// without truncating it (an earlier file stays until the new one is written). A file made by
+/// the check is removed again if nothing is written to it.
+struct Output {
+    path: PathBuf,
+    made: bool,
+    written: bool,
+}
+
+impl Output {
+    fn check(path: &std::path::Path) -> Result<Self, CliError> {
+        let unwritable = |source| CliError::OutputPath { path: path.to_owned(), source };
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(unwritable)?;
+        }
+        let made = !path.exists();
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(path)
+            .map_err(unwritable)?;
+        Ok(Self { path: path.to_owned(), made, written: false })
+    }
+
+    fn write(mut self, bytes: &[u8]) -> Result<(), CliError> {
+        self.written = true;
+        std::fs::write(&self.path, bytes)
+            .map_err(|source| CliError::OutputPath { path: self.path.clone(), source })
+    }
+}
+
+impl Drop for Output {
+    fn drop(&mut self) {
+        if self.made && !self.written {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
 }
 
 /// One record per command of each model: the answer, its estimate and its true error against
 /// the reference (empty fields where a side failed or has no estimate), so each effectivity of
 /// the table can be traced to its command.
 fn write_csv(
-    path: &std::path::Path,
+    out_file: Output,
     commands: &[f64],
     rows: &[(String, &Cycle)],
     reference: &Cycle,
@@ -380,22 +424,16 @@ fn write_csv(
             write_record(&mut out, fields.iter())?;
         }
     }
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)?;
-    }
-    Ok(std::fs::write(path, out)?)
+    out_file.write(&out)
 }
 
 fn plot(
-    path: &std::path::Path,
+    mut out_file: Output,
     gamma: f64,
     length: f64,
     accuracies: &str,
     points: &[(String, f64, f64)],
 ) -> Result<(), CliError> {
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)?;
-    }
     let (t_lo, t_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
     let (e_lo, e_hi) = points.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p.2), hi.max(p.2)));
     let mut series = Vec::new();
@@ -433,5 +471,6 @@ fn plot(
         series,
         legend: Legend::UpperMiddle,
     };
-    Ok(render_png(path, &[panel], 1, (1400, 900))?)
+    out_file.written = true;
+    Ok(render_png(&out_file.path, &[panel], 1, (1400, 900))?)
 }
