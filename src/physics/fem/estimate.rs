@@ -30,15 +30,15 @@ use serde::Serialize;
 
 use super::{Cylinder, FemError, FemStep, NewtonReport};
 
-/// Relative residual left by the refined solve's one Newton step above which the step is taken
-/// to have started outside the quadratic basin and the refined solve goes on, for estimates at
-/// [`CALIBRATED_ACCURACY`] and coarser. What one step leaves is part of the estimate. Measured
-/// after one step (Gamma 10, L 40 a, accuracy 1e-3): 5e-8 .. 7e-7 where the estimate's
-/// effectivity is 0.8-1.6; 1e-5 at stretch 3.5 next to the fold of the separated branch, where
-/// one step overestimated the error 17-fold. At Gamma 50, accuracies 1e-2 and 1e-3, it leaves
-/// overestimates of 10-12 on the plateau (T estimate 1.3e-4 against a true 1.1e-5, both four
-/// orders below the accuracy); `1e-7` there gave 1.1-2.2, but cost Gamma 100's cycle at 1e-3
-/// 44.5 -> 65.6 s, for estimates that decide nothing at that accuracy.
+/// Relative residual left by the refined solve's Newton step and chord steps above which the
+/// step is taken to have started outside the quadratic basin and the refined solve goes on, for
+/// estimates at [`CALIBRATED_ACCURACY`] and coarser. Measured after one Newton step (Gamma 10,
+/// L 40 a, accuracy 1e-3): 5e-8 .. 7e-7 where the estimate's effectivity is 0.8-1.6; 1e-5 at
+/// stretch 3.5 next to the fold of the separated branch, where one step overestimated the error
+/// 17-fold. What the refined solve leaves is part of the estimate: on stiff cylinders this
+/// threshold alone left overestimates of 10-35 at accuracies 1e-2 and 1e-3 (Gamma 50: a T
+/// estimate of 1.3e-4 against a true 1.1e-5); the chord steps ([`CHORD_RESIDUAL`]) remove
+/// them for about 1% of the cycle, where `1e-7` here cost Gamma 100's cycle 44.5 -> 65.6 s.
 pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
 
 /// The accuracy down to which [`ONE_STEP_RESIDUAL`] holds; a finer accuracy asks for an estimate
@@ -47,6 +47,15 @@ pub const ONE_STEP_RESIDUAL: f64 = 1e-6;
 /// approaching its fold, T 6.7e-6 and 4.0e-6 off against estimates of 2.6e-6 and 1.8e-6; with the
 /// stabilised string elements the same happened at 1e-4, so the scaling starts at 1e-3).
 pub const CALIBRATED_ACCURACY: f64 = 1e-3;
+
+/// Relative residual the refined solve's chord steps aim for after its Newton step (at
+/// [`CALIBRATED_ACCURACY`] and coarser; it scales like [`ONE_STEP_RESIDUAL`]). `bench accuracy`
+/// at accuracies 1e-2 and 1e-3: effectivities 0.61-2.95 at Gamma 20 with them, up to 23.5
+/// without.
+pub const CHORD_RESIDUAL: f64 = 1e-8;
+
+/// Chord steps of a refined solve after its Newton step ([`Cylinder::newton_step_and_chords`]).
+const CHORD_STEPS: usize = 3;
 
 /// Further full Newton steps of a refined solve whose first step left a residual above
 /// [`ONE_STEP_RESIDUAL`], before it is converged with the line search (a converged solve from
@@ -90,11 +99,18 @@ pub struct Estimator {
     axial: Option<Cylinder>,
     /// The refined solves go on past their first Newton step above this residual.
     one_step_residual: f64,
+    /// Their chord steps aim for this one.
+    chord_residual: f64,
 }
 
 impl Default for Estimator {
     fn default() -> Self {
-        Self { radial: None, axial: None, one_step_residual: ONE_STEP_RESIDUAL }
+        Self {
+            radial: None,
+            axial: None,
+            one_step_residual: ONE_STEP_RESIDUAL,
+            chord_residual: CHORD_RESIDUAL,
+        }
     }
 }
 
@@ -112,7 +128,11 @@ impl Estimator {
     /// [`CALIBRATED_ACCURACY`] its refined solves go on until the residual is that much smaller.
     pub fn for_accuracy(accuracy: f64) -> Self {
         let scale = (accuracy / CALIBRATED_ACCURACY).min(1.0);
-        Self { one_step_residual: ONE_STEP_RESIDUAL * scale, ..Self::default() }
+        Self {
+            one_step_residual: ONE_STEP_RESIDUAL * scale,
+            chord_residual: CHORD_RESIDUAL * scale,
+            ..Self::default()
+        }
     }
 
     /// Estimates the error of `coarse`'s current (converged) state.
@@ -123,12 +143,15 @@ impl Estimator {
         }
         let tension = coarse.tension()?;
         let spread = radius_spread(coarse);
-        let threshold = self.one_step_residual;
+        let (threshold, chord_residual) = (self.one_step_residual, self.chord_residual);
         let share = |slot: &mut Option<Cylinder>, radial: bool| -> Result<Share, FemError> {
             let mut fine = coarse.refined(radial, !radial, slot.as_ref())?;
             // One Newton step from the exact transfer: the remaining error of the refined
-            // solution is of the order of the square of the estimate itself.
-            let mut step = fine.newton_step()?;
+            // solution is of the order of the square of the estimate itself. On stiff cylinders
+            // that is still a large share of a small estimate (at Gamma 50 a residual of 1e-6
+            // leaves 1e-4 in T, ten times the true error), which chord steps on the same
+            // factorisation remove.
+            let mut step = fine.newton_step_and_chords(chord_residual, CHORD_STEPS)?;
             // Far from the quadratic basin (next to a fold, where the refined tangent is nearly
             // singular) one step overshoots: there the refined solve takes further full steps
             // while they reduce the residual (one is almost always enough: 1e-5 -> 1e-10), and

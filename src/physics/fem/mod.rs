@@ -936,7 +936,13 @@ impl Cylinder {
             // Stagnation within a few orders of the tolerance is the rounding floor, not a fold:
             // a cylinder compressed 20-fold (Gamma 100's lambda_min, 0.046) sums terms whose
             // cancellation leaves ~3e-12. Converged there.
-            if stagnant && relative <= ROUNDING_FLOOR {
+            // A full step at the floor that did not halve the residual is the floor itself (a
+            // quadratic step from there would have left nothing): converged, without the four
+            // iterations of the stagnation test (at Gamma 100's 0.046 every homogeneous sub-step
+            // took 8 iterations, 108 ms, to reach the same state).
+            let at_floor =
+                iteration >= 1 && relative <= ROUNDING_FLOOR && relative > 0.5 * history[iteration - 1];
+            if (stagnant || at_floor) && relative <= ROUNDING_FLOOR {
                 return Ok((
                     state,
                     NewtonReport { iterations: iteration, residual: relative, damped_steps, stable },
@@ -1032,29 +1038,59 @@ impl Cylinder {
     /// it removes all but the square of the start's error, which is what the error estimate
     /// needs at a third of a converged solve's cost. Reports the residual reached.
     pub fn newton_step(&mut self) -> Result<FemStep, FemError> {
+        self.newton_step_and_chords(f64::INFINITY, 0)
+    }
+
+    /// [`Self::newton_step`], then up to `chords` chord steps (the first step's factorised
+    /// tangent, the residual re-evaluated) while the relative residual is above `target` and
+    /// each step reduces it. A chord step costs a residual and a solve, no tangent assembly and
+    /// no factorisation. Measured on the error estimate's refined solves (Gamma 50, accuracy
+    /// 1e-2): the Newton step leaves `1e-7` (`1e-6 .. 1e-5` next to a fold), and each chord
+    /// step takes about a factor 10 off it. Each chord step counts as an iteration.
+    pub fn newton_step_and_chords(&mut self, target: f64, chords: usize) -> Result<FemStep, FemError> {
         let current = self.assemble(&self.state, true)?;
         let relative = self.relative_residual(&current);
         if relative <= TOLERANCE {
             let newton = NewtonReport { iterations: 0, residual: relative, damped_steps: 0, stable: None };
             return self.report(newton, 1);
         }
-        let rhs: Vec<f64> = self.restrict(&current.residual).iter().map(|r| -r).collect();
-        let (step, factorised) = self.solve_linear(&current, &rhs)?;
-        let mut trial = self.state.clone();
-        for (k, f) in self.free.iter().enumerate() {
-            if let Some(f) = f {
-                trial[k] += step[*f];
+        let c = current.condensed.as_ref().expect("tangent assembled");
+        let values = current.values.as_ref().expect("tangent assembled");
+        let factor = self.factor(c)?;
+        let mut residual = current.residual.clone();
+        let mut state = self.state.clone();
+        let mut reached = f64::INFINITY;
+        let mut iterations = 0;
+        while iterations <= chords {
+            let rhs: Vec<f64> = self.restrict(&residual).iter().map(|r| -r).collect();
+            let step = self.solve_saddle(c, &factor, values, &rhs)?;
+            let mut trial = state.clone();
+            for (k, f) in self.free.iter().enumerate() {
+                if let Some(f) = f {
+                    trial[k] += step[*f];
+                }
+            }
+            let after = match self.assemble(&trial, false) {
+                Ok(after) => after,
+                // The Newton step itself must evaluate; a chord step that inverts an element
+                // is simply not taken.
+                Err(e) if iterations == 0 => return Err(e),
+                Err(_) => break,
+            };
+            let relative = self.relative_residual(&after);
+            if iterations > 0 && !(relative < reached) {
+                break;
+            }
+            (state, residual, reached) = (trial, after.residual, relative);
+            iterations += 1;
+            if reached <= target {
+                break;
             }
         }
-        let after = self.assemble(&trial, false)?;
-        self.state = trial;
+        self.state = state;
         self.previous = None;
-        let newton = NewtonReport {
-            iterations: 1,
-            residual: self.relative_residual(&after),
-            damped_steps: 0,
-            stable: Some(factorised),
-        };
+        let newton =
+            NewtonReport { iterations, residual: reached, damped_steps: 0, stable: Some(factor.definite) };
         self.report(newton, 1)
     }
 
