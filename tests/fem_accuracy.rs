@@ -61,21 +61,28 @@ fn cycle(model: &mut FemModel, commands: &[f64]) -> Vec<StepAnswer> {
     commands.iter().map(|&s| model.step(s).unwrap_or_else(|e| panic!("stretch {s}: {e}"))).collect()
 }
 
-#[test]
-fn adaptive_answers_meet_their_accuracy_and_estimate_their_error() {
-    let (gamma, length) = (10.0, 40.0);
-    let up: Vec<f64> = (0..=24).map(|i| 0.3 + 0.2 * i as f64).collect();
+/// A cycle on the adaptive mesh at accuracies 1e-2 and 1e-3 against the same cycle at
+/// `reference`: every estimate within its accuracy, the true errors within 5x of it, and every
+/// effectivity (where the true error is well above the reference's own estimate) in [0.5, 5].
+fn check_cycle(gamma: f64, (from, to, step): (f64, f64, f64), reference: f64) {
+    let length = 40.0;
+    let n = ((to - from) / step).round() as usize;
+    let up: Vec<f64> = (0..=n).map(|i| from + step * i as f64).collect();
     let commands: Vec<f64> = up.iter().chain(up.iter().rev().skip(1)).copied().collect();
     let t0 = std::time::Instant::now();
-    let reference = cycle(&mut FemModel::adaptive(gamma, length, 1e-6).unwrap(), &commands);
-    println!("reference (accuracy 1e-6): {:.2} s", t0.elapsed().as_secs_f64());
+    let reference_answers = cycle(&mut FemModel::adaptive(gamma, length, reference).unwrap(), &commands);
+    println!(
+        "Gamma {gamma}: {} commands, reference (accuracy {reference:e}): {:.2} s",
+        commands.len(),
+        t0.elapsed().as_secs_f64()
+    );
     for accuracy in [1e-2, 1e-3] {
         let mut model = FemModel::adaptive(gamma, length, accuracy).unwrap();
         let t0 = std::time::Instant::now();
         let answers = cycle(&mut model, &commands);
         let seconds = t0.elapsed().as_secs_f64();
         let (mut worst_t, mut worst_a, mut effectivities, mut mismatched) = (0.0f64, 0.0f64, Vec::new(), 0);
-        for ((a, r), s) in answers.iter().zip(&reference).zip(&commands) {
+        for ((a, r), s) in answers.iter().zip(&reference_answers).zip(&commands) {
             let e = a.error_estimate.expect("every FEM answer carries its estimate");
             let (t_scale, a_scale) = (a.tension.abs().max(1.0), a.amplitude.abs().max(1e-2));
             assert!(
@@ -126,16 +133,24 @@ fn adaptive_answers_meet_their_accuracy_and_estimate_their_error() {
             "true errors {worst_t:e}, {worst_a:e}"
         );
         assert!(mismatched <= 2, "{mismatched} commands answered in another phase");
-        // The issue asks [0.5, 5]. Measured: 0.93 .. 1.60 at 1e-2; 0.93 .. 8.1 at 1e-3, the 8.1
-        // (and 1.6 .. 3 otherwise) at stretch 3.5, the last command before the fold where the
-        // separated branch ends: both refinements move T by 9e-5 and 2e-5 the same way while the
-        // answer is within 1.4e-5 of the reference (outside the asymptotic range, on the safe
-        // side; docs/fem.md). This bound guards what holds today.
-        let (lowest, highest) = (0.5, 10.0);
-        if let (Some(lo), Some(hi)) = (effectivities.first(), effectivities.last()) {
-            assert!(*lo >= lowest && *hi <= highest, "effectivity {lo} .. {hi}");
-        }
+        assert!(effectivities.len() >= 10, "too few effectivities to check: {}", effectivities.len());
+        let (lo, hi) = (effectivities[0], effectivities[effectivities.len() - 1]);
+        assert!(lo >= 0.5 && hi <= 5.0, "effectivity {lo} .. {hi}");
     }
+}
+
+/// Measured: 0.91 .. 1.18 at both accuracies (before the estimate's chord steps, up to 8.1 at
+/// 1e-3, next to the fold of the separated branch).
+#[test]
+fn adaptive_answers_meet_their_accuracy_and_estimate_their_error() {
+    check_cycle(10.0, (0.3, 5.1, 0.2), 1e-6);
+}
+
+/// The stiff case: at Gamma 20 the refined solves' Newton step alone left overestimates of about
+/// 10 at accuracies 1e-2 and 1e-3 (up to 23.5 in `bench accuracy`).
+#[test]
+fn on_a_stiff_cylinder_the_estimate_tracks_the_true_error_at_coarse_accuracies() {
+    check_cycle(20.0, (0.3, 10.7, 0.4), 1e-7);
 }
 
 /// A trace of the adaptive mesh along a cycle: `ADAPTIVE_TRACE=1e-4 cargo test --release --test
