@@ -217,7 +217,7 @@ fn trace() {
 #[test]
 #[ignore]
 fn primitives() {
-    for (nr, nz) in [(2, 26), (2, 52), (4, 80)] {
+    for (nr, nz) in [(2, 26), (2, 52), (4, 80), (2, 576)] {
         let cylinder = separated(10.0, 40.0, nr, nz, 1.5);
         let time = |f: &mut dyn FnMut()| {
             let runs = 50;

@@ -1357,10 +1357,20 @@ impl Cylinder {
                 },
             );
             // A phase-separated state first from its wall translated by the lever rule (the
-            // secant of two states with the wall in different places smears it).
+            // secant of two states with the wall in different places smears it), then the
+            // secant; not from the affine map, which leaves the wall where it was: over the
+            // cycles of `bench accuracy` and `bench stiff` (Gamma 10 to 100, L 40 and 400 a) it
+            // converged after a failed translated wall in 3 of 153 attempts (Gamma 10 and 20),
+            // none of them at Gamma 50 and 100, where its failures cost 150 ms each on 2 x 576.
+            // Where it would have converged the increment is halved instead.
             let attempt = match self.translated_wall(&state, at, next).map(|x| self.newton(x, next)) {
                 Some(Ok(solved)) => Ok(solved),
-                _ => match secant.map(|x| self.newton(x, next)) {
+                Some(Err(wall_failed)) => match secant.map(|x| self.newton(x, next)) {
+                    Some(Ok(solved)) => Ok(solved),
+                    Some(Err(e)) => Err(e),
+                    None => Err(wall_failed),
+                },
+                None => match secant.map(|x| self.newton(x, next)) {
                     Some(Ok(solved)) => Ok(solved),
                     _ => self.newton(self.predict(&state, at, next), next),
                 },
