@@ -899,6 +899,17 @@ impl Cylinder {
         worst / scale.max(f64::MIN_POSITIVE)
     }
 
+    /// `state` moved by `alpha` times a solver-ordered step of the free unknowns.
+    fn stepped(&self, state: &[f64], step: &[f64], alpha: f64) -> Vec<f64> {
+        let mut moved = state.to_vec();
+        for (k, f) in self.free.iter().enumerate() {
+            if let Some(f) = f {
+                moved[k] += alpha * step[*f];
+            }
+        }
+        moved
+    }
+
     fn free_norm(&self, residual: &[f64]) -> f64 {
         self.free.iter().zip(residual).filter(|(f, _)| f.is_some()).map(|(_, r)| r * r).sum::<f64>().sqrt()
     }
@@ -935,14 +946,12 @@ impl Cylinder {
             let stagnant = iteration >= 8 && relative > 0.5 * history[iteration - 4];
             // Stagnation within a few orders of the tolerance is the rounding floor, not a fold:
             // a cylinder compressed 20-fold (Gamma 100's lambda_min, 0.046) sums terms whose
-            // cancellation leaves ~3e-12. Converged there.
-            // A full step at the floor that did not halve the residual is the floor itself (a
-            // quadratic step from there would have left nothing): converged, without the four
-            // iterations of the stagnation test (at Gamma 100's 0.046 every homogeneous sub-step
+            // cancellation leaves ~3e-12. Converged there, and as soon as a full step fails to
+            // halve the residual (a quadratic step from there would have left nothing), without
+            // the four iterations of the stagnation test (at 0.046 every homogeneous sub-step
             // took 8 iterations, 108 ms, to reach the same state).
-            let at_floor =
-                iteration >= 1 && relative <= ROUNDING_FLOOR && relative > 0.5 * history[iteration - 1];
-            if (stagnant || at_floor) && relative <= ROUNDING_FLOOR {
+            let not_halved = iteration >= 1 && relative > 0.5 * history[iteration - 1];
+            if (stagnant || not_halved) && relative <= ROUNDING_FLOOR {
                 return Ok((
                     state,
                     NewtonReport { iterations: iteration, residual: relative, damped_steps, stable },
@@ -966,12 +975,7 @@ impl Cylinder {
             let mut alpha = 1.0;
             let mut last_error = None;
             let accepted = loop {
-                let mut trial = state.clone();
-                for (k, f) in self.free.iter().enumerate() {
-                    if let Some(f) = f {
-                        trial[k] += alpha * step[*f];
-                    }
-                }
+                let trial = self.stepped(&state, &step, alpha);
                 match self.assemble(&trial, false) {
                     Ok(a)
                         if self.free_norm(&a.residual)
@@ -1054,22 +1058,17 @@ impl Cylinder {
             let newton = NewtonReport { iterations: 0, residual: relative, damped_steps: 0, stable: None };
             return self.report(newton, 1);
         }
-        let c = current.condensed.as_ref().expect("tangent assembled");
-        let values = current.values.as_ref().expect("tangent assembled");
-        let factor = self.factor(c)?;
-        let mut residual = current.residual.clone();
+        let Assembled { mut residual, condensed: Some(c), values: Some(values), .. } = current else {
+            unreachable!("assembled with the tangent")
+        };
+        let factor = self.factor(&c)?;
         let mut state = self.state.clone();
         let mut reached = f64::INFINITY;
         let mut iterations = 0;
         while iterations <= chords {
             let rhs: Vec<f64> = self.restrict(&residual).iter().map(|r| -r).collect();
-            let step = self.solve_saddle(c, &factor, values, &rhs)?;
-            let mut trial = state.clone();
-            for (k, f) in self.free.iter().enumerate() {
-                if let Some(f) = f {
-                    trial[k] += step[*f];
-                }
-            }
+            let step = self.solve_saddle(&c, &factor, &values, &rhs)?;
+            let trial = self.stepped(&state, &step, 1.0);
             let after = match self.assemble(&trial, false) {
                 Ok(after) => after,
                 // The Newton step itself must evaluate; a chord step that inverts an element
@@ -1218,12 +1217,7 @@ impl Cylinder {
                 &self.factor_lu(current.values.as_ref().expect("tangent assembled"), sigma)?,
                 &rhs,
             )?;
-            let mut trial = state.clone();
-            for (k, f) in self.free.iter().enumerate() {
-                if let Some(f) = f {
-                    trial[k] += step[*f];
-                }
-            }
+            let trial = self.stepped(&state, &step, 1.0);
             match self.assemble(&trial, true) {
                 Ok(a) => {
                     let next = self.free_norm(&a.residual);
@@ -1363,17 +1357,18 @@ impl Cylinder {
             // converged after a failed translated wall in 3 of 153 attempts (Gamma 10 and 20),
             // none of them at Gamma 50 and 100, where its failures cost 150 ms each on 2 x 576.
             // Where it would have converged the increment is halved instead.
-            let attempt = match self.translated_wall(&state, at, next).map(|x| self.newton(x, next)) {
+            let wall = self.translated_wall(&state, at, next);
+            let separated = wall.is_some();
+            let mut attempt = wall.map(|x| self.newton(x, next));
+            if !matches!(attempt, Some(Ok(_)))
+                && let Some(x) = secant
+            {
+                attempt = Some(self.newton(x, next));
+            }
+            let attempt = match attempt {
                 Some(Ok(solved)) => Ok(solved),
-                Some(Err(wall_failed)) => match secant.map(|x| self.newton(x, next)) {
-                    Some(Ok(solved)) => Ok(solved),
-                    Some(Err(e)) => Err(e),
-                    None => Err(wall_failed),
-                },
-                None => match secant.map(|x| self.newton(x, next)) {
-                    Some(Ok(solved)) => Ok(solved),
-                    _ => self.newton(self.predict(&state, at, next), next),
-                },
+                Some(Err(e)) if separated => Err(e),
+                _ => self.newton(self.predict(&state, at, next), next),
             };
             match attempt {
                 Ok((solved, newton)) => {
