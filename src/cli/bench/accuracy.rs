@@ -3,7 +3,7 @@
 //! cycle on the adaptive mesh at a much finer accuracy), its estimate and their ratio (the
 //! effectivity); the theory and the 1-D wall model as points; a table and a log-log figure.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use stretch_rig::app::csv::write_record;
@@ -196,8 +196,10 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
     for &accuracy in &settings.accuracies {
         super::check_accuracy("--accuracies", accuracy)?;
     }
-    let csv_file = settings.csv.as_deref().map(Output::check).transpose()?;
-    let plot_file = Output::check(&settings.plot)?;
+    if let Some(path) = &settings.csv {
+        check_writable(path)?;
+    }
+    check_writable(&settings.plot)?;
     let theory = Theory::new(gamma).map_err(|e| usage(e.to_string()))?;
     let co = theory.coexistence().ok_or_else(|| usage(format!("Gamma {gamma} has no phase separation")))?;
     let from = if settings.from > 0.0 { settings.from } else { theory.lambda_min() };
@@ -314,66 +316,41 @@ pub fn run(settings: &Settings) -> Result<(), CliError> {
         [one] => Short(*one).to_string(),
         [first, .., last] => format!("{} ... {}", Short(*first), Short(*last)),
     };
-    if let Some(csv_file) = csv_file {
-        let path = csv_file.path.clone();
-        write_csv(csv_file, &commands, &rows, &reference_cycle)?;
+    if let Some(path) = &settings.csv {
+        write_csv(path, &commands, &rows, &reference_cycle)?;
         println!("per-command table: {}", path.display());
     }
     if points.is_empty() {
         println!("no figure: every cycle had a failure (a cycle with one is left out of it)");
     } else {
-        plot(plot_file, gamma, length, &accuracies, &points)?;
+        plot(&settings.plot, gamma, length, &accuracies, &points)?;
         println!("figure: {}", settings.plot.display());
     }
     Ok(())
 }
 
-/// An output file checked before the cycles run, so that a path that cannot be written fails in
-/// a second and not after an hour of cycles: its folder made and the file opened for writing,
-/// without truncating it (an earlier file stays until the new one is written). A file made by
-/// the check is removed again if nothing is written to it.
-struct Output {
-    path: PathBuf,
-    made: bool,
-    written: bool,
-}
-
-impl Output {
-    fn check(path: &std::path::Path) -> Result<Self, CliError> {
-        let unwritable = |source| CliError::OutputPath { path: path.to_owned(), source };
-        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(unwritable)?;
-        }
-        let made = !path.exists();
-        std::fs::OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(path)
-            .map_err(unwritable)?;
-        Ok(Self { path: path.to_owned(), made, written: false })
+/// Checks that `path` can be written before the cycles run, so that a bad path fails in a second
+/// and not after an hour of cycles: its folder is made and the file opened for writing. An
+/// existing file is not truncated (it stays until the new one is written); a new one is removed
+/// again at once, so an interrupted run leaves no empty file behind.
+fn check_writable(path: &Path) -> Result<(), CliError> {
+    let unwritable = |source| CliError::OutputPath { path: path.to_owned(), source };
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(unwritable)?;
     }
-
-    fn write(mut self, bytes: &[u8]) -> Result<(), CliError> {
-        self.written = true;
-        std::fs::write(&self.path, bytes)
-            .map_err(|source| CliError::OutputPath { path: self.path.clone(), source })
+    let existed = path.exists();
+    std::fs::OpenOptions::new().write(true).create(true).truncate(false).open(path).map_err(unwritable)?;
+    if !existed {
+        let _ = std::fs::remove_file(path);
     }
-}
-
-impl Drop for Output {
-    fn drop(&mut self) {
-        if self.made && !self.written {
-            let _ = std::fs::remove_file(&self.path);
-        }
-    }
+    Ok(())
 }
 
 /// One record per command of each model: the answer, its estimate and its true error against
 /// the reference (empty fields where a side failed or has no estimate), so each effectivity of
 /// the table can be traced to its command.
 fn write_csv(
-    out_file: Output,
+    path: &Path,
     commands: &[f64],
     rows: &[(String, &Cycle)],
     reference: &Cycle,
@@ -424,11 +401,11 @@ fn write_csv(
             write_record(&mut out, fields.iter())?;
         }
     }
-    out_file.write(&out)
+    std::fs::write(path, out).map_err(|source| CliError::OutputPath { path: path.to_owned(), source })
 }
 
 fn plot(
-    mut out_file: Output,
+    path: &Path,
     gamma: f64,
     length: f64,
     accuracies: &str,
@@ -471,6 +448,5 @@ fn plot(
         series,
         legend: Legend::UpperMiddle,
     };
-    out_file.written = true;
-    Ok(render_png(&out_file.path, &[panel], 1, (1400, 900))?)
+    Ok(render_png(path, &[panel], 1, (1400, 900))?)
 }
